@@ -1,0 +1,98 @@
+"""Where robots are: explicit pair distances, positions, and a uniform-grid index.
+
+distance(A, B) is the explicit pair distance if one is set, else the Euclidean
+distance of both positions if both are known, else unknown (None).  Names need not
+be registered robots.  The grid lets a range-limited broadcast look only at nearby
+cells; ``near`` returns a superset that the caller filters with ``distance``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Iterable
+
+Position = tuple[float, ...]
+_Cell = tuple[int, int]
+
+
+class Geometry:
+    """Pair distances and positions, with a 2-D grid over the x, y of the positions."""
+
+    def __init__(self, cell_size: float = 10.0) -> None:
+        self.cell_size = cell_size
+        self._pair: dict[str, dict[str, float]] = defaultdict(dict)
+        self._position: dict[str, Position] = {}
+        self._cell_of: dict[str, _Cell] = {}
+        self._cells: dict[_Cell, set[str]] = defaultdict(set)
+
+    def set_distance(self, a: str, b: str, distance: float | None) -> None:
+        """Set (or, with None, clear) the symmetric distance between a and b."""
+        if distance is None:
+            self._pair[a].pop(b, None)
+            self._pair[b].pop(a, None)
+        else:
+            self._pair[a][b] = distance
+            self._pair[b][a] = distance
+
+    def set_position(self, name: str, position: Position) -> None:
+        """Place a robot; its grid cell follows."""
+        self._position[name] = position
+        cell = self._cell(position)
+        old = self._cell_of.get(name)
+        if old != cell:
+            if old is not None:
+                self._discard_from_cell(name, old)
+            self._cells[cell].add(name)
+            self._cell_of[name] = cell
+
+    def position(self, name: str) -> Position | None:
+        """The robot's position, if known."""
+        return self._position.get(name)
+
+    def distance(self, a: str, b: str) -> float | None:
+        """The explicit pair distance, else the Euclidean one, else None."""
+        explicit = self._pair.get(a)
+        if explicit is not None and b in explicit:
+            return explicit[b]
+        pa, pb = self._position.get(a), self._position.get(b)
+        if pa is None or pb is None:
+            return None
+        return math.dist(_as_3d(pa), _as_3d(pb))
+
+    def near(self, name: str, radius: float) -> Iterable[str]:
+        """Every name that may be within ``radius`` of ``name`` (a superset; filter it)."""
+        found = {other for other, d in self._pair.get(name, {}).items() if d <= radius}
+        position = self._position.get(name)
+        if position is not None:
+            found.update(self._grid_near(position, radius))
+        found.discard(name)
+        return found
+
+    def _grid_near(self, position: Position, radius: float) -> Iterable[str]:
+        low_x, low_y = self._cell((position[0] - radius, position[1] - radius))
+        high_x, high_y = self._cell((position[0] + radius, position[1] + radius))
+        if (high_x - low_x + 1) * (high_y - low_y + 1) > len(self._cells):
+            return [n for members in self._cells.values() for n in members]
+        cells = self._cells
+        return [
+            n
+            for x in range(low_x, high_x + 1)
+            for y in range(low_y, high_y + 1)
+            if (x, y) in cells
+            for n in cells[(x, y)]
+        ]
+
+    def _cell(self, position: Position) -> _Cell:
+        return (math.floor(position[0] / self.cell_size), math.floor(position[1] / self.cell_size))
+
+    def _discard_from_cell(self, name: str, cell: _Cell) -> None:
+        members = self._cells[cell]
+        members.discard(name)
+        if not members:
+            del self._cells[cell]
+
+
+def _as_3d(position: Position) -> Position:
+    # A 2-D position sits on the z = 0 plane, so 2-D and 3-D robots can be compared.
+    return position if len(position) == 3 else (position[0], position[1], 0.0)

@@ -1,0 +1,268 @@
+"""CommSystem: the seed's CommunicationsSystem as a pure, deterministic model.
+
+Calls in, outcomes out: register robots, send messages, advance the clock, take the
+copies that are due.  The rules are the thesis's (SRS 3.2, OCL Chapter 6, User Manual
+4.2): see ``send`` for the order of the checks and the parameter combination rules.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+
+from commserver.core.control import ControlOps
+from commserver.core.draw import loss_draw
+from commserver.core.records import RobotRecord, pair_key
+from commserver.core.types import BROADCAST_ADDRESS, Copy, Kind, Message, Reason, SendResult
+from commserver.core.validate import (
+    check_comm_type,
+    check_distance,
+    check_name,
+    check_position,
+    check_tick,
+)
+from commserver.exceptions import (
+    InvalidArgumentError,
+    LimitExceededError,
+    NameInUseError,
+    TickNotIncreasingError,
+)
+
+# Below this many robots a range-limited broadcast scans everyone: the index costs more.
+INDEX_THRESHOLD = 64
+
+
+class CommSystem(ControlOps):
+    """The whole communication model; see the module docstring."""
+
+    # --- registration and connection -----------------------------------------------
+    def register(self, name: str, comm_type: int) -> bool:
+        """Register a robot (SRS 3.2.1-3.2.2, OCL UniqueName); True when it resumed.
+
+        A name whose robot is disconnected resumes its record (parameters, queue,
+        groups) and takes the new comm_type; a name held by a connected robot is refused.
+        """
+        check_name(name, "name", self.max_name_length)
+        capability = check_comm_type(comm_type)
+        record = self._robots.get(name)
+        if record is not None and record.connected:
+            raise NameInUseError(name)
+        if record is None:
+            if self.max_robots is not None and len(self._robots) >= self.max_robots:
+                raise LimitExceededError(
+                    f"the server holds {self.max_robots} robots already", code="server_full"
+                )
+            record = self._robots[name] = RobotRecord(name, capability)
+        record.comm_type = capability
+        record.connected = True
+        self._connected.add(name)
+        self._refresh_unable(record)
+        return record.next_seq > 0 or len(record.queue) > 0 or record.received > 0
+
+    def disconnect(self, name: str) -> None:
+        """Mark a robot's connection gone; its record and queue stay for a resume."""
+        self._record(name).connected = False
+        self._connected.discard(name)
+
+    def is_connected(self, name: str) -> bool:
+        """True when the robot is registered and connected."""
+        return name in self._connected
+
+    # --- geometry and clock (Chapter 11 §4.2: the environment's protocol) ---------
+    def update_geometry(
+        self,
+        distances: Iterable[Sequence[object]] = (),
+        positions: Mapping[str, object] | None = None,
+    ) -> None:
+        """Apply pair distances ([a, b, d|None]) and positions; all or nothing."""
+        checked_distances = [self._check_distance_row(row) for row in distances]
+        checked_positions = [
+            (
+                check_name(name, "positions", self.max_name_length),
+                check_position(p, f"positions.{name}"),
+            )
+            for name, p in (positions or {}).items()
+        ]
+        for a, b, d in checked_distances:
+            self.geometry.set_distance(a, b, d)
+        for name, position in checked_positions:
+            self.geometry.set_position(name, position)
+
+    def _check_distance_row(self, row: Sequence[object]) -> tuple[str, str, float | None]:
+        if not isinstance(row, list | tuple) or len(row) != 3:
+            raise InvalidArgumentError("distances", f"each row must be [a, b, d], not {row!r}")
+        a = check_name(row[0], "distances", self.max_name_length)
+        b = check_name(row[1], "distances", self.max_name_length)
+        return a, b, check_distance(row[2], f"distances[{a}, {b}]")
+
+    def advance(self, tick: int) -> list[str]:
+        """Move the clock to ``tick`` (strictly increasing); return robots with copies due."""
+        check_tick(tick)
+        if tick <= self.tick:
+            raise TickNotIncreasingError(tick, self.tick)
+        self.tick = tick
+        return self.due_robots()
+
+    def due_robots(self) -> list[str]:
+        """Connected robots with at least one copy due at the current tick."""
+        return [n for n in sorted(self._connected) if self._robots[n].queue.has_due(self.tick)]
+
+    # --- sending (SRS 3.2.3-3.2.16, OCL sendMessage) ---------------------------------
+    def send(self, sender: str, kind: Kind, to: str, content: object) -> SendResult:
+        """Send one message and fan it out into the receivers' queues.
+
+        Sender side, in order: system link, send link, capability, and for p2p an
+        unknown or self receiver.  Then per candidate: receive link, capability,
+        range, loss draw, queue bound.  Parameters are fixed at send time:
+        range = system + robot range, delay = system + pair delay,
+        probability = average of the set ones of system and pair (User Manual 4.2).
+        """
+        record = self._record(sender)
+        message = Message(sender, kind, to, content, record.next_seq, self.tick)
+        record.next_seq += 1
+        self.stats.accepted += 1
+        result = SendResult(message.seq)
+        reason = self._sender_check(record, kind, to)
+        if reason is not None:
+            self.stats.rejected[reason] += 1
+            result.rejected = reason
+            return result
+        self.stats.fanned_out += 1
+        record.sent += 1
+        self._fan_out(record, message, result)
+        return result
+
+    def _sender_check(self, record: RobotRecord, kind: Kind, to: str) -> Reason | None:
+        if not self.system.link_enabled:
+            return Reason.SYSTEM_LINK_DOWN
+        if not record.send_link:
+            return Reason.SEND_LINK_DOWN
+        if not record.can(kind.capability):
+            return Reason.NO_CAPABILITY
+        if kind is Kind.P2P and to not in self._robots:
+            return Reason.UNKNOWN_RECEIVER
+        if kind is Kind.P2P and to == record.name:
+            return Reason.SELF_ADDRESS
+        return None
+
+    def effective_range(self, sender: RobotRecord) -> float | None:
+        """Sum of the set ones of system range and the sender's range; None if neither."""
+        parts = [r for r in (self.system.range, sender.range) if r is not None]
+        return sum(parts) if parts else None
+
+    def effective_delay(self, sender: str, receiver: str) -> int:
+        """System delay plus the pair's delay (unset = 0)."""
+        pair = self._pairs.get(pair_key(sender, receiver))
+        return self.system.delay + (pair.delay or 0 if pair is not None else 0)
+
+    def effective_probability(self, sender: str, receiver: str) -> float:
+        """Average of the set ones of system and pair probability; 100 when neither."""
+        pair = self._pairs.get(pair_key(sender, receiver))
+        parts = [
+            p
+            for p in (self.system.delivery_prob, pair.delivery_prob if pair is not None else None)
+            if p is not None
+        ]
+        return sum(parts) / len(parts) if parts else 100.0
+
+    def _fan_out(self, record: RobotRecord, message: Message, result: SendResult) -> None:
+        range_limit = self.effective_range(record)
+        candidates, skipped = self._candidates(record, message, range_limit)
+        self.stats.created += skipped
+        self._count_drop(result, Reason.OUT_OF_RANGE, skipped)
+        for receiver in candidates:
+            self.stats.created += 1
+            reason = self._offer(message, self._robots[receiver], range_limit)
+            if reason is not None:
+                self._count_drop(result, reason)
+            else:
+                result.queued.append(receiver)
+                if self._robots[receiver].queue.has_due(self.tick) and receiver in self._connected:
+                    result.due_now.append(receiver)
+
+    def _candidates(
+        self, record: RobotRecord, message: Message, range_limit: float | None
+    ) -> tuple[Iterable[str], int]:
+        """Receivers to examine, and how many others are out of range without a look."""
+        if message.kind is Kind.P2P:
+            return [message.to], 0
+        if message.kind is Kind.MULTICAST:
+            return [n for n in sorted(self._groups.get(message.to, ())) if n != record.name], 0
+        others = len(self._robots) - 1
+        if range_limit is None or others < INDEX_THRESHOLD:
+            return [n for n in self._robots if n != record.name], 0
+        # Everyone who is unable to receive is examined so their reason is the same as a
+        # full scan's; of the able ones only those the index puts near can be in range.
+        near = {n for n in self.geometry.near(record.name, range_limit) if n in self._robots}
+        examined = (near | self._unable[Kind.BROADCAST]) - {record.name}
+        return examined, others - len(examined)
+
+    def _offer(
+        self, message: Message, receiver: RobotRecord, range_limit: float | None
+    ) -> Reason | None:
+        """Copy checks at send time; queue the copy or say why it is dropped."""
+        if not receiver.receive_link:
+            return Reason.RECEIVE_LINK_DOWN
+        if not receiver.can(message.kind.capability):
+            return Reason.NO_CAPABILITY
+        if range_limit is not None:
+            distance = self.geometry.distance(message.sender, receiver.name)
+            if distance is None or distance > range_limit:
+                return Reason.OUT_OF_RANGE
+        probability = self.effective_probability(message.sender, receiver.name)
+        if (
+            probability < 100
+            and loss_draw(self._key, message.sender, message.seq, receiver.name) >= probability
+        ):
+            return Reason.LOST
+        if len(receiver.queue) >= self.queue_limit:
+            return Reason.QUEUE_FULL
+        received_tick = message.sent_tick + self.effective_delay(message.sender, receiver.name)
+        self._arrival += 1
+        receiver.queue.push(Copy(message, receiver.name, received_tick), self._arrival)
+        self.stats.pending += 1
+        return None
+
+    def _count_drop(self, result: SendResult, reason: Reason, count: int = 1) -> None:
+        if count:
+            self.stats.drop(reason, count)
+            result.dropped[reason] = result.dropped.get(reason, 0) + count
+
+    # --- delivery (OCL getMessage) -------------------------------------------------
+    def take_due(self, name: str, limit: int | None = None) -> list[Copy]:
+        """Hand out a connected robot's copies with received_tick <= the current tick."""
+        record = self._record(name)
+        if not record.connected:
+            return []
+        copies = record.queue.pop_due(self.tick, limit)
+        self.stats.delivered += len(copies)
+        self.stats.pending -= len(copies)
+        record.received += len(copies)
+        return copies
+
+    def drop_due(self, name: str, reason: Reason) -> int:
+        """Drop a robot's copies that are due now (e.g. ``slow_consumer``); return how many."""
+        record = self._record(name)
+        dropped = len(record.queue.pop_due(self.tick))
+        self.stats.drop(reason, dropped, was_pending=True)
+        return dropped
+
+    def snapshot_stats(self) -> dict[str, object]:
+        """The stats operation: tick, robot counts, messages and copies counters."""
+        return {
+            "tick": self.tick,
+            "robots": len(self._robots),
+            "connected": len(self._connected),
+            "messages": self.stats.messages_snapshot(),
+            "copies": self.stats.copies_snapshot(),
+        }
+
+    def records(self) -> Iterable[RobotRecord]:
+        """Every robot record (read-only use: invariant checks and reports)."""
+        return self._robots.values()
+
+    def groups(self) -> Mapping[str, set[str]]:
+        """Group name to members (read-only use)."""
+        return self._groups
+
+
+__all__ = ["BROADCAST_ADDRESS", "CommSystem"]

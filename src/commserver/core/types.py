@@ -1,0 +1,109 @@
+"""Value types of the communication model: kinds, capability bits, drop reasons, copies."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntFlag, StrEnum
+
+
+class Capability(IntFlag):
+    """A robot's ``comm_type`` bit mask; the seed's 1, 2 and 3 keep their meaning."""
+
+    BROADCAST = 1
+    P2P = 2
+    MULTICAST = 4
+
+
+ALL_CAPABILITIES = Capability.BROADCAST | Capability.P2P | Capability.MULTICAST
+
+
+class Kind(StrEnum):
+    """How a message is addressed."""
+
+    P2P = "p2p"
+    BROADCAST = "broadcast"
+    MULTICAST = "multicast"
+
+    @property
+    def capability(self) -> Capability:
+        """The capability bit a robot needs to send or receive this kind."""
+        return _CAPABILITY_OF[self]
+
+
+_CAPABILITY_OF = {
+    Kind.P2P: Capability.P2P,
+    Kind.BROADCAST: Capability.BROADCAST,
+    Kind.MULTICAST: Capability.MULTICAST,
+}
+
+BROADCAST_ADDRESS = "broadcast"
+
+
+class Reason(StrEnum):
+    """Why a message was rejected (sender side) or a copy dropped (copy side)."""
+
+    # sender side, checked in this order (SRS 3.2.5-3.2.17, sendMessage precond_5..8)
+    SYSTEM_LINK_DOWN = "system_link_down"
+    SEND_LINK_DOWN = "send_link_down"
+    NO_CAPABILITY = "no_capability"
+    UNKNOWN_RECEIVER = "unknown_receiver"
+    SELF_ADDRESS = "self_address"
+    # copy side
+    RECEIVE_LINK_DOWN = "receive_link_down"
+    OUT_OF_RANGE = "out_of_range"
+    LOST = "lost"
+    QUEUE_FULL = "queue_full"
+    REMOVED = "removed"
+    SLOW_CONSUMER = "slow_consumer"
+
+
+@dataclass(slots=True, frozen=True)
+class Message:
+    """One message as a robot sent it; ``to`` is a robot name, ``broadcast`` or a group."""
+
+    sender: str
+    kind: Kind
+    to: str
+    content: object
+    seq: int
+    sent_tick: int
+
+
+@dataclass(slots=True, frozen=True)
+class Copy:
+    """One receiver's copy of a message, waiting in that receiver's queue."""
+
+    message: Message
+    receiver: str
+    received_tick: int
+
+    @property
+    def sender(self) -> str:
+        """The sending robot's name."""
+        return self.message.sender
+
+    @property
+    def kind(self) -> Kind:
+        """The message's kind."""
+        return self.message.kind
+
+    @property
+    def sent_tick(self) -> int:
+        """The tick at which the message was sent (sendMessage postcond_1)."""
+        return self.message.sent_tick
+
+
+@dataclass(slots=True)
+class SendResult:
+    """What ``CommSystem.send`` did with one message."""
+
+    seq: int
+    rejected: Reason | None = None
+    queued: list[str] = field(default_factory=list)
+    due_now: list[str] = field(default_factory=list)
+    dropped: dict[Reason, int] = field(default_factory=dict)
+
+    @property
+    def accepted(self) -> bool:
+        """True when the message passed the sender-side checks and was fanned out."""
+        return self.rejected is None
