@@ -99,13 +99,9 @@ class ControlOps(ModelState):
     def _set_capability(self, name: str, kind: Kind, enabled: bool) -> None:
         record = self._record(name)
         bit = kind.capability
-        record.comm_type = record.comm_type | bit if enabled else record.comm_type & ~bit
-        self._refresh_unable(record)
-        if not enabled:
-            # Neither sending nor receiving this kind survives (OCL *Ability1 and *Ability2).
-            self._purge(
-                lambda c: c.kind is kind and name in (c.sender, c.receiver), Reason.NO_CAPABILITY
-            )
+        self._change_capabilities(
+            record, record.comm_type | bit if enabled else record.comm_type & ~bit
+        )
 
     def set_robot_range(self, name: str, range: float | None) -> None:
         """Set a robot's own range, None for unlimited (SRS 3.2.19, T-019)."""
@@ -155,9 +151,13 @@ class ControlOps(ModelState):
         return self._record(name).snapshot()
 
     def remove_robot(self, name: str) -> None:
-        """Forget a robot: its pending copies are dropped with reason ``removed``."""
+        """Forget a robot: copies it holds or sent that are in flight go, as ``removed``.
+
+        Its sent copies go too, so that a new robot registered under the same name
+        never inherits copies its capabilities would forbid (OCL *Ability1, sendAbility).
+        """
         record = self._record(name)
-        self._purge_queue(record, Reason.REMOVED)
+        self._purge(lambda c: name in (c.sender, c.receiver), Reason.REMOVED)
         for group in list(record.groups):
             self._leave(record, group)
         for names in self._unable.values():

@@ -8,7 +8,7 @@ from commserver.core.draw import seed_key
 from commserver.core.geometry import Geometry
 from commserver.core.records import PairParams, RobotRecord, SystemParams
 from commserver.core.stats import Stats
-from commserver.core.types import Copy, Kind, Reason
+from commserver.core.types import Capability, Copy, Kind, Reason
 from commserver.core.validate import DEFAULT_MAX_NAME_LENGTH
 from commserver.exceptions import UnknownRobotError
 
@@ -62,6 +62,23 @@ class ModelState:
                 names.discard(record.name)
             else:
                 names.add(record.name)
+
+    def _change_capabilities(self, record: RobotRecord, comm_type: Capability) -> None:
+        """Set a robot's capabilities; copies of a kind it lost, sent or held, go.
+
+        Neither sending nor receiving a kind survives losing it (OCL BroadcastAbility1/2,
+        P2PAbility1/2, and their multicast twins).
+        """
+        lost = [
+            kind for kind in Kind if record.can(kind.capability) and not comm_type & kind.capability
+        ]
+        record.comm_type = comm_type
+        self._refresh_unable(record)
+        if lost:
+            name = record.name
+            self._purge(
+                lambda c: c.kind in lost and name in (c.sender, c.receiver), Reason.NO_CAPABILITY
+            )
 
     def _purge(self, predicate: Callable[[Copy], bool], reason: Reason) -> int:
         """Drop every pending copy the predicate selects, counted under ``reason``.

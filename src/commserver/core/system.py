@@ -52,10 +52,9 @@ class CommSystem(ControlOps):
                     f"the server holds {self.max_robots} robots already", code="server_full"
                 )
             record = self._robots[name] = RobotRecord(name, capability)
-        record.comm_type = capability
+        self._change_capabilities(record, capability)
         record.connected = True
         self._connected.add(name)
-        self._refresh_unable(record)
         return record.next_seq > 0 or len(record.queue) > 0 or record.received > 0
 
     def disconnect(self, name: str) -> None:
