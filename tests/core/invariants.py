@@ -36,8 +36,10 @@ def _copy_violations(system: CommSystem, by_name: dict, owner: str, c) -> list[s
         found.append(f"sendToYourself: {owner} holds its own message")
     right_to = {Kind.P2P: owner, Kind.BROADCAST: BROADCAST_ADDRESS}.get(c.kind)
     in_group = c.kind is Kind.MULTICAST and c.receiver == owner
-    if c.receiver != owner or (right_to is not None and c.message.to != right_to) or (
-        c.kind is Kind.MULTICAST and not in_group
+    if (
+        c.receiver != owner
+        or (right_to is not None and c.message.to != right_to)
+        or (c.kind is Kind.MULTICAST and not in_group)
     ):
         found.append(f"rightQueue: {owner} holds a copy addressed to {c.message.to}")
     if not by_name[owner].can(c.kind.capability):
@@ -53,7 +55,8 @@ def identities(system: CommSystem) -> tuple[bool, dict[str, object]]:
     """Both accounting identities, recomputed from the stats snapshot and the queues."""
     snap = system.snapshot_stats()
     m, c = snap["messages"], snap["copies"]
-    assert isinstance(m, dict) and isinstance(c, dict)
+    assert isinstance(m, dict)
+    assert isinstance(c, dict)
     pending_in_queues = sum(len(r.queue) for r in system.records())
     ok = (
         m["accepted"] == m["fanned_out"] + sum(m["rejected"].values())

@@ -23,9 +23,16 @@ PROB = st.one_of(st.none(), st.integers(0, 100), st.floats(0, 100))
 RANGE = st.one_of(st.none(), st.floats(0, 30))
 DELAY = st.integers(0, 4)
 ROBOT_OPS = [
-    "startup_send_link", "shutdown_send_link", "startup_receive_link", "shutdown_receive_link",
-    "enable_broadcast", "disable_broadcast", "enable_p2p", "disable_p2p",
-    "enable_multicast", "disable_multicast",
+    "startup_send_link",
+    "shutdown_send_link",
+    "startup_receive_link",
+    "shutdown_receive_link",
+    "enable_broadcast",
+    "disable_broadcast",
+    "enable_p2p",
+    "disable_p2p",
+    "enable_multicast",
+    "disable_multicast",
 ]
 
 
@@ -95,14 +102,20 @@ class CommModel(RuleBasedStateMachine):
         self.attempt(self.system.set_range, range_)
 
     @rule(a=NAMES, b=NAMES, delay=st.one_of(st.none(), DELAY), prob=PROB, range_=RANGE)
-    def pair_params(self, a: str, b: str, delay: int | None, prob: float | None,
-                    range_: float | None) -> None:
+    def pair_params(
+        self, a: str, b: str, delay: int | None, prob: float | None, range_: float | None
+    ) -> None:
         self.attempt(self.system.set_robot_delay, a, b, delay)
         self.attempt(self.system.set_robot_delivery_prob, a, b, prob)
         self.attempt(self.system.set_robot_range, a, range_)
 
-    @rule(a=NAMES, b=NAMES, d=st.one_of(st.none(), st.floats(0, 40)),
-          x=st.floats(-20, 20), y=st.floats(-20, 20))
+    @rule(
+        a=NAMES,
+        b=NAMES,
+        d=st.one_of(st.none(), st.floats(0, 40)),
+        x=st.floats(-20, 20),
+        y=st.floats(-20, 20),
+    )
     def geometry(self, a: str, b: str, d: float | None, x: float, y: float) -> None:
         self.attempt(self.system.update_geometry, [[a, b, d]], {a: [x, y]})
 
@@ -129,7 +142,9 @@ class CommModel(RuleBasedStateMachine):
 
 
 CommModel.TestCase.settings = settings(
-    max_examples=200, stateful_step_count=50, deadline=None,
+    max_examples=200,
+    stateful_step_count=50,
+    deadline=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
 TestCommModel = CommModel.TestCase

@@ -30,7 +30,9 @@ def robots(system: CommSystem, *names: str, comm_type: int = BOTH) -> None:
 @pytest.mark.parametrize(
     ("comm_type", "broadcast", "p2p"), [(1, True, False), (2, False, True), (3, True, True)]
 )
-def test_t001_register_robot(system: CommSystem, comm_type: int, broadcast: bool, p2p: bool) -> None:
+def test_t001_register_robot(
+    system: CommSystem, comm_type: int, broadcast: bool, p2p: bool
+) -> None:
     system.register("robotA", comm_type)
     record = system.get_robot("robotA")
     assert (record["name"], system.list_robots()) == ("robotA", ["robotA"])
@@ -165,7 +167,10 @@ def test_t019_set_robot_range(system: CommSystem) -> None:
 def test_t020_set_robot_delay_applies_both_ways(system: CommSystem) -> None:
     robots(system, "robot1", "robot2")
     system.set_robot_delay("robot1", "robot2", 4)
-    assert (system.get_robot_delay("robot1", "robot2"), system.get_robot_delay("robot2", "robot1")) == (4, 4)
+    assert (
+        system.get_robot_delay("robot1", "robot2"),
+        system.get_robot_delay("robot2", "robot1"),
+    ) == (4, 4)
 
 
 def test_t021_set_robot_delivery_probability_applies_both_ways(system: CommSystem) -> None:

@@ -46,6 +46,7 @@ class CommSystem(ControlOps):
         record = self._robots.get(name)
         if record is not None and record.connected:
             raise NameInUseError(name)
+        resumed = record is not None
         if record is None:
             if self.max_robots is not None and len(self._robots) >= self.max_robots:
                 raise LimitExceededError(
@@ -55,7 +56,7 @@ class CommSystem(ControlOps):
         self._change_capabilities(record, capability)
         record.connected = True
         self._connected.add(name)
-        return record.next_seq > 0 or len(record.queue) > 0 or record.received > 0
+        return resumed
 
     def disconnect(self, name: str) -> None:
         """Mark a robot's connection gone; its record and queue stay for a resume."""
