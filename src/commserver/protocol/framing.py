@@ -1,0 +1,80 @@
+"""Length-prefixed framing, sans I/O: a 4-byte big-endian length N, then N bytes.
+
+``FrameDecoder.receive_data()`` takes bytes as they arrive; ``frames_received()``
+returns the complete payloads.  A length outside 1..max_frame_bytes is refused as
+soon as its 4-byte header is read, before any of its body is buffered.
+"""
+
+from __future__ import annotations
+
+import struct
+
+from commserver.exceptions import ProtocolError
+
+HEADER = struct.Struct(">I")
+DEFAULT_MAX_FRAME_BYTES = 1 << 20
+
+
+def encode_frame(payload: bytes) -> bytes:
+    """Prefix a payload with its length."""
+    return HEADER.pack(len(payload)) + payload
+
+
+class FrameDecoder:
+    """Incremental decoder; after a ProtocolError it refuses all further data."""
+
+    def __init__(self, max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES) -> None:
+        self.max_frame_bytes = max_frame_bytes
+        self._buffer = bytearray()
+        self._frames: list[bytes] = []
+        self._need: int | None = None  # body length once the header is read
+        self._failed: ProtocolError | None = None
+
+    def receive_data(self, data: bytes) -> None:
+        """Feed bytes; raises ProtocolError (fatal) on a bad or oversize length."""
+        if self._failed is not None:
+            raise self._failed
+        self._buffer += data
+        try:
+            self._parse()
+        except ProtocolError as exc:
+            self._failed = exc
+            self._buffer.clear()
+            raise
+
+    def frames_received(self) -> list[bytes]:
+        """The complete payloads decoded since the last call."""
+        frames, self._frames = self._frames, []
+        return frames
+
+    @property
+    def buffered(self) -> int:
+        """How many bytes of an incomplete frame are held (0 between frames)."""
+        return len(self._buffer)
+
+    def _parse(self) -> None:
+        buffer = self._buffer
+        offset = 0
+        while True:
+            if self._need is None:
+                if len(buffer) - offset < HEADER.size:
+                    break
+                (length,) = HEADER.unpack_from(buffer, offset)
+                self._check_length(length)
+                offset += HEADER.size
+                self._need = length
+            if len(buffer) - offset < self._need:
+                break
+            self._frames.append(bytes(buffer[offset : offset + self._need]))
+            offset += self._need
+            self._need = None
+        del buffer[:offset]
+
+    def _check_length(self, length: int) -> None:
+        if length == 0:
+            raise ProtocolError("frame length 0: a frame holds one msgpack map", code="bad_frame")
+        if length > self.max_frame_bytes:
+            raise ProtocolError(
+                f"frame of {length} bytes exceeds the limit of {self.max_frame_bytes} bytes",
+                code="frame_too_large",
+            )

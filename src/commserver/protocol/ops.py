@@ -1,0 +1,154 @@
+"""The control panel's operations: op names and args to CommSystem calls, sans I/O.
+
+Op names are the seed's CommunicationsSystem methods in snake_case.  Each op declares
+its arguments in order; a missing or unexpected one raises InvalidArgumentError naming
+it, and the core checks each value and names it too.  A range of -1 or null means
+unlimited; a probability of null unsets it.  Setters answer with the state they set.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from commserver.core import CommSystem
+from commserver.exceptions import CommServerError, InvalidArgumentError
+
+
+class UnknownOpError(CommServerError):
+    """The op name is not one of the control panel's operations."""
+
+    code = "unknown_op"
+
+    def __init__(self, op: str) -> None:
+        super().__init__(f"unknown op {op!r}; list_ops() names every op")
+
+
+def _string(argument: str, value: object) -> str:
+    if not isinstance(value, str):
+        raise InvalidArgumentError(argument, f"must be a string, not {value!r}")
+    return value
+
+
+def _range(argument: str, value: object) -> object:
+    # The seed's -1 means "no range limit"; the core checks everything else.
+    if not isinstance(value, bool) and isinstance(value, int | float) and value == -1:
+        return None
+    return value
+
+
+def _value(argument: str, value: object) -> object:
+    return value  # checked by the core, which names the argument
+
+
+@dataclass(frozen=True, slots=True)
+class Op:
+    """One operation: its arguments in call order, and what it does with them."""
+
+    args: tuple[tuple[str, Callable[[str, object], object]], ...]
+    run: Callable[..., object]
+    doc: str
+
+
+NAME = (("name", _string),)
+PAIR = (("robot1", _string), ("robot2", _string))
+GROUP = (("group", _string), ("name", _string))
+
+
+def _robot(method: str, doc: str, *extra: tuple[str, Callable[[str, object], object]]) -> Op:
+    def run(system: CommSystem, name: str, *values: object) -> object:
+        getattr(system, method)(name, *values)
+        return system.get_robot(name)
+
+    return Op((*NAME, *extra), run, doc)
+
+
+def _system(method: str, doc: str, *args: tuple[str, Callable[[str, object], object]]) -> Op:
+    def run(system: CommSystem, *values: object) -> object:
+        getattr(system, method)(*values)
+        return system.get_system()
+
+    return Op(args, run, doc)
+
+
+def _pair(method: str, arg: str, doc: str) -> Op:
+    def run(system: CommSystem, robot1: str, robot2: str, value: object) -> object:
+        getattr(system, method)(robot1, robot2, value)
+        return pair_view(system, robot1, robot2)
+
+    return Op((*PAIR, (arg, _value)), run, doc)
+
+
+def pair_view(system: CommSystem, robot1: str, robot2: str) -> dict[str, object]:
+    """Both pair parameters of a robot pair."""
+    return {
+        "robot1": robot1,
+        "robot2": robot2,
+        "delay": system.get_robot_delay(robot1, robot2),
+        "delivery_prob": system.get_robot_delivery_prob(robot1, robot2),
+    }
+
+
+OPS: dict[str, Op] = {
+    "startup_all_links": _system("startup_all_links", "enable the system link"),
+    "shutdown_all_links": _system("shutdown_all_links", "disable the system link"),
+    "set_range": _system("set_range", "system range (-1/null = unlimited)", ("range", _range)),
+    "set_delay": _system("set_delay", "system delay in ticks", ("delay", _value)),
+    "set_delivery_prob": _system(
+        "set_delivery_prob", "system delivery probability 0-100 (null unsets)", ("prob", _value)
+    ),
+    "get_system": Op((), lambda s: s.get_system(), "system parameters and tick"),
+    "startup_send_link": _robot("startup_send_link", "enable a robot's send link"),
+    "shutdown_send_link": _robot("shutdown_send_link", "disable a robot's send link"),
+    "startup_receive_link": _robot("startup_receive_link", "enable a robot's receive link"),
+    "shutdown_receive_link": _robot("shutdown_receive_link", "disable a robot's receive link"),
+    "enable_broadcast": _robot("enable_broadcast", "give a robot broadcast"),
+    "disable_broadcast": _robot("disable_broadcast", "take broadcast away"),
+    "enable_p2p": _robot("enable_p2p", "give a robot point-to-point"),
+    "disable_p2p": _robot("disable_p2p", "take point-to-point away"),
+    "enable_multicast": _robot("enable_multicast", "give a robot multicast"),
+    "disable_multicast": _robot("disable_multicast", "take multicast away"),
+    "set_robot_range": _robot(
+        "set_robot_range", "a robot's own range (-1/null = unlimited)", ("range", _range)
+    ),
+    "get_robot": Op(NAME, lambda s, name: s.get_robot(name), "a robot's full record"),
+    "is_robot_exist": Op(NAME, lambda s, name: s.is_robot_exist(name), "is it registered"),
+    "list_robots": Op((), lambda s: s.list_robots(), "every registered robot"),
+    "remove_robot": Op(NAME, lambda s, name: s.remove_robot(name), "forget a robot"),
+    "set_robot_delay": _pair("set_robot_delay", "delay", "pair delay (null unsets)"),
+    "get_robot_delay": Op(PAIR, lambda s, a, b: s.get_robot_delay(a, b), "pair delay"),
+    "set_robot_delivery_prob": _pair(
+        "set_robot_delivery_prob", "prob", "pair delivery probability (null unsets)"
+    ),
+    "get_robot_delivery_prob": Op(
+        PAIR, lambda s, a, b: s.get_robot_delivery_prob(a, b), "pair delivery probability"
+    ),
+    "list_groups": Op((), lambda s: s.list_groups(), "every group and its members"),
+    "add_to_group": Op(GROUP, lambda s, g, n: s.add_to_group(g, n), "add a member"),
+    "remove_from_group": Op(GROUP, lambda s, g, n: s.remove_from_group(g, n), "remove one"),
+    "stats": Op((), lambda s: s.snapshot_stats(), "accounting counters"),
+}
+OPS["list_ops"] = Op((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
+
+
+def op_signature(name: str) -> str:
+    """``name(arg, ...) - doc`` for one op."""
+    op = OPS[name]
+    return f"{name}({', '.join(arg for arg, _ in op.args)}) - {op.doc}"
+
+
+def run_op(system: CommSystem, op: str, args: Mapping[str, Any]) -> object:
+    """Check the args of ``op`` and run it; raises UnknownOpError or a ModelError."""
+    spec = OPS.get(op)
+    if spec is None:
+        raise UnknownOpError(op)
+    expected = [arg for arg, _ in spec.args]
+    unexpected = sorted(set(args) - set(expected))
+    if unexpected:
+        raise InvalidArgumentError(unexpected[0], f"{op} takes no argument {unexpected[0]!r}")
+    missing = [arg for arg in expected if arg not in args]
+    if missing:
+        raise InvalidArgumentError(missing[0], f"{op} needs the argument {missing[0]!r}")
+    values = [convert(arg, args[arg]) for arg, convert in spec.args]
+    return spec.run(system, *values)

@@ -1,0 +1,107 @@
+"""Frames of the robot endpoint (default port 7100)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, StrictBool, StrictInt, TypeAdapter, model_validator
+
+from commserver.protocol.common import Error, Frame, Text
+
+
+class Hello(Frame):
+    """Robot -> server, first frame: register (or resume) ``name``."""
+
+    type: Literal["hello"] = "hello"
+    name: Text
+    comm_type: StrictInt
+    token: Text | None = None
+    step_markers: StrictBool = False
+
+
+class Send(Frame):
+    """Robot -> server: a message to ``to`` (a robot or ``broadcast``) or to ``group``."""
+
+    type: Literal["send"] = "send"
+    to: Text | None = None
+    group: Text | None = None
+    content: Any = None
+
+    @model_validator(mode="after")
+    def _one_address(self) -> Send:
+        if (self.to is None) == (self.group is None):
+            raise ValueError("give exactly one of 'to' (a robot or 'broadcast') and 'group'")
+        return self
+
+
+class Join(Frame):
+    """Robot -> server: join a multicast group."""
+
+    type: Literal["join"] = "join"
+    group: Text
+
+
+class Leave(Frame):
+    """Robot -> server: leave a multicast group."""
+
+    type: Literal["leave"] = "leave"
+    group: Text
+
+
+class Bye(Frame):
+    """Robot -> server: close the connection cleanly."""
+
+    type: Literal["bye"] = "bye"
+
+
+class Welcome(Frame):
+    """Server -> robot: registered; ``tick`` is the current tick."""
+
+    type: Literal["welcome"] = "welcome"
+    name: str
+    comm_type: StrictInt
+    tick: StrictInt
+    resumed: StrictBool = False
+
+
+class Deliver(Frame):
+    """Server -> robot: one delivered copy."""
+
+    type: Literal["deliver"] = "deliver"
+    kind: Literal["p2p", "broadcast", "multicast"]
+    from_: str = Field(alias="from")
+    to: str
+    content: Any = None
+    sent_tick: StrictInt
+    received_tick: StrictInt
+
+
+class Tick(Frame):
+    """Server -> robot (with step_markers): every delivery due at ``tick`` came before."""
+
+    type: Literal["tick"] = "tick"
+    tick: StrictInt
+
+
+class Joined(Frame):
+    """Server -> robot: the join took effect."""
+
+    type: Literal["joined"] = "joined"
+    group: str
+
+
+class Left(Frame):
+    """Server -> robot: the leave took effect."""
+
+    type: Literal["left"] = "left"
+    group: str
+
+
+ClientFrame = Annotated[Hello | Send | Join | Leave | Bye, Field(discriminator="type")]
+ServerFrame = Annotated[
+    Welcome | Deliver | Tick | Joined | Left | Error, Field(discriminator="type")
+]
+CLIENT_FRAMES: TypeAdapter[Hello | Send | Join | Leave | Bye] = TypeAdapter(ClientFrame)
+SERVER_FRAMES: TypeAdapter[Welcome | Deliver | Tick | Joined | Left | Error] = TypeAdapter(
+    ServerFrame
+)
