@@ -44,6 +44,13 @@ class DeliveryQueue:
         """How many copies are due at ``tick``."""
         return bisect.bisect_right(self._entries, tick, key=lambda e: e[0])
 
+    def peek_due(self, tick: int, limit: int | None = None) -> list[Copy]:
+        """The copies due at ``tick``, at most ``limit``, left in the queue."""
+        count = self.count_due(tick)
+        if limit is not None:
+            count = min(count, limit)
+        return [entry[2] for entry in self._entries[:count]]
+
     def pop_due(self, tick: int, limit: int | None = None) -> list[Copy]:
         """Remove and return the copies due at ``tick``, at most ``limit`` of them."""
         count = self.count_due(tick)

@@ -239,6 +239,15 @@ class CommSystem(ControlOps):
         record.received += len(copies)
         return copies
 
+    def peek_due(self, name: str, limit: int | None = None) -> list[Copy]:
+        """The copies ``take_due`` would hand out, without handing them out."""
+        record = self._record(name)
+        return record.queue.peek_due(self.tick, limit) if record.connected else []
+
+    def has_due(self, name: str) -> bool:
+        """True when a robot has a copy due at the current tick."""
+        return self._record(name).queue.has_due(self.tick)
+
     def drop_due(self, name: str, reason: Reason) -> int:
         """Drop a robot's copies that are due now (e.g. ``slow_consumer``); return how many."""
         record = self._record(name)

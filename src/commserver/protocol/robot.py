@@ -48,6 +48,20 @@ class Leave(Frame):
     group: Text
 
 
+class Ping(Frame):
+    """Robot -> server: answered by a pong once every earlier frame was handled."""
+
+    type: Literal["ping"] = "ping"
+    id: StrictInt | Text | None = None
+
+
+class Pong(Frame):
+    """Server -> robot: the answer to a ping, with its id."""
+
+    type: Literal["pong"] = "pong"
+    id: StrictInt | str | None = None
+
+
 class Bye(Frame):
     """Robot -> server: close the connection cleanly."""
 
@@ -97,11 +111,11 @@ class Left(Frame):
     group: str
 
 
-ClientFrame = Annotated[Hello | Send | Join | Leave | Bye, Field(discriminator="type")]
+ClientFrame = Annotated[Hello | Send | Join | Leave | Ping | Bye, Field(discriminator="type")]
 ServerFrame = Annotated[
-    Welcome | Deliver | Tick | Joined | Left | Error, Field(discriminator="type")
+    Welcome | Deliver | Tick | Joined | Left | Pong | Error, Field(discriminator="type")
 ]
-CLIENT_FRAMES: TypeAdapter[Hello | Send | Join | Leave | Bye] = TypeAdapter(ClientFrame)
-SERVER_FRAMES: TypeAdapter[Welcome | Deliver | Tick | Joined | Left | Error] = TypeAdapter(
+CLIENT_FRAMES: TypeAdapter[Hello | Send | Join | Leave | Ping | Bye] = TypeAdapter(ClientFrame)
+SERVER_FRAMES: TypeAdapter[Welcome | Deliver | Tick | Joined | Left | Pong | Error] = TypeAdapter(
     ServerFrame
 )

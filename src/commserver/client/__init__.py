@@ -1,0 +1,8 @@
+"""Async clients for the three endpoints; failures raise ServerReplyError with its code."""
+
+from commserver.client.control import ControlClient
+from commserver.client.environment import EnvironmentClient
+from commserver.client.robot import RobotClient
+from commserver.exceptions import ServerReplyError
+
+__all__ = ["ControlClient", "EnvironmentClient", "RobotClient", "ServerReplyError"]

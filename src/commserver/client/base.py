@@ -1,0 +1,104 @@
+"""What every client shares: connect, hello, a reader task, frames in and out."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from typing import Any, Self
+
+from pydantic import TypeAdapter
+
+from commserver.exceptions import ProtocolError, ServerReplyError
+from commserver.protocol.codec import pack, unpack, validate
+from commserver.protocol.common import Error
+from commserver.protocol.framing import DEFAULT_MAX_FRAME_BYTES, FrameDecoder, encode_frame
+
+CLOSED = ServerReplyError("connection_closed", "the server closed the connection")
+
+
+class BaseClient:
+    """An async context manager around one connection to one endpoint."""
+
+    server_frames: TypeAdapter[Any]
+    default_port: int
+
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int | None = None,
+        *,
+        token: str | None = None,
+        max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES,
+    ) -> None:
+        self.host = host
+        self.port = self.default_port if port is None else port
+        self.token = token
+        self._decoder = FrameDecoder(max_frame_bytes)
+        self._replies: asyncio.Queue[Any] = asyncio.Queue()
+        self._reader_task: asyncio.Task[None] | None = None
+        self._writer: asyncio.StreamWriter | None = None
+        self.welcome: Any = None
+
+    def hello(self) -> dict[str, Any]:
+        """The hello frame of this endpoint."""
+        return {"type": "hello", "token": self.token}
+
+    async def connect(self) -> Self:
+        """Open the connection and complete the handshake (raises ServerReplyError)."""
+        reader, self._writer = await asyncio.open_connection(self.host, self.port)
+        self._reader_task = asyncio.create_task(self._read_loop(reader))
+        await self.send_frame(self.hello())
+        self.welcome = await self.reply()
+        return self
+
+    async def close(self) -> None:
+        """Close the connection (idempotent)."""
+        if self._writer is not None:
+            self._writer.close()
+            with contextlib.suppress(ConnectionError, OSError):
+                await self._writer.wait_closed()
+        if self._reader_task is not None:
+            self._reader_task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._reader_task
+
+    async def __aenter__(self) -> Self:
+        return await self.connect()
+
+    async def __aexit__(self, *exc_info: object) -> None:
+        await self.close()
+
+    async def send_frame(self, frame: dict[str, Any]) -> None:
+        """Write one frame and wait for the transport to take it."""
+        if self._writer is None:
+            raise CLOSED
+        self._writer.write(encode_frame(pack(frame)))
+        await self._writer.drain()
+
+    async def reply(self) -> Any:
+        """The next reply frame; an error frame is raised as ServerReplyError."""
+        frame = await self._replies.get()
+        if isinstance(frame, ServerReplyError):
+            raise frame
+        if isinstance(frame, Error):
+            raise ServerReplyError(frame.code, frame.message)
+        return frame
+
+    def route(self, frame: Any) -> None:
+        """Where a decoded server frame goes; replies by default."""
+        self._replies.put_nowait(frame)
+
+    def closed(self, error: ServerReplyError) -> None:
+        """The connection ended: wake whoever waits."""
+        self._replies.put_nowait(error)
+
+    async def _read_loop(self, reader: asyncio.StreamReader) -> None:
+        try:
+            while data := await reader.read(65536):
+                self._decoder.receive_data(data)
+                for payload in self._decoder.frames_received():
+                    self.route(validate(self.server_frames, unpack(payload)))
+        except (ConnectionError, OSError, ProtocolError):
+            pass
+        finally:
+            self.closed(CLOSED)

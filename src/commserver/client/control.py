@@ -1,0 +1,193 @@
+"""ControlClient: every control-panel op as a typed method."""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+from typing import Any, cast
+
+from commserver.exceptions import ServerReplyError
+from commserver.protocol import control as frames
+from commserver.protocol.common import Error
+
+from .base import BaseClient
+
+
+class ControlClient(BaseClient):
+    """A control panel: ``await panel.set_delay(2)``; a failed op raises ServerReplyError."""
+
+    server_frames = frames.SERVER_FRAMES
+    default_port = 7102
+
+    def __init__(
+        self, host: str = "127.0.0.1", port: int | None = None, *, token: str | None = None
+    ) -> None:
+        super().__init__(host, port, token=token)
+        self._ids = itertools.count(1)
+        self._pending: dict[int | str, asyncio.Future[Any]] = {}
+
+    async def request(self, op: str, **args: Any) -> Any:
+        """Run any op by name and return its result."""
+        request_id = next(self._ids)
+        future: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
+        self._pending[request_id] = future
+        try:
+            await self.send_frame({"type": "request", "id": request_id, "op": op, "args": args})
+            return await future
+        finally:
+            self._pending.pop(request_id, None)
+
+    def route(self, frame: Any) -> None:
+        """Responses resolve their request by id; anything else is a reply."""
+        if isinstance(frame, frames.Response) and frame.id in self._pending:
+            future = self._pending[frame.id]
+            if frame.ok:
+                future.set_result(frame.result)
+            else:
+                assert frame.error is not None
+                future.set_exception(ServerReplyError(frame.error.code, frame.error.message))
+        elif isinstance(frame, Error) and self._pending:
+            for future in self._pending.values():  # a fatal error ends every request
+                future.set_exception(ServerReplyError(frame.code, frame.message))
+        else:
+            super().route(frame)
+
+    def closed(self, error: ServerReplyError) -> None:
+        """Every request in flight fails."""
+        super().closed(error)
+        for future in self._pending.values():
+            if not future.done():
+                future.set_exception(error)
+
+    # --- system --------------------------------------------------------------------
+    async def startup_all_links(self) -> dict[str, Any]:
+        """Enable the system link."""
+        return cast("dict[str, Any]", await self.request("startup_all_links"))
+
+    async def shutdown_all_links(self) -> dict[str, Any]:
+        """Disable the system link."""
+        return cast("dict[str, Any]", await self.request("shutdown_all_links"))
+
+    async def set_range(self, range: float | None) -> dict[str, Any]:
+        """System range; None or -1 = unlimited."""
+        return cast("dict[str, Any]", await self.request("set_range", range=range))
+
+    async def set_delay(self, delay: int) -> dict[str, Any]:
+        """System delay in ticks."""
+        return cast("dict[str, Any]", await self.request("set_delay", delay=delay))
+
+    async def set_delivery_prob(self, prob: float | None) -> dict[str, Any]:
+        """System delivery probability 0-100; None unsets."""
+        return cast("dict[str, Any]", await self.request("set_delivery_prob", prob=prob))
+
+    async def get_system(self) -> dict[str, Any]:
+        """System parameters and the tick."""
+        return cast("dict[str, Any]", await self.request("get_system"))
+
+    # --- robots --------------------------------------------------------------------
+    async def startup_send_link(self, name: str) -> dict[str, Any]:
+        """Enable a robot's send link."""
+        return cast("dict[str, Any]", await self.request("startup_send_link", name=name))
+
+    async def shutdown_send_link(self, name: str) -> dict[str, Any]:
+        """Disable a robot's send link."""
+        return cast("dict[str, Any]", await self.request("shutdown_send_link", name=name))
+
+    async def startup_receive_link(self, name: str) -> dict[str, Any]:
+        """Enable a robot's receive link."""
+        return cast("dict[str, Any]", await self.request("startup_receive_link", name=name))
+
+    async def shutdown_receive_link(self, name: str) -> dict[str, Any]:
+        """Disable a robot's receive link."""
+        return cast("dict[str, Any]", await self.request("shutdown_receive_link", name=name))
+
+    async def enable_broadcast(self, name: str) -> dict[str, Any]:
+        """Give a robot broadcast."""
+        return cast("dict[str, Any]", await self.request("enable_broadcast", name=name))
+
+    async def disable_broadcast(self, name: str) -> dict[str, Any]:
+        """Take broadcast away."""
+        return cast("dict[str, Any]", await self.request("disable_broadcast", name=name))
+
+    async def enable_p2p(self, name: str) -> dict[str, Any]:
+        """Give a robot point-to-point."""
+        return cast("dict[str, Any]", await self.request("enable_p2p", name=name))
+
+    async def disable_p2p(self, name: str) -> dict[str, Any]:
+        """Take point-to-point away."""
+        return cast("dict[str, Any]", await self.request("disable_p2p", name=name))
+
+    async def enable_multicast(self, name: str) -> dict[str, Any]:
+        """Give a robot multicast."""
+        return cast("dict[str, Any]", await self.request("enable_multicast", name=name))
+
+    async def disable_multicast(self, name: str) -> dict[str, Any]:
+        """Take multicast away."""
+        return cast("dict[str, Any]", await self.request("disable_multicast", name=name))
+
+    async def set_robot_range(self, name: str, range: float | None) -> dict[str, Any]:
+        """A robot's own range; None or -1 = unlimited."""
+        return cast("dict[str, Any]", await self.request("set_robot_range", name=name, range=range))
+
+    async def get_robot(self, name: str) -> dict[str, Any]:
+        """A robot's full record."""
+        return cast("dict[str, Any]", await self.request("get_robot", name=name))
+
+    async def is_robot_exist(self, name: str) -> bool:
+        """Whether the robot is registered."""
+        return cast("bool", await self.request("is_robot_exist", name=name))
+
+    async def list_robots(self) -> list[str]:
+        """Every registered robot."""
+        return cast("list[str]", await self.request("list_robots"))
+
+    async def remove_robot(self, name: str) -> None:
+        """Forget a robot (its connection is closed with ``removed``)."""
+        await self.request("remove_robot", name=name)
+
+    # --- pairs ---------------------------------------------------------------------
+    async def set_robot_delay(self, robot1: str, robot2: str, delay: int | None) -> dict[str, Any]:
+        """Pair delay, both ways; None unsets."""
+        return cast(
+            "dict[str, Any]",
+            await self.request("set_robot_delay", robot1=robot1, robot2=robot2, delay=delay),
+        )
+
+    async def get_robot_delay(self, robot1: str, robot2: str) -> int | None:
+        """Pair delay (None = unset)."""
+        return cast(
+            "int | None", await self.request("get_robot_delay", robot1=robot1, robot2=robot2)
+        )
+
+    async def set_robot_delivery_prob(
+        self, robot1: str, robot2: str, prob: float | None
+    ) -> dict[str, Any]:
+        """Pair delivery probability, both ways; None unsets."""
+        return cast(
+            "dict[str, Any]",
+            await self.request("set_robot_delivery_prob", robot1=robot1, robot2=robot2, prob=prob),
+        )
+
+    async def get_robot_delivery_prob(self, robot1: str, robot2: str) -> float | None:
+        """Pair delivery probability (None = unset)."""
+        return cast(
+            "float | None",
+            await self.request("get_robot_delivery_prob", robot1=robot1, robot2=robot2),
+        )
+
+    # --- groups and stats ----------------------------------------------------------
+    async def list_groups(self) -> dict[str, list[str]]:
+        """Every group and its members."""
+        return cast("dict[str, list[str]]", await self.request("list_groups"))
+
+    async def add_to_group(self, group: str, name: str) -> bool:
+        """Add a member; False if it already was one."""
+        return cast("bool", await self.request("add_to_group", group=group, name=name))
+
+    async def remove_from_group(self, group: str, name: str) -> bool:
+        """Remove a member; False if it was not one."""
+        return cast("bool", await self.request("remove_from_group", group=group, name=name))
+
+    async def stats(self) -> dict[str, Any]:
+        """The accounting counters."""
+        return cast("dict[str, Any]", await self.request("stats"))

@@ -1,0 +1,127 @@
+"""RobotClient: register, send, join groups and iterate over deliveries."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import AsyncIterator
+from typing import Any
+
+from commserver.core.types import ALL_CAPABILITIES, BROADCAST_ADDRESS
+from commserver.exceptions import ServerReplyError
+from commserver.protocol import robot as frames
+from commserver.protocol.common import Error
+
+from .base import BaseClient
+
+Event = frames.Deliver | frames.Tick
+
+
+class RobotClient(BaseClient):
+    """A robot: ``async with RobotClient("r1") as r: await r.broadcast(...)``."""
+
+    server_frames = frames.SERVER_FRAMES
+    default_port = 7100
+
+    def __init__(
+        self,
+        name: str,
+        comm_type: int = int(ALL_CAPABILITIES),
+        host: str = "127.0.0.1",
+        port: int | None = None,
+        *,
+        token: str | None = None,
+        step_markers: bool = False,
+    ) -> None:
+        super().__init__(host, port, token=token)
+        self.name = name
+        self.comm_type = comm_type
+        self.step_markers = step_markers
+        self._events: asyncio.Queue[Any] = asyncio.Queue()
+        self._awaiting_reply = 0
+
+    def hello(self) -> dict[str, Any]:
+        """hello with name, comm_type, token and step_markers."""
+        return {
+            **super().hello(),
+            "name": self.name,
+            "comm_type": self.comm_type,
+            "step_markers": self.step_markers,
+        }
+
+    async def connect(self) -> RobotClient:
+        """Register; ``welcome.resumed`` says whether an earlier record was resumed."""
+        self._awaiting_reply += 1
+        try:
+            await super().connect()
+            return self
+        finally:
+            self._awaiting_reply -= 1
+
+    async def send(self, to: str, content: Any) -> None:
+        """Point-to-point to a robot, or ``"broadcast"``."""
+        await self.send_frame({"type": "send", "to": to, "content": content})
+
+    async def broadcast(self, content: Any) -> None:
+        """Broadcast to every robot in range."""
+        await self.send(BROADCAST_ADDRESS, content)
+
+    async def multicast(self, group: str, content: Any) -> None:
+        """Send to every member of a group."""
+        await self.send_frame({"type": "send", "group": group, "content": content})
+
+    async def join(self, group: str) -> None:
+        """Join a group; returns once the server confirmed."""
+        await self._request({"type": "join", "group": group})
+
+    async def leave(self, group: str) -> None:
+        """Leave a group; returns once the server confirmed."""
+        await self._request({"type": "leave", "group": group})
+
+    async def ping(self) -> None:
+        """Returns once the server has handled every frame this robot sent before."""
+        await self._request({"type": "ping"})
+
+    async def bye(self) -> None:
+        """Tell the server we are leaving, then close."""
+        await self.send_frame({"type": "bye"})
+        await self.close()
+
+    async def receive(self) -> Event:
+        """The next delivery or step marker; a server error is raised."""
+        event = await self._events.get()
+        if isinstance(event, ServerReplyError):
+            self._events.put_nowait(event)  # stays closed for every later call
+            raise event
+        if isinstance(event, Error):
+            raise ServerReplyError(event.code, event.message)
+        return event  # type: ignore[no-any-return]
+
+    async def __aiter__(self) -> AsyncIterator[Event]:
+        while True:
+            try:
+                yield await self.receive()
+            except ServerReplyError as exc:
+                if exc.code == "connection_closed":
+                    return
+                raise
+
+    async def _request(self, frame: dict[str, Any]) -> Any:
+        self._awaiting_reply += 1
+        try:
+            await self.send_frame(frame)
+            return await self.reply()
+        finally:
+            self._awaiting_reply -= 1
+
+    def route(self, frame: Any) -> None:
+        """Replies go to whoever awaits one; deliveries, markers and errors to events."""
+        is_reply = isinstance(frame, frames.Welcome | frames.Joined | frames.Left | frames.Pong)
+        if is_reply or (isinstance(frame, Error) and self._awaiting_reply):
+            super().route(frame)
+        else:
+            self._events.put_nowait(frame)
+
+    def closed(self, error: ServerReplyError) -> None:
+        """Both queues learn that the connection ended."""
+        super().closed(error)
+        self._events.put_nowait(error)

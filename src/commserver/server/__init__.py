@@ -1,0 +1,5 @@
+"""The asyncio server: three TCP endpoints over the communication core."""
+
+from commserver.server.app import CommServer
+
+__all__ = ["CommServer"]

@@ -1,0 +1,232 @@
+"""CommServer: the three listeners, the connection registry, delivery and shutdown.
+
+The core is touched from the event loop only, so it needs no locks.  Shutdown runs in
+order: stop accepting, hand out what is due, tell every client ``shutting_down``,
+wait for the outboxes with a deadline, then cancel what is left.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import functools
+from collections import Counter
+from collections.abc import Iterable
+from typing import Any
+
+import structlog
+
+from commserver.config import ServerConfig
+from commserver.core import CommSystem, Copy, Reason
+from commserver.protocol.codec import pack
+from commserver.protocol.framing import encode_frame
+from commserver.server.connection import Session
+from commserver.server.control import ControlSession
+from commserver.server.environment import EnvironmentSession
+from commserver.server.robot import RobotSession
+
+log = structlog.get_logger("commserver")
+SESSIONS: dict[str, type[Session]] = {
+    "robot": RobotSession,
+    "environment": EnvironmentSession,
+    "control": ControlSession,
+}
+TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
+
+
+class CommServer:
+    """The standalone communication model server (Chapter 11 §4.2)."""
+
+    def __init__(self, config: ServerConfig | None = None) -> None:
+        self.config = config = config or ServerConfig()
+        self.core = CommSystem(
+            config.seed,
+            queue_limit=config.queue_limit,
+            max_robots=config.max_robots,
+            max_groups_per_robot=config.max_groups_per_robot,
+            max_name_length=config.max_name_length,
+        )
+        self.robots: dict[str, RobotSession] = {}
+        self.environment: EnvironmentSession | None = None
+        self.sessions: set[Session] = set()
+        self.counters: Counter[str] = Counter()
+        self.ports: dict[str, int] = {}
+        self._listeners: dict[str, asyncio.Server] = {}
+        self._tasks: set[asyncio.Task[Any]] = set()
+        self._clock_task: asyncio.Task[None] | None = None
+        self._closed = asyncio.Event()
+
+    # --- start and accept --------------------------------------------------------
+    async def start(self) -> None:
+        """Listen on the three endpoints (port 0 picks a free one; see ``ports``)."""
+        try:
+            for endpoint, port in self.config.endpoint_ports().items():
+                listener = await asyncio.start_server(
+                    functools.partial(self._accept, endpoint), self.config.host, port
+                )
+                self._listeners[endpoint] = listener
+                self.ports[endpoint] = listener.sockets[0].getsockname()[1]
+                log.info(
+                    "listening", endpoint=endpoint, host=self.config.host, port=self.ports[endpoint]
+                )
+        except OSError:
+            await self._stop_listening()
+            raise
+        if self.config.clock:
+            self._clock_task = asyncio.create_task(self._run_clock(self.config.clock))
+
+    async def _accept(
+        self, endpoint: str, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
+    ) -> None:
+        task = asyncio.current_task()
+        assert task is not None
+        session = SESSIONS[endpoint](self, reader, writer)
+        if sum(s.endpoint == endpoint for s in self.sessions) >= self.config.max_connections:
+            self.counters["connections.refused_server_full"] += 1
+            session.send_error("server_full", f"the {endpoint} endpoint is at its connection limit")
+            session.closing = True
+        self.sessions.add(session)
+        self._tasks.add(task)
+        self.counters[f"connections.{endpoint}"] += 1
+        try:
+            await session.run()
+        finally:
+            self.sessions.discard(session)
+            self._tasks.discard(task)
+
+    # --- delivery ----------------------------------------------------------------
+    def deliver(self, names: Iterable[str]) -> int:
+        """Hand the due copies of these robots to their connections; return how many."""
+        frames: dict[tuple[int, int], bytes] = {}  # one encoding per (message, received_tick)
+        return sum(self._deliver_one(self.robots[n], frames) for n in names if n in self.robots)
+
+    def _deliver_one(self, session: RobotSession, frames: dict[tuple[int, int], bytes]) -> int:
+        assert session.name is not None
+        name, outbox = session.name, session.outbox
+        copies = self.core.peek_due(name, outbox.free_frames())
+        for copy in copies:
+            key = (id(copy.message), copy.received_tick)
+            frame = frames.get(key) or frames.setdefault(key, _deliver_frame(copy))
+            outbox.put(frame)
+        self.core.take_due(name, len(copies))
+        if self.core.has_due(name):
+            self._outbox_full(session)
+        return len(copies)
+
+    def _outbox_full(self, session: RobotSession) -> None:
+        assert session.name is not None
+        if self.config.slow_consumer == "drop":
+            dropped = self.core.drop_due(session.name, Reason.SLOW_CONSUMER)
+            log.debug("slow_consumer_drop", name=session.name, dropped=dropped)
+            return
+        loop = asyncio.get_running_loop()
+        if session.full_since is None:
+            session.full_since = loop.time()
+            loop.call_later(self.config.slow_consumer_grace, self._check_slow, session)
+
+    def _check_slow(self, session: RobotSession) -> None:
+        if (
+            session.full_since is not None
+            and session.name is not None
+            and self.core.is_robot_exist(session.name)
+            and self.core.has_due(session.name)
+        ):
+            self.counters["connections.slow_consumer_closed"] += 1
+            session.kick("slow_consumer", "the robot did not read its deliveries in time")
+
+    async def run_tick(self, tick: int) -> int:
+        """Advance the clock and deliver what is due, then step markers; wait for writes."""
+        delivered = self.deliver(self.core.advance(tick))
+        marker = encode_frame(pack({"type": "tick", "tick": tick}))
+        for session in self.robots.values():
+            if session.step_markers and not session.outbox.put(marker):
+                self.counters["markers.dropped"] += 1
+        waits = [
+            s.outbox.wait_written(s.outbox.enqueued)
+            for s in self.robots.values()
+            if s.outbox.written < s.outbox.enqueued
+        ]
+        if waits:
+            try:
+                async with asyncio.timeout(TICK_ACK_WAIT):
+                    await asyncio.gather(*waits)
+            except TimeoutError:
+                self.counters["ticks.ack_wait_timeout"] += 1
+        return delivered
+
+    async def _run_clock(self, seconds: float) -> None:
+        # The internal clock only runs while no environment owns time.
+        while True:
+            await asyncio.sleep(seconds)
+            if self.environment is None:
+                await self.run_tick(self.core.tick + 1)
+
+    # --- control-panel helpers ---------------------------------------------------
+    def kick_robot(self, name: str, code: str, message: str) -> None:
+        """Close a robot's connection, if it has one."""
+        session = self.robots.get(name)
+        if session is not None:
+            session.kick(code, message)
+
+    def server_stats(self) -> dict[str, object]:
+        """Counters of the server itself (errors, limits, connections)."""
+        by_endpoint = Counter(s.endpoint for s in self.sessions)
+        return {
+            "open_connections": dict(sorted(by_endpoint.items())),
+            "counters": dict(sorted(self.counters.items())),
+        }
+
+    # --- shutdown ----------------------------------------------------------------
+    async def close(self) -> None:
+        """Stop accepting, flush what is due, say ``shutting_down``, wait, then cancel."""
+        if self._closed.is_set():
+            return
+        self._closed.set()
+        log.info("shutting_down", connections=len(self.sessions))
+        if self._clock_task is not None:
+            self._clock_task.cancel()
+        await self._stop_listening()
+        self.deliver(list(self.robots))
+        for session in list(self.sessions):
+            session.kick("shutting_down", "the server is shutting down")
+        tasks = list(self._tasks)
+        if tasks:
+            _done, pending = await asyncio.wait(tasks, timeout=self.config.shutdown_timeout)
+            for task in pending:
+                task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await asyncio.gather(*pending, return_exceptions=True)
+        log.info("stopped")
+
+    async def _stop_listening(self) -> None:
+        for listener in self._listeners.values():
+            listener.close()
+        self._listeners.clear()
+
+    async def serve_until_closed(self) -> None:
+        """Wait until ``close()`` was called."""
+        await self._closed.wait()
+
+    async def __aenter__(self) -> CommServer:
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc_info: object) -> None:
+        await self.close()
+
+
+def _deliver_frame(copy: Copy) -> bytes:
+    m = copy.message
+    return encode_frame(
+        pack(
+            {
+                "type": "deliver",
+                "kind": m.kind.value,
+                "from": m.sender,
+                "to": m.to,
+                "content": m.content,
+                "sent_tick": m.sent_tick,
+                "received_tick": copy.received_tick,
+            }
+        )
+    )

@@ -1,0 +1,204 @@
+"""One client connection: a reader loop feeding a handler, a writer task draining an outbox.
+
+Errors are split by fault.  The peer's (ProtocolError, ModelError): a warning, an
+error frame, and the connection closed if fatal.  Ours (anything else): the traceback
+in our log, ``internal_error`` with no detail to the peer, the connection closed.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import hmac
+import itertools
+from collections.abc import AsyncIterator
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import structlog
+from pydantic import TypeAdapter
+from structlog.contextvars import bound_contextvars
+
+from commserver.exceptions import CommServerError, ProtocolError
+from commserver.protocol.codec import pack, unpack, validate
+from commserver.protocol.common import error_frame
+from commserver.protocol.framing import FrameDecoder, encode_frame
+from commserver.server.outbox import Outbox
+
+if TYPE_CHECKING:
+    from commserver.server.app import CommServer
+
+log = structlog.get_logger("commserver")
+READ_CHUNK = 65536
+CLOSE_TIMEOUT = 1.0  # seconds to flush a closing connection's last frames
+_conn_ids = itertools.count(1)
+
+
+class Session:
+    """Base of the three endpoints' connections."""
+
+    endpoint: ClassVar[str]
+    client_frames: ClassVar[TypeAdapter[Any]]
+
+    def __init__(
+        self, server: CommServer, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
+    ) -> None:
+        self.server = server
+        self.config = server.config
+        self.reader = reader
+        self.writer = writer
+        self.conn_id = next(_conn_ids)
+        self.peer = _peer(writer)
+        self.decoder = FrameDecoder(self.config.max_frame_bytes)
+        self.outbox = Outbox(
+            writer, self.config.max_outbox_frames, self.config.max_outbox_bytes, self.on_space
+        )
+        self.closing = False
+
+    # --- to be provided by the endpoints -----------------------------------------
+    async def on_hello(self, frame: Any) -> None:
+        """Handle the first frame (raise a fatal ProtocolError to refuse it)."""
+        raise NotImplementedError
+
+    async def on_frame(self, frame: Any) -> None:
+        """Handle one later frame."""
+        raise NotImplementedError
+
+    def on_close(self) -> None:
+        """Release what the connection held (it is gone)."""
+
+    def on_space(self) -> None:
+        """The outbox drained; a connection with pending output may send more."""
+
+    # --- the connection's life ---------------------------------------------------
+    async def run(self) -> None:
+        """Serve the connection until it closes, whatever the reason."""
+        writer_task = asyncio.create_task(self.outbox.run(), name=f"writer-{self.conn_id}")
+        with bound_contextvars(conn_id=self.conn_id, endpoint=self.endpoint, peer=self.peer):
+            log.info("connected")
+            try:
+                await self._serve()
+            except ProtocolError as exc:
+                log.warning("protocol_error", code=exc.code, error=exc.message)
+                self.send_error(exc.code, exc.message)
+            except (ConnectionError, OSError) as exc:
+                log.info("connection_lost", error=str(exc))
+            except Exception:
+                log.exception("internal_error")
+                self.send_error("internal_error", "the server failed to handle a frame")
+            finally:
+                self.on_close()
+                await self._close(writer_task)
+                log.info("disconnected")
+
+    async def _serve(self) -> None:
+        payloads = self._payloads()
+        try:
+            async with asyncio.timeout(self.config.handshake_timeout):
+                first = await anext(payloads, None)
+        except TimeoutError:
+            raise ProtocolError(
+                "no hello within the handshake timeout", code="handshake_timeout"
+            ) from None
+        if first is None:
+            return
+        await self.on_hello(self._decode_hello(first))
+        async for payload in payloads:
+            await self._handle(payload)
+            if self.closing:
+                break
+
+    def _decode_hello(self, payload: bytes) -> Any:
+        frame = unpack(payload)
+        if frame.get("type") != "hello":
+            raise ProtocolError("the first frame must be hello", code="hello_required")
+        try:
+            return validate(self.client_frames, frame)
+        except ProtocolError as exc:
+            raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
+
+    async def _handle(self, payload: bytes) -> None:
+        try:
+            frame = validate(self.client_frames, unpack(payload))
+            if getattr(frame, "type", None) == "hello":
+                raise ProtocolError(
+                    "hello was already received", code="invalid_message", fatal=False
+                )
+            await self.on_frame(frame)
+        except ProtocolError as exc:
+            if exc.fatal:
+                raise
+            self.reject(exc)
+        except CommServerError as exc:
+            self.reject(exc)
+
+    def reject(self, exc: CommServerError) -> None:
+        """The peer's non-fatal fault: a warning and an error frame; the session goes on."""
+        log.warning("request_refused", code=exc.code, error=exc.message)
+        self.server.counters[f"errors.{exc.code}"] += 1
+        self.send_error(exc.code, exc.message)
+
+    async def _payloads(self) -> AsyncIterator[bytes]:
+        while not self.closing:
+            data = await self._read()
+            if not data:
+                if self.decoder.buffered:
+                    log.warning("truncated_frame", buffered=self.decoder.buffered)
+                return
+            self.decoder.receive_data(data)
+            for payload in self.decoder.frames_received():
+                yield payload
+
+    async def _read(self) -> bytes:
+        if not self.decoder.buffered:
+            return await self.reader.read(READ_CHUNK)
+        try:
+            async with asyncio.timeout(self.config.frame_timeout):
+                return await self.reader.read(READ_CHUNK)
+        except TimeoutError:
+            raise ProtocolError(
+                "a frame stalled half-sent past the frame timeout", code="frame_timeout"
+            ) from None
+
+    # --- output ------------------------------------------------------------------
+    def send(self, frame: dict[str, Any]) -> None:
+        """Queue a control frame (welcome, ack, error ...): never dropped for space."""
+        self.outbox.put(encode_frame(pack(frame)), force=True)
+
+    def send_error(self, code: str, message: str) -> None:
+        """Queue an error frame."""
+        self.send(error_frame(code, message))
+
+    def check_token(self, expected: str | None, given: str | None) -> None:
+        """Constant-time token check; a missing or wrong token is fatal ``unauthorized``."""
+        if expected is None:
+            return
+        if given is None or not hmac.compare_digest(expected.encode(), given.encode()):
+            raise ProtocolError(f"a valid {self.endpoint} token is required", code="unauthorized")
+
+    def kick(self, code: str, message: str) -> None:
+        """Close this connection from the server's side with a final error frame."""
+        if not self.closing:
+            log.info("kicked", code=code)
+            self.send_error(code, message)
+            self.closing = True
+            self.reader.feed_eof()  # the reader loop ends as if the peer had closed
+
+    async def _close(self, writer_task: asyncio.Task[None]) -> None:
+        self.closing = True
+        try:
+            async with asyncio.timeout(CLOSE_TIMEOUT):
+                await self.outbox.wait_empty()
+        except TimeoutError:
+            log.warning("close_flush_timeout")
+        writer_task.cancel()
+        with contextlib.suppress(asyncio.CancelledError, ConnectionError, OSError):
+            await writer_task
+        if self.outbox.draining:
+            self.writer.transport.abort()  # the peer is not reading: do not wait for it
+        else:
+            self.writer.close()
+
+
+def _peer(writer: asyncio.StreamWriter) -> str:
+    peer = writer.get_extra_info("peername")
+    return f"{peer[0]}:{peer[1]}" if isinstance(peer, tuple) else str(peer)

@@ -1,0 +1,48 @@
+"""The environment endpoint: one environment at a time pushes ticks and geometry."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import structlog
+
+from commserver.exceptions import ProtocolError, TickNotIncreasingError
+from commserver.protocol import environment as frames
+from commserver.server.connection import Session
+
+log = structlog.get_logger("commserver")
+
+
+class EnvironmentSession(Session):
+    """The environment's connection (the simulator that owns time and the world)."""
+
+    endpoint = "environment"
+    client_frames = frames.CLIENT_FRAMES
+
+    async def on_hello(self, frame: Any) -> None:
+        """Accept one environment; a second gets fatal ``environment_busy``."""
+        self.check_token(self.config.environment_token, frame.token)
+        if self.server.environment is not None:
+            raise ProtocolError("another environment is connected", code="environment_busy")
+        self.server.environment = self
+        log.info("environment_attached", tick=self.server.core.tick)
+        self.send({"type": "welcome", "tick": self.server.core.tick})
+
+    async def on_frame(self, frame: Any) -> None:
+        """tick: geometry, clock, deliveries, then tick_ack; update: geometry only."""
+        core = self.server.core
+        if isinstance(frame, frames.Tick):
+            if frame.tick <= core.tick:  # checked first: the whole frame is then ignored
+                raise TickNotIncreasingError(frame.tick, core.tick)
+            core.update_geometry(frame.distances or (), frame.positions)
+            delivered = await self.server.run_tick(frame.tick)
+            self.send({"type": "tick_ack", "tick": frame.tick, "delivered": delivered})
+        elif isinstance(frame, frames.Update):
+            core.update_geometry(frame.distances or (), frame.positions)
+            self.send({"type": "update_ack"})
+
+    def on_close(self) -> None:
+        """Let another environment attach; the clock stays where it is."""
+        if self.server.environment is self:
+            self.server.environment = None
+            log.info("environment_detached", tick=self.server.core.tick)

@@ -1,0 +1,134 @@
+"""The robot endpoint: register (or resume), send, join and leave groups, get deliveries.
+
+The thesis's SendHandler (this connection's reader) feeds the core; its
+ReceiveHandler (the writer task) drains this robot's outbox.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import structlog
+
+from commserver.core import BROADCAST_ADDRESS, Kind
+from commserver.core.validate import check_name
+from commserver.exceptions import (
+    CommServerError,
+    InvalidArgumentError,
+    LimitExceededError,
+    NameInUseError,
+    ProtocolError,
+)
+from commserver.protocol import robot as frames
+from commserver.server.connection import Session
+
+log = structlog.get_logger("commserver")
+
+
+class TokenBucket:
+    """Messages per second with a burst allowance (``--rate-limit``, ``--rate-burst``)."""
+
+    def __init__(self, rate: float, burst: int) -> None:
+        self.rate = rate
+        self.burst = burst
+        self.tokens = float(burst)
+        self.stamp = time.monotonic()
+
+    def take(self) -> bool:
+        """Take one token; False when the bucket is empty."""
+        now = time.monotonic()
+        self.tokens = min(self.burst, self.tokens + (now - self.stamp) * self.rate)
+        self.stamp = now
+        if self.tokens < 1:
+            return False
+        self.tokens -= 1
+        return True
+
+
+class RobotSession(Session):
+    """One robot's connection."""
+
+    endpoint = "robot"
+    client_frames = frames.CLIENT_FRAMES
+
+    name: str | None = None
+    step_markers = False
+    bucket: TokenBucket | None = None
+    full_since: float | None = None  # when the outbox first refused a copy (slow consumer)
+
+    async def on_hello(self, frame: Any) -> None:
+        """Register or resume the robot named in hello (a fatal error refuses it)."""
+        self.check_token(self.config.robot_token, frame.token)
+        core = self.server.core
+        try:
+            resumed = core.register(frame.name, frame.comm_type)
+        except (NameInUseError, LimitExceededError) as exc:
+            raise ProtocolError(exc.message, code=exc.code) from exc
+        except InvalidArgumentError as exc:
+            raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
+        self.name, self.step_markers = frame.name, frame.step_markers
+        self.bucket = (
+            TokenBucket(self.config.rate_limit, self.config.rate_burst)
+            if self.config.rate_limit
+            else None
+        )
+        self.server.robots[frame.name] = self
+        log.info("registered", name=frame.name, comm_type=frame.comm_type, resumed=resumed)
+        self.send(
+            {
+                "type": "welcome",
+                "name": frame.name,
+                "comm_type": frame.comm_type,
+                "tick": core.tick,
+                "resumed": resumed,
+            }
+        )
+        self.server.deliver([frame.name])
+
+    async def on_frame(self, frame: Any) -> None:
+        """Dispatch send, join, leave, ping and bye."""
+        assert self.name is not None
+        if isinstance(frame, frames.Send):
+            self._send(self.name, frame)
+        elif isinstance(frame, frames.Join):
+            self.server.core.add_to_group(frame.group, self.name)
+            self.send({"type": "joined", "group": frame.group})
+        elif isinstance(frame, frames.Leave):
+            self.server.core.remove_from_group(frame.group, self.name)
+            self.send({"type": "left", "group": frame.group})
+        elif isinstance(frame, frames.Ping):
+            self.send({"type": "pong", "id": frame.id})
+        elif isinstance(frame, frames.Bye):
+            self.closing = True
+
+    def _send(self, name: str, frame: frames.Send) -> None:
+        # The sender is always this connection's name: any 'from' key was ignored.
+        if self.bucket is not None and not self.bucket.take():
+            self.server.counters["messages.rate_limited"] += 1
+            raise CommServerError(
+                f"more than {self.config.rate_limit} messages per second", code="rate_limited"
+            )
+        if frame.group is not None:
+            kind, to = Kind.MULTICAST, check_name(frame.group, "group", self.config.max_name_length)
+        elif frame.to == BROADCAST_ADDRESS:
+            kind, to = Kind.BROADCAST, BROADCAST_ADDRESS
+        else:
+            assert frame.to is not None
+            kind, to = Kind.P2P, frame.to
+        result = self.server.core.send(name, kind, to, frame.content)
+        if result.due_now:
+            self.server.deliver(result.due_now)
+
+    def on_space(self) -> None:
+        """The outbox drained: hand out copies that were waiting for room."""
+        if self.name is not None and not self.closing and self.server.robots.get(self.name) is self:
+            self.full_since = None
+            self.server.deliver([self.name])
+
+    def on_close(self) -> None:
+        """Mark the robot disconnected; its record and queue stay for a resume."""
+        if self.name is not None and self.server.robots.get(self.name) is self:
+            del self.server.robots[self.name]
+            if self.server.core.is_robot_exist(self.name):
+                self.server.core.disconnect(self.name)

@@ -1,0 +1,82 @@
+"""A live server on ephemeral ports, and clients that wait on events, never on sleep."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+from collections.abc import AsyncIterator
+from contextlib import AsyncExitStack, asynccontextmanager
+from typing import Any
+
+from commserver.client import ControlClient, EnvironmentClient, RobotClient
+from commserver.config import ServerConfig
+from commserver.protocol import robot as frames
+from commserver.server import CommServer
+
+WAIT = 5.0  # seconds any awaited event may take before the test fails
+
+
+def test_config(**overrides: Any) -> ServerConfig:
+    base = ServerConfig(robot_port=0, environment_port=0, control_port=0)
+    return dataclasses.replace(base, **overrides)
+
+
+class Sim:
+    """A running server with helpers to add robots and drive ticks."""
+
+    def __init__(self, server: CommServer, stack: AsyncExitStack) -> None:
+        self.server = server
+        self.stack = stack
+        self.robots: dict[str, RobotClient] = {}
+        self.env: EnvironmentClient | None = None
+        self.panel: ControlClient | None = None
+
+    async def robot(self, name: str, comm_type: int = 7, **kwargs: Any) -> RobotClient:
+        kwargs.setdefault("step_markers", True)
+        client = RobotClient(name, comm_type, port=self.server.ports["robot"], **kwargs)
+        await self.stack.enter_async_context(client)
+        self.robots[name] = client
+        return client
+
+    async def environment(self, **kwargs: Any) -> EnvironmentClient:
+        client = EnvironmentClient(port=self.server.ports["environment"], **kwargs)
+        return await self.stack.enter_async_context(client)
+
+    async def control(self, **kwargs: Any) -> ControlClient:
+        client = ControlClient(port=self.server.ports["control"], **kwargs)
+        return await self.stack.enter_async_context(client)
+
+    async def step(self, **geometry: Any) -> dict[str, list[frames.Deliver]]:
+        """Sync every robot, push the next tick, collect each robot's deliveries of it."""
+        if self.env is None:
+            self.env = await self.environment()
+        for robot in self.robots.values():
+            await asyncio.wait_for(robot.ping(), WAIT)
+        tick = self.server.core.tick + 1
+        await asyncio.wait_for(self.env.tick(tick, **geometry), WAIT)
+        return {name: await until_marker(r, tick) for name, r in self.robots.items()}
+
+
+async def until_marker(robot: RobotClient, tick: int) -> list[frames.Deliver]:
+    """Deliveries before the step marker of ``tick`` (the seed's NULL_MESSAGE)."""
+    got: list[frames.Deliver] = []
+    while True:
+        event = await asyncio.wait_for(robot.receive(), WAIT)
+        if isinstance(event, frames.Tick):
+            if event.tick == tick:
+                return got
+            continue
+        got.append(event)
+
+
+@asynccontextmanager
+async def running(**overrides: Any) -> AsyncIterator[Sim]:
+    async with AsyncExitStack() as stack:
+        server = CommServer(test_config(**overrides))
+        await server.start()
+        stack.push_async_callback(server.close)
+        yield Sim(server, stack)
+
+
+def senders(deliveries: list[frames.Deliver]) -> list[str]:
+    return [d.from_ for d in deliveries]
