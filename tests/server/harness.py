@@ -46,6 +46,17 @@ class Sim:
         client = ControlClient(port=self.server.ports["control"], **kwargs)
         return await self.stack.enter_async_context(client)
 
+    async def disconnected(self, name: str) -> None:
+        """Close a robot's client and return once the server has seen it go."""
+        await self.robots.pop(name).close()
+        panel = self.panel = self.panel or await self.control()
+
+        async def gone() -> None:
+            while (await panel.get_robot(name))["connected"]:
+                pass  # each round trip is an acknowledged request, not a sleep
+
+        await asyncio.wait_for(gone(), WAIT)
+
     async def step(self, **geometry: Any) -> dict[str, list[frames.Deliver]]:
         """Sync every robot, push the next tick, collect each robot's deliveries of it."""
         if self.env is None:

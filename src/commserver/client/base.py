@@ -47,8 +47,12 @@ class BaseClient:
         """Open the connection and complete the handshake (raises ServerReplyError)."""
         reader, self._writer = await asyncio.open_connection(self.host, self.port)
         self._reader_task = asyncio.create_task(self._read_loop(reader))
-        await self.send_frame(self.hello())
-        self.welcome = await self.reply()
+        try:
+            await self.send_frame(self.hello())
+            self.welcome = await self.reply()
+        except BaseException:
+            await self.close()
+            raise
         return self
 
     async def close(self) -> None:

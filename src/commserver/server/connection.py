@@ -193,6 +193,10 @@ class Session:
         writer_task.cancel()
         with contextlib.suppress(asyncio.CancelledError, ConnectionError, OSError):
             await writer_task
+        if unsent := self.outbox.unsent():
+            # Deliveries handed to this connection that it never wrote: counted, not lost.
+            self.server.counters["frames.unsent_at_close"] += unsent
+            log.warning("unsent_at_close", frames=unsent)
         if self.outbox.draining:
             self.writer.transport.abort()  # the peer is not reading: do not wait for it
         else:

@@ -41,6 +41,10 @@ class Outbox:
             return 0
         return max(0, self.max_frames - len(self._frames))
 
+    def unsent(self) -> int:
+        """Frames queued but never handed to the transport."""
+        return len(self._frames)
+
     def put(self, frame: bytes, *, force: bool = False) -> bool:
         """Queue a frame; False (and nothing queued) when full, unless ``force``."""
         if self.closed or (not force and self.free_frames() == 0):
