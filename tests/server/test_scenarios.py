@@ -54,7 +54,7 @@ async def test_scenario_04_disable_point_to_point_capability(sim: Sim) -> None:
     await sim.robots["a"].send("d", "to d")
     await sim.robots["d"].send("a", "from d")
     got = await sim.step()
-    assert {n: d for n, d in got.items()} == {n: [] for n in NAMES}
+    assert got == {n: [] for n in NAMES}
 
 
 async def test_scenario_05_disable_system_link(sim: Sim) -> None:
