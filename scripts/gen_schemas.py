@@ -23,8 +23,10 @@ def schemas() -> dict[str, dict[str, Any]]:
     """File name to JSON Schema, one per endpoint and direction."""
     out: dict[str, dict[str, Any]] = {}
     for name, module in ENDPOINTS.items():
-        for direction, adapter in (("client", module.CLIENT_FRAMES),
-                                   ("server", module.SERVER_FRAMES)):
+        for direction, adapter in (
+            ("client", module.CLIENT_FRAMES),
+            ("server", module.SERVER_FRAMES),
+        ):
             schema = _require_type(adapter.json_schema(by_alias=True, mode="validation"))
             peer = "server" if direction == "client" else "client"
             schema["title"] = f"{name} endpoint: {direction} -> {peer} frames"

@@ -79,6 +79,9 @@ class ServerConfig:
     shutdown_timeout: float = field(
         default=5.0, metadata={"help": "seconds to flush and close on shutdown"}
     )
+    loop: Literal["asyncio", "uvloop"] = field(
+        default="asyncio", metadata={"help": "event loop: asyncio, or uvloop (extra 'fast')"}
+    )
     log_format: Literal["console", "json"] = field(
         default="console", metadata={"help": "console or json"}
     )
@@ -121,6 +124,8 @@ def _coerce(name: str, value: Any) -> Any:
 def _check(config: ServerConfig) -> ServerConfig:
     if config.slow_consumer not in ("drop", "disconnect"):
         raise ConfigError(f"slow_consumer: 'drop' or 'disconnect', not {config.slow_consumer!r}")
+    if config.loop not in ("asyncio", "uvloop"):
+        raise ConfigError(f"loop: 'asyncio' or 'uvloop', not {config.loop!r}")
     if config.log_format not in ("console", "json"):
         raise ConfigError(f"log_format: 'console' or 'json', not {config.log_format!r}")
     for name in ("max_frame_bytes", "queue_limit", "max_outbox_frames", "max_robots"):

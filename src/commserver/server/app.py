@@ -34,6 +34,15 @@ SESSIONS: dict[str, type[Session]] = {
 TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
 
 
+class ListenError(OSError):
+    """An endpoint could not listen (most often: its port is in use)."""
+
+    def __init__(self, endpoint: str, host: str, port: int, cause: OSError) -> None:
+        reason = cause.strerror or str(cause)
+        super().__init__(f"cannot listen on {host}:{port} for the {endpoint} endpoint: {reason}")
+        self.endpoint, self.port = endpoint, port
+
+
 class CommServer:
     """The standalone communication model server (Chapter 11 §4.2)."""
 
@@ -59,11 +68,15 @@ class CommServer:
     # --- start and accept --------------------------------------------------------
     async def start(self) -> None:
         """Listen on the three endpoints (port 0 picks a free one; see ``ports``)."""
+        self._warn_if_open()
         try:
             for endpoint, port in self.config.endpoint_ports().items():
-                listener = await asyncio.start_server(
-                    functools.partial(self._accept, endpoint), self.config.host, port
-                )
+                try:
+                    listener = await asyncio.start_server(
+                        functools.partial(self._accept, endpoint), self.config.host, port
+                    )
+                except OSError as exc:
+                    raise ListenError(endpoint, self.config.host, port, exc) from exc
                 self._listeners[endpoint] = listener
                 self.ports[endpoint] = listener.sockets[0].getsockname()[1]
                 log.info(
@@ -74,6 +87,19 @@ class CommServer:
             raise
         if self.config.clock:
             self._clock_task = asyncio.create_task(self._run_clock(self.config.clock))
+
+    def _warn_if_open(self) -> None:
+        # The control panel can cut every link: say so when anyone may reach it.
+        if self.config.host in ("127.0.0.1", "localhost", "::1"):
+            return
+        tokens = {
+            "robot": self.config.robot_token,
+            "environment": self.config.environment_token,
+            "control": self.config.control_token,
+        }
+        for endpoint, token in tokens.items():
+            if token is None:
+                log.warning("endpoint_open_without_token", endpoint=endpoint, host=self.config.host)
 
     async def _accept(
         self, endpoint: str, reader: asyncio.StreamReader, writer: asyncio.StreamWriter

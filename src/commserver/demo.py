@@ -1,0 +1,230 @@
+"""``commserver demo``: the whole model at work, tick by tick, over real TCP.
+
+An in-process server on free ports; an environment moving six robots around a plane;
+robots broadcasting, talking point-to-point and multicasting; a control panel that
+changes delay, range, delivery probability, links and capabilities as it goes; one
+robot that drops out and resumes.  Every tick prints what was sent, delivered and
+dropped (and why); the run ends with the stats table.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import math
+from collections import Counter
+from collections.abc import Awaitable, Callable
+from typing import Any
+
+from commserver.cli import render
+from commserver.client import ControlClient, EnvironmentClient, RobotClient
+from commserver.config import ServerConfig
+from commserver.protocol import robot as frames
+from commserver.server import CommServer
+
+ROBOTS = {"alpha": 7, "bravo": 7, "charlie": 7, "delta": 3, "echo": 1, "foxtrot": 2}
+GROUP = "scouts"
+WAIT = 5.0
+Step = Callable[[ControlClient], Awaitable[Any]]
+
+# What the control panel does before a tick's messages are sent: (tick, label, call).
+SCRIPT: list[tuple[int, str, Step]] = [
+    (3, "set_delay(delay=2)", lambda p: p.set_delay(2)),
+    (5, "set_delay(delay=0)", lambda p: p.set_delay(0)),
+    (5, "set_robot_delay(alpha, bravo, 1)", lambda p: p.set_robot_delay("alpha", "bravo", 1)),
+    (6, "set_range(range=12)", lambda p: p.set_range(12)),
+    (
+        7,
+        "set_robot_range(alpha, 8)  -> alpha reaches 12 + 8",
+        lambda p: p.set_robot_range("alpha", 8),
+    ),
+    (
+        8,
+        "set_range(-1); set_delivery_prob(60)",
+        lambda p: _all(p.set_range(-1), p.set_delivery_prob(60)),
+    ),
+    (
+        9,
+        "set_robot_delivery_prob(alpha, charlie, 20) -> average 40",
+        lambda p: p.set_robot_delivery_prob("alpha", "charlie", 20),
+    ),
+    (
+        10,
+        "set_delivery_prob(null); shutdown_send_link(delta)",
+        lambda p: _all(p.set_delivery_prob(None), p.shutdown_send_link("delta")),
+    ),
+    (
+        11,
+        "shutdown_receive_link(echo); disable_p2p(bravo)",
+        lambda p: _all(p.shutdown_receive_link("echo"), p.disable_p2p("bravo")),
+    ),
+    (12, "shutdown_all_links()", lambda p: p.shutdown_all_links()),
+    (
+        13,
+        "startup_all_links(); links and p2p back for delta, echo, bravo",
+        lambda p: _all(
+            p.startup_all_links(),
+            p.startup_send_link("delta"),
+            p.startup_receive_link("echo"),
+            p.enable_p2p("bravo"),
+        ),
+    ),
+    (15, "disable_broadcast(charlie)", lambda p: p.disable_broadcast("charlie")),
+    (16, "enable_broadcast(charlie)", lambda p: p.enable_broadcast("charlie")),
+]
+
+
+async def _all(*calls: Awaitable[Any]) -> None:
+    for call in calls:
+        await call
+
+
+def positions(tick: int) -> dict[str, list[float]]:
+    """Robots on a slowly turning circle of radius 10, alpha at the centre."""
+    out = {"alpha": [0.0, 0.0]}
+    for index, name in enumerate(list(ROBOTS)[1:]):
+        angle = tick * 0.2 + index * 2 * math.pi / 5
+        out[name] = [
+            round(10 * math.cos(angle) * (1 + index * 0.3), 2),
+            round(10 * math.sin(angle) * (1 + index * 0.3), 2),
+        ]
+    return out
+
+
+class Demo:
+    """Drives the clients and prints each tick."""
+
+    def __init__(self, server: CommServer) -> None:
+        self.server = server
+        self.robots: dict[str, RobotClient] = {}
+        self.panel = ControlClient(port=server.ports["control"])
+        self.env = EnvironmentClient(port=server.ports["environment"])
+        self.last_stats: dict[str, Any] = {}
+
+    async def connect(self, name: str) -> None:
+        waiting = 0
+        if await self.panel.is_robot_exist(name):
+            waiting = (await self.panel.get_robot(name))["queued"]
+        robot = RobotClient(name, ROBOTS[name], port=self.server.ports["robot"], step_markers=True)
+        await robot.connect()
+        self.robots[name] = robot
+        if robot.welcome.resumed:
+            print(f"  {name} reconnects and resumes its record: {waiting} copies were waiting")
+
+    async def run(self, ticks: int) -> None:
+        await self.panel.connect()
+        await self.env.connect()
+        for name in ROBOTS:
+            await self.connect(name)
+        for name in ("alpha", "bravo", "charlie"):
+            await self.robots[name].join(GROUP)
+        await self.env.tick(1, positions=positions(1))
+        print(
+            f"robots: {', '.join(f'{n}(comm_type {c})' for n, c in ROBOTS.items())}; "
+            f"group {GROUP!r}: alpha, bravo, charlie\n"
+        )
+        self.last_stats = await self.panel.stats()
+        for tick in range(1, ticks):
+            await self.tick(tick)
+        print("\nfinal stats")
+        print(render(await self.panel.stats()))
+
+    async def tick(self, tick: int) -> None:
+        """Control changes, then every robot sends at ``tick``; show all until tick + 1."""
+        print(f"tick {tick:2d} " + "-" * 64)
+        for when, label, call in SCRIPT:
+            if when == tick:
+                await call(self.panel)
+                print(f"  control: {label}")
+        if tick == 12:
+            await self.robots.pop("charlie").close()
+            print("  charlie's connection drops (copies for it wait in its queue)")
+        if tick == 14:
+            await self.connect("charlie")
+        await self.send_all(tick)
+        await self.env.tick(tick + 1, positions=positions(tick + 1))
+        delivered = 0
+        for name, robot in self.robots.items():
+            got = await until_marker(robot, tick + 1)
+            delivered += len(got)
+            if got:
+                print(f"  {name:8s} <- " + ", ".join(_describe(d) for d in got))
+        await self.print_drops(delivered)
+
+    async def send_all(self, tick: int) -> None:
+        names = list(self.robots)
+        for name, robot in self.robots.items():
+            caps = ROBOTS[name]
+            if caps & 1:
+                await robot.broadcast(f"{name} says hi at {tick}")
+            if caps & 2:
+                peer = names[(names.index(name) + 1) % len(names)]
+                await robot.send(peer, f"{name} -> {peer}")
+        if "alpha" in self.robots:
+            await self.robots["alpha"].multicast(GROUP, "scouts, regroup")
+        for robot in self.robots.values():
+            await robot.ping()
+
+    async def print_drops(self, delivered: int) -> None:
+        stats = await self.panel.stats()
+        dropped = _diff(stats["copies"]["dropped"], self.last_stats["copies"]["dropped"])
+        rejected = _diff(stats["messages"]["rejected"], self.last_stats["messages"]["rejected"])
+        self.last_stats = stats
+        print(f"  delivered: {delivered}; still pending: {stats['copies']['pending']}")
+        if rejected:
+            print(f"  rejected at the sender: {_fmt(rejected)}")
+        if dropped:
+            print(f"  copies dropped: {_fmt(dropped)}")
+
+    async def close(self) -> None:
+        for robot in self.robots.values():
+            await robot.close()
+        await self.env.close()
+        await self.panel.close()
+
+
+async def until_marker(robot: RobotClient, tick: int) -> list[frames.Deliver]:
+    """Deliveries before the step marker of ``tick``."""
+    got: list[frames.Deliver] = []
+    while True:
+        event = await asyncio.wait_for(robot.receive(), WAIT)
+        if isinstance(event, frames.Tick):
+            if event.tick == tick:
+                return got
+        else:
+            got.append(event)
+
+
+def _describe(d: frames.Deliver) -> str:
+    when = "" if d.received_tick == d.sent_tick else f" {d.sent_tick}->{d.received_tick}"
+    return f"{d.from_}({d.kind}{when})"
+
+
+def _diff(now: dict[str, int], before: dict[str, int]) -> Counter[str]:
+    return Counter({k: v - before.get(k, 0) for k, v in now.items() if v - before.get(k, 0)})
+
+
+def _fmt(counts: Counter[str]) -> str:
+    return ", ".join(f"{reason}={n}" for reason, n in sorted(counts.items()))
+
+
+async def run_demo(ticks: int = 17, seed: int = 2004) -> int:
+    """Run the demo against a fresh in-process server; 0 on success."""
+    config = dataclasses.replace(
+        ServerConfig(),
+        robot_port=0,
+        environment_port=0,
+        control_port=0,
+        seed=seed,
+        log_level="warning",
+    )
+    from commserver.logs import configure_logging
+
+    configure_logging(config.log_format, config.log_level)
+    async with CommServer(config) as server:
+        demo = Demo(server)
+        try:
+            await demo.run(ticks)
+        finally:
+            await demo.close()
+    return 0
