@@ -10,7 +10,8 @@ SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "gen_schemas.py"
 
 def load_generator():  # type: ignore[no-untyped-def]
     spec = importlib.util.spec_from_file_location("gen_schemas", SCRIPT)
-    assert spec is not None and spec.loader is not None
+    assert spec is not None
+    assert spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -18,14 +19,21 @@ def load_generator():  # type: ignore[no-untyped-def]
 
 def test_checked_in_schemas_are_current() -> None:
     gen = load_generator()
-    stale = [name for name, schema in gen.schemas().items()
-             if not (gen.SCHEMA_DIR / name).exists()
-             or (gen.SCHEMA_DIR / name).read_text() != gen.render(schema)]
+    stale = [
+        name
+        for name, schema in gen.schemas().items()
+        if not (gen.SCHEMA_DIR / name).exists()
+        or (gen.SCHEMA_DIR / name).read_text() != gen.render(schema)
+    ]
     assert stale == [], "run scripts/gen_schemas.py"
 
 
 def test_every_endpoint_has_both_directions() -> None:
     assert sorted(load_generator().schemas()) == [
-        "control.client.json", "control.server.json", "environment.client.json",
-        "environment.server.json", "robot.client.json", "robot.server.json",
+        "control.client.json",
+        "control.server.json",
+        "environment.client.json",
+        "environment.server.json",
+        "robot.client.json",
+        "robot.server.json",
     ]

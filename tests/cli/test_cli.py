@@ -1,0 +1,161 @@
+"""The commserver command as a subprocess: serve, ctl, demo, and a port in use."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import pytest
+
+from commserver.cli import parse_ctl_args, render
+
+PYTHON = [sys.executable, "-m", "commserver"]
+WAIT = 20
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+@dataclass
+class Served:
+    process: subprocess.Popen[str]
+    ports: dict[str, int]
+    lines: list[str]
+
+
+@pytest.fixture
+def served() -> Iterator[Served]:
+    ports = {"robot": free_port(), "environment": free_port(), "control": free_port()}
+    process = subprocess.Popen(
+        [
+            *PYTHON,
+            "serve",
+            "--robot-port",
+            str(ports["robot"]),
+            "--environment-port",
+            str(ports["environment"]),
+            "--control-port",
+            str(ports["control"]),
+            "--log-format",
+            "json",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "COMMSERVER_SEED": "9"},
+    )
+    assert process.stderr is not None
+    lines = []
+    while sum('"listening"' in line for line in lines) < 3:  # the server says when it is up
+        line = process.stderr.readline()
+        assert line, "serve exited before listening"
+        lines.append(line)
+    yield Served(process, ports, lines)
+    if process.poll() is None:
+        process.kill()
+    process.wait(WAIT)
+    process.stderr.close()
+
+
+def ctl(served: Served, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [*PYTHON, "ctl", *args, "--port", str(served.ports["control"])],
+        capture_output=True,
+        text=True,
+        timeout=WAIT,
+        check=False,
+    )
+
+
+def test_serve_listens_on_the_given_ports(served: Served) -> None:
+    listening = [json.loads(line) for line in served.lines if '"listening"' in line]
+    assert {e["endpoint"]: e["port"] for e in listening} == served.ports
+
+
+def test_serve_stops_cleanly_on_sigterm(served: Served) -> None:
+    served.process.send_signal(signal.SIGTERM)
+    assert served.process.wait(WAIT) == 0
+    assert served.process.stderr is not None
+    assert '"stopped"' in served.process.stderr.read()
+
+
+def test_ctl_set_then_get(served: Served) -> None:
+    assert ctl(served, "set_delay", "delay=2").returncode == 0
+    result = ctl(served, "get_system", "--json")
+    assert (result.returncode, json.loads(result.stdout)["delay"]) == (0, 2)
+
+
+def test_ctl_failing_op_exits_non_zero_with_the_code(served: Served) -> None:
+    result = ctl(served, "set_delay", "delay=-3")
+    assert (result.returncode, result.stderr.split(":")[0]) == (1, "error invalid_args")
+
+
+def test_ctl_unknown_robot(served: Served) -> None:
+    result = ctl(served, "get_robot", "name=ghost")
+    assert (result.returncode, "unknown_robot" in result.stderr) == (1, True)
+
+
+def test_port_in_use_exits_2_naming_the_port() -> None:
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        result = subprocess.run(
+            [*PYTHON, "serve", "--robot-port", str(port)],
+            capture_output=True,
+            text=True,
+            timeout=WAIT,
+            check=False,
+        )
+    assert (result.returncode, f":{port}" in result.stderr, result.stderr.count("\n")) == (
+        2,
+        True,
+        1,
+    )
+
+
+def test_demo_runs_to_completion_showing_deliveries_and_drops() -> None:
+    result = subprocess.run(
+        [*PYTHON, "demo"], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    for seen in (
+        " <- ",
+        "copies dropped: ",
+        "out_of_range=",
+        "lost=",
+        "rejected at the sender",
+        "resumes its record",
+        "final stats",
+        "multicast",
+    ):
+        assert seen in result.stdout, seen
+
+
+def test_ctl_values_parse_as_json_or_stay_strings() -> None:
+    assert parse_ctl_args(["delay=2", "name=r1", "prob=null", "range=-1", "x=[1]"]) == {
+        "delay": 2,
+        "name": "r1",
+        "prob": None,
+        "range": -1,
+        "x": [1],
+    }
+
+
+def test_ctl_rejects_a_word_without_equals() -> None:
+    with pytest.raises(ValueError, match="key=value"):
+        parse_ctl_args(["delay"])
+
+
+def test_render_flattens_nested_maps() -> None:
+    assert render({"copies": {"created": 3, "dropped": {"lost": 1}}, "tick": 2}) == (
+        "copies.created       3\ncopies.dropped.lost  1\ntick                 2"
+    )
