@@ -16,7 +16,7 @@ from commserver.server import CommServer
 WAIT = 5.0  # seconds any awaited event may take before the test fails
 
 
-def test_config(**overrides: Any) -> ServerConfig:
+def make_config(**overrides: Any) -> ServerConfig:
     base = ServerConfig(robot_port=0, environment_port=0, control_port=0)
     return dataclasses.replace(base, **overrides)
 
@@ -37,6 +37,10 @@ class Sim:
         await self.stack.enter_async_context(client)
         self.robots[name] = client
         return client
+
+    def server_robot(self, name: str, comm_type: int = 7, **kwargs: Any) -> RobotClient:
+        """A robot client not tracked by the harness (e.g. one that resumes)."""
+        return RobotClient(name, comm_type, port=self.server.ports["robot"], **kwargs)
 
     async def environment(self, **kwargs: Any) -> EnvironmentClient:
         client = EnvironmentClient(port=self.server.ports["environment"], **kwargs)
@@ -83,7 +87,7 @@ async def until_marker(robot: RobotClient, tick: int) -> list[frames.Deliver]:
 @asynccontextmanager
 async def running(**overrides: Any) -> AsyncIterator[Sim]:
     async with AsyncExitStack() as stack:
-        server = CommServer(test_config(**overrides))
+        server = CommServer(make_config(**overrides))
         await server.start()
         stack.push_async_callback(server.close)
         yield Sim(server, stack)

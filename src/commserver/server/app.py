@@ -128,16 +128,21 @@ class CommServer:
 
     def _deliver_one(self, session: RobotSession, frames: dict[tuple[int, int], bytes]) -> int:
         assert session.name is not None
-        name, outbox = session.name, session.outbox
-        copies = self.core.peek_due(name, outbox.free_frames())
-        for copy in copies:
-            key = (id(copy.message), copy.received_tick)
-            frame = frames.get(key) or frames.setdefault(key, _deliver_frame(copy))
-            outbox.put(frame)
-        self.core.take_due(name, len(copies))
-        if self.core.has_due(name):
-            self._outbox_full(session)
-        return len(copies)
+        name, outbox, total = session.name, session.outbox, 0
+        while batch := self.core.peek_due(name, outbox.max_frames):
+            handed = 0
+            for copy in batch:
+                key = (id(copy.message), copy.received_tick)
+                frame = frames.get(key) or frames.setdefault(key, _deliver_frame(copy))
+                if not outbox.put(frame):
+                    break
+                handed += 1
+            self.core.take_due(name, handed)
+            total += handed
+            if handed < len(batch):  # the outbox refused: this robot is not reading
+                self._outbox_full(session)
+                break
+        return total
 
     def _outbox_full(self, session: RobotSession) -> None:
         assert session.name is not None

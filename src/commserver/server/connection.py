@@ -79,11 +79,13 @@ class Session:
                 await self._serve()
             except ProtocolError as exc:
                 log.warning("protocol_error", code=exc.code, error=exc.message)
+                self.server.counters[f"errors.{exc.code}"] += 1
                 self.send_error(exc.code, exc.message)
             except (ConnectionError, OSError) as exc:
                 log.info("connection_lost", error=str(exc))
             except Exception:
                 log.exception("internal_error")
+                self.server.counters["errors.internal_error"] += 1
                 self.send_error("internal_error", "the server failed to handle a frame")
             finally:
                 self.on_close()
@@ -197,7 +199,7 @@ class Session:
             # Deliveries handed to this connection that it never wrote: counted, not lost.
             self.server.counters["frames.unsent_at_close"] += unsent
             log.warning("unsent_at_close", frames=unsent)
-        if self.outbox.draining:
+        if self.outbox.congested:
             self.writer.transport.abort()  # the peer is not reading: do not wait for it
         else:
             self.writer.close()
