@@ -244,6 +244,10 @@ class CommSystem(ControlOps):
         record = self._record(name)
         return record.queue.peek_due(self.tick, limit) if record.connected else []
 
+    def count_due(self, name: str) -> int:
+        """How many of a robot's copies are due now, connected or not."""
+        return self._record(name).queue.count_due(self.tick)
+
     def has_due(self, name: str) -> bool:
         """True when a robot has a copy due at the current tick."""
         return self._record(name).queue.has_due(self.tick)

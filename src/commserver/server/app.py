@@ -31,6 +31,7 @@ SESSIONS: dict[str, type[Session]] = {
     "environment": EnvironmentSession,
     "control": ControlSession,
 }
+ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are cancelled
 TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
 
 
@@ -116,6 +117,10 @@ class CommServer:
         self.counters[f"connections.{endpoint}"] += 1
         try:
             await session.run()
+        except asyncio.CancelledError:
+            # Only close() cancels a session, as its last resort; this is the task's
+            # outermost frame, and asyncio's stream callback would log a traceback.
+            log.warning("session_cancelled", conn_id=session.conn_id, endpoint=endpoint)
         finally:
             self.sessions.discard(session)
             self._tasks.discard(task)
@@ -223,6 +228,10 @@ class CommServer:
         tasks = list(self._tasks)
         if tasks:
             _done, pending = await asyncio.wait(tasks, timeout=self.config.shutdown_timeout)
+            if pending:  # clients that do not read: cut them, then cancel what is left
+                for session in list(self.sessions):
+                    session.writer.transport.abort()
+                _done, pending = await asyncio.wait(pending, timeout=ABORT_GRACE)
             for task in pending:
                 task.cancel()
             with contextlib.suppress(asyncio.CancelledError):

@@ -188,7 +188,7 @@ class Session:
     async def _close(self, writer_task: asyncio.Task[None]) -> None:
         self.closing = True
         try:
-            async with asyncio.timeout(CLOSE_TIMEOUT):
+            async with asyncio.timeout(min(CLOSE_TIMEOUT, self.config.shutdown_timeout / 2)):
                 await self.outbox.wait_empty()
         except TimeoutError:
             log.warning("close_flush_timeout")
