@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from commserver.core.records import PairParams, RobotRecord, pair_key
 from commserver.core.state import ModelState
-from commserver.core.types import Capability, Kind, Reason
+from commserver.core.types import Kind, Reason
 from commserver.core.validate import check_delay, check_name, check_probability, check_range
 from commserver.exceptions import InvalidArgumentError, LimitExceededError
 
@@ -200,6 +200,3 @@ class ControlOps(ModelState):
         members.discard(record.name)
         if not members:
             del self._groups[group]
-
-
-__all__ = ["Capability", "ControlOps"]

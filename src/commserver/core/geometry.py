@@ -37,14 +37,24 @@ class Geometry:
 
     def set_position(self, name: str, position: Position) -> None:
         """Place a robot; its grid cell follows."""
-        self._position[name] = position
-        cell = self._cell(position)
-        old = self._cell_of.get(name)
-        if old != cell:
-            if old is not None:
-                self._discard_from_cell(name, old)
-            self._cells[cell].add(name)
-            self._cell_of[name] = cell
+        self.set_positions([(name, position)])
+
+    def set_positions(self, positions: Iterable[tuple[str, Position]]) -> None:
+        """Place many robots (the body of ``set_position``, inlined for big ticks)."""
+        size, where, cell_of, cells = self.cell_size, self._position, self._cell_of, self._cells
+        for name, position in positions:
+            where[name] = position
+            cell = (int(position[0] // size), int(position[1] // size))
+            old = cell_of.get(name)
+            if old != cell:
+                if old is not None:
+                    self._discard_from_cell(name, old)
+                cells[cell].add(name)
+                cell_of[name] = cell
+
+    def knows(self, name: str) -> bool:
+        """True when a position is held for this name."""
+        return name in self._position
 
     def position(self, name: str) -> Position | None:
         """The robot's position, if known."""
@@ -84,7 +94,8 @@ class Geometry:
         ]
 
     def _cell(self, position: Position) -> _Cell:
-        return (math.floor(position[0] / self.cell_size), math.floor(position[1] / self.cell_size))
+        size = self.cell_size
+        return (int(position[0] // size), int(position[1] // size))
 
     def _discard_from_cell(self, name: str, cell: _Cell) -> None:
         members = self._cells[cell]

@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from commserver.core.queue import DeliveryQueue
-from commserver.core.types import Capability
 
 
 @dataclass(slots=True)
@@ -31,7 +30,7 @@ class RobotRecord:
     """The seed's RobotCommRecord, plus multicast groups and counters."""
 
     name: str
-    comm_type: Capability
+    comm_type: int  # a Capability mask, kept as a plain int
     send_link: bool = True
     receive_link: bool = True
     range: float | None = None
@@ -42,7 +41,7 @@ class RobotRecord:
     sent: int = 0
     received: int = 0
 
-    def can(self, capability: Capability) -> bool:
+    def can(self, capability: int) -> bool:
         """True when the robot has this capability bit."""
         return bool(self.comm_type & capability)
 
@@ -50,7 +49,7 @@ class RobotRecord:
         """The full record as the get_robot operation returns it."""
         return {
             "name": self.name,
-            "comm_type": int(self.comm_type),
+            "comm_type": self.comm_type,
             "connected": self.connected,
             "send_link": self.send_link,
             "receive_link": self.receive_link,

@@ -8,7 +8,7 @@ from commserver.core.draw import seed_key
 from commserver.core.geometry import Geometry
 from commserver.core.records import PairParams, RobotRecord, SystemParams
 from commserver.core.stats import Stats
-from commserver.core.types import Capability, Copy, Kind, Reason
+from commserver.core.types import Copy, Kind, Reason
 from commserver.core.validate import DEFAULT_MAX_NAME_LENGTH
 from commserver.exceptions import UnknownRobotError
 
@@ -63,7 +63,7 @@ class ModelState:
             else:
                 names.add(record.name)
 
-    def _change_capabilities(self, record: RobotRecord, comm_type: Capability) -> None:
+    def _change_capabilities(self, record: RobotRecord, comm_type: int) -> None:
         """Set a robot's capabilities; copies of a kind it lost, sent or held, go.
 
         Neither sending nor receiving a kind survives losing it (OCL BroadcastAbility1/2,

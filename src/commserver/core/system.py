@@ -8,10 +8,12 @@ copies that are due.  The rules are the thesis's (SRS 3.2, OCL Chapter 6, User M
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
+from math import isfinite
 
 from commserver.core.control import ControlOps
 from commserver.core.draw import loss_draw
-from commserver.core.records import RobotRecord, pair_key
+from commserver.core.geometry import Position
+from commserver.core.records import PairParams, RobotRecord, pair_key
 from commserver.core.types import BROADCAST_ADDRESS, Copy, Kind, Message, Reason, SendResult
 from commserver.core.validate import (
     check_comm_type,
@@ -75,17 +77,30 @@ class CommSystem(ControlOps):
     ) -> None:
         """Apply pair distances ([a, b, d|None]) and positions; all or nothing."""
         checked_distances = [self._check_distance_row(row) for row in distances]
-        checked_positions = [
-            (
-                check_name(name, "positions", self.max_name_length),
-                check_position(p, f"positions.{name}"),
-            )
-            for name, p in (positions or {}).items()
-        ]
+        checked_positions = self._check_positions(positions or {})
         for a, b, d in checked_distances:
             self.geometry.set_distance(a, b, d)
-        for name, position in checked_positions:
-            self.geometry.set_position(name, position)
+        self.geometry.set_positions(checked_positions)
+
+    def _check_positions(self, positions: Mapping[str, object]) -> list[tuple[str, Position]]:
+        # One tight loop: a tick may carry 10,000 positions.  Names the model already
+        # holds were checked when they arrived; plain numbers whose sum is finite are
+        # each finite.  Anything else takes the full check, which names the problem.
+        known, held = self._robots, self.geometry.knows
+        out: list[tuple[str, Position]] = []
+        for name, p in positions.items():
+            if not (isinstance(name, str) and (name in known or held(name))):
+                check_name(name, "positions", self.max_name_length)
+            if (
+                (type(p) is list or type(p) is tuple)
+                and 2 <= len(p) <= 3
+                and all(type(v) is float or type(v) is int for v in p)
+                and isfinite(sum(p))
+            ):
+                out.append((name, tuple(p)))
+            else:
+                out.append((name, check_position(p, f"positions.{name}")))
+        return out
 
     def _check_distance_row(self, row: Sequence[object]) -> tuple[str, str, float | None]:
         if not isinstance(row, list | tuple) or len(row) != 3:
@@ -151,18 +166,21 @@ class CommSystem(ControlOps):
 
     def effective_delay(self, sender: str, receiver: str) -> int:
         """System delay plus the pair's delay (unset = 0)."""
-        pair = self._pairs.get(pair_key(sender, receiver))
+        return self._delay(self._pairs.get(pair_key(sender, receiver)))
+
+    def _delay(self, pair: PairParams | None) -> int:
         return self.system.delay + (pair.delay or 0 if pair is not None else 0)
 
     def effective_probability(self, sender: str, receiver: str) -> float:
         """Average of the set ones of system and pair probability; 100 when neither."""
         pair = self._pairs.get(pair_key(sender, receiver))
-        parts = [
-            p
-            for p in (self.system.delivery_prob, pair.delivery_prob if pair is not None else None)
-            if p is not None
-        ]
-        return sum(parts) / len(parts) if parts else 100.0
+        return self._probability(pair.delivery_prob if pair is not None else None)
+
+    def _probability(self, pair_prob: float | None) -> float:
+        system_prob = self.system.delivery_prob
+        if system_prob is None:
+            return 100.0 if pair_prob is None else pair_prob
+        return system_prob if pair_prob is None else (system_prob + pair_prob) / 2
 
     def _fan_out(self, record: RobotRecord, message: Message, result: SendResult) -> None:
         range_limit = self.effective_range(record)
@@ -208,7 +226,8 @@ class CommSystem(ControlOps):
             distance = self.geometry.distance(message.sender, receiver.name)
             if distance is None or distance > range_limit:
                 return Reason.OUT_OF_RANGE
-        probability = self.effective_probability(message.sender, receiver.name)
+        pair = self._pairs.get(pair_key(message.sender, receiver.name)) if self._pairs else None
+        probability = self._probability(pair.delivery_prob if pair is not None else None)
         if (
             probability < 100
             and loss_draw(self._key, message.sender, message.seq, receiver.name) >= probability
@@ -216,7 +235,7 @@ class CommSystem(ControlOps):
             return Reason.LOST
         if len(receiver.queue) >= self.queue_limit:
             return Reason.QUEUE_FULL
-        received_tick = message.sent_tick + self.effective_delay(message.sender, receiver.name)
+        received_tick = message.sent_tick + self._delay(pair)
         self._arrival += 1
         receiver.queue.push(Copy(message, receiver.name, received_tick), self._arrival)
         self.stats.pending += 1

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import IntFlag, StrEnum
+from typing import NamedTuple
 
 
 class Capability(IntFlag):
@@ -25,15 +26,16 @@ class Kind(StrEnum):
     MULTICAST = "multicast"
 
     @property
-    def capability(self) -> Capability:
+    def capability(self) -> int:
         """The capability bit a robot needs to send or receive this kind."""
         return _CAPABILITY_OF[self]
 
 
+# Plain ints: the bit tests run once per copy, and IntFlag arithmetic is slow.
 _CAPABILITY_OF = {
-    Kind.P2P: Capability.P2P,
-    Kind.BROADCAST: Capability.BROADCAST,
-    Kind.MULTICAST: Capability.MULTICAST,
+    Kind.P2P: int(Capability.P2P),
+    Kind.BROADCAST: int(Capability.BROADCAST),
+    Kind.MULTICAST: int(Capability.MULTICAST),
 }
 
 BROADCAST_ADDRESS = "broadcast"
@@ -57,8 +59,7 @@ class Reason(StrEnum):
     SLOW_CONSUMER = "slow_consumer"
 
 
-@dataclass(slots=True, frozen=True)
-class Message:
+class Message(NamedTuple):
     """One message as a robot sent it; ``to`` is a robot name, ``broadcast`` or a group."""
 
     sender: str
@@ -69,9 +70,11 @@ class Message:
     sent_tick: int
 
 
-@dataclass(slots=True, frozen=True)
-class Copy:
-    """One receiver's copy of a message, waiting in that receiver's queue."""
+class Copy(NamedTuple):
+    """One receiver's copy of a message, waiting in that receiver's queue.
+
+    Message and Copy are named tuples: immutable, and cheap to make once per copy.
+    """
 
     message: Message
     receiver: str

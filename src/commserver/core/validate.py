@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import re
 
-from commserver.core.types import ALL_CAPABILITIES, BROADCAST_ADDRESS, Capability
+from commserver.core.types import ALL_CAPABILITIES, BROADCAST_ADDRESS
 from commserver.exceptions import InvalidArgumentError
 
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
@@ -27,11 +27,11 @@ def check_name(
     return value
 
 
-def check_comm_type(value: object) -> Capability:
+def check_comm_type(value: object) -> int:
     """A capability mask 1..7 (registerRobot precond_3, widened for multicast)."""
     if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= ALL_CAPABILITIES:
         raise InvalidArgumentError("comm_type", f"must be an integer from 1 to 7, not {value!r}")
-    return Capability(value)
+    return value
 
 
 def _finite_number(value: object, argument: str) -> float:

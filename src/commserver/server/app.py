@@ -134,7 +134,9 @@ class CommServer:
     def _deliver_one(self, session: RobotSession, frames: dict[tuple[int, int], bytes]) -> int:
         assert session.name is not None
         name, outbox, total = session.name, session.outbox, 0
-        while batch := self.core.peek_due(name, outbox.max_frames):
+        limit = outbox.max_frames
+        while True:
+            batch = self.core.peek_due(name, limit)
             handed = 0
             for copy in batch:
                 key = (id(copy.message), copy.received_tick)
@@ -142,12 +144,14 @@ class CommServer:
                 if not outbox.put(frame):
                     break
                 handed += 1
-            self.core.take_due(name, handed)
-            total += handed
+            if handed:
+                self.core.take_due(name, handed)
+                total += handed
             if handed < len(batch):  # the outbox refused: this robot is not reading
                 self._outbox_full(session)
-                break
-        return total
+                return total
+            if len(batch) < limit:
+                return total
 
     def _outbox_full(self, session: RobotSession) -> None:
         assert session.name is not None

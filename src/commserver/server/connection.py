@@ -63,6 +63,9 @@ class Session:
         """Handle one later frame."""
         raise NotImplementedError
 
+    def after_batch(self) -> None:
+        """The frames of one read were handled (robots deliver what they made due)."""
+
     def on_close(self) -> None:
         """Release what the connection held (it is gone)."""
 
@@ -93,21 +96,30 @@ class Session:
                 log.info("disconnected")
 
     async def _serve(self) -> None:
-        payloads = self._payloads()
+        batches = self._batches()
         try:
             async with asyncio.timeout(self.config.handshake_timeout):
-                first = await anext(payloads, None)
+                first = await anext(batches, None)
         except TimeoutError:
             raise ProtocolError(
                 "no hello within the handshake timeout", code="handshake_timeout"
             ) from None
         if first is None:
             return
-        await self.on_hello(self._decode_hello(first))
-        async for payload in payloads:
-            await self._handle(payload)
-            if self.closing:
-                break
+        await self.on_hello(self._decode_hello(first[0]))
+        await self._handle_batch(first[1:])
+        async for batch in batches:
+            await self._handle_batch(batch)
+
+    async def _handle_batch(self, payloads: list[bytes]) -> None:
+        """The frames of one read, then what they caused (deliveries) in one go."""
+        try:
+            for payload in payloads:
+                await self._handle(payload)
+                if self.closing:
+                    break
+        finally:
+            self.after_batch()
 
     def _decode_hello(self, payload: bytes) -> Any:
         frame = unpack(payload)
@@ -139,7 +151,8 @@ class Session:
         self.server.counters[f"errors.{exc.code}"] += 1
         self.send_error(exc.code, exc.message)
 
-    async def _payloads(self) -> AsyncIterator[bytes]:
+    async def _batches(self) -> AsyncIterator[list[bytes]]:
+        """The complete frames of each read; ends at EOF or when closing."""
         while not self.closing:
             data = await self._read()
             if not data:
@@ -147,8 +160,8 @@ class Session:
                     log.warning("truncated_frame", buffered=self.decoder.buffered)
                 return
             self.decoder.receive_data(data)
-            for payload in self.decoder.frames_received():
-                yield payload
+            if payloads := self.decoder.frames_received():
+                yield payloads
 
     async def _read(self) -> bytes:
         if not self.decoder.buffered:

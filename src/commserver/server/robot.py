@@ -57,6 +57,10 @@ class RobotSession(Session):
     bucket: TokenBucket | None = None
     full_since: float | None = None  # when the outbox first refused a copy (slow consumer)
 
+    def __init__(self, *args: Any) -> None:
+        super().__init__(*args)
+        self._due: set[str] = set()  # receivers to deliver to once this read is handled
+
     async def on_hello(self, frame: Any) -> None:
         """Register or resume the robot named in hello (a fatal error refuses it)."""
         self.check_token(self.config.robot_token, frame.token)
@@ -118,7 +122,13 @@ class RobotSession(Session):
             kind, to = Kind.P2P, frame.to
         result = self.server.core.send(name, kind, to, frame.content)
         if result.due_now:
-            self.server.deliver(result.due_now)
+            self._due.update(result.due_now)
+
+    def after_batch(self) -> None:
+        """Deliver, in one go, the copies this read's messages made due at once."""
+        if self._due:
+            due, self._due = self._due, set()
+            self.server.deliver(due)
 
     def on_space(self) -> None:
         """The outbox drained: hand out copies that were waiting for room."""
