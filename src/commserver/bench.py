@@ -145,11 +145,12 @@ def launch_commserver(loop_kind: str) -> Target:
     return Target("commserver", subprocess.Popen(cmd, env=env), *ports)
 
 
-def launch_relay() -> Target:
-    """The bare relay in its own process."""
+def launch_relay(loop_kind: str) -> Target:
+    """The bare relay in its own process, on the same kind of event loop."""
     port = free_port()
     process = subprocess.Popen(
-        [sys.executable, "-m", "commserver.relay", str(port)], stdout=subprocess.DEVNULL
+        [sys.executable, "-m", "commserver.relay", str(port), loop_kind],
+        stdout=subprocess.DEVNULL,
     )
     return Target("relay", process, port)
 
@@ -437,7 +438,7 @@ class Row:
 async def run(sizes: Sizes, loop_kind: str) -> list[Row]:
     """Every workload on both targets; one row per figure."""
     server = launch_commserver(loop_kind)
-    relay = launch_relay()
+    relay = launch_relay(loop_kind)
     try:
         assert server.control_port is not None
         await wait_listening(server.control_port)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import gc
 import json
 import signal
 import sys
@@ -125,12 +126,23 @@ def _event_loop_runner(kind: str) -> Callable[[Coroutine[Any, Any, None]], None]
     return asyncio.run
 
 
+def _tune_gc() -> None:
+    # A tick can allocate tens of thousands of small objects; with the default
+    # threshold (700) the cyclic collector then runs full passes over the whole heap
+    # mid-tick.  The benchmark's 10,000-position tick showed 110 ms worst cases that
+    # vanish with a larger first-generation threshold.  Start-up objects are frozen
+    # out of the collector's view for the same reason.
+    gc.freeze()
+    gc.set_threshold(100_000, 50, 100)
+
+
 async def serve(config: ServerConfig) -> None:
     """Run until SIGINT or SIGTERM, then shut down in order."""
     from commserver.server import CommServer
 
     server = CommServer(config)
     await server.start()
+    _tune_gc()
     loop = asyncio.get_running_loop()
     for signum in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(signum, lambda: asyncio.ensure_future(server.close()))

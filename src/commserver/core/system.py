@@ -14,7 +14,15 @@ from commserver.core.control import ControlOps
 from commserver.core.draw import loss_draw
 from commserver.core.geometry import Position
 from commserver.core.records import PairParams, RobotRecord, pair_key
-from commserver.core.types import BROADCAST_ADDRESS, Copy, Kind, Message, Reason, SendResult
+from commserver.core.types import (
+    BROADCAST_ADDRESS,
+    CAPABILITY_BIT,
+    Copy,
+    Kind,
+    Message,
+    Reason,
+    SendResult,
+)
 from commserver.core.validate import (
     check_comm_type,
     check_distance,
@@ -151,7 +159,7 @@ class CommSystem(ControlOps):
             return Reason.SYSTEM_LINK_DOWN
         if not record.send_link:
             return Reason.SEND_LINK_DOWN
-        if not record.can(kind.capability):
+        if not record.comm_type & CAPABILITY_BIT[kind]:
             return Reason.NO_CAPABILITY
         if kind is Kind.P2P and to not in self._robots:
             return Reason.UNKNOWN_RECEIVER
@@ -161,8 +169,10 @@ class CommSystem(ControlOps):
 
     def effective_range(self, sender: RobotRecord) -> float | None:
         """Sum of the set ones of system range and the sender's range; None if neither."""
-        parts = [r for r in (self.system.range, sender.range) if r is not None]
-        return sum(parts) if parts else None
+        system_range, robot_range = self.system.range, sender.range
+        if system_range is None:
+            return robot_range
+        return system_range if robot_range is None else system_range + robot_range
 
     def effective_delay(self, sender: str, receiver: str) -> int:
         """System delay plus the pair's delay (unset = 0)."""
@@ -220,7 +230,7 @@ class CommSystem(ControlOps):
         """Copy checks at send time; queue the copy or say why it is dropped."""
         if not receiver.receive_link:
             return Reason.RECEIVE_LINK_DOWN
-        if not receiver.can(message.kind.capability):
+        if not receiver.comm_type & CAPABILITY_BIT[message.kind]:
             return Reason.NO_CAPABILITY
         if range_limit is not None:
             distance = self.geometry.distance(message.sender, receiver.name)

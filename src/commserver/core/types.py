@@ -28,11 +28,12 @@ class Kind(StrEnum):
     @property
     def capability(self) -> int:
         """The capability bit a robot needs to send or receive this kind."""
-        return _CAPABILITY_OF[self]
+        return CAPABILITY_BIT[self]
 
 
-# Plain ints: the bit tests run once per copy, and IntFlag arithmetic is slow.
-_CAPABILITY_OF = {
+# Plain ints, looked up directly on hot paths: the bit tests run once per copy, and
+# both IntFlag arithmetic and enum properties are slow there.
+CAPABILITY_BIT = {
     Kind.P2P: int(Capability.P2P),
     Kind.BROADCAST: int(Capability.BROADCAST),
     Kind.MULTICAST: int(Capability.MULTICAST),
