@@ -163,6 +163,7 @@ class Peer:
         self.name = name
         self.decode = decode
         self.count = 0
+        self.pongs = 0
         self.latencies: list[float] = []
         self.changed = asyncio.Event()
         self._buffer = bytearray()
@@ -185,6 +186,8 @@ class Peer:
                 (length,) = HEADER.unpack_from(buf, offset)
                 if len(buf) - offset - 4 < length:
                     break
+                if length == PONG_SIZE and buf[offset + 4 : offset + 4 + length] == PONG_PAYLOAD:
+                    self.pongs += 1
                 if with_latency:
                     frame = msgpack.unpackb(bytes(buf[offset + 4 : offset + 4 + length]))
                     if frame.get("type") in ("deliver", "send"):
@@ -251,6 +254,8 @@ def send_frame(to: str, content: Any) -> bytes:
 
 
 PAYLOAD = b"x" * 64
+PONG_PAYLOAD = pack({"type": "pong", "id": None})
+PONG_SIZE = len(PONG_PAYLOAD)
 
 
 # --- workloads --------------------------------------------------------------------
@@ -343,9 +348,9 @@ async def latency(target: Target, sizes: Sizes) -> dict[str, float]:
     return {"p50": statistics.median(ms), "p99": ms[int(len(ms) * 0.99) - 1], "max": ms[-1]}
 
 
-async def range_broadcast(target: Target, sizes: Sizes) -> dict[int, float]:
-    """Robots on a plane, ~10 neighbours each; server CPU ms per broadcast message."""
-    out: dict[int, float] = {}
+async def range_broadcast(target: Target, sizes: Sizes) -> dict[int, tuple[float, float]]:
+    """Robots on a plane, ~10 neighbours each: (server CPU ms per broadcast, receivers)."""
+    out: dict[int, tuple[float, float]] = {}
     await control(target, "set_range", range=RANGE)
     for n in sizes.scale:
         side = math.sqrt(n * math.pi * RANGE**2 / NEIGHBOURS)
@@ -356,13 +361,16 @@ async def range_broadcast(target: Target, sizes: Sizes) -> dict[int, float]:
         await push_tick(target, positions)
         per_robot = max(1, sizes.scale_messages // n)
         frame = send_frame("broadcast", PAYLOAD) * per_robot
+        delivered = (await control(target, "stats"))["copies"]["delivered"]
         before = target.cpu_seconds()
         for robot in robots:
             robot.send(frame)
         for robot in robots:
             await robot.writer.drain()
         await barrier(robots)
-        out[n] = (target.cpu_seconds() - before) * 1000 / (n * per_robot)
+        cpu = (target.cpu_seconds() - before) * 1000 / (n * per_robot)
+        delivered = (await control(target, "stats"))["copies"]["delivered"] - delivered
+        out[n] = (cpu, delivered / (n * per_robot))
         # Removing them (which also closes them) keeps them out of the next size's swarm.
         await control_many(target, [("remove_robot", {"name": name}) for name in names])
         for robot in robots:
@@ -373,12 +381,15 @@ async def range_broadcast(target: Target, sizes: Sizes) -> dict[int, float]:
 
 async def barrier(robots: list[Peer]) -> None:
     """Every robot's earlier frames were handled: ping each, wait for its pong."""
-    targets = [r.count + 1 for r in robots]
+    targets = [r.pongs + 1 for r in robots]
     ping = encode_frame(pack({"type": "ping"}))
     for robot in robots:
         robot.send(ping)
     for robot, target in zip(robots, targets, strict=True):
-        await robot.wait_count(target)  # the pong comes after all earlier deliveries
+        async with asyncio.timeout(WAIT_SECONDS):
+            while robot.pongs < target:
+                robot.changed.clear()
+                await robot.changed.wait()
 
 
 _tick = 0
@@ -468,9 +479,10 @@ async def _measure(server: Target, relay: Target, sizes: Sizes) -> list[Row]:
             Row(f"3 latency @{sizes.rate}/s", f"{key} ms", lat_server[key], lat_relay[key], target)
         )
     scale = await range_broadcast(server, sizes)
-    for n, cpu in scale.items():
+    for n, (cpu, receivers) in scale.items():
         target = f"<= 3 x {sizes.scale[0]} robots" if n == sizes.scale[-1] else ""
         rows.append(Row("4 range broadcast", f"CPU ms/msg, {n} robots", cpu, None, target))
+        rows.append(Row("4 range broadcast", f"receivers/msg, {n} robots", receivers, None))
     ticks = await tick_cost(server, sizes)
     rows.append(
         Row(

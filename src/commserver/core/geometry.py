@@ -79,6 +79,15 @@ class Geometry:
         found.discard(name)
         return found
 
+    def within(self, name: str, radius: float) -> list[str]:
+        """Every other name whose ``distance`` to ``name`` is known and at most ``radius``."""
+        distance = self.distance
+        return [
+            other
+            for other in self.near(name, radius)
+            if (d := distance(name, other)) is not None and d <= radius
+        ]
+
     def _grid_near(self, position: Position, radius: float) -> Iterable[str]:
         low_x, low_y = self._cell((position[0] - radius, position[1] - radius))
         high_x, high_y = self._cell((position[0] + radius, position[1] + radius))

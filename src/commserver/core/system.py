@@ -195,8 +195,11 @@ class CommSystem(ControlOps):
     def _fan_out(self, record: RobotRecord, message: Message, result: SendResult) -> None:
         range_limit = self.effective_range(record)
         candidates, skipped = self._candidates(record, message, range_limit)
-        self.stats.created += skipped
-        self._count_drop(result, Reason.OUT_OF_RANGE, skipped)
+        if skipped is not None:  # the index already applied the range
+            range_limit = None
+        if skipped:
+            self.stats.created += skipped
+            self._count_drop(result, Reason.OUT_OF_RANGE, skipped)
         for receiver in candidates:
             self.stats.created += 1
             reason = self._offer(message, self._robots[receiver], range_limit)
@@ -209,19 +212,23 @@ class CommSystem(ControlOps):
 
     def _candidates(
         self, record: RobotRecord, message: Message, range_limit: float | None
-    ) -> tuple[Iterable[str], int]:
-        """Receivers to examine, and how many others are out of range without a look."""
+    ) -> tuple[Iterable[str], int | None]:
+        """Receivers to examine; with the index, also how many others are out of range.
+
+        The count is None for a full scan.  With the index, the able receivers it
+        returns are all in range; everyone unable to receive is examined too, so their
+        reason is the same as a full scan's (receive link and capability come first).
+        """
         if message.kind is Kind.P2P:
-            return [message.to], 0
+            return [message.to], None
         if message.kind is Kind.MULTICAST:
-            return [n for n in sorted(self._groups.get(message.to, ())) if n != record.name], 0
+            return [n for n in sorted(self._groups.get(message.to, ())) if n != record.name], None
         others = len(self._robots) - 1
         if range_limit is None or others < INDEX_THRESHOLD:
-            return [n for n in self._robots if n != record.name], 0
-        # Everyone who is unable to receive is examined so their reason is the same as a
-        # full scan's; of the able ones only those the index puts near can be in range.
-        near = {n for n in self.geometry.near(record.name, range_limit) if n in self._robots}
-        examined = (near | self._unable[Kind.BROADCAST]) - {record.name}
+            return [n for n in self._robots if n != record.name], None
+        robots = self._robots
+        in_range = {n for n in self.geometry.within(record.name, range_limit) if n in robots}
+        examined = (in_range | self._unable[Kind.BROADCAST]) - {record.name}
         return examined, others - len(examined)
 
     def _offer(

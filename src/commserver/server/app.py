@@ -60,6 +60,7 @@ class CommServer:
         self.environment: EnvironmentSession | None = None
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
+        self._open: Counter[str] = Counter()  # open connections per endpoint
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
         self._tasks: set[asyncio.Task[Any]] = set()
@@ -108,11 +109,12 @@ class CommServer:
         task = asyncio.current_task()
         assert task is not None
         session = SESSIONS[endpoint](self, reader, writer)
-        if sum(s.endpoint == endpoint for s in self.sessions) >= self.config.max_connections:
+        if self._open[endpoint] >= self.config.max_connections:
             self.counters["connections.refused_server_full"] += 1
             session.send_error("server_full", f"the {endpoint} endpoint is at its connection limit")
             session.closing = True
         self.sessions.add(session)
+        self._open[endpoint] += 1
         self._tasks.add(task)
         self.counters[f"connections.{endpoint}"] += 1
         try:
@@ -123,6 +125,7 @@ class CommServer:
             log.warning("session_cancelled", conn_id=session.conn_id, endpoint=endpoint)
         finally:
             self.sessions.discard(session)
+            self._open[endpoint] -= 1
             self._tasks.discard(task)
 
     # --- delivery ----------------------------------------------------------------
