@@ -11,7 +11,7 @@ import asyncio
 import contextlib
 import hmac
 import itertools
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Awaitable
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import structlog
@@ -59,8 +59,12 @@ class Session:
         """Handle the first frame (raise a fatal ProtocolError to refuse it)."""
         raise NotImplementedError
 
-    async def on_frame(self, frame: Any) -> None:
-        """Handle one later frame."""
+    def on_frame(self, frame: Any) -> Awaitable[None] | None:
+        """Handle one later frame; return an awaitable only if it must wait for I/O.
+
+        Synchronous on purpose: most frames (a robot's send) need no await, and a
+        coroutine per frame is measurable on the hot path.
+        """
         raise NotImplementedError
 
     def after_batch(self) -> None:
@@ -115,7 +119,9 @@ class Session:
         """The frames of one read, then what they caused (deliveries) in one go."""
         try:
             for payload in payloads:
-                await self._handle(payload)
+                pending = self._handle(payload)
+                if pending is not None:
+                    await pending
                 if self.closing:
                     break
         finally:
@@ -130,20 +136,21 @@ class Session:
         except ProtocolError as exc:
             raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
 
-    async def _handle(self, payload: bytes) -> None:
+    def _handle(self, payload: bytes) -> Awaitable[None] | None:
         try:
             frame = validate(self.client_frames, unpack(payload))
-            if getattr(frame, "type", None) == "hello":
+            if frame.type == "hello":
                 raise ProtocolError(
                     "hello was already received", code="invalid_message", fatal=False
                 )
-            await self.on_frame(frame)
+            return self.on_frame(frame)
         except ProtocolError as exc:
             if exc.fatal:
                 raise
             self.reject(exc)
         except CommServerError as exc:
             self.reject(exc)
+        return None
 
     def reject(self, exc: CommServerError) -> None:
         """The peer's non-fatal fault: a warning and an error frame; the session goes on."""

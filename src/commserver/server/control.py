@@ -26,7 +26,7 @@ class ControlSession(Session):
         self.check_token(self.config.control_token, frame.token)
         self.send({"type": "welcome", "tick": self.server.core.tick})
 
-    async def on_frame(self, frame: Any) -> None:
+    def on_frame(self, frame: Any) -> None:
         """Run one op and answer with the same id."""
         assert isinstance(frame, frames.Request)
         try:

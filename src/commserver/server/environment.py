@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Awaitable
 from typing import Any
 
 import structlog
@@ -28,18 +29,22 @@ class EnvironmentSession(Session):
         log.info("environment_attached", tick=self.server.core.tick)
         self.send({"type": "welcome", "tick": self.server.core.tick})
 
-    async def on_frame(self, frame: Any) -> None:
+    def on_frame(self, frame: Any) -> Awaitable[None] | None:
         """tick: geometry, clock, deliveries, then tick_ack; update: geometry only."""
         core = self.server.core
         if isinstance(frame, frames.Tick):
             if frame.tick <= core.tick:  # checked first: the whole frame is then ignored
                 raise TickNotIncreasingError(frame.tick, core.tick)
             core.update_geometry(frame.distances or (), frame.positions)
-            delivered = await self.server.run_tick(frame.tick)
-            self.send({"type": "tick_ack", "tick": frame.tick, "delivered": delivered})
-        elif isinstance(frame, frames.Update):
+            return self._tick(frame.tick)
+        if isinstance(frame, frames.Update):
             core.update_geometry(frame.distances or (), frame.positions)
             self.send({"type": "update_ack"})
+        return None
+
+    async def _tick(self, tick: int) -> None:
+        delivered = await self.server.run_tick(tick)
+        self.send({"type": "tick_ack", "tick": tick, "delivered": delivered})
 
     def on_close(self) -> None:
         """Let another environment attach; the clock stays where it is."""

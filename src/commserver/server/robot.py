@@ -90,7 +90,7 @@ class RobotSession(Session):
         )
         self.server.deliver([frame.name])
 
-    async def on_frame(self, frame: Any) -> None:
+    def on_frame(self, frame: Any) -> None:
         """Dispatch send, join, leave, ping and bye."""
         assert self.name is not None
         if isinstance(frame, frames.Send):
