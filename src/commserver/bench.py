@@ -50,6 +50,7 @@ class Sizes:
     tick_positions: int = 10_000
     ticks: int = 10
     idle_robots: int = 1000
+    repeats: int = 3  # throughput runs per target; the best is reported
 
 
 QUICK = Sizes(
@@ -64,6 +65,7 @@ QUICK = Sizes(
     tick_positions=500,
     ticks=3,
     idle_robots=50,
+    repeats=1,
 )
 
 
@@ -466,11 +468,23 @@ async def _both(
     return await call(server, sizes), await call(relay, sizes)
 
 
+async def _best_of_both(
+    call: Callable[[Target, Sizes], Awaitable[float]], server: Target, relay: Target, sizes: Sizes
+) -> tuple[float, float]:
+    # Throughput on a shared machine is noisy: alternate the targets and keep each
+    # one's best run, so a neighbour's burst does not decide the ratio.
+    best = [0.0, 0.0]
+    for _ in range(sizes.repeats):
+        for index, target in enumerate((server, relay)):
+            best[index] = max(best[index], await call(target, sizes))
+    return best[0], best[1]
+
+
 async def _measure(server: Target, relay: Target, sizes: Sizes) -> list[Row]:
     rows = []
-    p2p = await _both(p2p_throughput, server, relay, sizes)
+    p2p = await _best_of_both(p2p_throughput, server, relay, sizes)
     rows.append(Row("1 p2p throughput", "deliveries/s", *p2p, ">= 0.6 x relay"))
-    fan = await _both(broadcast_fanout, server, relay, sizes)
+    fan = await _best_of_both(broadcast_fanout, server, relay, sizes)
     rows.append(Row(f"2 broadcast 1->{sizes.receivers}", "deliveries/s", *fan, ">= 0.8 x relay"))
     lat_server, lat_relay = await _both(latency, server, relay, sizes)
     for key in ("p50", "p99", "max"):

@@ -111,3 +111,25 @@ def test_tick_distance_must_be_a_finite_number(bad: object) -> None:
 def test_request_args_default_to_empty() -> None:
     frame = decode(control.CLIENT_FRAMES, pack({"type": "request", "id": 1, "op": "stats"}))
     assert frame == control.Request(id=1, op="stats", args={})
+
+
+def test_hand_built_deliver_frame_matches_the_model() -> None:
+    import msgpack as _msgpack
+
+    from commserver.core import Copy, Kind, Message
+    from commserver.protocol.framing import FrameDecoder
+
+    copy = Copy(Message("a", Kind.MULTICAST, "team", {"x": 1}, 4, 7), "b", 9)
+    decoder = FrameDecoder()
+    decoder.receive_data(robot.encode_deliver(copy, _msgpack.Packer(use_bin_type=True)))
+    frame = decode(robot.SERVER_FRAMES, decoder.frames_received()[0])
+    assert frame == robot.Deliver.model_validate(
+        {
+            "kind": "multicast",
+            "from": "a",
+            "to": "team",
+            "content": {"x": 1},
+            "sent_tick": 7,
+            "received_tick": 9,
+        }
+    )

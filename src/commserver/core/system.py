@@ -200,15 +200,16 @@ class CommSystem(ControlOps):
         if skipped:
             self.stats.created += skipped
             self._count_drop(result, Reason.OUT_OF_RANGE, skipped)
+        tick, connected = self.tick, self._connected
         for receiver in candidates:
             self.stats.created += 1
-            reason = self._offer(message, self._robots[receiver], range_limit)
-            if reason is not None:
-                self._count_drop(result, reason)
-            else:
+            outcome = self._offer(message, self._robots[receiver], range_limit)
+            if not isinstance(outcome, Reason):
                 result.queued.append(receiver)
-                if self._robots[receiver].queue.has_due(self.tick) and receiver in self._connected:
+                if outcome <= tick and receiver in connected:
                     result.due_now.append(receiver)
+            else:
+                self._count_drop(result, outcome)
 
     def _candidates(
         self, record: RobotRecord, message: Message, range_limit: float | None
@@ -233,8 +234,9 @@ class CommSystem(ControlOps):
 
     def _offer(
         self, message: Message, receiver: RobotRecord, range_limit: float | None
-    ) -> Reason | None:
-        """Copy checks at send time; queue the copy or say why it is dropped."""
+    ) -> Reason | int:
+        """Copy checks at send time: queue the copy and return its received tick, or
+        return the reason it is dropped."""
         if not receiver.receive_link:
             return Reason.RECEIVE_LINK_DOWN
         if not receiver.comm_type & CAPABILITY_BIT[message.kind]:
@@ -256,7 +258,7 @@ class CommSystem(ControlOps):
         self._arrival += 1
         receiver.queue.push(Copy(message, receiver.name, received_tick), self._arrival)
         self.stats.pending += 1
-        return None
+        return received_tick
 
     def _count_drop(self, result: SendResult, reason: Reason, count: int = 1) -> None:
         if count:

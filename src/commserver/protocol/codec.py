@@ -43,7 +43,10 @@ def unpack(payload: bytes) -> dict[str, Any]:
 def validate(adapter: TypeAdapter[T], frame: dict[str, Any]) -> T:
     """Validate a decoded map against a discriminated union of frame models."""
     try:
-        return adapter.validate_python(frame)
+        # The adapter's SchemaValidator itself: the TypeAdapter wrapper costs a few
+        # percent of a robot's send path.
+        result: T = adapter.validator.validate_python(frame)
+        return result
     except ValidationError as exc:
         raise _as_protocol_error(exc, frame) from exc
 

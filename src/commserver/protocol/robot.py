@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
+import msgpack
 from pydantic import Field, StrictBool, StrictInt, TypeAdapter, model_validator
 
+from commserver.core.types import Copy
 from commserver.protocol.common import Error, Frame, Text
+from commserver.protocol.framing import encode_frame
 
 
 class Hello(Frame):
@@ -119,3 +122,19 @@ CLIENT_FRAMES: TypeAdapter[Hello | Send | Join | Leave | Ping | Bye] = TypeAdapt
 SERVER_FRAMES: TypeAdapter[Welcome | Deliver | Tick | Joined | Left | Pong | Error] = TypeAdapter(
     ServerFrame
 )
+
+
+def encode_deliver(copy: Copy, packer: msgpack.Packer) -> bytes:
+    """The whole ``deliver`` frame of a copy (built by hand: it is the hot path)."""
+    m = copy.message
+    frame = {
+        "type": "deliver",
+        "kind": m.kind,  # a StrEnum: msgpack packs it as the plain string
+        "from": m.sender,
+        "to": m.to,
+        "content": m.content,
+        "sent_tick": m.sent_tick,
+        "received_tick": copy.received_tick,
+    }
+    payload: bytes = packer.pack(frame)
+    return encode_frame(payload)

@@ -14,12 +14,14 @@ from collections import Counter
 from collections.abc import Iterable
 from typing import Any
 
+import msgpack
 import structlog
 
 from commserver.config import ServerConfig
-from commserver.core import CommSystem, Copy, Reason
+from commserver.core import CommSystem, Reason
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
+from commserver.protocol.robot import encode_deliver
 from commserver.server.connection import Session
 from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
@@ -61,6 +63,8 @@ class CommServer:
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
         self._open: Counter[str] = Counter()  # open connections per endpoint
+        # One reusable packer for delivery frames (the hot path); used on this loop only.
+        self._packer = msgpack.Packer(use_bin_type=True)
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
         self._tasks: set[asyncio.Task[Any]] = set()
@@ -143,7 +147,9 @@ class CommServer:
             handed = 0
             for copy in batch:
                 key = (id(copy.message), copy.received_tick)
-                frame = frames.get(key) or frames.setdefault(key, _deliver_frame(copy))
+                frame = frames.get(key) or frames.setdefault(
+                    key, encode_deliver(copy, self._packer)
+                )
                 if not outbox.put(frame):
                     break
                 handed += 1
@@ -260,20 +266,3 @@ class CommServer:
 
     async def __aexit__(self, *exc_info: object) -> None:
         await self.close()
-
-
-def _deliver_frame(copy: Copy) -> bytes:
-    m = copy.message
-    return encode_frame(
-        pack(
-            {
-                "type": "deliver",
-                "kind": m.kind.value,
-                "from": m.sender,
-                "to": m.to,
-                "content": m.content,
-                "sent_tick": m.sent_tick,
-                "received_tick": copy.received_tick,
-            }
-        )
-    )
