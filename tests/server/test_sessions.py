@@ -200,3 +200,13 @@ async def test_until_marker_sees_an_empty_tick(sim: Sim) -> None:
     env = await sim.environment()
     await env.tick(1)
     assert await until_marker(b, 1) == []
+
+
+async def test_internal_clock_ticks_while_no_environment_is_connected() -> None:
+    async with running(clock=0.01) as sim:
+        robot = await sim.robot("r")
+        first = await until_marker(robot, 1)  # the server's own tick 1 reached the robot
+        env = await sim.environment()
+        owned = env.welcome.tick  # from here on the environment owns time
+        ack = await env.tick(owned + 1)
+        assert (first, ack.tick, sim.server.core.tick) == ([], owned + 1, owned + 1)
