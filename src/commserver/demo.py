@@ -145,7 +145,7 @@ class Demo:
         await self.env.tick(tick + 1, positions=positions(tick + 1))
         delivered = 0
         for name, robot in self.robots.items():
-            got = await until_marker(robot, tick + 1)
+            got = await asyncio.wait_for(robot.until_tick(tick + 1), WAIT)
             delivered += len(got)
             if got:
                 print(f"  {name:8s} <- " + ", ".join(_describe(d) for d in got))
@@ -181,18 +181,6 @@ class Demo:
             await robot.close()
         await self.env.close()
         await self.panel.close()
-
-
-async def until_marker(robot: RobotClient, tick: int) -> list[frames.Deliver]:
-    """Deliveries before the step marker of ``tick``."""
-    got: list[frames.Deliver] = []
-    while True:
-        event = await asyncio.wait_for(robot.receive(), WAIT)
-        if isinstance(event, frames.Tick):
-            if event.tick == tick:
-                return got
-        else:
-            got.append(event)
 
 
 def _describe(d: frames.Deliver) -> str:

@@ -73,15 +73,8 @@ class Sim:
 
 
 async def until_marker(robot: RobotClient, tick: int) -> list[frames.Deliver]:
-    """Deliveries before the step marker of ``tick`` (the seed's NULL_MESSAGE)."""
-    got: list[frames.Deliver] = []
-    while True:
-        event = await asyncio.wait_for(robot.receive(), WAIT)
-        if isinstance(event, frames.Tick):
-            if event.tick == tick:
-                return got
-            continue
-        got.append(event)
+    """Deliveries before the step marker of ``tick``, within the test's wait bound."""
+    return await asyncio.wait_for(robot.until_tick(tick), WAIT)
 
 
 @asynccontextmanager

@@ -96,6 +96,20 @@ class RobotClient(BaseClient):
             raise ServerReplyError(event.code, event.message)
         return event  # type: ignore[no-any-return]
 
+    async def until_tick(self, tick: int) -> list[frames.Deliver]:
+        """The deliveries before the step marker of ``tick`` (needs ``step_markers``).
+
+        Markers of earlier ticks are skipped.  This is the seed's end-of-step
+        NULL_MESSAGE: everything due at ``tick`` has arrived when it returns.
+        """
+        got: list[frames.Deliver] = []
+        while True:
+            event = await self.receive()
+            if isinstance(event, frames.Deliver):
+                got.append(event)
+            elif event.tick == tick:
+                return got
+
     async def __aiter__(self) -> AsyncIterator[Event]:
         while True:
             try:
