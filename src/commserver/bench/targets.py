@@ -1,0 +1,105 @@
+"""The processes under test: commserver and the bare relay, with their CPU and memory."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+PAGE = os.sysconf("SC_PAGE_SIZE")
+
+
+def free_port() -> int:
+    """A port nobody listens on right now."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port: int = sock.getsockname()[1]
+        return port
+
+
+@dataclass
+class Target:
+    """A server process under test: commserver or the relay."""
+
+    name: str
+    process: subprocess.Popen[bytes]
+    robot_port: int
+    environment_port: int | None = None
+    control_port: int | None = None
+
+    def cpu_seconds(self) -> float:
+        """User + system CPU of the process so far (from /proc)."""
+        fields = Path(f"/proc/{self.process.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+    def rss_mb(self) -> float:
+        """Resident memory of the process in MB."""
+        pages = int(Path(f"/proc/{self.process.pid}/statm").read_text().split()[1])
+        return pages * PAGE / 1e6
+
+    def stop(self) -> None:
+        """Terminate and reap."""
+        self.process.terminate()
+        try:
+            self.process.wait(10)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+
+
+async def wait_listening(port: int, deadline: float = 20.0) -> None:
+    """Until something accepts on the port (the child process has started)."""
+    start = time.monotonic()
+    while True:
+        try:
+            _reader, writer = await asyncio.open_connection("127.0.0.1", port)
+            writer.close()
+            return
+        except OSError:
+            if time.monotonic() - start > deadline:
+                raise
+            await asyncio.sleep(0.05)  # a child process start-up; nothing to await on
+
+
+def launch_commserver(loop_kind: str) -> Target:
+    """commserver in its own process with room for every workload."""
+    ports = [free_port() for _ in range(3)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "commserver",
+        "serve",
+        "--robot-port",
+        str(ports[0]),
+        "--environment-port",
+        str(ports[1]),
+        "--control-port",
+        str(ports[2]),
+        "--log-level",
+        "warning",
+        "--max-outbox-frames",
+        "100000",
+        "--max-frame-bytes",
+        str(16 << 20),
+    ]
+    env = dict(os.environ, COMMSERVER_LOOP=loop_kind)
+    return Target("commserver", subprocess.Popen(cmd, env=env), *ports)
+
+
+def launch_relay(loop_kind: str) -> Target:
+    """The bare relay in its own process, on the same kind of event loop."""
+    port = free_port()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "commserver.relay", str(port), loop_kind],
+        stdout=subprocess.DEVNULL,
+    )
+    return Target("relay", process, port)
+
+
+# --- lean clients -----------------------------------------------------------------

@@ -1,0 +1,210 @@
+"""The six workloads; each returns its figures for one target."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import random
+import statistics
+import time
+from dataclasses import dataclass
+
+from commserver.bench.peers import (
+    PAYLOAD,
+    Peer,
+    barrier,
+    control,
+    control_many,
+    peers,
+    push_tick,
+    send_frame,
+)
+from commserver.bench.targets import Target
+from commserver.protocol.codec import pack
+from commserver.protocol.framing import encode_frame
+
+RANGE = 10.0
+NEIGHBOURS = 10
+
+
+@dataclass
+class Sizes:
+    """How big each workload is (the default run, or ``--quick``)."""
+
+    p2p_messages: int = 20_000  # per pair
+    window: int = 200
+    broadcasts: int = 2_000
+    receivers: int = 100
+    latency_seconds: float = 3.0
+    rate: int = 5_000
+    scale: tuple[int, ...] = (10, 100, 1000)
+    scale_messages: int = 3000  # broadcasts per swarm size, spread over its robots
+    tick_positions: int = 10_000
+    ticks: int = 10
+    idle_robots: int = 1000
+    repeats: int = 3  # throughput runs per target; the best is reported
+
+
+QUICK = Sizes(
+    p2p_messages=300,
+    window=50,
+    broadcasts=50,
+    receivers=10,
+    latency_seconds=0.3,
+    rate=1000,
+    scale=(10, 50),
+    scale_messages=100,
+    tick_positions=500,
+    ticks=3,
+    idle_robots=50,
+    repeats=1,
+)
+
+
+# --- processes --------------------------------------------------------------------
+
+
+async def p2p_throughput(target: Target, sizes: Sizes) -> float:
+    """10 sender->receiver pairs, 64-byte contents, windowed; deliveries per second."""
+    pairs = [
+        (
+            await Peer(f"s{i}").connect(target.robot_port),
+            await Peer(f"r{i}").connect(target.robot_port),
+        )
+        for i in range(10)
+    ]
+    start = time.perf_counter()
+    await asyncio.gather(*(_windowed(s, r, sizes) for s, r in pairs))
+    elapsed = time.perf_counter() - start
+    for s, r in pairs:
+        await s.close()
+        await r.close()
+    return 10 * sizes.p2p_messages / elapsed
+
+
+async def _windowed(sender: Peer, receiver: Peer, sizes: Sizes) -> None:
+    frame = send_frame(receiver.name, PAYLOAD)
+    sent = 0
+    while sent < sizes.p2p_messages:
+        room = min(sizes.window - (sent - receiver.count), sizes.p2p_messages - sent)
+        if room > 0:
+            sender.send(frame * room)
+            sent += room
+            await sender.writer.drain()
+        else:
+            await receiver.wait_count(sent - sizes.window // 2)
+    await receiver.wait_count(sizes.p2p_messages)
+
+
+async def broadcast_fanout(target: Target, sizes: Sizes) -> float:
+    """1 sender, N receivers; deliveries per second."""
+    sender = await Peer("bsender").connect(target.robot_port)
+    receivers = await peers(target.robot_port, [f"b{i}" for i in range(sizes.receivers)])
+    frame = send_frame("broadcast", PAYLOAD)
+    window = max(1, sizes.window // 10)
+    start = time.perf_counter()
+    sent = 0
+    while sent < sizes.broadcasts:
+        slowest = min(r.count for r in receivers)
+        room = min(window - (sent - slowest), sizes.broadcasts - sent)
+        if room > 0:
+            sender.send(frame * room)
+            sent += room
+            await sender.writer.drain()
+        else:
+            await min(receivers, key=lambda r: r.count).wait_count(slowest + 1)
+    for r in receivers:
+        await r.wait_count(sizes.broadcasts)
+    elapsed = time.perf_counter() - start
+    for p in [sender, *receivers]:
+        await p.close()
+    return sizes.broadcasts * sizes.receivers / elapsed
+
+
+async def latency(target: Target, sizes: Sizes) -> dict[str, float]:
+    """A fixed offered rate at delay 0; send -> deliver p50, p99, max in ms."""
+    sender = await Peer("lsender").connect(target.robot_port)
+    receiver = await Peer("lreceiver", decode=True).connect(target.robot_port)
+    per_ms = sizes.rate / 1000
+    total = int(sizes.rate * sizes.latency_seconds)
+    start = time.perf_counter()
+    sent = 0
+    while sent < total:
+        due = min(total, int((time.perf_counter() - start) * 1000 * per_ms) + 1)
+        while sent < due:
+            sender.send(
+                encode_frame(
+                    pack(
+                        {
+                            "type": "send",
+                            "to": "lreceiver",
+                            "content": [time.perf_counter(), PAYLOAD],
+                        }
+                    )
+                )
+            )
+            sent += 1
+        await sender.writer.drain()
+        await asyncio.sleep(0.0005)  # pacing the offered rate, not waiting for a result
+    await receiver.wait_count(total)
+    await sender.close()
+    await receiver.close()
+    ms = sorted(x * 1000 for x in receiver.latencies)
+    return {"p50": statistics.median(ms), "p99": ms[int(len(ms) * 0.99) - 1], "max": ms[-1]}
+
+
+async def range_broadcast(target: Target, sizes: Sizes) -> dict[int, tuple[float, float]]:
+    """Robots on a plane, ~10 neighbours each: (server CPU ms per broadcast, receivers)."""
+    out: dict[int, tuple[float, float]] = {}
+    await control(target, "set_range", range=RANGE)
+    for n in sizes.scale:
+        side = math.sqrt(n * math.pi * RANGE**2 / NEIGHBOURS)
+        rng = random.Random(n)
+        names = [f"g{n}_{i}" for i in range(n)]
+        robots = await peers(target.robot_port, names)
+        positions = {name: [rng.uniform(0, side), rng.uniform(0, side)] for name in names}
+        await push_tick(target, positions)
+        per_robot = max(1, sizes.scale_messages // n)
+        frame = send_frame("broadcast", PAYLOAD) * per_robot
+        delivered = (await control(target, "stats"))["copies"]["delivered"]
+        before = target.cpu_seconds()
+        for robot in robots:
+            robot.send(frame)
+        for robot in robots:
+            await robot.writer.drain()
+        await barrier(robots)
+        cpu = (target.cpu_seconds() - before) * 1000 / (n * per_robot)
+        delivered = (await control(target, "stats"))["copies"]["delivered"] - delivered
+        out[n] = (cpu, delivered / (n * per_robot))
+        # Removing them (which also closes them) keeps them out of the next size's swarm.
+        await control_many(target, [("remove_robot", {"name": name}) for name in names])
+        for robot in robots:
+            await robot.close()
+    await control(target, "set_range", range=-1)
+    return out
+
+
+async def tick_cost(target: Target, sizes: Sizes) -> dict[str, float]:
+    """Positions of many robots in one tick frame; ms until tick_ack (median, max)."""
+    rng = random.Random(7)
+    times = []
+    for _ in range(sizes.ticks):
+        positions = {
+            f"t{i}": [rng.uniform(0, 1000), rng.uniform(0, 1000)]
+            for i in range(sizes.tick_positions)
+        }
+        times.append(await push_tick(target, positions) * 1000)
+    return {"median": statistics.median(times), "max": max(times)}
+
+
+async def idle_memory(target: Target, sizes: Sizes) -> float:
+    """RSS in MB with many idle connected robots."""
+    robots = await peers(target.robot_port, [f"idle{i}" for i in range(sizes.idle_robots)])
+    await barrier(robots[-1:])
+    rss = target.rss_mb()
+    for robot in robots:
+        await robot.close()
+    return rss
+
+
+# --- the run ----------------------------------------------------------------------

@@ -1,0 +1,66 @@
+"""What the environment tells the model: geometry and the clock (Chapter 11 §4.2)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from math import isfinite
+
+from commserver.core.geometry import Position
+from commserver.core.state import ModelState
+from commserver.core.validate import check_distance, check_name, check_position, check_tick
+from commserver.exceptions import InvalidArgumentError, TickNotIncreasingError
+
+
+class WorldOps(ModelState):
+    """Distances, positions and ticks, as the environment's frames bring them."""
+
+    def update_geometry(
+        self,
+        distances: Iterable[Sequence[object]] = (),
+        positions: Mapping[str, object] | None = None,
+    ) -> None:
+        """Apply pair distances ([a, b, d|None]) and positions; all or nothing."""
+        checked_distances = [self._check_distance_row(row) for row in distances]
+        checked_positions = self._check_positions(positions or {})
+        for a, b, d in checked_distances:
+            self.geometry.set_distance(a, b, d)
+        self.geometry.set_positions(checked_positions)
+
+    def _check_positions(self, positions: Mapping[str, object]) -> list[tuple[str, Position]]:
+        # One tight loop: a tick may carry 10,000 positions.  Names the model already
+        # holds were checked when they arrived; plain numbers whose sum is finite are
+        # each finite.  Anything else takes the full check, which names the problem.
+        known, held = self._robots, self.geometry.knows
+        out: list[tuple[str, Position]] = []
+        for name, p in positions.items():
+            if not (isinstance(name, str) and (name in known or held(name))):
+                check_name(name, "positions", self.max_name_length)
+            if (
+                (type(p) is list or type(p) is tuple)
+                and 2 <= len(p) <= 3
+                and all(type(v) is float or type(v) is int for v in p)
+                and isfinite(sum(p))
+            ):
+                out.append((name, tuple(p)))
+            else:
+                out.append((name, check_position(p, f"positions.{name}")))
+        return out
+
+    def _check_distance_row(self, row: Sequence[object]) -> tuple[str, str, float | None]:
+        if not isinstance(row, list | tuple) or len(row) != 3:
+            raise InvalidArgumentError("distances", f"each row must be [a, b, d], not {row!r}")
+        a = check_name(row[0], "distances", self.max_name_length)
+        b = check_name(row[1], "distances", self.max_name_length)
+        return a, b, check_distance(row[2], f"distances[{a}, {b}]")
+
+    def advance(self, tick: int) -> list[str]:
+        """Move the clock to ``tick`` (strictly increasing); return robots with copies due."""
+        check_tick(tick)
+        if tick <= self.tick:
+            raise TickNotIncreasingError(tick, self.tick)
+        self.tick = tick
+        return self.due_robots()
+
+    def due_robots(self) -> list[str]:
+        """Connected robots with at least one copy due at the current tick."""
+        return [n for n in sorted(self._connected) if self._robots[n].queue.has_due(self.tick)]
