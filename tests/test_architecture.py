@@ -1,0 +1,38 @@
+"""The tiers: the core and the protocol do no I/O, keep no clock and draw no global random."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "commserver"
+FORBIDDEN = {"asyncio", "socket", "selectors", "time", "random", "threading", "datetime"}
+
+
+def imported_modules(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted((SRC / "core").glob("*.py")) + sorted((SRC / "protocol").glob("*.py")),
+    ids=lambda p: f"{p.parent.name}/{p.name}",
+)
+def test_sans_io_tiers_import_no_io(path: Path) -> None:
+    assert imported_modules(path) & FORBIDDEN == set()
+
+
+def test_core_does_not_depend_on_the_protocol_or_server() -> None:
+    for path in (SRC / "core").glob("*.py"):
+        text = path.read_text()
+        assert "commserver.protocol" not in text, path
+        assert "commserver.server" not in text, path
