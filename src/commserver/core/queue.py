@@ -30,11 +30,13 @@ class DeliveryQueue:
 
     def push(self, copy: Copy, arrival: int) -> None:
         """Insert after every copy due at the same tick or earlier (arrival order)."""
-        entry = (copy.received_tick, arrival, copy)
-        if not self._entries or self._entries[-1][:2] <= entry[:2]:
-            self._entries.append(entry)  # the common case: same delay as the copy before
+        # Arrivals only grow, so a copy due no earlier than the last one goes at the end:
+        # the common case (every copy with the same delay), without a search.
+        entries, tick = self._entries, copy.received_tick
+        if not entries or entries[-1][0] <= tick:
+            entries.append((tick, arrival, copy))
         else:
-            bisect.insort(self._entries, entry, key=lambda e: e[:2])
+            bisect.insort(entries, (tick, arrival, copy), key=lambda e: e[:2])
 
     def has_due(self, tick: int) -> bool:
         """True when the first copy is due at ``tick`` (received_tick <= tick)."""
@@ -42,7 +44,12 @@ class DeliveryQueue:
 
     def count_due(self, tick: int) -> int:
         """How many copies are due at ``tick``."""
-        return bisect.bisect_right(self._entries, tick, key=lambda e: e[0])
+        entries = self._entries
+        if not entries or entries[0][0] > tick:
+            return 0
+        if entries[-1][0] <= tick:
+            return len(entries)  # the common case: everything waiting is due
+        return bisect.bisect_right(entries, tick, key=lambda e: e[0])
 
     def peek_due(self, tick: int, limit: int | None = None) -> list[Copy]:
         """The copies due at ``tick``, at most ``limit``, left in the queue."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from enum import IntFlag, StrEnum
 from typing import NamedTuple
 
@@ -97,15 +96,17 @@ class Copy(NamedTuple):
         return self.message.sent_tick
 
 
-@dataclass(slots=True)
 class SendResult:
-    """What ``CommSystem.send`` did with one message."""
+    """What ``CommSystem.send`` did with one message (a plain class: one per message)."""
 
-    seq: int
-    rejected: Reason | None = None
-    queued: list[str] = field(default_factory=list)
-    due_now: list[str] = field(default_factory=list)
-    dropped: dict[Reason, int] = field(default_factory=dict)
+    __slots__ = ("dropped", "due_now", "queued", "rejected", "seq")
+
+    def __init__(self, seq: int) -> None:
+        self.seq = seq
+        self.rejected: Reason | None = None
+        self.queued: list[str] = []
+        self.due_now: list[str] = []
+        self.dropped: dict[Reason, int] = {}
 
     @property
     def accepted(self) -> bool:
