@@ -188,15 +188,18 @@ class CommSystem(ControlOps, WorldOps):
             if distance is None or distance > range_limit:
                 return Reason.OUT_OF_RANGE
         pair = self._pairs.get(pair_key(message.sender, receiver.name)) if self._pairs else None
-        probability = self._probability(pair.delivery_prob if pair is not None else None)
-        if (
-            probability < 100
-            and loss_draw(self._key, message.sender, message.seq, receiver.name) >= probability
-        ):
-            return Reason.LOST
+        if pair is not None or self.system.delivery_prob is not None:  # else 100: no draw
+            probability = self._probability(pair.delivery_prob if pair is not None else None)
+            if (
+                probability < 100
+                and loss_draw(self._key, message.sender, message.seq, receiver.name) >= probability
+            ):
+                return Reason.LOST
         if len(receiver.queue) >= self.queue_limit:
             return Reason.QUEUE_FULL
-        received_tick = message.sent_tick + self._delay(pair)
+        received_tick = message.sent_tick + (
+            self.system.delay if pair is None else self._delay(pair)
+        )
         self._arrival += 1
         receiver.queue.push(Copy(message, receiver.name, received_tick), self._arrival)
         self.stats.pending += 1
