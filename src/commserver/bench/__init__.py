@@ -79,6 +79,14 @@ async def _measure(server: Target, relay: Target, sizes: Sizes) -> list[Row]:
     rows = []
     p2p = await _best_of_both(p2p_throughput, server, relay, sizes)
     rows.append(Row("1 p2p throughput", "deliveries/s", *p2p, ">= 0.6 x relay"))
+    rows.append(
+        Row(
+            "1 p2p throughput",
+            "CPU us/delivery",
+            server.notes["p2p_cpu_us"],
+            relay.notes["p2p_cpu_us"],
+        )
+    )
     fan = await _best_of_both(broadcast_fanout, server, relay, sizes)
     rows.append(Row(f"2 broadcast 1->{sizes.receivers}", "deliveries/s", *fan, ">= 0.8 x relay"))
     lat_server, lat_relay = await _both(latency, server, relay, sizes)

@@ -8,7 +8,7 @@ import socket
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
@@ -32,6 +32,7 @@ class Target:
     robot_port: int
     environment_port: int | None = None
     control_port: int | None = None
+    notes: dict[str, float] = field(default_factory=dict)  # side figures of a workload
 
     def cpu_seconds(self) -> float:
         """User + system CPU of the process so far (from /proc)."""
@@ -89,7 +90,8 @@ def launch_commserver(loop_kind: str) -> Target:
         str(16 << 20),
     ]
     env = dict(os.environ, COMMSERVER_LOOP=loop_kind)
-    return Target("commserver", subprocess.Popen(cmd, env=env), *ports)
+    robot, environment, control = ports
+    return Target("commserver", subprocess.Popen(cmd, env=env), robot, environment, control)
 
 
 def launch_relay(loop_kind: str) -> Target:

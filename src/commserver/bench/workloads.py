@@ -65,7 +65,10 @@ QUICK = Sizes(
 
 
 async def p2p_throughput(target: Target, sizes: Sizes) -> float:
-    """10 sender->receiver pairs, 64-byte contents, windowed; deliveries per second."""
+    """10 sender->receiver pairs, 64-byte contents, windowed; deliveries per second.
+
+    Also records the target's CPU microseconds per delivery in ``target.notes``.
+    """
     pairs = [
         (
             await Peer(f"s{i}").connect(target.robot_port),
@@ -73,13 +76,17 @@ async def p2p_throughput(target: Target, sizes: Sizes) -> float:
         )
         for i in range(10)
     ]
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), target.cpu_seconds()
     await asyncio.gather(*(_windowed(s, r, sizes) for s, r in pairs))
     elapsed = time.perf_counter() - start
+    cpu_us = (target.cpu_seconds() - cpu) * 1e6 / (10 * sizes.p2p_messages)
     for s, r in pairs:
         await s.close()
         await r.close()
-    return 10 * sizes.p2p_messages / elapsed
+    rate = 10 * sizes.p2p_messages / elapsed
+    if rate > target.notes.get("p2p_rate", 0.0):  # keep the CPU of the best run
+        target.notes.update(p2p_rate=rate, p2p_cpu_us=cpu_us)
+    return rate
 
 
 async def _windowed(sender: Peer, receiver: Peer, sizes: Sizes) -> None:
