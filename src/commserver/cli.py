@@ -147,7 +147,6 @@ async def serve(config: ServerConfig) -> None:
     for signum in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(signum, lambda: asyncio.ensure_future(server.close()))
     await server.serve_until_closed()
-    await server.close()
 
 
 # --- ctl --------------------------------------------------------------------------

@@ -87,6 +87,20 @@ def test_serve_stops_cleanly_on_sigterm(served: Served) -> None:
     assert '"stopped"' in served.process.stderr.read()
 
 
+def test_sigterm_tells_a_connected_robot_and_exits_0(served: Served) -> None:
+    from commserver.protocol.codec import pack
+    from commserver.protocol.framing import encode_frame
+
+    with socket.create_connection(("127.0.0.1", served.ports["robot"]), timeout=WAIT) as robot:
+        robot.sendall(encode_frame(pack({"type": "hello", "name": "r", "comm_type": 7})))
+        assert b"welcome" in robot.recv(1000)
+        served.process.send_signal(signal.SIGTERM)
+        received = b""
+        while chunk := robot.recv(1000):  # until the server closes the connection
+            received += chunk
+    assert (b"shutting_down" in received, served.process.wait(WAIT)) == (True, 0)
+
+
 def test_ctl_set_then_get(served: Served) -> None:
     assert ctl(served, "set_delay", "delay=2").returncode == 0
     result = ctl(served, "get_system", "--json")

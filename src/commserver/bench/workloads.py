@@ -38,7 +38,9 @@ class Sizes:
     latency_seconds: float = 3.0
     rate: int = 5_000
     scale: tuple[int, ...] = (10, 100, 1000)
-    scale_messages: int = 3000  # broadcasts per swarm size, spread over its robots
+    burst: int = 5  # broadcasts each robot sends per round, at every swarm size
+    scale_cpu_seconds: float = 1.0  # rounds go on until the server spent this much CPU
+    scale_max_messages: int = 200_000
     tick_positions: int = 10_000
     ticks: int = 10
     idle_robots: int = 1000
@@ -53,7 +55,9 @@ QUICK = Sizes(
     latency_seconds=0.3,
     rate=1000,
     scale=(10, 50),
-    scale_messages=100,
+    burst=2,
+    scale_cpu_seconds=0.05,
+    scale_max_messages=2_000,
     tick_positions=500,
     ticks=3,
     idle_robots=50,
@@ -171,24 +175,37 @@ async def range_broadcast(target: Target, sizes: Sizes) -> dict[int, tuple[float
         robots = await peers(target.robot_port, names)
         positions = {name: [rng.uniform(0, side), rng.uniform(0, side)] for name in names}
         await push_tick(target, positions)
-        per_robot = max(1, sizes.scale_messages // n)
-        frame = send_frame("broadcast", PAYLOAD) * per_robot
         delivered = (await control(target, "stats"))["copies"]["delivered"]
-        before = target.cpu_seconds()
-        for robot in robots:
-            robot.send(frame)
-        for robot in robots:
-            await robot.writer.drain()
-        await barrier(robots)
-        cpu = (target.cpu_seconds() - before) * 1000 / (n * per_robot)
+        sent, spent = await _broadcast_rounds(target, robots, sizes)
         delivered = (await control(target, "stats"))["copies"]["delivered"] - delivered
-        out[n] = (cpu, delivered / (n * per_robot))
+        out[n] = (spent * 1000 / sent, delivered / sent)
         # Removing them (which also closes them) keeps them out of the next size's swarm.
         await control_many(target, [("remove_robot", {"name": name}) for name in names])
         for robot in robots:
             await robot.close()
     await control(target, "set_range", range=-1)
     return out
+
+
+async def _broadcast_rounds(target: Target, robots: list[Peer], sizes: Sizes) -> tuple[int, float]:
+    """Rounds in which every robot broadcasts a burst, until the server has spent enough
+    CPU to measure; (messages sent, server CPU seconds).
+
+    Every robot sends the same burst at every swarm size, so the sizes differ only in
+    how many robots there are, not in how many messages arrive per read.
+    """
+    frame = send_frame("broadcast", PAYLOAD) * sizes.burst
+    sent, before = 0, target.cpu_seconds()
+    while True:
+        for robot in robots:
+            robot.send(frame)
+        for robot in robots:
+            await robot.writer.drain()
+        await barrier(robots)  # the pings it sends cost far less than the broadcasts
+        sent += len(robots) * sizes.burst
+        spent = target.cpu_seconds() - before
+        if spent >= sizes.scale_cpu_seconds or sent >= sizes.scale_max_messages:
+            return sent, spent
 
 
 async def tick_cost(target: Target, sizes: Sizes) -> dict[str, float]:

@@ -43,6 +43,7 @@ class Geometry:
         """Place many robots (the body of ``set_position``, inlined for big ticks)."""
         size, where, cell_of, cells = self.cell_size, self._position, self._cell_of, self._cells
         for name, position in positions:
+            position = _as_3d(position)  # held in 3-D: distances need no conversion
             where[name] = position
             cell = (int(position[0] // size), int(position[1] // size))
             old = cell_of.get(name)
@@ -57,7 +58,7 @@ class Geometry:
         return name in self._position
 
     def position(self, name: str) -> Position | None:
-        """The robot's position, if known."""
+        """The robot's position as (x, y, z), if known (a 2-D one has z = 0)."""
         return self._position.get(name)
 
     def distance(self, a: str, b: str) -> float | None:
@@ -68,25 +69,25 @@ class Geometry:
         pa, pb = self._position.get(a), self._position.get(b)
         if pa is None or pb is None:
             return None
-        return math.dist(_as_3d(pa), _as_3d(pb))
-
-    def near(self, name: str, radius: float) -> Iterable[str]:
-        """Every name that may be within ``radius`` of ``name`` (a superset; filter it)."""
-        found = {other for other, d in self._pair.get(name, {}).items() if d <= radius}
-        position = self._position.get(name)
-        if position is not None:
-            found.update(self._grid_near(position, radius))
-        found.discard(name)
-        return found
+        return math.dist(pa, pb)
 
     def within(self, name: str, radius: float) -> list[str]:
-        """Every other name whose ``distance`` to ``name`` is known and at most ``radius``."""
-        distance = self.distance
-        return [
-            other
-            for other in self.near(name, radius)
-            if (d := distance(name, other)) is not None and d <= radius
-        ]
+        """Every other name whose ``distance`` to ``name`` is known and at most ``radius``.
+
+        The same rule as ``distance`` (explicit pair distance first), computed in one
+        pass over the nearby cells: a range-limited broadcast's hot loop.
+        """
+        explicit = self._pair.get(name, {})
+        found = [other for other, d in explicit.items() if d <= radius and other != name]
+        here = self._position.get(name)
+        if here is not None:
+            where, dist = self._position, math.dist
+            found += [
+                other
+                for other in self._grid_near(here, radius)
+                if other != name and other not in explicit and dist(here, where[other]) <= radius
+            ]
+        return found
 
     def _grid_near(self, position: Position, radius: float) -> Iterable[str]:
         low_x, low_y = self._cell((position[0] - radius, position[1] - radius))

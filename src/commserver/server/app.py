@@ -70,6 +70,7 @@ class CommServer:
         self._tasks: set[asyncio.Task[Any]] = set()
         self._clock_task: asyncio.Task[None] | None = None
         self._closed = asyncio.Event()
+        self._close_task: asyncio.Future[None] | None = None
 
     # --- start and accept --------------------------------------------------------
     async def start(self) -> None:
@@ -227,10 +228,16 @@ class CommServer:
 
     # --- shutdown ----------------------------------------------------------------
     async def close(self) -> None:
-        """Stop accepting, flush what is due, say ``shutting_down``, wait, then cancel."""
-        if self._closed.is_set():
-            return
-        self._closed.set()
+        """Stop accepting, flush what is due, say ``shutting_down``, wait, then cancel.
+
+        Every caller (a signal handler, ``serve``, ``__aexit__``) waits for the one
+        shutdown to finish; none cuts it short.
+        """
+        if self._close_task is None:
+            self._close_task = asyncio.ensure_future(self._shut_down())
+        await asyncio.shield(self._close_task)
+
+    async def _shut_down(self) -> None:
         log.info("shutting_down", connections=len(self.sessions))
         if self._clock_task is not None:
             self._clock_task.cancel()
@@ -250,6 +257,7 @@ class CommServer:
             with contextlib.suppress(asyncio.CancelledError):
                 await asyncio.gather(*pending, return_exceptions=True)
         log.info("stopped")
+        self._closed.set()
 
     async def _stop_listening(self) -> None:
         for listener in self._listeners.values():
@@ -257,7 +265,7 @@ class CommServer:
         self._listeners.clear()
 
     async def serve_until_closed(self) -> None:
-        """Wait until ``close()`` was called."""
+        """Wait until a ``close()`` has finished."""
         await self._closed.wait()
 
     async def __aenter__(self) -> CommServer:
