@@ -159,3 +159,14 @@ def test_removed_robot_pending_copies_are_counted(system: CommSystem) -> None:
         True,
         {"created": 1, "delivered": 0, "pending": 0, "dropped": {"removed": 1}},
     )
+
+
+@pytest.mark.parametrize("bad", [[10**400, 0], [0.0, float("inf")], [True, 0], ["1", 2], [1]])
+def test_bad_positions_are_refused_by_name(system: CommSystem, bad: list[object]) -> None:
+    with pytest.raises(InvalidArgumentError, match=r"positions\.r1"):
+        system.update_geometry(positions={"r1": bad})
+
+
+def test_integer_and_3d_positions_are_accepted(system: CommSystem) -> None:
+    system.update_geometry(positions={"a": [3, 4], "b": [0.0, 0.0, 0.0]})
+    assert system.geometry.distance("a", "b") == 5.0

@@ -43,13 +43,17 @@ class Geometry:
         """Place many robots (the body of ``set_position``, inlined for big ticks)."""
         size, where, cell_of, cells = self.cell_size, self._position, self._cell_of, self._cells
         for name, position in positions:
-            position = _as_3d(position)  # held in 3-D: distances need no conversion
+            if len(position) == 2:  # held in 3-D: distances need no conversion
+                position = (position[0], position[1], 0.0)
             where[name] = position
             cell = (int(position[0] // size), int(position[1] // size))
             old = cell_of.get(name)
             if old != cell:
                 if old is not None:
-                    self._discard_from_cell(name, old)
+                    members = cells[old]
+                    members.discard(name)
+                    if not members:
+                        del cells[old]
                 cells[cell].add(name)
                 cell_of[name] = cell
 
@@ -106,14 +110,3 @@ class Geometry:
     def _cell(self, position: Position) -> _Cell:
         size = self.cell_size
         return (int(position[0] // size), int(position[1] // size))
-
-    def _discard_from_cell(self, name: str, cell: _Cell) -> None:
-        members = self._cells[cell]
-        members.discard(name)
-        if not members:
-            del self._cells[cell]
-
-
-def _as_3d(position: Position) -> Position:
-    # A 2-D position sits on the z = 0 plane, so 2-D and 3-D robots can be compared.
-    return position if len(position) == 3 else (position[0], position[1], 0.0)

@@ -37,9 +37,13 @@ def check_comm_type(value: object) -> int:
 def _finite_number(value: object, argument: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InvalidArgumentError(argument, f"must be a number, not {value!r}")
-    if not math.isfinite(value):
+    try:
+        number = float(value)  # an int too large for a float is not a usable number
+    except OverflowError:
+        raise InvalidArgumentError(argument, f"must be finite, not {value!r}") from None
+    if not math.isfinite(number):
         raise InvalidArgumentError(argument, f"must be finite, not {value!r}")
-    return float(value)
+    return number
 
 
 def check_delay(value: object, argument: str = "delay") -> int:

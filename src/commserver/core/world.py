@@ -28,22 +28,24 @@ class WorldOps(ModelState):
 
     def _check_positions(self, positions: Mapping[str, object]) -> list[tuple[str, Position]]:
         # One tight loop: a tick may carry 10,000 positions.  Names the model already
-        # holds were checked when they arrived; plain numbers whose sum is finite are
-        # each finite.  Anything else takes the full check, which names the problem.
+        # holds were checked when they arrived; two floats whose sum is finite are each
+        # finite.  Anything else (ints, 3-D, bad values) takes the full check.
         known, held = self._robots, self.geometry.knows
         out: list[tuple[str, Position]] = []
+        append = out.append
         for name, p in positions.items():
             if not (isinstance(name, str) and (name in known or held(name))):
                 check_name(name, "positions", self.max_name_length)
             if (
-                (type(p) is list or type(p) is tuple)
-                and 2 <= len(p) <= 3
-                and all(type(v) is float or type(v) is int for v in p)
-                and isfinite(sum(p))
+                type(p) is list
+                and len(p) == 2
+                and type(p[0]) is float
+                and type(p[1]) is float
+                and isfinite(p[0] + p[1])
             ):
-                out.append((name, tuple(p)))
+                append((name, (p[0], p[1], 0.0)))  # the common case, held in 3-D
             else:
-                out.append((name, check_position(p, f"positions.{name}")))
+                append((name, check_position(p, f"positions.{name}")))
         return out
 
     def _check_distance_row(self, row: Sequence[object]) -> tuple[str, str, float | None]:
