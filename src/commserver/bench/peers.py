@@ -137,16 +137,26 @@ async def barrier(robots: list[Peer]) -> None:
 _ticks = itertools.count(1)  # one environment clock across every workload of a run
 
 
+_environments: dict[int, tuple[asyncio.StreamReader, asyncio.StreamWriter]] = {}
+
+
+async def environment(target: Target) -> tuple[asyncio.StreamReader, asyncio.StreamWriter]:
+    """The one environment connection of a target, opened once (the server takes one
+    environment at a time; reconnecting per tick would race its disconnect)."""
+    assert target.environment_port is not None
+    if target.environment_port not in _environments:
+        reader, writer = await asyncio.open_connection("127.0.0.1", target.environment_port)
+        writer.write(encode_frame(pack({"type": "hello"})))
+        await read_frames(reader, 1)
+        _environments[target.environment_port] = (reader, writer)
+    return _environments[target.environment_port]
+
+
 async def push_tick(target: Target, positions: dict[str, list[float]]) -> float:
     """One tick frame with positions; seconds until its tick_ack."""
-    assert target.environment_port is not None
-    reader, writer = await asyncio.open_connection("127.0.0.1", target.environment_port)
-    writer.write(encode_frame(pack({"type": "hello"})))
-    await read_frames(reader, 1)
+    reader, writer = await environment(target)
     frame = encode_frame(pack({"type": "tick", "tick": next(_ticks), "positions": positions}))
     start = time.perf_counter()
     writer.write(frame)
     await read_frames(reader, 1)
-    elapsed = time.perf_counter() - start
-    writer.close()
-    return elapsed
+    return time.perf_counter() - start
