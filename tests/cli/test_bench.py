@@ -27,7 +27,8 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
     for row in rows:
         assert math.isfinite(row["commserver"]), row
         assert row["commserver"] >= 0, row
-        if row["relay"] is not None:
-            assert row["relay"] > 0, row
+        if row["figure"] == "deliveries/s":
+            assert min(row["commserver"], row["relay"]) > 0, row
+        if row["relay"]:  # CPU time in a quick run may be below the clock's resolution: 0
             assert row["ratio"] == row["commserver"] / row["relay"], row
     assert "p2p throughput" in result.stdout
