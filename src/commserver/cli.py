@@ -141,12 +141,16 @@ async def serve(config: ServerConfig) -> None:
     from commserver.server import CommServer
 
     server = CommServer(config)
-    await server.start()
-    _tune_gc()
+    stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for signum in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(signum, lambda: asyncio.ensure_future(server.close()))
-    await server.serve_until_closed()
+        # Installed before the endpoints listen: a signal that arrives as soon as the
+        # "listening" lines are out must still shut down in order, not kill the process.
+        loop.add_signal_handler(signum, stop.set)
+    await server.start()
+    _tune_gc()
+    await stop.wait()
+    await server.close()
 
 
 # --- ctl --------------------------------------------------------------------------
