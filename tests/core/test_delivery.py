@@ -170,3 +170,19 @@ def test_bad_positions_are_refused_by_name(system: CommSystem, bad: list[object]
 def test_integer_and_3d_positions_are_accepted(system: CommSystem) -> None:
     system.update_geometry(positions={"a": [3, 4], "b": [0.0, 0.0, 0.0]})
     assert system.geometry.distance("a", "b") == 5.0
+
+
+def test_effective_parameters_follow_the_user_manual(system: CommSystem) -> None:
+    system.register("a", 3)
+    system.register("b", 3)
+    system.set_delay(2)
+    system.set_delivery_prob(30)
+    system.set_robot_delay("b", "a", 3)
+    system.set_robot_delivery_prob("a", "b", 70)
+    assert (system.effective_delay("a", "b"), system.effective_probability("b", "a")) == (5, 50.0)
+
+
+def test_effective_probability_is_100_when_nothing_is_set(system: CommSystem) -> None:
+    system.register("a", 3)
+    system.register("b", 3)
+    assert system.effective_probability("a", "b") == 100.0

@@ -35,10 +35,6 @@ class Geometry:
             self._pair[a][b] = distance
             self._pair[b][a] = distance
 
-    def set_position(self, name: str, position: Position) -> None:
-        """Place a robot; its grid cell follows."""
-        self.set_positions([(name, position)])
-
     def set_positions(self, positions: Iterable[tuple[str, Position]]) -> None:
         """Place many robots (the body of ``set_position``, inlined for big ticks)."""
         size, where, cell_of, cells = self.cell_size, self._position, self._cell_of, self._cells

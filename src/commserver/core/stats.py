@@ -48,9 +48,3 @@ class Stats:
             "pending": self.pending,
             "dropped": {str(r): n for r, n in sorted(self.dropped.items()) if n},
         }
-
-    def identities_hold(self) -> bool:
-        """Both accounting identities (see the module docstring)."""
-        messages_ok = self.accepted == self.fanned_out + sum(self.rejected.values())
-        copies_ok = self.created == self.delivered + self.pending + sum(self.dropped.values())
-        return messages_ok and copies_ok

@@ -7,13 +7,12 @@ copies that are due.  The rules are the thesis's (SRS 3.2, OCL Chapter 6, User M
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 
 from commserver.core.control import ControlOps
 from commserver.core.draw import loss_draw
 from commserver.core.records import PairParams, RobotRecord, pair_key
 from commserver.core.types import (
-    BROADCAST_ADDRESS,
     CAPABILITY_BIT,
     Copy,
     Kind,
@@ -66,10 +65,6 @@ class CommSystem(ControlOps, WorldOps):
         """Mark a robot's connection gone; its record and queue stay for a resume."""
         self._record(name).connected = False
         self._connected.discard(name)
-
-    def is_connected(self, name: str) -> bool:
-        """True when the robot is registered and connected."""
-        return name in self._connected
 
     # --- sending (SRS 3.2.3-3.2.16, OCL sendMessage) ---------------------------------
     def send(self, sender: str, kind: Kind, to: str, content: object) -> SendResult:
@@ -255,10 +250,3 @@ class CommSystem(ControlOps, WorldOps):
     def records(self) -> Iterable[RobotRecord]:
         """Every robot record (read-only use: invariant checks and reports)."""
         return self._robots.values()
-
-    def groups(self) -> Mapping[str, set[str]]:
-        """Group name to members (read-only use)."""
-        return self._groups
-
-
-__all__ = ["BROADCAST_ADDRESS", "CommSystem"]
