@@ -13,7 +13,11 @@ from commserver.protocol.codec import pack, unpack, validate
 from commserver.protocol.common import Error
 from commserver.protocol.framing import DEFAULT_MAX_FRAME_BYTES, FrameDecoder, encode_frame
 
-CLOSED = ServerReplyError("connection_closed", "the server closed the connection")
+
+def connection_closed() -> ServerReplyError:
+    """A fresh error for a closed connection (one instance per raise keeps tracebacks
+    from piling up on a shared exception object)."""
+    return ServerReplyError("connection_closed", "the server closed the connection")
 
 
 class BaseClient:
@@ -75,7 +79,7 @@ class BaseClient:
     async def send_frame(self, frame: dict[str, Any]) -> None:
         """Write one frame and wait for the transport to take it."""
         if self._writer is None:
-            raise CLOSED
+            raise connection_closed()
         self._writer.write(encode_frame(pack(frame)))
         await self._writer.drain()
 
@@ -105,4 +109,4 @@ class BaseClient:
         except (ConnectionError, OSError, ProtocolError):
             pass
         finally:
-            self.closed(CLOSED)
+            self.closed(connection_closed())
