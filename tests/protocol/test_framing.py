@@ -33,7 +33,13 @@ def test_one_byte_at_a_time_decodes_every_frame() -> None:
 def test_trailing_partial_frame_is_held_not_emitted() -> None:
     decoder = FrameDecoder()
     stream = encode_frame(b"abc") + HEADER.pack(10) + b"gar"
-    assert (feed(decoder, stream, 4), decoder.buffered) == ([b"abc"], 3)
+    assert (feed(decoder, stream, 4), decoder.buffered) == ([b"abc"], 4 + 3)
+
+
+def test_a_header_alone_counts_as_a_frame_in_progress() -> None:
+    decoder = FrameDecoder()
+    decoder.receive_data(HEADER.pack(10))
+    assert (decoder.frames_received(), decoder.buffered) == ([], 4)
 
 
 def test_oversize_length_is_refused_at_the_header() -> None:

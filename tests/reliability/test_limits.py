@@ -94,11 +94,16 @@ async def test_queue_limit_is_counted_as_queue_full() -> None:
         assert (stats["copies"]["dropped"], b.name) == ({"queue_full": 2}, "b")
 
 
-async def test_half_sent_frame_times_out() -> None:
+@pytest.mark.parametrize(
+    "partial",
+    [HEADER.pack(100) + b"half", HEADER.pack(100), b"\x00\x00"],
+    ids=["part-of-body", "header-only", "part-of-header"],
+)
+async def test_half_sent_frame_times_out(partial: bytes) -> None:
     async with running(frame_timeout=0.3) as sim:
         reader, writer = await asyncio.open_connection("127.0.0.1", sim.server.ports["robot"])
         writer.write(encode_frame(pack({"type": "hello", "name": "h", "comm_type": 7})))
-        writer.write(HEADER.pack(100) + b"half")
+        writer.write(partial)
         data = await asyncio.wait_for(reader.read(), WAIT)  # until the server closes
         writer.close()
         assert b"frame_timeout" in data

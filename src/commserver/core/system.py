@@ -131,7 +131,11 @@ class CommSystem(ControlOps, WorldOps):
 
     def _fan_out(self, record: RobotRecord, message: Message, result: SendResult) -> None:
         range_limit = self.effective_range(record)
-        candidates, skipped = self._candidates(record, message, range_limit)
+        candidates: Iterable[str]
+        if message.kind is Kind.P2P:  # the common case, without a call
+            candidates, skipped = (message.to,), None
+        else:
+            candidates, skipped = self._candidates(record, message, range_limit)
         if skipped is not None:  # the index already applied the range
             range_limit = None
         if skipped:
@@ -151,14 +155,13 @@ class CommSystem(ControlOps, WorldOps):
     def _candidates(
         self, record: RobotRecord, message: Message, range_limit: float | None
     ) -> tuple[Iterable[str], int | None]:
-        """Receivers to examine; with the index, also how many others are out of range.
+        """Broadcast and multicast receivers to examine; with the index, also how many
+        others are out of range.
 
         The count is None for a full scan.  With the index, the able receivers it
         returns are all in range; everyone unable to receive is examined too, so their
         reason is the same as a full scan's (receive link and capability come first).
         """
-        if message.kind is Kind.P2P:
-            return [message.to], None
         if message.kind is Kind.MULTICAST:
             return [n for n in sorted(self._groups.get(message.to, ())) if n != record.name], None
         others = len(self._robots) - 1

@@ -34,9 +34,14 @@ class FrameDecoder:
         """Feed bytes; raises ProtocolError (fatal) on a bad or oversize length."""
         if self._failed is not None:
             raise self._failed
-        self._buffer += data
         try:
-            self._parse()
+            if self._buffer:
+                self._buffer += data
+                del self._buffer[: self._parse(self._buffer)]
+            else:
+                # The common case: parse straight from the chunk, keep only its tail.
+                consumed = self._parse(data)
+                self._buffer += data[consumed:]
         except ProtocolError as exc:
             self._failed = exc
             self._buffer.clear()
@@ -49,26 +54,26 @@ class FrameDecoder:
 
     @property
     def buffered(self) -> int:
-        """How many bytes of an incomplete frame are held (0 between frames)."""
-        return len(self._buffer)
+        """Bytes of an incomplete frame held, its header included (0 between frames)."""
+        return len(self._buffer) + (HEADER.size if self._need is not None else 0)
 
-    def _parse(self) -> None:
-        buffer = self._buffer
-        offset = 0
+    def _parse(self, buffer: bytes | bytearray) -> int:
+        """Emit the complete frames in ``buffer``; return how many bytes were used."""
+        offset, size, frames = 0, len(buffer), self._frames
         while True:
-            if self._need is None:
-                if len(buffer) - offset < HEADER.size:
-                    break
-                (length,) = HEADER.unpack_from(buffer, offset)
-                self._check_length(length)
+            need = self._need
+            if need is None:
+                if size - offset < HEADER.size:
+                    return offset
+                (need,) = HEADER.unpack_from(buffer, offset)
+                self._check_length(need)
                 offset += HEADER.size
-                self._need = length
-            if len(buffer) - offset < self._need:
-                break
-            self._frames.append(bytes(buffer[offset : offset + self._need]))
-            offset += self._need
+                self._need = need
+            if size - offset < need:
+                return offset
+            frames.append(bytes(buffer[offset : offset + need]))
+            offset += need
             self._need = None
-        del buffer[:offset]
 
     def _check_length(self, length: int) -> None:
         if length == 0:
