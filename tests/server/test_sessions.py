@@ -210,3 +210,10 @@ async def test_internal_clock_ticks_while_no_environment_is_connected() -> None:
         owned = env.welcome.tick  # from here on the environment owns time
         ack = await env.tick(owned + 1)
         assert (first, ack.tick, sim.server.core.tick) == ([], owned + 1, owned + 1)
+
+
+async def test_accepted_connections_use_tcp_keepalive(sim: Sim) -> None:
+    await sim.robot("k")
+    (session,) = sim.server.robots.values()
+    sock = session.writer.get_extra_info("socket")
+    assert sock.getsockopt(socket.SOL_SOCKET, socket.SO_KEEPALIVE) == 1

@@ -11,6 +11,7 @@ import asyncio
 import contextlib
 import hmac
 import itertools
+import socket
 from collections.abc import AsyncIterator, Awaitable
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -53,6 +54,7 @@ class Session:
             writer, self.config.max_outbox_frames, self.config.max_outbox_bytes, self.on_space
         )
         self.closing = False
+        _keep_alive(writer)
 
     # --- to be provided by the endpoints -----------------------------------------
     async def on_hello(self, frame: Any) -> None:
@@ -223,6 +225,18 @@ class Session:
             self.writer.transport.abort()  # the peer is not reading: do not wait for it
         else:
             self.writer.close()
+
+
+def _keep_alive(writer: asyncio.StreamWriter) -> None:
+    # A peer whose machine vanished sends no FIN or reset: TCP keepalive notices it in
+    # about a minute (30 s idle, then 3 probes 10 s apart), so its name is freed.
+    sock = writer.get_extra_info("socket")
+    if sock is None:
+        return
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_KEEPALIVE, 1)
+    for option, value in (("TCP_KEEPIDLE", 30), ("TCP_KEEPINTVL", 10), ("TCP_KEEPCNT", 3)):
+        if hasattr(socket, option):  # Linux names; other systems keep their defaults
+            sock.setsockopt(socket.IPPROTO_TCP, getattr(socket, option), value)
 
 
 def _peer(writer: asyncio.StreamWriter) -> str:
