@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from commserver.bench.targets import Target, free_port, wait_listening
+from commserver.bench.targets import Target, launch_commserver, wait_listening
 from commserver.bench.workloads import Sizes, p2p_throughput
 from commserver.core import CommSystem
 from commserver.protocol import environment
@@ -29,28 +29,7 @@ from commserver.protocol.codec import decode, pack
 
 
 def launch_profiled(out: Path) -> Target:
-    ports = [free_port() for _ in range(3)]
-    cmd = [
-        sys.executable,
-        "-m",
-        "cProfile",
-        "-o",
-        str(out),
-        "-m",
-        "commserver",
-        "serve",
-        "--robot-port",
-        str(ports[0]),
-        "--environment-port",
-        str(ports[1]),
-        "--control-port",
-        str(ports[2]),
-        "--log-level",
-        "warning",
-        "--max-outbox-frames",
-        "100000",
-    ]
-    return Target("commserver", subprocess.Popen(cmd), ports[0], ports[1], ports[2])
+    return launch_commserver("asyncio", ("-m", "cProfile", "-o", str(out)))
 
 
 async def profile_p2p(out: Path) -> float:

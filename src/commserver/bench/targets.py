@@ -68,11 +68,16 @@ async def wait_listening(port: int, deadline: float = 20.0) -> None:
             await asyncio.sleep(0.05)  # a child process start-up; nothing to await on
 
 
-def launch_commserver(loop_kind: str) -> Target:
-    """commserver in its own process with room for every workload."""
+def launch_commserver(loop_kind: str, python_args: tuple[str, ...] = ()) -> Target:
+    """commserver in its own process with room for every workload.
+
+    ``python_args`` go to the interpreter first (``scripts/profile.py`` runs it under
+    cProfile that way).
+    """
     ports = [free_port() for _ in range(3)]
     cmd = [
         sys.executable,
+        *python_args,
         "-m",
         "commserver",
         "serve",
