@@ -217,3 +217,18 @@ async def test_accepted_connections_use_tcp_keepalive(sim: Sim) -> None:
     (session,) = sim.server.robots.values()
     sock = session.writer.get_extra_info("socket")
     assert sock.getsockopt(socket.SOL_SOCKET, socket.SO_KEEPALIVE) == 1
+
+
+@pytest.mark.parametrize(
+    ("geometry", "code"),
+    [
+        ({"distances": [["a", "b", -1]]}, "invalid_args"),
+        ({"positions": {"bad name": [0, 0]}}, "invalid_args"),
+        ({"positions": {"a": [0, float("nan")]}}, "invalid_message"),
+    ],
+)
+async def test_bad_geometry_ignores_the_whole_tick(sim: Sim, geometry: dict, code: str) -> None:  # type: ignore[type-arg]
+    env = await sim.environment()
+    with pytest.raises(ServerReplyError) as info:
+        await env.tick(1, **geometry)
+    assert (info.value.code, sim.server.core.tick) == (code, 0)
