@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from commserver.core import BROADCAST_ADDRESS, CommSystem, Kind
@@ -34,6 +34,18 @@ def outcome(
 
 
 @settings(max_examples=200, deadline=None)
+# Found by this test: a robot a hair outside the grid's search box, at a computed
+# distance exactly equal to the range (math.dist rounds), was missed by the index.
+@example(
+    robots=[
+        (0.25, 0.0, 1, False),
+        (0.0, 0.0, 1, False),
+        (0.0, 0.0, 1, False),
+        (-8.822918393112638e-219, 0.0, 1, True),
+    ],
+    rng=0.25,
+    cell=1.0,
+)
 @given(
     robots=st.lists(ROBOT, min_size=3, max_size=40),
     rng=st.floats(0, 50),

@@ -90,8 +90,12 @@ class Geometry:
         return found
 
     def _grid_near(self, position: Position, radius: float) -> Iterable[str]:
-        low_x, low_y = self._cell((position[0] - radius, position[1] - radius))
-        high_x, high_y = self._cell((position[0] + radius, position[1] + radius))
+        # Pad the box: a point just outside it can still be at a *computed* distance
+        # <= radius (math.dist rounds), and the filter after this uses that distance.
+        x, y = position[0], position[1]
+        reach = radius + (radius + abs(x) + abs(y)) * 1e-9
+        low_x, low_y = self._cell((x - reach, y - reach))
+        high_x, high_y = self._cell((x + reach, y + reach))
         if (high_x - low_x + 1) * (high_y - low_y + 1) > len(self._cells):
             return [n for members in self._cells.values() for n in members]
         cells = self._cells
