@@ -33,7 +33,7 @@ def outcome(
     }
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=500, deadline=None)
 # Found by this test: a robot a hair outside the grid's search box, at a computed
 # distance exactly equal to the range (math.dist rounds), was missed by the index.
 @example(
