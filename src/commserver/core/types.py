@@ -107,8 +107,3 @@ class SendResult:
         self.queued: list[str] = []
         self.due_now: list[str] = []
         self.dropped: dict[Reason, int] = {}
-
-    @property
-    def accepted(self) -> bool:
-        """True when the message passed the sender-side checks and was fanned out."""
-        return self.rejected is None

@@ -65,17 +65,21 @@ def check_probability(value: object, argument: str = "prob") -> float | None:
 
 def check_range(value: object, argument: str = "range") -> float | None:
     """A range limit >= 0, or None for unlimited (the seed's -1 is mapped by the caller)."""
-    if value is None:
-        return None
-    number = _finite_number(value, argument)
-    if number < 0:
-        raise InvalidArgumentError(argument, f"must be >= 0 (or null for unlimited), not {value!r}")
-    return number
+    return _non_negative_or_none(value, argument, "null for unlimited")
 
 
 def check_distance(value: object, argument: str = "distance") -> float | None:
     """A pair distance >= 0, or None to clear it."""
-    return check_range(value, argument)
+    return _non_negative_or_none(value, argument, "null to clear it")
+
+
+def _non_negative_or_none(value: object, argument: str, none_means: str) -> float | None:
+    if value is None:
+        return None
+    number = _finite_number(value, argument)
+    if number < 0:
+        raise InvalidArgumentError(argument, f"must be >= 0 (or {none_means}), not {value!r}")
+    return number
 
 
 def check_position(value: object, argument: str = "position") -> tuple[float, ...]:
