@@ -25,6 +25,7 @@ class ControlClient(BaseClient):
         super().__init__(host, port, token=token)
         self._ids = itertools.count(1)
         self._pending: dict[int | str, asyncio.Future[Any]] = {}
+        self.events: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue()  # None: closed
 
     async def request(self, op: str, **args: Any) -> Any:
         """Run any op by name and return its result."""
@@ -46,6 +47,8 @@ class ControlClient(BaseClient):
             else:
                 assert frame.error is not None
                 future.set_exception(ServerReplyError(frame.error.code, frame.error.message))
+        elif isinstance(frame, frames.Event):
+            self.events.put_nowait(frame.event)
         elif isinstance(frame, Error) and self._pending:
             for future in self._pending.values():  # a fatal error ends every request
                 future.set_exception(ServerReplyError(frame.code, frame.message))
@@ -55,6 +58,7 @@ class ControlClient(BaseClient):
     def closed(self, error: ServerReplyError) -> None:
         """Every request in flight fails."""
         super().closed(error)
+        self.events.put_nowait(None)
         for future in self._pending.values():
             if not future.done():
                 future.set_exception(error)
@@ -191,3 +195,20 @@ class ControlClient(BaseClient):
     async def stats(self) -> dict[str, Any]:
         """The accounting counters."""
         return cast("dict[str, Any]", await self.request("stats"))
+
+    # --- the event stream ----------------------------------------------------------
+    async def subscribe(self, **options: Any) -> dict[str, Any]:
+        """Start event frames (options: detail, links, positions, sample); see ``events``."""
+        return cast("dict[str, Any]", await self.request("subscribe", **options))
+
+    async def unsubscribe(self) -> dict[str, Any]:
+        """Stop the event frames."""
+        return cast("dict[str, Any]", await self.request("unsubscribe"))
+
+    async def next_event(self) -> dict[str, Any]:
+        """The next event of a subscription; raises ServerReplyError once closed."""
+        event = await self.events.get()
+        if event is None:
+            self.events.put_nowait(None)  # every later call fails the same way
+            raise ServerReplyError("connection_closed", "the server closed the connection")
+        return event

@@ -37,9 +37,16 @@ class Response(Frame):
     error: ResponseError | None = None
 
 
+class Event(Frame):
+    """Server -> a subscribed control panel: one live event (protocol/control.md)."""
+
+    type: Literal["event"] = "event"
+    event: dict[StrictStr, Any]
+
+
 Hello = ServerHello
 Welcome = ServerWelcome
 ClientFrame = Annotated[Hello | Request, Field(discriminator="type")]
-ServerFrame = Annotated[Welcome | Response | Error, Field(discriminator="type")]
+ServerFrame = Annotated[Welcome | Response | Event | Error, Field(discriminator="type")]
 CLIENT_FRAMES: TypeAdapter[Hello | Request] = TypeAdapter(ClientFrame)
-SERVER_FRAMES: TypeAdapter[Welcome | Response | Error] = TypeAdapter(ServerFrame)
+SERVER_FRAMES: TypeAdapter[Welcome | Response | Event | Error] = TypeAdapter(ServerFrame)

@@ -129,6 +129,12 @@ OPS: dict[str, Op] = {
     "remove_from_group": Op(GROUP, lambda s, g, n: s.remove_from_group(g, n), "remove one"),
     "stats": Op((), lambda s: s.snapshot_stats(), "accounting counters"),
 }
+# Stream ops act on the control connection, not the model: the control endpoint runs
+# them itself (server/control.py); their options are optional, so no args are listed.
+OPS["subscribe"] = Op(
+    (), lambda s: None, "start event frames on this connection (detail, links, positions, sample)"
+)
+OPS["unsubscribe"] = Op((), lambda s: None, "stop the event frames")
 OPS["list_ops"] = Op((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
 
 

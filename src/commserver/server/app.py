@@ -25,6 +25,7 @@ from commserver.protocol.robot import encode_deliver
 from commserver.server.connection import Session
 from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
+from commserver.server.events import EventHub
 from commserver.server.robot import RobotSession
 
 log = structlog.get_logger("commserver")
@@ -62,6 +63,7 @@ class CommServer:
         self.environment: EnvironmentSession | None = None
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
+        self.events = EventHub(self.core, config.seed)  # subscribe, /api/events, tick logs
         self._open: Counter[str] = Counter()  # open connections per endpoint
         # One reusable packer for delivery frames (the hot path); used on this loop only.
         self._packer = msgpack.Packer(use_bin_type=True)
@@ -156,6 +158,8 @@ class CommServer:
                 handed += 1
             if handed:
                 self.core.take_due(name, handed)
+                if self.events.active:
+                    self.events.delivered(batch[:handed])
                 total += handed
             if handed < len(batch):  # the outbox refused: this robot is not reading
                 self._outbox_full(session)
@@ -191,6 +195,7 @@ class CommServer:
         for session in self.robots.values():
             if session.step_markers and not session.outbox.put(marker):
                 self.counters["markers.dropped"] += 1
+        self.events.end_tick(tick)
         waits = [
             s.outbox.wait_written(s.outbox.enqueued)
             for s in self.robots.values()

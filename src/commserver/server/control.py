@@ -1,18 +1,69 @@
-"""The control-panel endpoint: requests naming an op, answered by responses."""
+"""The control-panel endpoint: requests naming an op, answered by responses.
+
+``subscribe`` and ``unsubscribe`` act on the connection, not the model: they start and
+stop a stream of ``event`` frames from the server's EventHub (protocol/control.md).
+"""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import structlog
 
-from commserver.exceptions import CommServerError
+from commserver.exceptions import CommServerError, InvalidArgumentError
 from commserver.protocol import control as frames
+from commserver.protocol.codec import pack
+from commserver.protocol.framing import encode_frame
 from commserver.protocol.ops import run_op
 from commserver.server.connection import Session
+from commserver.server.events import subscribe_options
+
+if TYPE_CHECKING:
+    from commserver.server.app import CommServer
 
 log = structlog.get_logger("commserver")
 READ_ONLY = ("get_", "list_", "is_", "stats")
+STREAM_OPS = ("subscribe", "unsubscribe")  # ops of a connection, not of the model
+EVENT_BACKLOG = 64  # event frames queued unwritten before a subscriber counts as slow
+
+
+def run_control_op(server: CommServer, op: str, args: dict[str, Any], via: str) -> object:
+    """One model op as the control endpoint and the HTTP API both run it."""
+    if op in STREAM_OPS:
+        raise CommServerError(f"{op} is a stream op of the control endpoint", code="stream_op")
+    result = run_op(server.core, op, args)
+    if op == "stats":
+        assert isinstance(result, dict)
+        result["server"] = server.server_stats()
+    elif op == "remove_robot":
+        server.kick_robot(args["name"], "removed", "the control panel removed this robot")
+    if not op.startswith(READ_ONLY):
+        log.info("control_op", op=op, args=args, via=via)
+        server.events.control(op, args, via)
+    return result
+
+
+class StreamSubscriber:
+    """A control connection's place in the event stream: frames into its outbox."""
+
+    def __init__(self, session: ControlSession, options: dict[str, Any]) -> None:
+        self.session = session
+        self.options = options
+
+    def offer(self, event: dict[str, Any]) -> bool:
+        """Queue an event frame unless the connection has stopped reading."""
+        outbox = self.session.outbox
+        if outbox.congested or outbox.unsent() >= EVENT_BACKLOG:
+            return False
+        return outbox.put(encode_frame(pack({"type": "event", "event": event})))
+
+    def dropped(self) -> None:
+        """The last event frame: why the stream stopped (the connection stays)."""
+        self.session.subscriber = None
+        self.session.server.counters["events.subscribers_dropped"] += 1
+        self.session.send(
+            {"type": "event", "event": {"kind": "unsubscribed", "reason": "slow_subscriber"}}
+        )
 
 
 class ControlSession(Session):
@@ -20,6 +71,7 @@ class ControlSession(Session):
 
     endpoint = "control"
     client_frames = frames.CLIENT_FRAMES
+    subscriber: StreamSubscriber | None = None
 
     async def on_hello(self, frame: Any) -> None:
         """Accept the panel if its token is right."""
@@ -30,7 +82,10 @@ class ControlSession(Session):
         """Run one op and answer with the same id."""
         assert isinstance(frame, frames.Request)
         try:
-            result = self._run(frame.op, frame.args)
+            if frame.op in STREAM_OPS:
+                result = self._stream_op(frame.op, frame.args)
+            else:
+                result = run_control_op(self.server, frame.op, frame.args, "control")
         except CommServerError as exc:
             log.warning("control_refused", op=frame.op, code=exc.code, error=exc.message)
             self.send(
@@ -42,15 +97,26 @@ class ControlSession(Session):
                 }
             )
             return
-        if not frame.op.startswith(READ_ONLY):
-            log.info("control_op", op=frame.op, args=frame.args)
         self.send({"type": "response", "id": frame.id, "ok": True, "result": result})
 
-    def _run(self, op: str, args: dict[str, Any]) -> object:
-        result = run_op(self.server.core, op, args)
-        if op == "stats":
-            assert isinstance(result, dict)
-            result["server"] = self.server.server_stats()
-        elif op == "remove_robot":
-            self.server.kick_robot(args["name"], "removed", "the control panel removed this robot")
-        return result
+    def _stream_op(self, op: str, args: dict[str, Any]) -> object:
+        hub = self.server.events
+        if op == "unsubscribe":
+            if args:
+                raise InvalidArgumentError(sorted(args)[0], "unsubscribe takes no argument")
+            was = self.subscriber is not None and hub.unsubscribe(self.subscriber)
+            self.subscriber = None
+            return {"subscribed": False, "was_subscribed": was}
+        options = subscribe_options(args)
+        if self.subscriber is not None:
+            hub.unsubscribe(self.subscriber)
+        self.subscriber = StreamSubscriber(self, options)
+        hub.subscribe(self.subscriber)
+        log.info("subscribed", **options)
+        return {"subscribed": True, "tick": self.server.core.tick, "options": options}
+
+    def on_close(self) -> None:
+        """Leave the event stream."""
+        if self.subscriber is not None:
+            self.server.events.unsubscribe(self.subscriber)
+            self.subscriber = None

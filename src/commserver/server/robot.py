@@ -78,6 +78,7 @@ class RobotSession(Session):
             else None
         )
         self.server.robots[frame.name] = self
+        self.server.events.robot(frame.name, connected=True)
         log.info("registered", name=frame.name, comm_type=frame.comm_type, resumed=resumed)
         self.send(
             {
@@ -121,6 +122,8 @@ class RobotSession(Session):
             assert frame.to is not None
             kind, to = Kind.P2P, frame.to
         result = self.server.core.send(name, kind, to, frame.content)
+        if self.server.events.active:
+            self.server.events.sent(name, kind, to, result)
         if result.due_now:
             self._due.update(result.due_now)
 
@@ -140,5 +143,6 @@ class RobotSession(Session):
         """Mark the robot disconnected; its record and queue stay for a resume."""
         if self.name is not None and self.server.robots.get(self.name) is self:
             del self.server.robots[self.name]
+            self.server.events.robot(self.name, connected=False)
             if self.server.core.is_robot_exist(self.name):
                 self.server.core.disconnect(self.name)

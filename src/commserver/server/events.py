@@ -1,0 +1,285 @@
+"""The live event source: what the radio did, per tick, to every subscriber at once.
+
+One ``EventHub`` per server feeds the control endpoint's ``subscribe`` and the HTTP
+``/api/events`` WebSocket (and so ``commserver watch`` and the web panel).  It never
+waits: a subscriber's ``offer`` either takes an event at once or refuses it, and a
+subscriber that refuses (it stopped reading) is dropped from the stream and told so,
+so a slow panel never slows a tick.
+
+The per-tick summary is built from the core's counters (deltas since the last tick)
+and from what the server handed out; per-copy ``detail`` records come from
+``copy_outcome``, which today the server calls for each delivered copy and for each
+point-to-point drop (the receiver of a broadcast drop is not known outside the
+core).  When the core's outcomes feed exists, its sink calls ``copy_outcome`` for
+every copy and nothing else changes.  With no subscriber, every hook is a single
+attribute test on ``active``.
+"""
+
+from __future__ import annotations
+
+import random
+from collections import Counter
+from collections.abc import Iterable
+from typing import Any, Protocol
+
+import structlog
+
+from commserver.core import CommSystem, Copy, Kind
+from commserver.core.types import SendResult
+
+log = structlog.get_logger("commserver")
+DETAIL_SAMPLE = 200  # per-copy records per tick at most, unless a subscriber asks otherwise
+MAX_MESSAGES = 200  # sent messages listed per tick (for the panel's flashes), sampled beyond
+MAX_LINKS = 2000  # links listed per tick, the busiest first
+MAX_ROBOTS_ROW = 10_000  # robots listed per tick (every robot the server may hold)
+SUBSCRIBE_OPTIONS = {"detail": bool, "links": bool, "positions": bool, "sample": int}
+
+
+class Subscriber(Protocol):
+    """Where events go: a control connection, a WebSocket, a test."""
+
+    options: dict[str, Any]
+
+    def offer(self, event: dict[str, Any]) -> bool:
+        """Take one event now, or return False (this subscriber is then dropped)."""
+
+    def dropped(self) -> None:
+        """Tell the subscriber it was dropped from the stream for not keeping up."""
+
+
+def subscribe_options(args: dict[str, Any]) -> dict[str, Any]:
+    """The checked options of a ``subscribe``: detail, links, positions, sample."""
+    from commserver.exceptions import InvalidArgumentError
+
+    options: dict[str, Any] = {
+        "detail": False,
+        "links": False,
+        "positions": True,
+        "sample": DETAIL_SAMPLE,
+    }
+    for key, value in args.items():
+        kind = SUBSCRIBE_OPTIONS.get(key)
+        if kind is None:
+            raise InvalidArgumentError(key, f"subscribe takes no option {key!r}")
+        if type(value) is not kind:
+            raise InvalidArgumentError(key, f"must be a {kind.__name__}, not {value!r}")
+        options[key] = value
+    if not 0 <= options["sample"] <= 100_000:
+        raise InvalidArgumentError("sample", f"must be 0 to 100000, not {options['sample']!r}")
+    return options
+
+
+class TickWindow:
+    """What happened since the last tick: messages, copies, links, per-copy records."""
+
+    def __init__(self) -> None:
+        self.messages: list[list[Any]] = []
+        self.message_count = 0
+        self.links: Counter[tuple[str, str, bool]] = Counter()  # (sender, receiver, delivered)
+        self.robot_drops: Counter[str] = Counter()  # copies a sender's messages lost
+        self.copies: list[dict[str, Any]] = []
+        self.copy_count = 0
+
+
+class EventHub:
+    """Subscribers, and the per-tick window the hooks fill while any are subscribed."""
+
+    def __init__(self, core: CommSystem, seed: int = 0) -> None:
+        self.core = core
+        self.subscribers: list[Subscriber] = []
+        self.active = False  # any subscriber: the hooks' one test
+        self.dropped_subscribers = 0
+        self.published = 0
+        self._sampler = random.Random(seed)  # which records a sampled tick keeps
+        self._window = TickWindow()
+        self._last = self._counters()
+        self._robot_last: dict[str, tuple[int, int]] = {}
+
+    # --- subscribers -------------------------------------------------------------
+    def subscribe(self, subscriber: Subscriber) -> None:
+        """Start sending events to ``subscriber`` (twice is once)."""
+        if subscriber not in self.subscribers:
+            self.subscribers.append(subscriber)
+        self.active = True
+
+    def unsubscribe(self, subscriber: Subscriber) -> bool:
+        """Stop sending; False when it was not subscribed."""
+        if subscriber not in self.subscribers:
+            return False
+        self.subscribers.remove(subscriber)
+        self.active = bool(self.subscribers)
+        return True
+
+    def publish(self, event: dict[str, Any]) -> None:
+        """Offer one event to every subscriber; drop the ones that cannot take it."""
+        self.published += 1
+        for subscriber in list(self.subscribers):
+            if not subscriber.offer(event):
+                self.unsubscribe(subscriber)
+                self.dropped_subscribers += 1
+                log.warning("subscriber_dropped", reason="not_reading")
+                subscriber.dropped()
+
+    # --- hooks (each called only while active) -----------------------------------
+    def sent(self, sender: str, kind: Kind, to: str, result: SendResult) -> None:
+        """A robot's message was accepted: list it for flashes, count its drops."""
+        window = self._window
+        window.message_count += 1
+        row = [sender, str(kind), to, result.rejected is None]
+        if len(window.messages) < MAX_MESSAGES:
+            window.messages.append(row)
+        elif (slot := self._sampler.randrange(window.message_count)) < MAX_MESSAGES:
+            window.messages[slot] = row
+        dropped = sum(result.dropped.values())
+        if dropped:
+            window.robot_drops[sender] += dropped
+        if kind is Kind.P2P:
+            for reason, count in result.dropped.items():
+                for _ in range(count):
+                    self.copy_outcome(sender, to, result.seq, str(kind), str(reason))
+
+    def delivered(self, copies: Iterable[Copy]) -> None:
+        """Copies handed to their receivers' connections."""
+        for copy in copies:
+            message = copy.message
+            self.copy_outcome(message.sender, copy.receiver, message.seq, message.kind, "delivered")
+
+    def copy_outcome(self, sender: str, receiver: str, seq: int, kind: str, outcome: str) -> None:
+        """One copy's fate (``delivered`` or a drop reason): the outcomes sink's entry."""
+        window = self._window
+        window.links[(sender, receiver, outcome == "delivered")] += 1
+        window.copy_count += 1
+        record = {
+            "sender": sender,
+            "receiver": receiver,
+            "seq": seq,
+            "kind": str(kind),
+            "outcome": outcome,
+        }
+        if len(window.copies) < self._sample_limit():
+            window.copies.append(record)
+        elif window.copies and (slot := self._sampler.randrange(window.copy_count)) < len(
+            window.copies
+        ):
+            window.copies[slot] = record  # reservoir sampling: every copy equally likely
+
+    def _sample_limit(self) -> int:
+        wanted = [s.options["sample"] for s in self.subscribers if s.options["detail"]]
+        return max(wanted, default=0)
+
+    def control(self, op: str, args: dict[str, Any], via: str) -> None:
+        """A control op changed the model."""
+        if self.active:
+            self.publish(
+                {"kind": "control", "tick": self.core.tick, "op": op, "args": args, "via": via}
+            )
+
+    def robot(self, name: str, connected: bool) -> None:
+        """A robot connected (or resumed) or disconnected."""
+        if self.active:
+            event = "connected" if connected else "disconnected"
+            self.publish({"kind": "robot", "tick": self.core.tick, "event": event, "name": name})
+
+    # --- the tick ----------------------------------------------------------------
+    def end_tick(self, tick: int) -> dict[str, Any]:
+        """Close the tick's window: log it, publish it, and return its summary."""
+        now = self._counters()
+        summary = _delta(now, self._last)
+        summary["tick"] = tick
+        self._last = now
+        log.debug(
+            "tick",
+            tick=tick,
+            delivered=summary["delivered"],
+            dropped=summary["dropped"],
+            rejected=summary["rejected"],
+        )
+        if self.active:
+            self._publish_tick(summary)
+        self._window = TickWindow()
+        return summary
+
+    def _publish_tick(self, summary: dict[str, Any]) -> None:
+        window, wants = self._window, self._wants()
+        event: dict[str, Any] = {"kind": "tick", **summary}
+        event["robots"] = self._robot_rows(window)
+        event["messages"] = window.messages
+        event["messages_total"] = window.message_count
+        if "positions" in wants:
+            event["positions"] = self._positions()
+        if "links" in wants:
+            event["links"] = _link_rows(window.links)
+        if "detail" in wants:
+            event["copies"] = window.copies
+            event["copies_total"] = window.copy_count
+        for subscriber in list(self.subscribers):
+            view = {k: v for k, v in event.items() if k not in wants - _wanted(subscriber)}
+            if not subscriber.offer(view):
+                self.unsubscribe(subscriber)
+                self.dropped_subscribers += 1
+                log.warning("subscriber_dropped", reason="not_reading")
+                subscriber.dropped()
+        self.published += 1
+
+    def _wants(self) -> set[str]:
+        wants: set[str] = set()
+        for subscriber in self.subscribers:
+            wants |= _wanted(subscriber)
+        return wants
+
+    def _counters(self) -> dict[str, Any]:
+        stats = self.core.stats
+        return {
+            "accepted": stats.accepted,
+            "delivered": stats.delivered,
+            "dropped": Counter({str(r): n for r, n in stats.dropped.items()}),
+            "rejected": Counter({str(r): n for r, n in stats.rejected.items()}),
+        }
+
+    def _robot_rows(self, window: TickWindow) -> dict[str, list[int]]:
+        """Per robot whose counts moved this tick: [sent, received, drops of its sends]."""
+        rows: dict[str, list[int]] = {}
+        last = self._robot_last
+        for record in self.core.records():
+            before = last.get(record.name, (0, 0))
+            sent, received = record.sent - before[0], record.received - before[1]
+            drops = window.robot_drops.get(record.name, 0)
+            if (sent or received or drops) and len(rows) < MAX_ROBOTS_ROW:
+                rows[record.name] = [sent, received, drops]
+            last[record.name] = (record.sent, record.received)
+        return rows
+
+    def _positions(self) -> dict[str, list[float]]:
+        position = self.core.geometry.position
+        out: dict[str, list[float]] = {}
+        for record in self.core.records():
+            where = position(record.name)
+            if where is not None:
+                out[record.name] = [round(where[0], 3), round(where[1], 3)]
+        return out
+
+
+def _wanted(subscriber: Subscriber) -> set[str]:
+    return {key for key in ("positions", "links", "detail") if subscriber.options.get(key)}
+
+
+def _delta(now: dict[str, Any], last: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "sent": now["accepted"] - last["accepted"],
+        "delivered": now["delivered"] - last["delivered"],
+        "dropped": dict(sorted((now["dropped"] - last["dropped"]).items())),
+        "rejected": dict(sorted((now["rejected"] - last["rejected"]).items())),
+    }
+
+
+def _link_rows(links: Counter[tuple[str, str, bool]]) -> list[list[Any]]:
+    """[sender, receiver, delivered, dropped] per link, the busiest MAX_LINKS first."""
+    merged: dict[tuple[str, str], list[int]] = {}
+    for (sender, receiver, ok), count in links.items():
+        row = merged.setdefault((sender, receiver), [0, 0])
+        row[0 if ok else 1] += count
+    rows: list[list[Any]] = [[s, r, d, x] for (s, r), (d, x) in merged.items()]
+    if len(rows) > MAX_LINKS:
+        rows.sort(key=lambda row: -(row[2] + row[3]))
+        del rows[MAX_LINKS:]
+    return rows
