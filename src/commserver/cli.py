@@ -52,6 +52,8 @@ SERVE_FLAGS = [
     "robot_port",
     "environment_port",
     "control_port",
+    "http_port",
+    "metrics_port",
     "seed",
     "max_frame_bytes",
     "queue_limit",

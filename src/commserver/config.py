@@ -33,6 +33,13 @@ class ServerConfig:
     robot_port: int = field(default=7100, metadata={"help": "robot endpoint port (0 = any)"})
     environment_port: int = field(default=7101, metadata={"help": "environment endpoint port"})
     control_port: int = field(default=7102, metadata={"help": "control-panel endpoint port"})
+    http_port: int | None = field(
+        default=7180,
+        metadata={"help": "HTTP endpoint: web panel, REST API, events (empty = off)"},
+    )
+    metrics_port: int | None = field(
+        default=None, metadata={"help": "Prometheus /metrics port (off by default)"}
+    )
     seed: int = field(default=0, metadata={"help": "seed of the per-copy loss draws"})
     max_frame_bytes: int = field(default=1 << 20, metadata={"help": "largest frame accepted"})
     queue_limit: int = field(default=10_000, metadata={"help": "pending copies per robot"})

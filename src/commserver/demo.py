@@ -203,6 +203,7 @@ async def run_demo(ticks: int = 17, seed: int = 2004) -> int:
         robot_port=0,
         environment_port=0,
         control_port=0,
+        http_port=None,
         seed=seed,
         log_level="warning",
     )

@@ -45,6 +45,8 @@ def served() -> Iterator[Served]:
             str(ports["environment"]),
             "--control-port",
             str(ports["control"]),
+            "--http-port",
+            "",  # off here; tests/server/test_http.py and test_serve_prints_the_panel_url
             "--log-format",
             "json",
         ],

@@ -72,7 +72,7 @@ from commserver.logs import configure_logging
 configure_logging("console", "warning")
 async def main():
     server = CommServer(ServerConfig(robot_port=0, environment_port=0, control_port=0,
-                                     log_level="warning"))
+                                     http_port=None, log_level="warning"))
     await server.start()
     print(server.ports["robot"], flush=True)
     await server.serve_until_closed()

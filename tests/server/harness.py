@@ -17,7 +17,8 @@ WAIT = 5.0  # seconds any awaited event may take before the test fails
 
 
 def make_config(**overrides: Any) -> ServerConfig:
-    base = ServerConfig(robot_port=0, environment_port=0, control_port=0)
+    # No HTTP endpoint unless a test asks for one (http_port=0): 7180 is never bound.
+    base = ServerConfig(robot_port=0, environment_port=0, control_port=0, http_port=None)
     return dataclasses.replace(base, **overrides)
 
 

@@ -87,6 +87,8 @@ def launch_commserver(loop_kind: str, python_args: tuple[str, ...] = ()) -> Targ
         str(ports[1]),
         "--control-port",
         str(ports[2]),
+        "--http-port",
+        "",  # off: the benchmark measures the robot path (scripts/bench_panel.py the panel)
         "--log-level",
         "warning",
         "--max-outbox-frames",

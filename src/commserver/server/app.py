@@ -38,6 +38,10 @@ ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are c
 TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
 
 
+def _loopback(host: str) -> bool:
+    return host in ("127.0.0.1", "localhost", "::1")
+
+
 class ListenError(OSError):
     """An endpoint could not listen (most often: its port is in use)."""
 
@@ -52,7 +56,7 @@ class CommServer:
 
     def __init__(self, config: ServerConfig | None = None) -> None:
         self.config = config = config or ServerConfig()
-        self.core = CommSystem(
+        self.core: CommSystem = CommSystem(
             config.seed,
             queue_limit=config.queue_limit,
             max_robots=config.max_robots,
@@ -63,12 +67,18 @@ class CommServer:
         self.environment: EnvironmentSession | None = None
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
-        self.events = EventHub(self.core, config.seed)  # subscribe, /api/events, tick logs
+        self.events: EventHub = EventHub(
+            self.core, config.seed
+        )  # subscribe, /api/events, tick logs
+        self.op_counts: Counter[tuple[str, str]] = Counter()  # (op, ok or error code)
+        # Delivery latency in ticks -> copies, counted only while metrics are on.
+        self.latency: Counter[int] | None = Counter() if config.metrics_port is not None else None
         self._open: Counter[str] = Counter()  # open connections per endpoint
         # One reusable packer for delivery frames (the hot path); used on this loop only.
         self._packer = msgpack.Packer(use_bin_type=True)
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
+        self._runners: list[Any] = []  # aiohttp AppRunners of the HTTP and metrics ports
         self._tasks: set[asyncio.Task[Any]] = set()
         self._clock_task: asyncio.Task[None] | None = None
         self._closed = asyncio.Event()
@@ -94,12 +104,51 @@ class CommServer:
         except OSError:
             await self._stop_listening()
             raise
+        try:
+            await self._start_http()
+        except OSError:
+            await self._stop_listening()
+            raise
         if self.config.clock:
             self._clock_task = asyncio.create_task(self._run_clock(self.config.clock))
 
+    async def _start_http(self) -> None:
+        """The HTTP endpoint and the metrics port, when configured (server/http.py)."""
+        from commserver.server import http
+
+        sites = {"http": (self.config.http_port, http.make_app)}
+        sites["metrics"] = (self.config.metrics_port, http.metrics_app)
+        for endpoint, (port, make) in sites.items():
+            if port is None:
+                continue
+            host = self._http_host(endpoint)
+            try:
+                runner, bound = await http.start_site(make(self), host, port)
+            except OSError as exc:
+                raise ListenError(endpoint, host, port, exc) from exc
+            self._runners.append(runner)
+            self.ports[endpoint] = bound
+            log.info("listening", endpoint=endpoint, host=host, port=bound)
+        if "http" in self.ports:
+            log.info("panel", url=self.panel_url())
+
+    def _http_host(self, endpoint: str) -> str:
+        # The panel can cut every link: with no control token it stays on loopback.
+        host = self.config.host
+        if endpoint == "http" and self.config.control_token is None and not _loopback(host):
+            log.warning("http_loopback_only", host=host, reason="no control token is set")
+            return "127.0.0.1"
+        return host
+
+    def panel_url(self) -> str:
+        """Where the web panel is (the HTTP endpoint's ``/``)."""
+        host = self._http_host("http") if "http" in self.ports else self.config.host
+        shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
+        return f"http://{shown}:{self.ports.get('http')}/"
+
     def _warn_if_open(self) -> None:
         # The control panel can cut every link: say so when anyone may reach it.
-        if self.config.host in ("127.0.0.1", "localhost", "::1"):
+        if _loopback(self.config.host):
             return
         tokens = {
             "robot": self.config.robot_token,
@@ -160,6 +209,9 @@ class CommServer:
                 self.core.take_due(name, handed)
                 if self.events.active:
                     self.events.delivered(batch[:handed])
+                if self.latency is not None:
+                    tick = self.core.tick
+                    self.latency.update(tick - c.message.sent_tick for c in batch[:handed])
                 total += handed
             if handed < len(batch):  # the outbox refused: this robot is not reading
                 self._outbox_full(session)
@@ -268,6 +320,9 @@ class CommServer:
         for listener in self._listeners.values():
             listener.close()
         self._listeners.clear()
+        runners, self._runners = self._runners, []
+        for runner in runners:  # closes the WebSockets too (shutdown_timeout 1 s)
+            await runner.cleanup()
 
     async def serve_until_closed(self) -> None:
         """Wait until a ``close()`` has finished."""

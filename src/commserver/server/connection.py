@@ -50,7 +50,7 @@ class Session:
         self.conn_id = next(_conn_ids)
         self.peer = _peer(writer)
         self.decoder = FrameDecoder(self.config.max_frame_bytes)
-        self.outbox = Outbox(
+        self.outbox: Outbox = Outbox(
             writer, self.config.max_outbox_frames, self.config.max_outbox_bytes, self.on_space
         )
         self.closing = False

@@ -14,7 +14,7 @@ from commserver.exceptions import CommServerError, InvalidArgumentError
 from commserver.protocol import control as frames
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
-from commserver.protocol.ops import run_op
+from commserver.protocol.ops import OPS, run_op
 from commserver.server.connection import Session
 from commserver.server.events import subscribe_options
 
@@ -28,7 +28,18 @@ EVENT_BACKLOG = 64  # event frames queued unwritten before a subscriber counts a
 
 
 def run_control_op(server: CommServer, op: str, args: dict[str, Any], via: str) -> object:
-    """One model op as the control endpoint and the HTTP API both run it."""
+    """One model op as the control endpoint and the HTTP API both run it, counted."""
+    label = op if op in OPS else "unknown"  # a bounded label set for the metrics
+    try:
+        result = _run(server, op, args, via)
+    except CommServerError as exc:
+        server.op_counts[(label, exc.code)] += 1
+        raise
+    server.op_counts[(label, "ok")] += 1
+    return result
+
+
+def _run(server: CommServer, op: str, args: dict[str, Any], via: str) -> object:
     if op in STREAM_OPS:
         raise CommServerError(f"{op} is a stream op of the control endpoint", code="stream_op")
     result = run_op(server.core, op, args)

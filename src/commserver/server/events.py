@@ -18,7 +18,8 @@ attribute test on ``active``.
 from __future__ import annotations
 
 import random
-from collections import Counter
+import time
+from collections import Counter, deque
 from collections.abc import Iterable
 from typing import Any, Protocol
 
@@ -32,6 +33,7 @@ DETAIL_SAMPLE = 200  # per-copy records per tick at most, unless a subscriber as
 MAX_MESSAGES = 200  # sent messages listed per tick (for the panel's flashes), sampled beyond
 MAX_LINKS = 2000  # links listed per tick, the busiest first
 MAX_ROBOTS_ROW = 10_000  # robots listed per tick (every robot the server may hold)
+RATE_WINDOW = 5.0  # seconds of ticks the tick rate is measured over
 SUBSCRIBE_OPTIONS = {"detail": bool, "links": bool, "positions": bool, "sample": int}
 
 
@@ -94,6 +96,8 @@ class EventHub:
         self._window = TickWindow()
         self._last = self._counters()
         self._robot_last: dict[str, tuple[int, int]] = {}
+        self._started = time.monotonic()
+        self._tick_times: deque[float] = deque()
 
     # --- subscribers -------------------------------------------------------------
     def subscribe(self, subscriber: Subscriber) -> None:
@@ -186,6 +190,8 @@ class EventHub:
         now = self._counters()
         summary = _delta(now, self._last)
         summary["tick"] = tick
+        self._tick_times.append(time.monotonic())
+        summary["tick_rate"] = round(self.tick_rate(), 2)
         self._last = now
         log.debug(
             "tick",
@@ -198,6 +204,14 @@ class EventHub:
             self._publish_tick(summary)
         self._window = TickWindow()
         return summary
+
+    def tick_rate(self) -> float:
+        """Ticks per second over the last RATE_WINDOW seconds (0 when time stands)."""
+        now, times = time.monotonic(), self._tick_times
+        while times and times[0] < now - RATE_WINDOW:
+            times.popleft()
+        span = min(RATE_WINDOW, now - self._started)
+        return len(times) / span if span > 0 else 0.0
 
     def _publish_tick(self, summary: dict[str, Any]) -> None:
         window, wants = self._window, self._wants()

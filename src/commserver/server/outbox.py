@@ -45,6 +45,11 @@ class Outbox:
         """The transport holds more than its high-water mark: the peer is not reading."""
         return self._transport.get_write_buffer_size() > self._high_water
 
+    @property
+    def queued_bytes(self) -> int:
+        """Bytes waiting here and in the transport's buffer (the metrics' outbox bytes)."""
+        return self._bytes + self._transport.get_write_buffer_size()
+
     def unsent(self) -> int:
         """Frames queued but never handed to the transport."""
         return len(self._frames)

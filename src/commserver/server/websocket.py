@@ -1,0 +1,122 @@
+"""``/api/events``: the EventHub's events over a WebSocket (the web panel's feed).
+
+The first message from the client is ``{"type": "subscribe", "token": ..., options}``
+(a browser cannot set an Authorization header on a WebSocket; the header works too).
+Events are queued, never awaited, by the hub; a writer task sends them.  When the
+queue is full the client has stopped reading: it is dropped and the socket closed
+with 1013 ``slow_subscriber``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+from typing import TYPE_CHECKING, Any
+
+import structlog
+from aiohttp import WSCloseCode, WSMsgType, web
+
+from commserver.exceptions import CommServerError
+from commserver.server.events import subscribe_options
+
+if TYPE_CHECKING:
+    from commserver.server.app import CommServer
+
+log = structlog.get_logger("commserver")
+WS_BACKLOG = 64  # events queued for one socket before it counts as not reading
+SUBSCRIBE_WAIT = 10.0  # seconds the client has to send its subscribe message
+
+
+class SocketSubscriber:
+    """One WebSocket's place in the stream."""
+
+    def __init__(self, options: dict[str, Any]) -> None:
+        self.options = options
+        self.queue: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue(WS_BACKLOG)
+        self.slow = False
+
+    def offer(self, event: dict[str, Any]) -> bool:
+        """Queue the event, or refuse when the socket is that far behind."""
+        if self.queue.full():
+            return False
+        self.queue.put_nowait(event)
+        return True
+
+    def dropped(self) -> None:
+        """Stop the writer: the handler closes the socket."""
+        self.slow = True
+        with contextlib.suppress(asyncio.QueueFull):
+            self.queue.put_nowait(None)
+        if self.queue.full():  # make room for the stop marker: the backlog is lost anyway
+            self.queue.get_nowait()
+            self.queue.put_nowait(None)
+
+    async def write(self, ws: web.WebSocketResponse) -> None:
+        """Send queued events until stopped."""
+        while (event := await self.queue.get()) is not None:
+            await ws.send_str(json.dumps({"type": "event", "event": event}))
+
+
+async def events_socket(request: web.Request) -> web.WebSocketResponse:
+    """Accept, authenticate and subscribe one WebSocket; stream until either side ends."""
+    from commserver.server.http import SERVER_KEY, token_ok
+
+    server: CommServer = request.app[SERVER_KEY]
+    ws = web.WebSocketResponse(heartbeat=30.0, max_msg_size=1 << 16)
+    await ws.prepare(request)
+    header = request.headers.get("Authorization", "").removeprefix("Bearer ").strip() or None
+    try:
+        async with asyncio.timeout(SUBSCRIBE_WAIT):
+            first = await ws.receive()
+        options, token = _subscribe_message(first)
+        if not token_ok(server.config.control_token, token or header):
+            raise CommServerError("a valid control token is required", code="unauthorized")
+    except (CommServerError, TimeoutError) as exc:
+        code = exc.code if isinstance(exc, CommServerError) else "handshake_timeout"
+        message = exc.message if isinstance(exc, CommServerError) else "no subscribe message"
+        await ws.send_str(json.dumps({"type": "error", "code": code, "message": message}))
+        await ws.close(code=WSCloseCode.POLICY_VIOLATION, message=code.encode())
+        return ws
+    await _stream(server, ws, SocketSubscriber(options))
+    return ws
+
+
+def _subscribe_message(message: Any) -> tuple[dict[str, Any], str | None]:
+    if message.type is not WSMsgType.TEXT:
+        raise CommServerError("the first message must be a subscribe text frame", code="bad_json")
+    try:
+        body = json.loads(message.data)
+    except json.JSONDecodeError as exc:
+        raise CommServerError(f"the subscribe message is not JSON: {exc}", code="bad_json") from exc
+    if not isinstance(body, dict) or body.pop("type", None) != "subscribe":
+        raise CommServerError('the first message must be {"type": "subscribe"}', code="bad_json")
+    token = body.pop("token", None)
+    return subscribe_options(body), token if isinstance(token, str) else None
+
+
+async def _stream(server: CommServer, ws: web.WebSocketResponse, sub: SocketSubscriber) -> None:
+    await ws.send_str(
+        json.dumps({"type": "subscribed", "tick": server.core.tick, "options": sub.options})
+    )
+    server.events.subscribe(sub)
+    writer = asyncio.create_task(sub.write(ws))
+    reader = asyncio.create_task(_drain(ws))
+    try:
+        await asyncio.wait({writer, reader}, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        server.events.unsubscribe(sub)
+        for task in (writer, reader):
+            task.cancel()
+        await asyncio.gather(writer, reader, return_exceptions=True)
+        if sub.slow:
+            server.counters["events.subscribers_dropped"] += 1
+        with contextlib.suppress(ConnectionError, asyncio.CancelledError):
+            code = WSCloseCode.TRY_AGAIN_LATER if sub.slow else WSCloseCode.GOING_AWAY
+            await ws.close(code=code, message=b"slow_subscriber" if sub.slow else b"")
+
+
+async def _drain(ws: web.WebSocketResponse) -> None:
+    """Read (and ignore) what the client sends, so pings and the close are seen."""
+    async for _message in ws:
+        pass
