@@ -62,7 +62,8 @@ def _ops(server: CommServer, name: str, doc: str) -> Metric:
 def _latency(server: CommServer, name: str, doc: str) -> Metric:
     counts = server.latency or Counter()
     buckets = [
-        (str(le), float(sum(n for t, n in counts.items() if t <= le))) for le in LATENCY_BUCKETS
+        (str(float(le)), float(sum(n for t, n in counts.items() if t <= le)))
+        for le in LATENCY_BUCKETS
     ]
     buckets.append(("+Inf", float(sum(counts.values()))))
     total = float(sum(t * n for t, n in counts.items()))

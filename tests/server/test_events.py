@@ -1,0 +1,258 @@
+"""The live event stream: subscribe on the control endpoint, and the WebSocket."""
+
+from __future__ import annotations
+
+import asyncio
+import base64
+import json
+import os
+import socket
+from typing import Any
+
+import aiohttp
+import pytest
+
+from commserver.client import ControlClient
+from commserver.exceptions import ServerReplyError
+from commserver.protocol.codec import pack
+from commserver.protocol.framing import encode_frame
+from tests.server.harness import WAIT, Sim, running
+
+
+async def next_of(panel: ControlClient, kind: str) -> dict[str, Any]:
+    """The next event of this kind (others, e.g. connects, are skipped)."""
+    while True:
+        event = await asyncio.wait_for(panel.next_event(), WAIT)
+        if event["kind"] == kind:
+            return event
+
+
+async def test_subscribe_answers_with_its_options(sim: Sim) -> None:
+    panel = await sim.control()
+    result = await panel.subscribe(detail=True, sample=5)
+    assert result == {
+        "subscribed": True,
+        "tick": 0,
+        "options": {"detail": True, "links": False, "positions": True, "sample": 5},
+    }
+
+
+@pytest.mark.parametrize(
+    ("options", "argument"),
+    [({"detail": 1}, "detail"), ({"colour": True}, "colour"), ({"sample": -1}, "sample")],
+)
+async def test_a_bad_option_is_refused_naming_it(
+    sim: Sim, options: dict[str, Any], argument: str
+) -> None:
+    panel = await sim.control()
+    with pytest.raises(ServerReplyError) as caught:
+        await panel.subscribe(**options)
+    assert (caught.value.code, argument in caught.value.server_message) == ("invalid_args", True)
+
+
+async def test_a_tick_summary_counts_what_the_tick_did(sim: Sim) -> None:
+    a, _b = await sim.robot("a"), await sim.robot("b")
+    panel = await sim.control()
+    await panel.set_robot_delivery_prob("a", "b", 0)
+    await sim.robot("c")
+    await panel.subscribe(links=True)
+    await a.send("b", "lost")  # p2p to b: dropped, lost
+    await a.broadcast("hello")  # to b (lost) and c (delivered)
+    await sim.step(positions={"a": [0.0, 0.0], "b": [3.0, 4.0]})
+    tick = await next_of(panel, "tick")
+    assert (tick["tick"], tick["sent"], tick["delivered"], tick["dropped"]) == (
+        1,
+        2,
+        1,
+        {"lost": 2},
+    )
+    assert tick["robots"]["a"] == [2, 0, 2]  # sent, received, drops of its sends
+    assert tick["robots"]["c"] == [0, 1, 0]
+    assert tick["positions"] == {"a": [0.0, 0.0], "b": [3.0, 4.0]}
+    assert sorted(tick["messages"]) == [
+        ["a", "broadcast", "broadcast", True],
+        ["a", "p2p", "b", True],
+    ]
+    # The p2p drop is known per link today; a broadcast's drops join when the core's
+    # outcomes feed lands (server/events.py).
+    assert sorted(tick["links"]) == [["a", "b", 0, 1], ["a", "c", 1, 0]]
+
+
+async def test_control_changes_and_connects_are_events(sim: Sim) -> None:
+    panel = await sim.control()
+    await panel.subscribe()
+    await sim.robot("a")
+    connected = await next_of(panel, "robot")
+    await panel.set_delay(2)
+    control = await next_of(panel, "control")
+    await panel.get_system()  # read-only ops are not events
+    await sim.disconnected("a")
+    gone = await next_of(panel, "robot")
+    assert (connected["name"], connected["event"], gone["event"]) == (
+        "a",
+        "connected",
+        "disconnected",
+    )
+    assert (control["op"], control["args"], control["via"]) == (
+        "set_delay",
+        {"delay": 2},
+        "control",
+    )
+
+
+async def test_detail_lists_copies_and_samples_beyond_the_limit(sim: Sim) -> None:
+    a, _b = await sim.robot("a"), await sim.robot("b")
+    panel = await sim.control()
+    await panel.subscribe(detail=True, sample=3)
+    for i in range(10):
+        await a.send("b", i)
+    await sim.step()
+    tick = await next_of(panel, "tick")
+    assert (tick["copies_total"], len(tick["copies"])) == (10, 3)
+    assert {(c["sender"], c["receiver"], c["outcome"]) for c in tick["copies"]} == {
+        ("a", "b", "delivered")
+    }
+    assert len({c["seq"] for c in tick["copies"]}) == 3
+
+
+async def test_without_detail_no_copies_are_listed(sim: Sim) -> None:
+    a, _b = await sim.robot("a"), await sim.robot("b")
+    panel = await sim.control()
+    await panel.subscribe(positions=False)
+    await a.send("b", 1)
+    await sim.step(positions={"a": [0.0, 0.0]})
+    tick = await next_of(panel, "tick")
+    assert ("copies" in tick, "positions" in tick, "links" in tick) == (False, False, False)
+
+
+async def test_unsubscribe_stops_the_stream(sim: Sim) -> None:
+    panel = await sim.control()
+    await panel.subscribe()
+    assert await panel.unsubscribe() == {"subscribed": False, "was_subscribed": True}
+    await sim.step()
+    await panel.get_system()  # answered after any event of the tick would have been
+    assert panel.events.empty()
+    assert sim.server.events.subscribers == []
+
+
+def never_reading_subscriber(port: int) -> socket.socket:
+    """A control connection that subscribes and then never reads a byte."""
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # fill up soon
+    sock.connect(("127.0.0.1", port))
+    request = {
+        "type": "request",
+        "id": 1,
+        "op": "subscribe",
+        "args": {"detail": True, "sample": 1000},
+    }
+    sock.sendall(encode_frame(pack({"type": "hello"})) + encode_frame(pack(request)))
+    return sock
+
+
+async def test_a_subscriber_that_never_reads_is_dropped_and_changes_no_delivery() -> None:
+    async with running() as sim:
+        a, b = await sim.robot("a"), await sim.robot("b")
+        reading = await sim.control()
+        await reading.subscribe(positions=False)
+        stuck = never_reading_subscriber(sim.server.ports["control"])
+        try:
+            ticks = 0
+            # Each tick's event lists 100 copies; a few hundred ticks fill the socket's
+            # buffers; 3,000 ticks bound the test if they never would.
+            while sim.server.events.dropped_subscribers == 0 and ticks < 3000:
+                for i in range(100):
+                    await a.send("b", i)
+                deliveries = (await sim.step())["b"]
+                assert len(deliveries) == 100  # every tick: all of them, on time
+                ticks += 1
+        finally:
+            stuck.close()
+        assert sim.server.events.dropped_subscribers == 1
+        assert sim.server.counters["events.subscribers_dropped"] == 1
+        assert sim.server.core.stats.delivered == 100 * ticks
+        assert len(sim.server.events.subscribers) == 1  # the reading one stays
+        del b
+
+
+async def test_the_websocket_carries_the_same_events() -> None:
+    async with running(http_port=0) as sim, aiohttp.ClientSession() as session:
+        url = f"http://127.0.0.1:{sim.server.ports['http']}/api/events"
+        async with session.ws_connect(url) as ws:
+            await ws.send_str(json.dumps({"type": "subscribe", "links": True}))
+            subscribed = json.loads((await ws.receive(WAIT)).data)
+            a, _b = await sim.robot("a"), await sim.robot("b")
+            await a.send("b", "x")
+            await sim.step()
+            while (frame := json.loads((await ws.receive(WAIT)).data))["event"]["kind"] != "tick":
+                pass
+    assert (subscribed["type"], subscribed["options"]["links"]) == ("subscribed", True)
+    assert (frame["event"]["delivered"], frame["event"]["links"]) == (1, [["a", "b", 1, 0]])
+
+
+@pytest.mark.parametrize(
+    ("first", "code"),
+    [
+        ("not json", "bad_json"),
+        (json.dumps({"type": "hello"}), "bad_json"),
+        (json.dumps({"type": "subscribe", "detail": "yes"}), "invalid_args"),
+        (json.dumps({"type": "subscribe", "token": "wrong"}), "unauthorized"),
+    ],
+)
+async def test_a_bad_websocket_subscribe_is_an_error_then_a_close(first: str, code: str) -> None:
+    async with running(http_port=0, control_token="t") as sim, aiohttp.ClientSession() as session:
+        url = f"http://127.0.0.1:{sim.server.ports['http']}/api/events"
+        async with session.ws_connect(url) as ws:
+            await ws.send_str(first)
+            error = json.loads((await ws.receive(WAIT)).data)
+            closing = await ws.receive(WAIT)
+    assert (error["type"], error["code"]) == ("error", code)
+    assert closing.type in (aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED)
+
+
+async def test_the_websocket_takes_the_token_in_its_subscribe_message() -> None:
+    async with running(http_port=0, control_token="t") as sim, aiohttp.ClientSession() as session:
+        url = f"http://127.0.0.1:{sim.server.ports['http']}/api/events"
+        async with session.ws_connect(url) as ws:
+            await ws.send_str(json.dumps({"type": "subscribe", "token": "t"}))
+            answer = json.loads((await ws.receive(WAIT)).data)
+    assert answer["type"] == "subscribed"
+
+
+def never_reading_websocket(port: int) -> socket.socket:
+    """A WebSocket client that subscribes (with detail) and then never reads."""
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    sock.connect(("127.0.0.1", port))
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall(
+        (
+            "GET /api/events HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\n"
+            f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+            "Sec-WebSocket-Version: 13\r\n\r\n"
+        ).encode()
+    )
+    payload = json.dumps({"type": "subscribe", "detail": True, "sample": 1000}).encode()
+    mask = os.urandom(4)
+    masked = bytes(byte ^ mask[i % 4] for i, byte in enumerate(payload))
+    assert len(payload) < 126
+    sock.sendall(bytes([0x81, 0x80 | len(payload)]) + mask + masked)  # one masked text frame
+    return sock
+
+
+async def test_a_websocket_that_never_reads_is_dropped_and_changes_no_delivery() -> None:
+    async with running(http_port=0) as sim:
+        a, _b = await sim.robot("a"), await sim.robot("b")
+        stuck = never_reading_websocket(sim.server.ports["http"])
+        try:
+            while not sim.server.events.subscribers:  # each round trip is acknowledged
+                await sim.step()
+            ticks = 0
+            while sim.server.events.dropped_subscribers == 0 and ticks < 3000:  # bound
+                for i in range(100):
+                    await a.send("b", i)
+                assert len((await sim.step())["b"]) == 100
+                ticks += 1
+        finally:
+            stuck.close()
+        assert (sim.server.events.dropped_subscribers, sim.server.events.subscribers) == (1, [])
