@@ -1,4 +1,4 @@
-"""The ``commserver`` command: serve, ctl, demo, bench."""
+"""The ``commserver`` command: serve, ctl, watch, demo, bench."""
 
 from __future__ import annotations
 
@@ -37,6 +37,7 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command")
     _add_serve(commands.add_parser("serve", help="run the server in the foreground"))
     _add_ctl(commands.add_parser("ctl", help="send one control-panel op"))
+    _add_watch(commands.add_parser("watch", help="a live terminal view of a running server"))
     demo = commands.add_parser("demo", help="run an in-process demonstration")
     demo.add_argument("--ticks", type=int, default=17, help="how many ticks to run")
     demo.set_defaults(run=_run_demo)
@@ -150,6 +151,8 @@ async def serve(config: ServerConfig) -> None:
         # "listening" lines are out must still shut down in order, not kill the process.
         loop.add_signal_handler(signum, stop.set)
     await server.start()
+    if "http" in server.ports:
+        print(f"commserver panel: {server.panel_url()}", flush=True)
     _tune_gc()
     await stop.wait()
     await server.close()
@@ -236,6 +239,42 @@ def _flatten(value: dict[str, Any], prefix: str = "") -> list[tuple[str, str]]:
                 (prefix + str(key), json.dumps(item) if not isinstance(item, str) else item)
             )
     return rows
+
+
+# --- watch ------------------------------------------------------------------------
+def _add_watch(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--host", default="127.0.0.1")
+    parser.add_argument("--port", type=int, default=7102, help="the control endpoint")
+    parser.add_argument("--token", default=None, help=f"or env {env_name('control_token')}")
+    parser.add_argument("--ticks", type=int, default=None, help="stop after this many ticks")
+    parser.set_defaults(run=_run_watch)
+
+
+def _run_watch(args: argparse.Namespace) -> int:
+    import os
+
+    from rich.console import Console
+
+    from commserver.client import ControlClient, ServerReplyError
+    from commserver.watch import watch
+
+    token = args.token or os.environ.get(env_name("control_token"))
+
+    async def run() -> None:
+        async with ControlClient(args.host, args.port, token=token) as panel:
+            await watch(panel, Console(), args.ticks)
+
+    try:
+        asyncio.run(run())
+    except KeyboardInterrupt:
+        return 0  # Ctrl-C is how a watch ends
+    except ServerReplyError as exc:
+        print(f"commserver watch: {exc.code}: {exc.server_message}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        print(f"commserver watch: cannot reach {args.host}:{args.port}: {exc}", file=sys.stderr)
+        return 1
+    return 0
 
 
 # --- demo and bench ---------------------------------------------------------------

@@ -42,6 +42,8 @@ class ControlClient(BaseClient):
         """Responses resolve their request by id; anything else is a reply."""
         if isinstance(frame, frames.Response) and frame.id in self._pending:
             future = self._pending[frame.id]
+            if future.done():  # the request was cancelled (Ctrl-C) as its answer came
+                return
             if frame.ok:
                 future.set_result(frame.result)
             else:
