@@ -95,7 +95,9 @@ function onTick(event) {
   for (const [sender, kind, to, accepted] of event.messages || []) {
     if (accepted) state.flashes.push({ sender, kind, to, until: now + FLASH_MS });
   }
-  (event.messages || []).slice(0, 3).forEach(([sender, kind, to]) =>
+  // Three messages per tick at most, broadcasts and multicasts first (p2p are many).
+  const listed = (event.messages || []).slice().sort((a, b) => (a[1] === "p2p") - (b[1] === "p2p"));
+  listed.slice(0, 3).forEach(([sender, kind, to]) =>
     addEvent("message", `t${event.tick} ${kind} ${sender}${kind === "broadcast" ? "" : " -> " + to}`));
   state.history.push({ tick: event.tick, delivered: event.delivered, dropped: event.dropped });
   if (state.history.length > HISTORY) state.history.shift();

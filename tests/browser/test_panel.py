@@ -1,0 +1,185 @@
+"""The web panel in a real headless Chromium (Debian's), driven by Playwright.
+
+Each check reads the page's own state (``window.commserverPanel``) and the server's,
+and waits on a condition, never on a fixed sleep.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import shutil
+from collections.abc import AsyncIterator
+from typing import Any
+
+import pytest
+import pytest_asyncio
+
+from tests.browser.scene import ROBOTS, Scene
+from tests.server.harness import WAIT, running
+
+CHROMIUM = os.environ.get("COMMSERVER_CHROMIUM") or shutil.which("chromium")
+if CHROMIUM is None:
+    pytest.skip(
+        "browser tests skipped: no Chromium found (apt-get install chromium, "
+        "or set COMMSERVER_CHROMIUM to a Chromium executable)",
+        allow_module_level=True,
+    )
+playwright = pytest.importorskip("playwright.async_api", reason="pip install playwright")
+
+pytestmark = pytest.mark.asyncio(loop_scope="module")
+PAGE_WAIT_MS = 20_000  # a loaded 2-core machine starts Chromium and draws slowly
+
+
+@pytest_asyncio.fixture(loop_scope="module", scope="module")
+async def scene() -> AsyncIterator[Scene]:
+    async with running(http_port=0) as sim:
+        scene = Scene(sim)
+        await scene.start()
+        yield scene
+        await scene.stop()
+
+
+@pytest_asyncio.fixture(loop_scope="module", scope="module")
+async def browser() -> AsyncIterator[Any]:
+    async with playwright.async_playwright() as p:
+        chromium = await p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        yield chromium
+        await chromium.close()
+
+
+@pytest_asyncio.fixture(loop_scope="module")
+async def page(scene: Scene, browser: Any) -> AsyncIterator[Any]:
+    scene.resume()
+    page = await browser.new_page(viewport={"width": 1280, "height": 900})
+    errors: list[str] = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    await page.goto(f"http://127.0.0.1:{scene.sim.server.ports['http']}/")
+    await page.wait_for_function(
+        "window.commserverPanel.connected && window.commserverPanel.ticksSeen > 0",
+        timeout=PAGE_WAIT_MS,
+    )
+    yield page
+    await page.close()
+    assert errors == []  # no JavaScript error on the page
+
+
+async def state(page: Any, expression: str) -> Any:
+    return await page.evaluate(
+        f"(() => {{ const s = window.commserverPanel; return {expression}; }})()"
+    )
+
+
+async def test_robots_are_drawn_where_the_environment_put_them(page: Any, scene: Scene) -> None:
+    last = await scene.pause()
+    await page.wait_for_function(f"window.commserverPanel.tick === {last}", timeout=PAGE_WAIT_MS)
+    await page.evaluate(
+        "new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done)))"
+    )
+    seen = await state(
+        page,
+        """{positions: s.positions, drawn: s.drawn(), view: s.view,
+            size: [document.getElementById('map').width, document.getElementById('map').height],
+            ink: Object.fromEntries(Object.entries(s.drawn()).map(([n, [x, y]]) =>
+              [n, document.getElementById('map').getContext('2d')
+                    .getImageData(Math.round(x), Math.round(y), 1, 1).data[3]]))}""",
+    )
+    assert {n: seen["positions"][n] for n in ROBOTS} == scene.history[last]
+    width, height = seen["size"]
+    view = seen["view"]
+    for name, (x, y) in scene.history[last].items():
+        sx, sy = seen["drawn"][name]
+        assert (round(sx, 6), round(sy, 6)) == (
+            round(x * view["scale"] + view["x"], 6),
+            round(height - (y * view["scale"] + view["y"]), 6),
+        )
+        assert (0 <= sx <= width, 0 <= sy <= height) == (True, True)
+        assert seen["ink"][name] > 0  # something was painted at that pixel
+    assert "beacon" not in seen["drawn"]  # no position: listed, not drawn
+    assert "beacon" in await page.text_content("#unplaced")
+
+
+async def test_the_tick_counter_moves(page: Any, scene: Scene) -> None:
+    first = int(await page.text_content("#tick"))
+    await page.wait_for_function(
+        f"Number(document.getElementById('tick').textContent) >= {first + 3}",
+        timeout=PAGE_WAIT_MS,
+    )
+    rate = float(await page.text_content("#tick-rate"))
+    assert rate > 0
+
+
+async def until(check: Any) -> None:
+    """Until ``check()`` is true; each try is an acknowledged control round trip."""
+
+    async def loop() -> None:
+        while not await check():
+            pass
+
+    await asyncio.wait_for(loop(), WAIT * 4)
+
+
+async def test_toggling_a_receive_link_changes_get_robot(page: Any, scene: Scene) -> None:
+    panel = await scene.sim.control()
+    box = page.locator('[data-testid="recv-r3"]')
+    await box.wait_for(timeout=PAGE_WAIT_MS)
+    assert await box.is_checked()
+    await box.click()
+
+    async def off() -> bool:
+        return not (await panel.get_robot("r3"))["receive_link"]
+
+    await until(off)
+    await page.locator('[data-testid="recv-r3"]').click()  # and back on
+
+    async def on() -> bool:
+        return bool((await panel.get_robot("r3"))["receive_link"])
+
+    await until(on)
+
+
+async def test_a_generated_form_sets_the_delay(page: Any, scene: Scene) -> None:
+    form = page.locator('form[data-op="set_delay"]')
+    await form.locator('input[name="delay"]').fill("3")
+    await form.locator("button").click()
+    panel = await scene.sim.control()
+
+    async def set_() -> bool:
+        return bool((await panel.get_system())["delay"] == 3)
+
+    await until(set_)
+    await page.wait_for_function(
+        "document.querySelector('form[data-op=set_delay] output')"
+        ".textContent.includes('\"delay\": 3')",
+        timeout=PAGE_WAIT_MS,
+    )
+    await panel.set_delay(0)
+    ops = await state(page, "s.ops.map((op) => op.name)")
+    assert set(ops) == set(await panel.request("list_ops")) - {"subscribe", "unsubscribe"}
+
+
+async def test_a_broadcast_shows_up_in_the_event_strip(page: Any, scene: Scene) -> None:
+    await scene.sim.robots["beacon"].broadcast("hello, all")
+    await page.wait_for_function(
+        "[...document.querySelectorAll('#events li')].some((li) => "
+        "li.textContent.includes('broadcast beacon'))",
+        timeout=PAGE_WAIT_MS,
+    )
+
+
+async def test_the_page_asks_for_the_token_once(browser: Any) -> None:
+    async with running(http_port=0, control_token="tok") as sim:
+        await sim.robot("a")
+        page = await browser.new_page()
+        asked: list[str] = []
+
+        async def answer(dialog: Any) -> None:
+            asked.append(dialog.message)
+            await dialog.accept("tok")
+
+        page.on("dialog", answer)
+        await page.goto(f"http://127.0.0.1:{sim.server.ports['http']}/")
+        await page.wait_for_function("window.commserverPanel.connected", timeout=PAGE_WAIT_MS)
+        await page.locator('[data-testid="recv-a"]').wait_for(timeout=PAGE_WAIT_MS)
+        await page.close()
+    assert len(asked) == 1
