@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 from collections.abc import AsyncIterator
 from typing import Any
@@ -28,7 +29,9 @@ async def web() -> AsyncIterator[tuple[Sim, aiohttp.ClientSession]]:
 async def call(
     session: aiohttp.ClientSession, method: str, path: str, body: Any = None, **kw: Any
 ) -> tuple[int, Any]:
-    data = body if isinstance(body, bytes) else None if body is None else json.dumps(body)
+    data: Any = body if isinstance(body, bytes) else None if body is None else json.dumps(body)
+    if isinstance(data, bytes) and len(data) > 1 << 16:
+        data = io.BytesIO(data)  # aiohttp warns on a large raw body
     async with session.request(method, path, data=data, **kw) as response:
         assert response.content_type == "application/json"  # never an HTML error page
         return response.status, await response.json()
@@ -101,6 +104,12 @@ async def test_a_wrong_method_is_405(
     _sim, session = web
     status, body = await call(session, method, path)
     assert (status, body["error"]["code"]) == (405, "method_not_allowed")
+
+
+async def test_a_body_over_the_limit_is_413(web: tuple[Sim, aiohttp.ClientSession]) -> None:
+    _sim, session = web
+    status, body = await call(session, "POST", "/api/ops/set_delay", b" " * (2 << 20))
+    assert (status, body["error"]["code"]) == (413, "too_large")
 
 
 async def test_an_unknown_path_is_a_json_404(web: tuple[Sim, aiohttp.ClientSession]) -> None:

@@ -39,6 +39,7 @@ STATUS = {  # error code -> HTTP status; anything else the peer caused is 400
     "name_in_use": 409,
     "server_full": 503,
     "metrics_off": 404,
+    "too_large": 413,
     "internal_error": 500,
 }
 Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
