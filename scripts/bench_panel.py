@@ -1,0 +1,261 @@
+#!/usr/bin/env python3
+"""What watching costs: the server with one web panel open, and with metrics scraped.
+
+Each scenario runs a fresh server process with the same swarm: N robots on a plane
+(about 8 neighbours in range each), every robot broadcasting once per tick, the
+environment moving all of them every tick. Two phases per scenario:
+
+- paced: 10 ticks/s for a number of ticks; the server's CPU per tick (from /proc);
+- flat out: ticks as fast as the acks come back; deliveries per second.
+
+Scenarios, side by side in one run (the machine's load hits all of them alike):
+``off`` (no panel, metrics off); ``panel`` (one WebSocket subscriber exactly as the
+page subscribes, links and positions, reading everything, plus the page's
+/api/robots and /api/system polls every 2 s); ``metrics`` (metrics on, scraped every
+second); ``metrics+summary`` (metrics scraped every second and one control-endpoint
+subscriber at summary level: issue 12's overhead target).
+
+    .venv/bin/python scripts/bench_panel.py             # 1,000 robots, 100 ticks per phase
+    .venv/bin/python scripts/bench_panel.py --quick     # 40 robots, 10 ticks (the suite)
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import math
+import random
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+
+import aiohttp
+
+from commserver.bench.peers import Peer, barrier, control, peers, push_tick, send_frame
+from commserver.bench.targets import Target, free_port, wait_listening
+from commserver.protocol.codec import pack
+from commserver.protocol.framing import encode_frame
+
+RANGE = 15.0
+NEIGHBOURS = 8
+TICK_SECONDS = 0.1  # 10 ticks/s
+SCENARIOS = ("off", "panel", "metrics", "metrics+summary")
+
+
+@dataclass
+class Result:
+    """One scenario's figures."""
+
+    scenario: str
+    cpu_ms_per_tick: float = 0.0
+    paced_ticks_per_s: float = 0.0
+    deliveries_per_s: float = 0.0
+    watcher: dict[str, int] = field(default_factory=dict)
+
+
+def launch(scenario: str) -> tuple[Target, int, int | None]:
+    """A commserver process for the scenario; its target, HTTP port and metrics port."""
+    robot, env, ctl, http = (free_port() for _ in range(4))
+    metrics = free_port() if scenario.startswith("metrics") else None
+    cmd = [
+        sys.executable,
+        "-m",
+        "commserver",
+        "serve",
+        "--robot-port",
+        str(robot),
+        "--environment-port",
+        str(env),
+        "--control-port",
+        str(ctl),
+        "--http-port",
+        str(http),
+        "--metrics-port",
+        "" if metrics is None else str(metrics),
+        "--log-level",
+        "warning",
+        "--max-outbox-frames",
+        "100000",
+        "--max-frame-bytes",
+        str(16 << 20),
+    ]
+    process = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+    return Target(scenario, process, robot, env, ctl), http, metrics
+
+
+class Swarm:
+    """The robots, where they are, and one tick of traffic."""
+
+    def __init__(self, robots: list[Peer], seed: int = 1) -> None:
+        self.robots = robots
+        rng = random.Random(seed)
+        side = math.sqrt(len(robots) * math.pi * RANGE**2 / NEIGHBOURS)
+        self.side = side
+        self.home = {r.name: (rng.uniform(0, side), rng.uniform(0, side)) for r in robots}
+        self.frame = send_frame("broadcast", b"x" * 32)
+        self.tick = 0
+
+    def positions(self) -> dict[str, list[float]]:
+        """Everyone drifts on a small circle around home."""
+        a = 0.1 * self.tick
+        return {n: [x + 2 * math.cos(a), y + 2 * math.sin(a)] for n, (x, y) in self.home.items()}
+
+    async def step(self, target: Target) -> None:
+        """Every robot broadcasts; all handled; then the tick with every position."""
+        for robot in self.robots:
+            robot.send(self.frame)
+        await barrier(self.robots)
+        self.tick += 1
+        await push_tick(target, self.positions())
+
+
+async def panel_like(http: int, counts: dict[str, int], stop: asyncio.Event) -> None:
+    """What the web page does: one WebSocket (links, positions) and 2 s polls."""
+    base = f"http://127.0.0.1:{http}"
+    async with aiohttp.ClientSession() as session, session.ws_connect(base + "/api/events") as ws:
+        await ws.send_str(json.dumps({"type": "subscribe", "links": True}))
+
+        async def poll() -> None:
+            while not stop.is_set():
+                for path in ("/api/robots", "/api/system"):
+                    async with session.get(base + path) as response:
+                        await response.read()
+                counts["polls"] = counts.get("polls", 0) + 1
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(stop.wait(), 2.0)
+
+        poller = asyncio.create_task(poll())
+        async for message in ws:
+            if '"kind": "tick"' in message.data:
+                counts["tick_events"] = counts.get("tick_events", 0) + 1
+            if stop.is_set():
+                break
+        await poller
+
+
+async def scraper(port: int, counts: dict[str, int], stop: asyncio.Event) -> None:
+    """Prometheus, once a second."""
+    async with aiohttp.ClientSession() as session:
+        while not stop.is_set():
+            async with session.get(f"http://127.0.0.1:{port}/metrics") as response:
+                await response.read()
+            counts["scrapes"] = counts.get("scrapes", 0) + 1
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(stop.wait(), 1.0)
+
+
+async def summary_subscriber(target: Target, counts: dict[str, int], stop: asyncio.Event) -> None:
+    """A control-endpoint subscriber at summary level (no positions, links or detail)."""
+    assert target.control_port is not None
+    reader, writer = await asyncio.open_connection("127.0.0.1", target.control_port)
+    request = {"type": "request", "id": 1, "op": "subscribe", "args": {"positions": False}}
+    writer.write(encode_frame(pack({"type": "hello"})) + encode_frame(pack(request)))
+    while not stop.is_set():
+        chunk = await reader.read(1 << 16)
+        if not chunk:
+            break
+        counts["tick_events"] = counts.get("tick_events", 0) + chunk.count(b"\xa4kind\xa4tick")
+    writer.close()
+
+
+def watchers(
+    scenario: str,
+    target: Target,
+    http: int,
+    metrics: int | None,
+    counts: dict[str, int],
+    stop: asyncio.Event,
+) -> list[asyncio.Task[None]]:
+    tasks = []
+    if scenario == "panel":
+        tasks.append(asyncio.create_task(panel_like(http, counts, stop)))
+    if metrics is not None:
+        tasks.append(asyncio.create_task(scraper(metrics, counts, stop)))
+    if scenario == "metrics+summary":
+        tasks.append(asyncio.create_task(summary_subscriber(target, counts, stop)))
+    return tasks
+
+
+async def measure(scenario: str, robots: int, ticks: int) -> Result:
+    target, http, metrics = launch(scenario)
+    result = Result(scenario)
+    try:
+        await wait_listening(http)
+        await control(target, "set_range", range=RANGE)
+        swarm = Swarm(await peers(target.robot_port, [f"b{i}" for i in range(robots)]))
+        await swarm.step(target)
+        stop = asyncio.Event()
+        tasks = watchers(scenario, target, http, metrics, result.watcher, stop)
+        for _ in range(3):  # warm up, and let the watchers subscribe
+            await swarm.step(target)
+        cpu, start = target.cpu_seconds(), time.perf_counter()
+        for i in range(ticks):
+            await swarm.step(target)
+            delay = start + (i + 1) * TICK_SECONDS - time.perf_counter()
+            if delay > 0:
+                await asyncio.sleep(delay)  # the 10 ticks/s pace of a simulator
+        wall = time.perf_counter() - start
+        result.cpu_ms_per_tick = (target.cpu_seconds() - cpu) * 1000 / ticks
+        result.paced_ticks_per_s = ticks / wall
+        delivered = (await control(target, "stats"))["copies"]["delivered"]
+        start = time.perf_counter()
+        for _ in range(ticks):
+            await swarm.step(target)
+        wall = time.perf_counter() - start
+        delivered = (await control(target, "stats"))["copies"]["delivered"] - delivered
+        result.deliveries_per_s = delivered / wall
+        stop.set()
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        for robot in swarm.robots:
+            await robot.close()
+    finally:
+        target.stop()
+    return result
+
+
+def table(results: list[Result], robots: int, ticks: int) -> str:
+    base = results[0]
+    lines = [
+        f"{robots} robots, every one broadcasting each tick (~{NEIGHBOURS} in range), "
+        f"{ticks} ticks per phase",
+        "| scenario | server CPU per tick at 10 ticks/s | vs off | deliveries/s flat out "
+        "| vs off | watcher saw |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        cpu = f"{r.cpu_ms_per_tick:.1f} ms"
+        cpu_vs = f"{100 * (r.cpu_ms_per_tick / base.cpu_ms_per_tick - 1):+.0f} %"
+        rate_vs = f"{100 * (r.deliveries_per_s / base.deliveries_per_s - 1):+.0f} %"
+        saw = ", ".join(f"{k} {v}" for k, v in sorted(r.watcher.items())) or "-"
+        lines.append(
+            f"| {r.scenario} | {cpu} | {cpu_vs} | {r.deliveries_per_s:,.0f} | {rate_vs} | {saw} |"
+        )
+    return "\n".join(lines)
+
+
+async def run(robots: int, ticks: int) -> list[Result]:
+    return [await measure(scenario, robots, ticks) for scenario in SCENARIOS]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", type=int, default=1000)
+    parser.add_argument("--ticks", type=int, default=100)
+    parser.add_argument("--quick", action="store_true", help="40 robots, 10 ticks")
+    parser.add_argument("--json", action="store_true", help="print the results as JSON too")
+    args = parser.parse_args(argv)
+    robots, ticks = (40, 10) if args.quick else (args.robots, args.ticks)
+    results = asyncio.run(run(robots, ticks))
+    print(table(results, robots, ticks))
+    if args.json:
+        print(json.dumps([r.__dict__ for r in results]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
