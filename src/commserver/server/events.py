@@ -90,6 +90,7 @@ class EventHub:
         self.core = core
         self.subscribers: list[Subscriber] = []
         self.active = False  # any subscriber: the hooks' one test
+        self.feed = False  # True once the core's outcomes feed reports every copy
         self.dropped_subscribers = 0
         self.published = 0
         self._sampler = random.Random(seed)  # which records a sampled tick keeps
@@ -137,29 +138,29 @@ class EventHub:
         dropped = sum(result.dropped.values())
         if dropped:
             window.robot_drops[sender] += dropped
-        if kind is Kind.P2P:
+        if kind is Kind.P2P and not self.feed:  # the receiver of a p2p drop is known here
             for reason, count in result.dropped.items():
                 for _ in range(count):
-                    self.copy_outcome(sender, to, result.seq, str(kind), str(reason))
+                    self.copy_outcome(sender, to, result.seq, str(reason))
 
     def delivered(self, copies: Iterable[Copy]) -> None:
-        """Copies handed to their receivers' connections."""
+        """Copies handed to their receivers' connections (unless the feed says so)."""
+        if self.feed:
+            return
         for copy in copies:
             message = copy.message
-            self.copy_outcome(message.sender, copy.receiver, message.seq, message.kind, "delivered")
+            self.copy_outcome(message.sender, copy.receiver, message.seq, "delivered")
 
-    def copy_outcome(self, sender: str, receiver: str, seq: int, kind: str, outcome: str) -> None:
-        """One copy's fate (``delivered`` or a drop reason): the outcomes sink's entry."""
+    def copy_outcome(
+        self, sender: str, receiver: str, seq: int, outcome: str, **values: object
+    ) -> None:
+        """One copy's fate (``delivered`` or a drop reason, with the values that decided
+        it when known): the entry point of the core's outcomes feed."""
         window = self._window
         window.links[(sender, receiver, outcome == "delivered")] += 1
         window.copy_count += 1
-        record = {
-            "sender": sender,
-            "receiver": receiver,
-            "seq": seq,
-            "kind": str(kind),
-            "outcome": outcome,
-        }
+        record = {"sender": sender, "receiver": receiver, "seq": seq, "outcome": outcome}
+        record.update((k, v) for k, v in values.items() if v is not None)
         if len(window.copies) < self._sample_limit():
             window.copies.append(record)
         elif window.copies and (slot := self._sampler.randrange(window.copy_count)) < len(
