@@ -256,3 +256,18 @@ async def test_a_websocket_that_never_reads_is_dropped_and_changes_no_delivery()
         finally:
             stuck.close()
         assert (sim.server.events.dropped_subscribers, sim.server.events.subscribers) == (1, [])
+
+
+async def test_shutdown_closes_an_open_event_socket_going_away() -> None:
+    async with aiohttp.ClientSession() as session:
+        sim_context = running(http_port=0)
+        sim = await sim_context.__aenter__()
+        url = f"http://127.0.0.1:{sim.server.ports['http']}/api/events"
+        async with session.ws_connect(url) as ws:
+            await ws.send_str(json.dumps({"type": "subscribe"}))
+            assert json.loads((await ws.receive(WAIT)).data)["type"] == "subscribed"
+            closing = asyncio.create_task(sim_context.__aexit__(None, None, None))
+            while (message := await ws.receive(WAIT)).type is aiohttp.WSMsgType.TEXT:
+                pass  # events until the close
+            await asyncio.wait_for(closing, WAIT)
+    assert (message.type, message.data) == (aiohttp.WSMsgType.CLOSE, 1001)

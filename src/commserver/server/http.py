@@ -22,7 +22,7 @@ from commserver.exceptions import CommServerError
 from commserver.protocol.ops import OPS
 from commserver.server.control import READ_ONLY, STREAM_OPS, run_control_op
 from commserver.server.metrics import CONTENT_TYPE, registry_for, render
-from commserver.server.websocket import events_socket
+from commserver.server.websocket import SOCKETS, close_sockets, events_socket
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer
@@ -188,6 +188,8 @@ def make_app(server: CommServer) -> web.Application:
     """The aiohttp application of the HTTP endpoint."""
     app = web.Application(middlewares=[json_errors, bearer_token], client_max_size=MAX_BODY)
     app[SERVER_KEY] = server
+    app[SOCKETS] = set()
+    app.on_shutdown.append(close_sockets)
     app.router.add_get("/", panel_file)
     app.router.add_get("/panel/{name}", panel_file)
     app.router.add_get("/api/ops", list_ops)

@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from commserver.server.app import CommServer
 
 log = structlog.get_logger("commserver")
+SOCKETS: web.AppKey[set[web.WebSocketResponse]] = web.AppKey("sockets")
 WS_BACKLOG = 64  # events queued for one socket before it counts as not reading
 SUBSCRIBE_WAIT = 10.0  # seconds the client has to send its subscribe message
 
@@ -78,8 +79,20 @@ async def events_socket(request: web.Request) -> web.WebSocketResponse:
         await ws.send_str(json.dumps({"type": "error", "code": code, "message": message}))
         await ws.close(code=WSCloseCode.POLICY_VIOLATION, message=code.encode())
         return ws
-    await _stream(server, ws, SocketSubscriber(options))
+    sockets = request.app[SOCKETS]
+    sockets.add(ws)
+    try:
+        await _stream(server, ws, SocketSubscriber(options))
+    finally:
+        sockets.discard(ws)
     return ws
+
+
+async def close_sockets(app: web.Application) -> None:
+    """On shutdown: close every event socket with 1001 going away, instead of waiting."""
+    sockets: set[web.WebSocketResponse] = app[SOCKETS]
+    for ws in list(sockets):
+        await ws.close(code=WSCloseCode.GOING_AWAY, message=b"server shutdown")
 
 
 def _subscribe_message(message: Any) -> tuple[dict[str, Any], str | None]:
