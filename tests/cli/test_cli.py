@@ -8,6 +8,7 @@ import signal
 import socket
 import subprocess
 import sys
+import urllib.request
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -175,3 +176,38 @@ def test_render_flattens_nested_maps() -> None:
     assert render({"copies": {"created": 3, "dropped": {"lost": 1}}, "tick": 2}) == (
         "copies.created       3\ncopies.dropped.lost  1\ntick                 2"
     )
+
+
+def test_serve_prints_the_panel_url() -> None:
+    process = subprocess.Popen(
+        [
+            *PYTHON,
+            "serve",
+            "--robot-port",
+            "0",
+            "--environment-port",
+            "0",
+            "--control-port",
+            "0",
+            "--http-port",
+            "0",
+            "--log-level",
+            "warning",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert process.stdout is not None
+        line = process.stdout.readline()  # printed once every endpoint listens
+        url = line.removeprefix("commserver panel: ").strip()
+        with urllib.request.urlopen(url, timeout=WAIT) as page:
+            assert (line.startswith("commserver panel: http://127.0.0.1:"), page.status) == (
+                True,
+                200,
+            )
+    finally:
+        process.send_signal(signal.SIGTERM)
+        process.wait(WAIT)
+        assert process.stdout is not None
+        process.stdout.close()

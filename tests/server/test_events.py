@@ -11,6 +11,7 @@ from typing import Any
 
 import aiohttp
 import pytest
+from structlog.testing import capture_logs
 
 from commserver.client import ControlClient
 from commserver.exceptions import ServerReplyError
@@ -271,3 +272,19 @@ async def test_shutdown_closes_an_open_event_socket_going_away() -> None:
                 pass  # events until the close
             await asyncio.wait_for(closing, WAIT)
     assert (message.type, message.data) == (aiohttp.WSMsgType.CLOSE, 1001)
+
+
+async def test_each_tick_logs_one_debug_line_with_its_counts(sim: Sim) -> None:
+    a, _b = await sim.robot("a"), await sim.robot("b")
+    panel = await sim.control()
+    await panel.set_robot_delivery_prob("a", "b", 0)
+    await sim.robot("c")
+    with capture_logs() as logs:
+        await a.broadcast("one lost, one delivered")
+        await sim.step()
+        await sim.step()
+    ticks = [e for e in logs if e["event"] == "tick"]
+    assert [(e["log_level"], e["tick"], e["delivered"], e["dropped"]) for e in ticks] == [
+        ("debug", 1, 1, {"lost": 1}),
+        ("debug", 2, 0, {}),
+    ]
