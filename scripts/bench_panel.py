@@ -2,8 +2,8 @@
 """What watching costs: the server with one web panel open, and with metrics scraped.
 
 Each scenario runs a fresh server process with the same swarm: N robots on a plane
-(about 8 neighbours in range each), every robot broadcasting once per tick, the
-environment moving all of them every tick. Two phases per scenario:
+(about 8 neighbours in range each), a rotating tenth of them broadcasting each tick,
+the environment moving all of them every tick. Two phases per scenario:
 
 - paced: 10 ticks/s for a number of ticks; the server's CPU per tick (from /proc);
 - flat out: ticks as fast as the acks come back; deliveries per second.
@@ -13,7 +13,8 @@ Scenarios, side by side in one run (the machine's load hits all of them alike):
 page subscribes, links and positions, reading everything, plus the page's
 /api/robots and /api/system polls every 2 s); ``metrics`` (metrics on, scraped every
 second); ``metrics+summary`` (metrics scraped every second and one control-endpoint
-subscriber at summary level: issue 12's overhead target).
+subscriber at summary level: issue 12's overhead target); ``off again`` (the first
+scenario repeated last: how far two identical runs differ on this machine now).
 
     .venv/bin/python scripts/bench_panel.py             # 1,000 robots, 100 ticks per phase
     .venv/bin/python scripts/bench_panel.py --quick     # 40 robots, 10 ticks (the suite)
@@ -42,7 +43,8 @@ from commserver.protocol.framing import encode_frame
 RANGE = 15.0
 NEIGHBOURS = 8
 TICK_SECONDS = 0.1  # 10 ticks/s
-SCENARIOS = ("off", "panel", "metrics", "metrics+summary")
+SCENARIOS = ("off", "panel", "metrics", "metrics+summary", "off again")
+SENDING = 10  # one robot in this many broadcasts each tick (a rotating tenth)
 
 
 @dataclass
@@ -104,10 +106,11 @@ class Swarm:
         return {n: [x + 2 * math.cos(a), y + 2 * math.sin(a)] for n, (x, y) in self.home.items()}
 
     async def step(self, target: Target) -> None:
-        """Every robot broadcasts; all handled; then the tick with every position."""
-        for robot in self.robots:
+        """A tenth of the robots broadcast; handled; then the tick with every position."""
+        senders = self.robots[self.tick % SENDING :: SENDING]
+        for robot in senders:
             robot.send(self.frame)
-        await barrier(self.robots)
+        await barrier(senders)
         self.tick += 1
         await push_tick(target, self.positions())
 
@@ -221,7 +224,7 @@ async def measure(scenario: str, robots: int, ticks: int) -> Result:
 def table(results: list[Result], robots: int, ticks: int) -> str:
     base = results[0]
     lines = [
-        f"{robots} robots, every one broadcasting each tick (~{NEIGHBOURS} in range), "
+        f"{robots} robots, a tenth broadcasting each tick (~{NEIGHBOURS} in range), "
         f"{ticks} ticks per phase",
         "| scenario | server CPU per tick at 10 ticks/s | vs off | deliveries/s flat out "
         "| vs off | watcher saw |",

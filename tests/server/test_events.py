@@ -152,7 +152,8 @@ def never_reading_subscriber(port: int) -> socket.socket:
 
 
 async def test_a_subscriber_that_never_reads_is_dropped_and_changes_no_delivery() -> None:
-    async with running() as sim:
+    # A subscriber may fall as far behind as any connection's outbox: 64 KiB here.
+    async with running(max_outbox_bytes=1 << 16) as sim:
         a, b = await sim.robot("a"), await sim.robot("b")
         reading = await sim.control()
         await reading.subscribe(positions=False)

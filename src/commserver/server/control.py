@@ -24,7 +24,6 @@ if TYPE_CHECKING:
 log = structlog.get_logger("commserver")
 READ_ONLY = ("get_", "list_", "is_", "stats")
 STREAM_OPS = ("subscribe", "unsubscribe")  # ops of a connection, not of the model
-EVENT_BACKLOG = 64  # event frames queued unwritten before a subscriber counts as slow
 
 
 def run_control_op(server: CommServer, op: str, args: dict[str, Any], via: str) -> object:
@@ -62,11 +61,15 @@ class StreamSubscriber:
         self.options = options
 
     def offer(self, event: dict[str, Any]) -> bool:
-        """Queue an event frame unless the connection has stopped reading."""
-        outbox = self.session.outbox
-        if outbox.congested or outbox.unsent() >= EVENT_BACKLOG:
+        """Queue an event frame unless the connection is as far behind as its outbox
+        may be (``max_outbox_bytes`` or ``max_outbox_frames`` waiting): it stopped reading."""
+        outbox, config = self.session.outbox, self.session.config
+        if (
+            outbox.queued_bytes >= config.max_outbox_bytes
+            or outbox.unsent() >= config.max_outbox_frames
+        ):
             return False
-        return outbox.put(encode_frame(pack({"type": "event", "event": event})))
+        return outbox.put(encode_frame(pack({"type": "event", "event": event})), force=True)
 
     def dropped(self) -> None:
         """The last event frame: why the stream stopped (the connection stays)."""

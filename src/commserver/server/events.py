@@ -90,6 +90,8 @@ class EventHub:
         self.core = core
         self.subscribers: list[Subscriber] = []
         self.active = False  # any subscriber: the hooks' one test
+        self.per_copy = False  # a subscriber wants links or detail: follow every copy
+        self.sample_limit = 0  # copy records kept per tick (the largest ``sample`` asked)
         self.feed = False  # True once the core's outcomes feed reports every copy
         self.dropped_subscribers = 0
         self.published = 0
@@ -105,15 +107,23 @@ class EventHub:
         """Start sending events to ``subscriber`` (twice is once)."""
         if subscriber not in self.subscribers:
             self.subscribers.append(subscriber)
-        self.active = True
+        self._wanted_changed()
 
     def unsubscribe(self, subscriber: Subscriber) -> bool:
         """Stop sending; False when it was not subscribed."""
         if subscriber not in self.subscribers:
             return False
         self.subscribers.remove(subscriber)
-        self.active = bool(self.subscribers)
+        self._wanted_changed()
         return True
+
+    def _wanted_changed(self) -> None:
+        wants = self._wants()
+        self.active = bool(self.subscribers)
+        self.per_copy = bool(wants & {"links", "detail"})
+        self.sample_limit = max(
+            (s.options["sample"] for s in self.subscribers if s.options.get("detail")), default=0
+        )
 
     def publish(self, event: dict[str, Any]) -> None:
         """Offer one event to every subscriber; drop the ones that cannot take it."""
@@ -138,14 +148,16 @@ class EventHub:
         dropped = sum(result.dropped.values())
         if dropped:
             window.robot_drops[sender] += dropped
-        if kind is Kind.P2P and not self.feed:  # the receiver of a p2p drop is known here
+        if (
+            kind is Kind.P2P and self.per_copy and not self.feed
+        ):  # the receiver of a p2p drop is known here
             for reason, count in result.dropped.items():
                 for _ in range(count):
                     self.copy_outcome(sender, to, result.seq, str(reason))
 
     def delivered(self, copies: Iterable[Copy]) -> None:
         """Copies handed to their receivers' connections (unless the feed says so)."""
-        if self.feed:
+        if self.feed or not self.per_copy:
             return
         for copy in copies:
             message = copy.message
@@ -159,18 +171,17 @@ class EventHub:
         window = self._window
         window.links[(sender, receiver, outcome == "delivered")] += 1
         window.copy_count += 1
+        limit = self.sample_limit
+        if not limit:
+            return
+        if len(window.copies) < limit:
+            slot = len(window.copies)
+            window.copies.append({})
+        elif (slot := self._sampler.randrange(window.copy_count)) >= limit:
+            return  # reservoir sampling: every copy of the tick equally likely to be kept
         record = {"sender": sender, "receiver": receiver, "seq": seq, "outcome": outcome}
         record.update((k, v) for k, v in values.items() if v is not None)
-        if len(window.copies) < self._sample_limit():
-            window.copies.append(record)
-        elif window.copies and (slot := self._sampler.randrange(window.copy_count)) < len(
-            window.copies
-        ):
-            window.copies[slot] = record  # reservoir sampling: every copy equally likely
-
-    def _sample_limit(self) -> int:
-        wanted = [s.options["sample"] for s in self.subscribers if s.options["detail"]]
-        return max(wanted, default=0)
+        window.copies[slot] = record
 
     def control(self, op: str, args: dict[str, Any], via: str) -> None:
         """A control op changed the model."""
