@@ -34,6 +34,11 @@ MAX_MESSAGES = 200  # sent messages listed per tick (for the panel's flashes), s
 MAX_LINKS = 2000  # links listed per tick, the busiest first
 MAX_ROBOTS_ROW = 10_000  # robots listed per tick (every robot the server may hold)
 RATE_WINDOW = 5.0  # seconds of ticks the tick rate is measured over
+OPTION_KEYS = {
+    "positions": ("positions",),
+    "links": ("links",),
+    "detail": ("copies", "copies_total"),
+}
 SUBSCRIBE_OPTIONS = {"detail": bool, "links": bool, "positions": bool, "sample": int}
 
 
@@ -239,7 +244,8 @@ class EventHub:
             event["copies"] = window.copies
             event["copies_total"] = window.copy_count
         for subscriber in list(self.subscribers):
-            view = {k: v for k, v in event.items() if k not in wants - _wanted(subscriber)}
+            hidden = {key for option in wants - _wanted(subscriber) for key in OPTION_KEYS[option]}
+            view = {k: v for k, v in event.items() if k not in hidden}
             if not subscriber.offer(view):
                 self.unsubscribe(subscriber)
                 self.dropped_subscribers += 1
