@@ -131,12 +131,15 @@ async def panel_like(http: int, counts: dict[str, int], stop: asyncio.Event) -> 
                     await asyncio.wait_for(stop.wait(), 2.0)
 
         poller = asyncio.create_task(poll())
-        async for message in ws:
-            if '"kind": "tick"' in message.data:
-                counts["tick_events"] = counts.get("tick_events", 0) + 1
-            if stop.is_set():
-                break
-        await poller
+        try:
+            async for message in ws:
+                if '"kind": "tick"' in message.data:
+                    counts["tick_events"] = counts.get("tick_events", 0) + 1
+                if stop.is_set():
+                    break
+        finally:
+            poller.cancel()
+            await asyncio.gather(poller, return_exceptions=True)
 
 
 async def scraper(port: int, counts: dict[str, int], stop: asyncio.Event) -> None:
