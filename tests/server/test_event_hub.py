@@ -88,7 +88,7 @@ def test_each_subscriber_sees_only_what_it_asked_for() -> None:
     hub.subscribe(full)
     run_tick(core, hub, 1)
     assert {"positions", "links", "copies"} & set(plain.got[-1]) == set()
-    assert full.got[-1]["positions"] == {"a": [1.0, 2.0]}
+    assert full.got[-1]["positions"] == {"a": (1.0, 2.0)}  # a list once encoded
     assert full.got[-1]["links"] == [["a", "b", 1, 0]]
 
 

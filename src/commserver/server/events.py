@@ -281,14 +281,14 @@ class EventHub:
             last[record.name] = (record.sent, record.received)
         return rows
 
-    def _positions(self) -> dict[str, list[float]]:
+    def _positions(self) -> dict[str, tuple[float, ...]]:
+        # x, y as held (a slice, no rounding: round() cost more than the longer JSON).
         position = self.core.geometry.position
-        out: dict[str, list[float]] = {}
-        for record in self.core.records():
-            where = position(record.name)
-            if where is not None:
-                out[record.name] = [round(where[0], 3), round(where[1], 3)]
-        return out
+        return {
+            r.name: where[:2]
+            for r in self.core.records()
+            if (where := position(r.name)) is not None
+        }
 
 
 def _wanted(subscriber: Subscriber) -> set[str]:
