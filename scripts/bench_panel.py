@@ -28,6 +28,7 @@ import contextlib
 import json
 import math
 import random
+import shutil
 import subprocess
 import sys
 import time
@@ -142,6 +143,31 @@ async def panel_like(http: int, counts: dict[str, int], stop: asyncio.Event) -> 
             await asyncio.gather(poller, return_exceptions=True)
 
 
+async def real_panel(http: int, counts: dict[str, int], stop: asyncio.Event, chromium: str) -> None:
+    """The web page itself in headless Chromium; how smoothly it drew meanwhile."""
+    from playwright.async_api import async_playwright
+
+    async with async_playwright() as p:
+        browser = await p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+        page = await browser.new_page(viewport={"width": 1400, "height": 1000})
+        await page.goto(f"http://127.0.0.1:{http}/")
+        await page.wait_for_function("window.commserverPanel.connected", timeout=60_000)
+        await page.evaluate(
+            "window.frames_ = []; (function f(t) { window.frames_.push(t);"
+            " requestAnimationFrame(f); })(performance.now())"
+        )
+        await stop.wait()
+        seen = await page.evaluate(
+            "(() => { const f = window.frames_, gaps = f.slice(1).map((t, i) => t - f[i]);"
+            " return {frames: f.length, ms: f[f.length - 1] - f[0],"
+            " worst: Math.max(...gaps), ticks: window.commserverPanel.ticksSeen}; })()"
+        )
+        await browser.close()
+    counts["tick_events"] = seen["ticks"]
+    counts["page_fps"] = round(seen["frames"] * 1000 / seen["ms"])
+    counts["page_worst_frame_ms"] = round(seen["worst"])
+
+
 async def scraper(port: int, counts: dict[str, int], stop: asyncio.Event) -> None:
     """Prometheus, once a second."""
     async with aiohttp.ClientSession() as session:
@@ -174,9 +200,12 @@ def watchers(
     metrics: int | None,
     counts: dict[str, int],
     stop: asyncio.Event,
+    chromium: str | None,
 ) -> list[asyncio.Task[None]]:
     tasks = []
-    if scenario == "panel":
+    if scenario == "panel" and chromium is not None:
+        tasks.append(asyncio.create_task(real_panel(http, counts, stop, chromium)))
+    elif scenario == "panel":
         tasks.append(asyncio.create_task(panel_like(http, counts, stop)))
     if metrics is not None:
         tasks.append(asyncio.create_task(scraper(metrics, counts, stop)))
@@ -185,7 +214,7 @@ def watchers(
     return tasks
 
 
-async def measure(scenario: str, robots: int, ticks: int) -> Result:
+async def measure(scenario: str, robots: int, ticks: int, chromium: str | None) -> Result:
     target, http, metrics = launch(scenario)
     result = Result(scenario)
     try:
@@ -194,8 +223,10 @@ async def measure(scenario: str, robots: int, ticks: int) -> Result:
         swarm = Swarm(await peers(target.robot_port, [f"b{i}" for i in range(robots)]))
         await swarm.step(target)
         stop = asyncio.Event()
-        tasks = watchers(scenario, target, http, metrics, result.watcher, stop)
-        for _ in range(3):  # warm up, and let the watchers subscribe
+        tasks = watchers(scenario, target, http, metrics, result.watcher, stop, chromium)
+        while await _subscribers(target) < _expected(scenario):
+            await swarm.step(target)  # until the watchers are in (a browser takes seconds)
+        for _ in range(3):  # warm up
             await swarm.step(target)
         cpu, start = target.cpu_seconds(), time.perf_counter()
         for i in range(ticks):
@@ -214,6 +245,8 @@ async def measure(scenario: str, robots: int, ticks: int) -> Result:
         delivered = (await control(target, "stats"))["copies"]["delivered"] - delivered
         result.deliveries_per_s = delivered / wall
         stop.set()
+        if chromium is not None and scenario == "panel":
+            await asyncio.wait_for(asyncio.gather(*tasks), 60)  # it reports as it closes
         for task in tasks:
             task.cancel()
         await asyncio.gather(*tasks, return_exceptions=True)
@@ -222,6 +255,15 @@ async def measure(scenario: str, robots: int, ticks: int) -> Result:
     finally:
         target.stop()
     return result
+
+
+async def _subscribers(target: Target) -> int:
+    subscribers: int = (await control(target, "stats"))["server"]["event_subscribers"]
+    return subscribers
+
+
+def _expected(scenario: str) -> int:
+    return 1 if scenario in ("panel", "metrics+summary") else 0
 
 
 def table(results: list[Result], robots: int, ticks: int) -> str:
@@ -244,8 +286,8 @@ def table(results: list[Result], robots: int, ticks: int) -> str:
     return "\n".join(lines)
 
 
-async def run(robots: int, ticks: int) -> list[Result]:
-    return [await measure(scenario, robots, ticks) for scenario in SCENARIOS]
+async def run(robots: int, ticks: int, chromium: str | None) -> list[Result]:
+    return [await measure(scenario, robots, ticks, chromium) for scenario in SCENARIOS]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -254,9 +296,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ticks", type=int, default=100)
     parser.add_argument("--quick", action="store_true", help="40 robots, 10 ticks")
     parser.add_argument("--json", action="store_true", help="print the results as JSON too")
+    parser.add_argument(
+        "--browser",
+        nargs="?",
+        const=shutil.which("chromium") or "/usr/bin/chromium",
+        default=None,
+        metavar="CHROMIUM",
+        help="open the real page in headless Chromium for the panel scenario (else emulate it)",
+    )
     args = parser.parse_args(argv)
     robots, ticks = (40, 10) if args.quick else (args.robots, args.ticks)
-    results = asyncio.run(run(robots, ticks))
+    results = asyncio.run(run(robots, ticks, args.browser))
     print(table(results, robots, ticks))
     if args.json:
         print(json.dumps([r.__dict__ for r in results]))

@@ -281,6 +281,7 @@ class CommServer:
         return {
             "open_connections": dict(sorted(by_endpoint.items())),
             "counters": dict(sorted(self.counters.items())),
+            "event_subscribers": len(self.events.subscribers),
         }
 
     # --- shutdown ----------------------------------------------------------------
