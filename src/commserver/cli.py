@@ -113,9 +113,23 @@ def _run_serve(args: argparse.Namespace) -> int:
         )
         return EXIT_USAGE
     except OSError as exc:
-        print(f"commserver: {exc}", file=sys.stderr)
+        _log_serve_error(exc)
         return EXIT_USAGE
     return 0
+
+
+def _log_serve_error(exc: OSError) -> None:
+    # Through the configured logger, so with --log-format json this line is JSON like
+    # every other line of the server (the container's logs stay machine-readable).
+    import structlog
+
+    from commserver.server.app import ListenError
+
+    log = structlog.get_logger("commserver")
+    if isinstance(exc, ListenError):
+        log.error("cannot_listen", endpoint=exc.endpoint, port=exc.port, error=str(exc))
+    else:
+        log.error("serve_failed", error=str(exc))
 
 
 def _event_loop_runner(kind: str) -> Callable[[Coroutine[Any, Any, None]], None]:

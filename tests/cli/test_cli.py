@@ -136,6 +136,29 @@ def test_port_in_use_exits_2_naming_the_port() -> None:
     )
 
 
+def test_port_in_use_is_one_json_line_with_json_logs() -> None:
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        result = subprocess.run(
+            [*PYTHON, "serve", "--robot-port", str(port), "--log-format", "json"],
+            capture_output=True,
+            text=True,
+            timeout=WAIT,
+            check=False,
+        )
+    [line] = result.stderr.splitlines()
+    event = json.loads(line)
+    assert (result.returncode, event["event"], event["level"], event["endpoint"]) == (
+        2,
+        "cannot_listen",
+        "error",
+        "robot",
+    )
+    assert event["port"] == port
+
+
 def test_demo_runs_to_completion_showing_deliveries_and_drops() -> None:
     result = subprocess.run(
         [*PYTHON, "demo"], capture_output=True, text=True, timeout=60, check=False
