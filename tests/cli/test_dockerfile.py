@@ -1,4 +1,8 @@
-"""No Docker engine runs here, so the Dockerfile is checked as text against the project."""
+"""The Dockerfile and its constraints checked as text against the project.
+
+These run everywhere; scripts/docker-test builds and runs the image for real where a
+Docker engine is available (.ci/run runs it).
+"""
 
 from __future__ import annotations
 
@@ -10,7 +14,8 @@ from pathlib import Path
 from commserver.config import ServerConfig
 
 ROOT = Path(__file__).resolve().parents[2]
-DOCKERFILE = (ROOT / "Dockerfile").read_text()
+# One instruction per line: backslash continuations joined.
+DOCKERFILE = re.sub(r"\\\n\s*", " ", (ROOT / "Dockerfile").read_text())
 
 
 def instruction(name: str) -> list[str]:
@@ -32,3 +37,42 @@ def test_exposed_ports_are_the_defaults() -> None:
 
 def test_runs_as_a_non_root_user() -> None:
     assert instruction("USER") == ["commserver"]
+
+
+def _name(requirement: str) -> str:
+    # PEP 503 normalised project name: the part before any extra, specifier or marker.
+    return re.sub(r"[-_.]+", "-", re.split(r"[\s\[<>=!~;]", requirement, maxsplit=1)[0]).lower()
+
+
+def pins() -> dict[str, str]:
+    lines = (ROOT / "constraints.txt").read_text().splitlines()
+    requirements = [line.split("#")[0].strip() for line in lines]
+    pairs = [req.split("==") for req in requirements if req]
+    assert all(len(pair) == 2 for pair in pairs), "every constraint is name==version"
+    return {_name(name): version for name, version in pairs}
+
+
+def test_constraints_pin_every_runtime_dependency_and_the_build_backend() -> None:
+    # A dependency added to pyproject.toml without a pin would fail the image build
+    # (it installs offline against constraints.txt): run scripts/update-constraints.
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    wanted = project["project"]["dependencies"] + project["build-system"]["requires"]
+    assert sorted({_name(req) for req in wanted} - set(pins())) == []
+
+
+def test_image_has_a_health_check_on_the_control_endpoint() -> None:
+    [check] = instruction("HEALTHCHECK")
+    assert "CMD commserver ctl get_system" in check
+
+
+def test_build_context_is_an_allowlist_of_what_the_dockerfile_copies() -> None:
+    lines = (ROOT / ".dockerignore").read_text().splitlines()
+    patterns = [line.strip() for line in lines if line.strip() and not line.startswith("#")]
+    allowed = {p[1:] for p in patterns if p.startswith("!")}
+    copied = {
+        source
+        for args in instruction("COPY")
+        if not args.startswith("--from")
+        for source in args.split()[:-1]
+    }
+    assert (patterns[0], allowed) == ("*", {Path(c).name for c in copied})
