@@ -57,7 +57,8 @@ def test_constraints_pin_every_runtime_dependency_and_the_build_backend() -> Non
     # (it installs offline against constraints.txt): run scripts/update-constraints.
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())
     wanted = project["project"]["dependencies"] + project["build-system"]["requires"]
-    assert sorted({_name(req) for req in wanted} - set(pins())) == []
+    unpinned = sorted({_name(req) for req in wanted} - set(pins()))
+    assert unpinned == [], f"not in constraints.txt: {unpinned}; run scripts/update-constraints"
 
 
 def test_image_has_a_health_check_on_the_control_endpoint() -> None:
