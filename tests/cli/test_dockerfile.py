@@ -11,7 +11,7 @@ import re
 import tomllib
 from pathlib import Path
 
-from commserver.config import ServerConfig
+from commserver.config import FIELDS, ServerConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 # One instruction per line: backslash continuations joined.
@@ -31,8 +31,11 @@ def test_entrypoint_runs_the_real_console_script_on_all_interfaces() -> None:
 
 
 def test_exposed_ports_are_the_defaults() -> None:
+    # Every *_port setting that is on by default (the config field table is the source).
+    defaults = ServerConfig()
+    ports = [getattr(defaults, name) for name in FIELDS if name.endswith("_port")]
     exposed = sorted(int(p) for p in re.findall(r"\d+", instruction("EXPOSE")[0]))
-    assert exposed == sorted(ServerConfig().endpoint_ports().values())
+    assert exposed == sorted(port for port in ports if port is not None)
 
 
 def test_runs_as_a_non_root_user() -> None:
