@@ -52,7 +52,7 @@ COPY --from=venv /opt/venv /opt/venv
 COPY --from=app /staging/opt/venv /opt/venv
 
 USER commserver
-EXPOSE 7100 7101 7102
+EXPOSE 7100 7101 7102 7180
 # Every setting can also come from COMMSERVER_<NAME> variables (see the README).
 ENV COMMSERVER_LOG_FORMAT=json
 # The control endpoint answers get_system (with COMMSERVER_CONTROL_TOKEN from the
