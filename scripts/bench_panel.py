@@ -120,7 +120,7 @@ async def panel_like(http: int, counts: dict[str, int], stop: asyncio.Event) -> 
     """What the web page does: one WebSocket (links, positions) and 2 s polls."""
     base = f"http://127.0.0.1:{http}"
     async with aiohttp.ClientSession() as session, session.ws_connect(base + "/api/events") as ws:
-        await ws.send_str(json.dumps({"type": "subscribe", "links": True}))
+        await ws.send_str(json.dumps({"type": "subscribe", "links": True, "format": "msgpack"}))
 
         async def poll() -> None:
             while not stop.is_set():
@@ -134,7 +134,7 @@ async def panel_like(http: int, counts: dict[str, int], stop: asyncio.Event) -> 
         poller = asyncio.create_task(poll())
         try:
             async for message in ws:
-                if '"kind": "tick"' in message.data:
+                if message.type is aiohttp.WSMsgType.BINARY and b"\xa4kind\xa4tick" in message.data:
                     counts["tick_events"] = counts.get("tick_events", 0) + 1
                 if stop.is_set():
                     break

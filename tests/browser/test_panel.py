@@ -183,3 +183,40 @@ async def test_the_page_asks_for_the_token_once(browser: Any) -> None:
         await page.locator('[data-testid="recv-a"]').wait_for(timeout=PAGE_WAIT_MS)
         await page.close()
     assert len(asked) == 1
+
+
+async def test_the_page_decodes_msgpack_like_msgpack_does(page: Any) -> None:
+    import msgpack
+
+    value = {
+        "ints": [
+            0,
+            127,
+            128,
+            255,
+            256,
+            65535,
+            65536,
+            2**32 - 1,
+            2**32,
+            2**53,
+            -1,
+            -32,
+            -33,
+            -128,
+            -129,
+            -32768,
+            -32769,
+            -(2**31),
+            -(2**31) - 1,
+        ],
+        "floats": [0.5, -1.25, 1e300, 3.141592653589793],
+        "text": ["", "a" * 31, "b" * 32, "é" * 200, "c" * 70000],
+        "nested": {"none": None, "yes": True, "no": False, "list": list(range(20))},
+        "wide": {str(i): i for i in range(20)},
+    }
+    packed = list(msgpack.packb(value))
+    decoded = await page.evaluate(
+        "(bytes) => window.decodeMsgpack(new Uint8Array(bytes).buffer)", packed
+    )
+    assert decoded == value

@@ -10,6 +10,7 @@ import socket
 from typing import Any
 
 import aiohttp
+import msgpack
 import pytest
 from structlog.testing import capture_logs
 
@@ -198,6 +199,7 @@ async def test_the_websocket_carries_the_same_events() -> None:
         ("not json", "bad_json"),
         (json.dumps({"type": "hello"}), "bad_json"),
         (json.dumps({"type": "subscribe", "detail": "yes"}), "invalid_args"),
+        (json.dumps({"type": "subscribe", "format": "xml"}), "invalid_args"),
         (json.dumps({"type": "subscribe", "token": "wrong"}), "unauthorized"),
     ],
 )
@@ -289,3 +291,16 @@ async def test_each_tick_logs_one_debug_line_with_its_counts(sim: Sim) -> None:
         ("debug", 1, 1, {"lost": 1}),
         ("debug", 2, 0, {}),
     ]
+
+
+async def test_the_websocket_sends_msgpack_when_asked() -> None:
+    async with running(http_port=0) as sim, aiohttp.ClientSession() as session:
+        url = f"http://127.0.0.1:{sim.server.ports['http']}/api/events"
+        async with session.ws_connect(url) as ws:
+            await ws.send_str(json.dumps({"type": "subscribe", "format": "msgpack"}))
+            assert json.loads((await ws.receive(WAIT)).data)["type"] == "subscribed"
+            await sim.step(positions={"p": [1.5, 2.5]})
+            message = await ws.receive(WAIT)
+    assert message.type is aiohttp.WSMsgType.BINARY
+    frame = msgpack.unpackb(message.data)
+    assert (frame["type"], frame["event"]["kind"], frame["event"]["tick"]) == ("event", "tick", 1)

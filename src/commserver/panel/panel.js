@@ -43,13 +43,65 @@ async function api(path, body) {
 
 const runOp = async (op, args) => (await api("/api/ops/" + op, args || {})).result;
 
+// --- msgpack: the events come as binary msgpack (the server packs it ~20x faster) ----
+function decodeMsgpack(buffer) {
+  const view = new DataView(buffer), bytes = new Uint8Array(buffer), text = new TextDecoder();
+  let at = 0;
+  const str = (n) => { const s = text.decode(bytes.subarray(at, at + n)); at += n; return s; };
+  const array = (n) => { const out = new Array(n); for (let i = 0; i < n; i++) out[i] = read(); return out; };
+  const map = (n) => { const out = {}; for (let i = 0; i < n; i++) { const k = read(); out[k] = read(); } return out; };
+  const bin = (n) => { const b = bytes.slice(at, at + n); at += n; return b; };
+  const u8 = () => view.getUint8(at++);
+  const u16 = () => { const v = view.getUint16(at); at += 2; return v; };
+  const u32 = () => { const v = view.getUint32(at); at += 4; return v; };
+  function read() {
+    const b = u8();
+    if (b <= 0x7f) return b;
+    if (b >= 0xe0) return b - 0x100;
+    if ((b & 0xf0) === 0x80) return map(b & 0x0f);
+    if ((b & 0xf0) === 0x90) return array(b & 0x0f);
+    if ((b & 0xe0) === 0xa0) return str(b & 0x1f);
+    let v;
+    switch (b) {
+      case 0xc0: return null;
+      case 0xc2: return false;
+      case 0xc3: return true;
+      case 0xc4: return bin(u8());
+      case 0xc5: return bin(u16());
+      case 0xc6: return bin(u32());
+      case 0xca: v = view.getFloat32(at); at += 4; return v;
+      case 0xcb: v = view.getFloat64(at); at += 8; return v;
+      case 0xcc: return u8();
+      case 0xcd: return u16();
+      case 0xce: return u32();
+      case 0xcf: v = Number(view.getBigUint64(at)); at += 8; return v;
+      case 0xd0: v = view.getInt8(at); at += 1; return v;
+      case 0xd1: v = view.getInt16(at); at += 2; return v;
+      case 0xd2: v = view.getInt32(at); at += 4; return v;
+      case 0xd3: v = Number(view.getBigInt64(at)); at += 8; return v;
+      case 0xd9: return str(u8());
+      case 0xda: return str(u16());
+      case 0xdb: return str(u32());
+      case 0xdc: return array(u16());
+      case 0xdd: return array(u32());
+      case 0xde: return map(u16());
+      case 0xdf: return map(u32());
+      default: throw new Error("msgpack: unsupported byte 0x" + b.toString(16));
+    }
+  }
+  return read();
+}
+window.decodeMsgpack = decodeMsgpack;
+
 // --- the live stream -------------------------------------------------------------
 function connect() {
   const scheme = location.protocol === "https:" ? "wss://" : "ws://";
   const ws = new WebSocket(scheme + location.host + "/api/events");
-  ws.onopen = () => ws.send(JSON.stringify({ type: "subscribe", token: token(), links: true }));
+  ws.binaryType = "arraybuffer";
+  ws.onopen = () => ws.send(JSON.stringify(
+    { type: "subscribe", token: token(), links: true, format: "msgpack" }));
   ws.onmessage = (message) => {
-    const frame = JSON.parse(message.data);
+    const frame = typeof message.data === "string" ? JSON.parse(message.data) : decodeMsgpack(message.data);
     if (frame.type === "subscribed") setStatus(true);
     else if (frame.type === "event") onEvent(frame.event);
     else if (frame.type === "error") addEvent("error", frame.code + ": " + frame.message);

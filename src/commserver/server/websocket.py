@@ -1,7 +1,8 @@
 """``/api/events``: the EventHub's events over a WebSocket (the web panel's feed).
 
 The first message from the client is ``{"type": "subscribe", "token": ..., options}``
-(a browser cannot set an Authorization header on a WebSocket; the header works too).
+(a browser cannot set an Authorization header on a WebSocket; the header works too);
+``"format": "msgpack"`` asks for binary msgpack event frames instead of JSON text.
 Events are queued, never awaited, by the hub; a writer task sends them.  When the
 queue is full the client has stopped reading: it is dropped and the socket closed
 with 1013 ``slow_subscriber``.
@@ -18,6 +19,7 @@ import structlog
 from aiohttp import WSCloseCode, WSMsgType, web
 
 from commserver.exceptions import CommServerError
+from commserver.protocol.codec import pack
 from commserver.server.events import subscribe_options
 
 if TYPE_CHECKING:
@@ -30,10 +32,11 @@ SUBSCRIBE_WAIT = 10.0  # seconds the client has to send its subscribe message
 
 
 class SocketSubscriber:
-    """One WebSocket's place in the stream."""
+    """One WebSocket's place in the stream: JSON text frames, or msgpack binary ones."""
 
-    def __init__(self, options: dict[str, Any]) -> None:
+    def __init__(self, options: dict[str, Any], binary: bool = False) -> None:
         self.options = options
+        self.binary = binary
         self.queue: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue(WS_BACKLOG)
         self.slow = False
 
@@ -56,7 +59,11 @@ class SocketSubscriber:
     async def write(self, ws: web.WebSocketResponse) -> None:
         """Send queued events until stopped."""
         while (event := await self.queue.get()) is not None:
-            await ws.send_str(json.dumps({"type": "event", "event": event}))
+            frame = {"type": "event", "event": event}
+            if self.binary:  # the panel's choice: msgpack packs a tick's floats ~20x faster
+                await ws.send_bytes(pack(frame))
+            else:
+                await ws.send_str(json.dumps(frame))
 
 
 async def events_socket(request: web.Request) -> web.WebSocketResponse:
@@ -70,7 +77,7 @@ async def events_socket(request: web.Request) -> web.WebSocketResponse:
     try:
         async with asyncio.timeout(SUBSCRIBE_WAIT):
             first = await ws.receive()
-        options, token = _subscribe_message(first)
+        options, token, binary = _subscribe_message(first)
         if not token_ok(server.config.control_token, token or header):
             raise CommServerError("a valid control token is required", code="unauthorized")
     except (CommServerError, TimeoutError) as exc:
@@ -82,7 +89,7 @@ async def events_socket(request: web.Request) -> web.WebSocketResponse:
     sockets = request.app[SOCKETS]
     sockets.add(ws)
     try:
-        await _stream(server, ws, SocketSubscriber(options))
+        await _stream(server, ws, SocketSubscriber(options, binary))
     finally:
         sockets.discard(ws)
     return ws
@@ -95,7 +102,7 @@ async def close_sockets(app: web.Application) -> None:
         await ws.close(code=WSCloseCode.GOING_AWAY, message=b"server shutdown")
 
 
-def _subscribe_message(message: Any) -> tuple[dict[str, Any], str | None]:
+def _subscribe_message(message: Any) -> tuple[dict[str, Any], str | None, bool]:
     if message.type is not WSMsgType.TEXT:
         raise CommServerError("the first message must be a subscribe text frame", code="bad_json")
     try:
@@ -105,7 +112,11 @@ def _subscribe_message(message: Any) -> tuple[dict[str, Any], str | None]:
     if not isinstance(body, dict) or body.pop("type", None) != "subscribe":
         raise CommServerError('the first message must be {"type": "subscribe"}', code="bad_json")
     token = body.pop("token", None)
-    return subscribe_options(body), token if isinstance(token, str) else None
+    encoding = body.pop("format", "json")
+    if encoding not in ("json", "msgpack"):
+        raise CommServerError(f"format: 'json' or 'msgpack', not {encoding!r}", code="invalid_args")
+    options = subscribe_options(body)
+    return options, token if isinstance(token, str) else None, encoding == "msgpack"
 
 
 async def _stream(server: CommServer, ws: web.WebSocketResponse, sub: SocketSubscriber) -> None:
