@@ -11,7 +11,8 @@ the environment moving all of them every tick. Two phases per scenario:
 Scenarios, side by side in one run (the machine's load hits all of them alike):
 ``off`` (no panel, metrics off); ``panel`` (one WebSocket subscriber exactly as the
 page subscribes, links and positions, reading everything, plus the page's
-/api/robots and /api/system polls every 2 s); ``metrics`` (metrics on, scraped every
+/api/robots and /api/system polls every 2 s); with ``--browser``, ``panel in chromium``
+(the real page in headless Chromium, which then shares this machine's cores); ``metrics`` (metrics on, scraped every
 second); ``metrics+summary`` (metrics scraped every second and one control-endpoint
 subscriber at summary level: issue 12's overhead target); ``off again`` (the first
 scenario repeated last: how far two identical runs differ on this machine now).
@@ -203,7 +204,7 @@ def watchers(
     chromium: str | None,
 ) -> list[asyncio.Task[None]]:
     tasks = []
-    if scenario == "panel" and chromium is not None:
+    if scenario == "panel in chromium" and chromium is not None:
         tasks.append(asyncio.create_task(real_panel(http, counts, stop, chromium)))
     elif scenario == "panel":
         tasks.append(asyncio.create_task(panel_like(http, counts, stop)))
@@ -245,7 +246,7 @@ async def measure(scenario: str, robots: int, ticks: int, chromium: str | None) 
         delivered = (await control(target, "stats"))["copies"]["delivered"] - delivered
         result.deliveries_per_s = delivered / wall
         stop.set()
-        if chromium is not None and scenario == "panel":
+        if chromium is not None and scenario == "panel in chromium":
             await asyncio.wait_for(asyncio.gather(*tasks), 60)  # it reports as it closes
         for task in tasks:
             task.cancel()
@@ -263,7 +264,7 @@ async def _subscribers(target: Target) -> int:
 
 
 def _expected(scenario: str) -> int:
-    return 1 if scenario in ("panel", "metrics+summary") else 0
+    return 1 if scenario in ("panel", "panel in chromium", "metrics+summary") else 0
 
 
 def table(results: list[Result], robots: int, ticks: int) -> str:
@@ -287,7 +288,10 @@ def table(results: list[Result], robots: int, ticks: int) -> str:
 
 
 async def run(robots: int, ticks: int, chromium: str | None) -> list[Result]:
-    return [await measure(scenario, robots, ticks, chromium) for scenario in SCENARIOS]
+    scenarios = list(SCENARIOS)
+    if chromium is not None:  # the real page too (its browser shares this machine's cores)
+        scenarios.insert(2, "panel in chromium")
+    return [await measure(scenario, robots, ticks, chromium) for scenario in scenarios]
 
 
 def main(argv: list[str] | None = None) -> int:
