@@ -11,11 +11,12 @@ the environment moving all of them every tick. Two phases per scenario:
 Scenarios, side by side in one run (the machine's load hits all of them alike):
 ``off`` (no panel, metrics off); ``panel`` (one WebSocket subscriber exactly as the
 page subscribes, links and positions, reading everything, plus the page's
-/api/robots and /api/system polls every 2 s); with ``--browser``, ``panel in chromium``
-(the real page in headless Chromium, which then shares this machine's cores); ``metrics`` (metrics on, scraped every
-second); ``metrics+summary`` (metrics scraped every second and one control-endpoint
-subscriber at summary level: issue 12's overhead target); ``off again`` (the first
-scenario repeated last: how far two identical runs differ on this machine now).
+/api/robots and /api/system polls every 2 s); with ``--browser``, ``panel in
+chromium`` (the real page in headless Chromium, which then shares this machine's
+cores); ``metrics`` (metrics on, scraped every second); ``metrics+summary`` (metrics
+scraped every second and one control-endpoint subscriber at summary level: issue
+12's overhead target); ``off again`` (the first scenario repeated last: how far two
+identical runs differ on this machine now).
 
     .venv/bin/python scripts/bench_panel.py             # 1,000 robots, 100 ticks per phase
     .venv/bin/python scripts/bench_panel.py --quick     # 40 robots, 10 ticks (the suite)
