@@ -6,7 +6,8 @@ from typing import Any
 
 from commserver.core import CommSystem, Kind
 from commserver.server import events
-from commserver.server.events import EventHub, subscribe_options
+from commserver.server.events import EventHub
+from commserver.server.subscription import subscribe_options
 
 
 class Listener:

@@ -16,7 +16,7 @@ from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 from commserver.protocol.ops import OPS, run_op
 from commserver.server.connection import Session
-from commserver.server.events import subscribe_options
+from commserver.server.subscription import subscribe_options
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer

@@ -21,59 +21,19 @@ import random
 import time
 from collections import Counter, deque
 from collections.abc import Iterable
-from typing import Any, Protocol
+from typing import Any
 
 import structlog
 
 from commserver.core import CommSystem, Copy, Kind
 from commserver.core.types import SendResult
+from commserver.server.subscription import OPTION_KEYS, Subscriber, wanted
 
 log = structlog.get_logger("commserver")
-DETAIL_SAMPLE = 200  # per-copy records per tick at most, unless a subscriber asks otherwise
 MAX_MESSAGES = 200  # sent messages listed per tick (for the panel's flashes), sampled beyond
 MAX_LINKS = 2000  # links listed per tick, the busiest first
 MAX_ROBOTS_ROW = 10_000  # robots listed per tick (every robot the server may hold)
 RATE_WINDOW = 5.0  # seconds of ticks the tick rate is measured over
-OPTION_KEYS = {
-    "positions": ("positions",),
-    "links": ("links",),
-    "detail": ("copies", "copies_total"),
-}
-SUBSCRIBE_OPTIONS = {"detail": bool, "links": bool, "positions": bool, "sample": int}
-
-
-class Subscriber(Protocol):
-    """Where events go: a control connection, a WebSocket, a test."""
-
-    options: dict[str, Any]
-
-    def offer(self, event: dict[str, Any]) -> bool:
-        """Take one event now, or return False (this subscriber is then dropped)."""
-
-    def dropped(self) -> None:
-        """Tell the subscriber it was dropped from the stream for not keeping up."""
-
-
-def subscribe_options(args: dict[str, Any]) -> dict[str, Any]:
-    """The checked options of a ``subscribe``: detail, links, positions, sample."""
-    from commserver.exceptions import InvalidArgumentError
-
-    options: dict[str, Any] = {
-        "detail": False,
-        "links": False,
-        "positions": True,
-        "sample": DETAIL_SAMPLE,
-    }
-    for key, value in args.items():
-        kind = SUBSCRIBE_OPTIONS.get(key)
-        if kind is None:
-            raise InvalidArgumentError(key, f"subscribe takes no option {key!r}")
-        if type(value) is not kind:
-            raise InvalidArgumentError(key, f"must be a {kind.__name__}, not {value!r}")
-        options[key] = value
-    if not 0 <= options["sample"] <= 100_000:
-        raise InvalidArgumentError("sample", f"must be 0 to 100000, not {options['sample']!r}")
-    return options
 
 
 class TickWindow:
@@ -244,7 +204,7 @@ class EventHub:
             event["copies"] = window.copies
             event["copies_total"] = window.copy_count
         for subscriber in list(self.subscribers):
-            hidden = {key for option in wants - _wanted(subscriber) for key in OPTION_KEYS[option]}
+            hidden = {key for option in wants - wanted(subscriber) for key in OPTION_KEYS[option]}
             view = {k: v for k, v in event.items() if k not in hidden}
             if not subscriber.offer(view):
                 self.unsubscribe(subscriber)
@@ -256,7 +216,7 @@ class EventHub:
     def _wants(self) -> set[str]:
         wants: set[str] = set()
         for subscriber in self.subscribers:
-            wants |= _wanted(subscriber)
+            wants |= wanted(subscriber)
         return wants
 
     def _counters(self) -> dict[str, Any]:
@@ -289,10 +249,6 @@ class EventHub:
             for r in self.core.records()
             if (where := position(r.name)) is not None
         }
-
-
-def _wanted(subscriber: Subscriber) -> set[str]:
-    return {key for key in ("positions", "links", "detail") if subscriber.options.get(key)}
 
 
 def _delta(now: dict[str, Any], last: dict[str, Any]) -> dict[str, Any]:

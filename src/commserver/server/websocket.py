@@ -20,7 +20,7 @@ from aiohttp import WSCloseCode, WSMsgType, web
 
 from commserver.exceptions import CommServerError
 from commserver.protocol.codec import pack
-from commserver.server.events import subscribe_options
+from commserver.server.subscription import subscribe_options
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer
