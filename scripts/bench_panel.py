@@ -181,10 +181,9 @@ async def scraper(port: int, counts: dict[str, int], stop: asyncio.Event) -> Non
                 await asyncio.wait_for(stop.wait(), 1.0)
 
 
-async def summary_subscriber(target: Target, counts: dict[str, int], stop: asyncio.Event) -> None:
+async def summary_subscriber(port: int, counts: dict[str, int], stop: asyncio.Event) -> None:
     """A control-endpoint subscriber at summary level (no positions, links or detail)."""
-    assert target.control_port is not None
-    reader, writer = await asyncio.open_connection("127.0.0.1", target.control_port)
+    reader, writer = await asyncio.open_connection("127.0.0.1", port)
     request = {"type": "request", "id": 1, "op": "subscribe", "args": {"positions": False}}
     writer.write(encode_frame(pack({"type": "hello"})) + encode_frame(pack(request)))
     while not stop.is_set():
@@ -195,15 +194,12 @@ async def summary_subscriber(target: Target, counts: dict[str, int], stop: async
     writer.close()
 
 
-def watchers(
-    scenario: str,
-    target: Target,
-    http: int,
-    metrics: int | None,
-    counts: dict[str, int],
-    stop: asyncio.Event,
-    chromium: str | None,
-) -> list[asyncio.Task[None]]:
+async def watch(
+    scenario: str, http: int, metrics: int | None, control_port: int, chromium: str | None
+) -> dict[str, int]:
+    """The watcher process's work: watch until stdin closes, then say what it saw."""
+    counts: dict[str, int] = {}
+    stop = asyncio.Event()
     tasks = []
     if scenario == "panel in chromium" and chromium is not None:
         tasks.append(asyncio.create_task(real_panel(http, counts, stop, chromium)))
@@ -212,8 +208,37 @@ def watchers(
     if metrics is not None:
         tasks.append(asyncio.create_task(scraper(metrics, counts, stop)))
     if scenario == "metrics+summary":
-        tasks.append(asyncio.create_task(summary_subscriber(target, counts, stop)))
-    return tasks
+        tasks.append(asyncio.create_task(summary_subscriber(control_port, counts, stop)))
+    await asyncio.get_running_loop().run_in_executor(None, sys.stdin.read)  # until closed
+    stop.set()
+    if scenario == "panel in chromium":
+        await asyncio.wait_for(asyncio.gather(*tasks), 60)  # it reports as it closes
+    for task in tasks:
+        task.cancel()
+    await asyncio.gather(*tasks, return_exceptions=True)
+    return counts
+
+
+async def start_watchers(
+    scenario: str, target: Target, http: int, metrics: int | None, chromium: str | None
+) -> asyncio.subprocess.Process:
+    """The watchers in a process of their own, so they take no CPU from the load."""
+    assert target.control_port is not None
+    args = [__file__, "--watcher", scenario, "--http", str(http)]
+    args += ["--control", str(target.control_port)]
+    args += ["--metrics", str(metrics)] if metrics is not None else []
+    args += ["--browser", chromium] if chromium is not None else []
+    return await asyncio.create_subprocess_exec(
+        sys.executable, *args, stdin=subprocess.PIPE, stdout=subprocess.PIPE
+    )
+
+
+async def stop_watchers(process: asyncio.subprocess.Process) -> dict[str, int]:
+    assert process.stdin is not None
+    process.stdin.close()
+    out, _ = await asyncio.wait_for(process.communicate(), 120)
+    counts: dict[str, int] = json.loads(out.decode().strip().splitlines()[-1])
+    return counts
 
 
 async def measure(scenario: str, robots: int, ticks: int, chromium: str | None) -> Result:
@@ -224,8 +249,7 @@ async def measure(scenario: str, robots: int, ticks: int, chromium: str | None) 
         await control(target, "set_range", range=RANGE)
         swarm = Swarm(await peers(target.robot_port, [f"b{i}" for i in range(robots)]))
         await swarm.step(target)
-        stop = asyncio.Event()
-        tasks = watchers(scenario, target, http, metrics, result.watcher, stop, chromium)
+        watcher = await start_watchers(scenario, target, http, metrics, chromium)
         while await _subscribers(target) < _expected(scenario):
             await swarm.step(target)  # until the watchers are in (a browser takes seconds)
         for _ in range(3):  # warm up
@@ -246,12 +270,7 @@ async def measure(scenario: str, robots: int, ticks: int, chromium: str | None) 
         wall = time.perf_counter() - start
         delivered = (await control(target, "stats"))["copies"]["delivered"] - delivered
         result.deliveries_per_s = delivered / wall
-        stop.set()
-        if chromium is not None and scenario == "panel in chromium":
-            await asyncio.wait_for(asyncio.gather(*tasks), 60)  # it reports as it closes
-        for task in tasks:
-            task.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)
+        result.watcher = await stop_watchers(watcher)
         for robot in swarm.robots:
             await robot.close()
     finally:
@@ -309,7 +328,17 @@ def main(argv: list[str] | None = None) -> int:
         metavar="CHROMIUM",
         help="open the real page in headless Chromium for the panel scenario (else emulate it)",
     )
+    parser.add_argument("--watcher", help=argparse.SUPPRESS)  # the watcher process's mode
+    parser.add_argument("--http", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--metrics", type=int, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--control", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.watcher is not None:
+        counts = asyncio.run(
+            watch(args.watcher, args.http, args.metrics, args.control, args.browser)
+        )
+        print(json.dumps(counts))
+        return 0
     robots, ticks = (40, 10) if args.quick else (args.robots, args.ticks)
     results = asyncio.run(run(robots, ticks, args.browser))
     print(table(results, robots, ticks))
