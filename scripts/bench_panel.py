@@ -15,11 +15,11 @@ page subscribes, links and positions, reading everything, plus the page's
 chromium`` (the real page in headless Chromium, which then shares this machine's
 cores); ``metrics`` (metrics on, scraped every second); ``metrics+summary`` (metrics
 scraped every second and one control-endpoint subscriber at summary level: issue
-12's overhead target); ``off again`` (the first scenario repeated last: how far two
-identical runs differ on this machine now).
+12's overhead target). The scenarios run interleaved, ``--rounds`` times (two by
+default): how far the rounds of one scenario differ is the noise of this machine now.
 
-    .venv/bin/python scripts/bench_panel.py             # 1,000 robots, 100 ticks per phase
-    .venv/bin/python scripts/bench_panel.py --quick     # 40 robots, 10 ticks (the suite)
+    .venv/bin/python scripts/bench_panel.py --browser   # 1,000 robots, 60 ticks per phase, 2 rounds
+    .venv/bin/python scripts/bench_panel.py --quick     # 40 robots, 10 ticks, 1 round (the suite)
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import aiohttp
 
-from commserver.bench.peers import Peer, barrier, control, peers, push_tick, send_frame
+from commserver.bench.peers import Peer, barrier, control, push_tick, send_frame
 from commserver.bench.targets import Target, free_port, wait_listening
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
@@ -46,7 +46,7 @@ from commserver.protocol.framing import encode_frame
 RANGE = 15.0
 NEIGHBOURS = 8
 TICK_SECONDS = 0.1  # 10 ticks/s
-SCENARIOS = ("off", "panel", "metrics", "metrics+summary", "off again")
+SCENARIOS = ("off", "panel", "metrics", "metrics+summary")
 SENDING = 10  # one robot in this many broadcasts each tick (a rotating tenth)
 
 
@@ -116,6 +116,15 @@ class Swarm:
         await barrier(senders)
         self.tick += 1
         await push_tick(target, self.positions())
+
+
+async def connect_all(port: int, names: list[str]) -> list[Peer]:
+    """Many robots, a hundred handshakes at a time."""
+    robots: list[Peer] = []
+    for start in range(0, len(names), 100):
+        batch = names[start : start + 100]
+        robots += await asyncio.gather(*(Peer(name).connect(port) for name in batch))
+    return robots
 
 
 async def panel_like(http: int, counts: dict[str, int], stop: asyncio.Event) -> None:
@@ -247,7 +256,7 @@ async def measure(scenario: str, robots: int, ticks: int, chromium: str | None) 
     try:
         await wait_listening(http)
         await control(target, "set_range", range=RANGE)
-        swarm = Swarm(await peers(target.robot_port, [f"b{i}" for i in range(robots)]))
+        swarm = Swarm(await connect_all(target.robot_port, [f"b{i}" for i in range(robots)]))
         await swarm.step(target)
         watcher = await start_watchers(scenario, target, http, metrics, chromium)
         while await _subscribers(target) < _expected(scenario):
@@ -287,38 +296,58 @@ def _expected(scenario: str) -> int:
     return 1 if scenario in ("panel", "panel in chromium", "metrics+summary") else 0
 
 
-def table(results: list[Result], robots: int, ticks: int) -> str:
-    base = results[0]
+def table(results: list[Result], robots: int, ticks: int, rounds: int) -> str:
+    """Every run in order, then each scenario's mean against the mean of ``off``."""
     lines = [
         f"{robots} robots, a tenth broadcasting each tick (~{NEIGHBOURS} in range), "
-        f"{ticks} ticks per phase",
-        "| scenario | server CPU per tick at 10 ticks/s | vs off | deliveries/s flat out "
-        "| vs off | watcher saw |",
-        "|---|---|---|---|---|---|",
+        f"{ticks} ticks per phase, {rounds} rounds, scenarios interleaved",
+        "| run | scenario | server CPU per tick at 10 ticks/s | deliveries/s flat out "
+        "| watcher saw |",
+        "|---|---|---|---|---|",
     ]
-    for r in results:
-        cpu = f"{r.cpu_ms_per_tick:.1f} ms"
-        cpu_vs = f"{100 * (r.cpu_ms_per_tick / base.cpu_ms_per_tick - 1):+.0f} %"
-        rate_vs = f"{100 * (r.deliveries_per_s / base.deliveries_per_s - 1):+.0f} %"
+    for i, r in enumerate(results, 1):
         saw = ", ".join(f"{k} {v}" for k, v in sorted(r.watcher.items())) or "-"
         lines.append(
-            f"| {r.scenario} | {cpu} | {cpu_vs} | {r.deliveries_per_s:,.0f} | {rate_vs} | {saw} |"
+            f"| {i} | {r.scenario} | {r.cpu_ms_per_tick:.1f} ms | {r.deliveries_per_s:,.0f} "
+            f"| {saw} |"
+        )
+    by: dict[str, list[Result]] = {}
+    for r in results:
+        by.setdefault(r.scenario, []).append(r)
+
+    def mean(rows: list[Result], key: str) -> float:
+        return sum(float(getattr(r, key)) for r in rows) / len(rows)
+
+    lines += [
+        "",
+        "| scenario | mean CPU per tick | vs off | mean deliveries/s | vs off |",
+        "|---|---|---|---|---|",
+    ]
+    off_cpu, off_rate = mean(by["off"], "cpu_ms_per_tick"), mean(by["off"], "deliveries_per_s")
+    for scenario, rows in by.items():
+        cpu, rate = mean(rows, "cpu_ms_per_tick"), mean(rows, "deliveries_per_s")
+        lines.append(
+            f"| {scenario} | {cpu:.1f} ms | {100 * (cpu / off_cpu - 1):+.0f} % | {rate:,.0f} "
+            f"| {100 * (rate / off_rate - 1):+.0f} % |"
         )
     return "\n".join(lines)
 
 
-async def run(robots: int, ticks: int, chromium: str | None) -> list[Result]:
-    scenarios = list(SCENARIOS)
-    if chromium is not None:  # the real page too (its browser shares this machine's cores)
-        scenarios.insert(2, "panel in chromium")
-    return [await measure(scenario, robots, ticks, chromium) for scenario in scenarios]
+async def run(robots: int, ticks: int, rounds: int, chromium: str | None) -> list[Result]:
+    order: list[str] = []
+    for round_ in range(rounds):
+        order += SCENARIOS
+        if chromium is not None and round_ == 0:  # the real page once: it shares our cores
+            order.insert(2, "panel in chromium")
+    return [await measure(scenario, robots, ticks, chromium) for scenario in order]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, default=1000)
-    parser.add_argument("--ticks", type=int, default=100)
-    parser.add_argument("--quick", action="store_true", help="40 robots, 10 ticks")
+    parser.add_argument("--ticks", type=int, default=60)
+    parser.add_argument("--rounds", type=int, default=2, help="times each scenario runs")
+    parser.add_argument("--quick", action="store_true", help="40 robots, 10 ticks, 1 round")
     parser.add_argument("--json", action="store_true", help="print the results as JSON too")
     parser.add_argument(
         "--browser",
@@ -339,9 +368,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         print(json.dumps(counts))
         return 0
-    robots, ticks = (40, 10) if args.quick else (args.robots, args.ticks)
-    results = asyncio.run(run(robots, ticks, args.browser))
-    print(table(results, robots, ticks))
+    robots, ticks, rounds = (40, 10, 1) if args.quick else (args.robots, args.ticks, args.rounds)
+    results = asyncio.run(run(robots, ticks, rounds, args.browser))
+    print(table(results, robots, ticks, rounds))
     if args.json:
         print(json.dumps([r.__dict__ for r in results]))
     return 0

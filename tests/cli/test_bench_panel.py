@@ -21,8 +21,8 @@ def test_quick_panel_bench_watches_every_scenario() -> None:
     )
     assert result.returncode == 0, result.stderr
     rows = {row["scenario"]: row for row in json.loads(result.stdout.splitlines()[-1])}
-    assert list(rows) == ["off", "panel", "metrics", "metrics+summary", "off again"]
-    assert rows["off"]["watcher"] == rows["off again"]["watcher"] == {}
+    assert list(rows) == ["off", "panel", "metrics", "metrics+summary"]
+    assert rows["off"]["watcher"] == {}
     # 3 warm-up, 10 paced and 10 flat-out ticks: the panel's socket saw them (the
     # first may come before its subscribe), and polled at least once.
     assert rows["panel"]["watcher"]["tick_events"] >= 20
