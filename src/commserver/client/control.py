@@ -39,25 +39,32 @@ class ControlClient(BaseClient):
 
     def route(self, frame: Any) -> None:
         """Responses resolve their request by id; anything else is a reply."""
+        # A future may be resolved already (a response and an error frame can arrive in
+        # one read, before its awaiting request popped it): only unresolved ones are set.
         if isinstance(frame, frames.Response) and frame.id in self._pending:
             future = self._pending[frame.id]
+            if future.done():
+                return
             if frame.ok:
                 future.set_result(frame.result)
             else:
                 assert frame.error is not None
                 future.set_exception(ServerReplyError(frame.error.code, frame.error.message))
         elif isinstance(frame, Error) and self._pending:
-            for future in self._pending.values():  # a fatal error ends every request
-                future.set_exception(ServerReplyError(frame.code, frame.message))
+            self._fail_pending(ServerReplyError(frame.code, frame.message))
         else:
             super().route(frame)
+
+    def _fail_pending(self, error: ServerReplyError) -> None:
+        """Every request still waiting fails with ``error`` (a fatal error ends them all)."""
+        for future in self._pending.values():
+            if not future.done():
+                future.set_exception(error)
 
     def closed(self, error: ServerReplyError) -> None:
         """Every request in flight fails."""
         super().closed(error)
-        for future in self._pending.values():
-            if not future.done():
-                future.set_exception(error)
+        self._fail_pending(error)
 
     # --- system --------------------------------------------------------------------
     async def startup_all_links(self) -> dict[str, Any]:
