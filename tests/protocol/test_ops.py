@@ -72,3 +72,62 @@ def test_every_op_is_listed_with_its_arguments(system: CommSystem) -> None:
         sorted(OPS),
         "set_robot_delay(robot1, robot2, delay)",
     )
+
+
+def _state(system: CommSystem) -> object:
+    """Everything a control panel can read, as one comparable value."""
+    return (
+        system.get_system(),
+        system.list_pairs(),
+        system.list_groups(),
+        [system.get_robot(n) for n in system.list_robots()],
+        system.snapshot_stats(),
+    )
+
+
+READ_ARGS: dict[str, dict[str, object]] = {
+    "get_robot": {"name": "a"},
+    "is_robot_exist": {"name": "a"},
+    "get_robot_delay": {"robot1": "a", "robot2": "b"},
+    "get_robot_delivery_prob": {"robot1": "a", "robot2": "b"},
+}
+
+
+@pytest.mark.parametrize("op", sorted(name for name, spec in OPS.items() if spec.read_only))
+def test_a_read_only_op_changes_nothing(system: CommSystem, op: str) -> None:
+    # Item 9.5: get_robot_delay and get_robot_delivery_prob used to store an empty
+    # pair record, which list_pairs then showed and which took sends off their fast path.
+    before = _state(system)
+    run_op(system, op, READ_ARGS.get(op, {}))
+    assert _state(system) == before
+
+
+def test_reading_an_unset_pair_stores_nothing(system: CommSystem) -> None:
+    assert run_op(system, "get_robot_delay", {"robot1": "a", "robot2": "b"}) is None
+    assert run_op(system, "get_robot_delivery_prob", {"robot1": "b", "robot2": "a"}) is None
+    assert system.list_pairs() == []
+
+
+def test_a_pair_unset_again_is_gone_from_list_pairs(system: CommSystem) -> None:
+    run_op(system, "set_robot_delay", {"robot1": "b", "robot2": "a", "delay": 2})
+    assert system.list_pairs() == [
+        {"robot1": "a", "robot2": "b", "delay": 2, "delivery_prob": None}
+    ]
+    run_op(system, "set_robot_delay", {"robot1": "a", "robot2": "b", "delay": None})
+    assert system.list_pairs() == []
+
+
+def test_every_op_is_read_only_or_not_by_its_table_row() -> None:
+    read_only = {name for name, spec in OPS.items() if spec.read_only}
+    assert read_only == {
+        "get_system",
+        "get_robot",
+        "is_robot_exist",
+        "list_robots",
+        "get_robot_delay",
+        "get_robot_delivery_prob",
+        "list_groups",
+        "list_pairs",
+        "stats",
+        "list_ops",
+    }

@@ -6,11 +6,15 @@ raise InvalidArgumentError; either way nothing changes.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from commserver.core.records import PairParams, RobotRecord, pair_key
 from commserver.core.state import ModelState
 from commserver.core.types import Kind, Reason
 from commserver.core.validate import check_delay, check_name, check_probability, check_range
 from commserver.exceptions import InvalidArgumentError, LimitExceededError
+
+UNSET_PAIR = PairParams()  # never mutated: setters store a replaced copy
 
 
 class ControlOps(ModelState):
@@ -115,27 +119,44 @@ class ControlOps(ModelState):
     def set_robot_delay(self, robot1: str, robot2: str, delay: int | None) -> None:
         """Set the delay of a robot pair, both ways (SRS 3.2.18, T-020)."""
         value = None if delay is None else check_delay(delay)
-        self._pair(robot1, robot2).delay = value
+        self._set_pair(robot1, robot2, replace(self._pair(robot1, robot2), delay=value))
 
     def get_robot_delay(self, robot1: str, robot2: str) -> int | None:
-        """The delay of a robot pair (None = unset)."""
+        """The delay of a robot pair (None = unset); changes nothing."""
         return self._pair(robot1, robot2).delay
 
     def set_robot_delivery_prob(self, robot1: str, robot2: str, prob: float | None) -> None:
         """Set the delivery probability of a robot pair, both ways (SRS 3.2.20, T-021)."""
         value = check_probability(prob)
-        self._pair(robot1, robot2).delivery_prob = value
+        pair = replace(self._pair(robot1, robot2), delivery_prob=value)
+        self._set_pair(robot1, robot2, pair)
 
     def get_robot_delivery_prob(self, robot1: str, robot2: str) -> float | None:
-        """The delivery probability of a robot pair (None = unset)."""
+        """The delivery probability of a robot pair (None = unset); changes nothing."""
         return self._pair(robot1, robot2).delivery_prob
 
+    def list_pairs(self) -> list[dict[str, object]]:
+        """Every pair with a parameter set, sorted by its two names."""
+        return [
+            {"robot1": a, "robot2": b, "delay": p.delay, "delivery_prob": p.delivery_prob}
+            for (a, b), p in sorted(self._pairs.items())
+        ]
+
     def _pair(self, robot1: str, robot2: str) -> PairParams:
+        """A pair's parameters, read only: an unset pair is not stored (so a read
+        changes nothing and sends keep their no-pairs fast path)."""
         self._record(robot1)
         self._record(robot2)
         if robot1 == robot2:
             raise InvalidArgumentError("robot2", "must name a robot other than robot1")
-        return self._pairs.setdefault(pair_key(robot1, robot2), PairParams())
+        return self._pairs.get(pair_key(robot1, robot2), UNSET_PAIR)
+
+    def _set_pair(self, robot1: str, robot2: str, pair: PairParams) -> None:
+        key = pair_key(robot1, robot2)
+        if pair == UNSET_PAIR:
+            self._pairs.pop(key, None)  # both unset again: as if never set
+        else:
+            self._pairs[key] = pair
 
     # --- robots ------------------------------------------------------------------
     def is_robot_exist(self, name: str) -> bool:

@@ -17,7 +17,7 @@ class SystemParams:
     delivery_prob: float | None = None
 
 
-@dataclass(slots=True)
+@dataclass(frozen=True, slots=True)
 class PairParams:
     """Parameters of one unordered robot pair (User Manual table 5); None means unset."""
 

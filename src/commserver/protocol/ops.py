@@ -49,6 +49,7 @@ class Op:
     args: tuple[tuple[str, Callable[[str, object], object]], ...]
     run: Callable[..., object]
     doc: str
+    read_only: bool = False  # changes nothing: not logged as a control change
 
 
 NAME = (("name", _string),)
@@ -70,6 +71,14 @@ def _system(method: str, doc: str, *args: tuple[str, Callable[[str, object], obj
         return system.get_system()
 
     return Op(args, run, doc)
+
+
+def _read(
+    args: tuple[tuple[str, Callable[[str, object], object]], ...],
+    run: Callable[..., object],
+    doc: str,
+) -> Op:
+    return Op(args, run, doc, read_only=True)
 
 
 def _pair(method: str, arg: str, doc: str) -> Op:
@@ -98,7 +107,7 @@ OPS: dict[str, Op] = {
     "set_delivery_prob": _system(
         "set_delivery_prob", "system delivery probability 0-100 (null unsets)", ("prob", _value)
     ),
-    "get_system": Op((), lambda s: s.get_system(), "system parameters and tick"),
+    "get_system": _read((), lambda s: s.get_system(), "system parameters and tick"),
     "startup_send_link": _robot("startup_send_link", "enable a robot's send link"),
     "shutdown_send_link": _robot("shutdown_send_link", "disable a robot's send link"),
     "startup_receive_link": _robot("startup_receive_link", "enable a robot's receive link"),
@@ -112,24 +121,25 @@ OPS: dict[str, Op] = {
     "set_robot_range": _robot(
         "set_robot_range", "a robot's own range (-1/null = unlimited)", ("range", _range)
     ),
-    "get_robot": Op(NAME, lambda s, name: s.get_robot(name), "a robot's full record"),
-    "is_robot_exist": Op(NAME, lambda s, name: s.is_robot_exist(name), "is it registered"),
-    "list_robots": Op((), lambda s: s.list_robots(), "every registered robot"),
+    "get_robot": _read(NAME, lambda s, name: s.get_robot(name), "a robot's full record"),
+    "is_robot_exist": _read(NAME, lambda s, name: s.is_robot_exist(name), "is it registered"),
+    "list_robots": _read((), lambda s: s.list_robots(), "every registered robot"),
     "remove_robot": Op(NAME, lambda s, name: s.remove_robot(name), "forget a robot"),
     "set_robot_delay": _pair("set_robot_delay", "delay", "pair delay (null unsets)"),
-    "get_robot_delay": Op(PAIR, lambda s, a, b: s.get_robot_delay(a, b), "pair delay"),
+    "get_robot_delay": _read(PAIR, lambda s, a, b: s.get_robot_delay(a, b), "pair delay"),
     "set_robot_delivery_prob": _pair(
         "set_robot_delivery_prob", "prob", "pair delivery probability (null unsets)"
     ),
-    "get_robot_delivery_prob": Op(
+    "get_robot_delivery_prob": _read(
         PAIR, lambda s, a, b: s.get_robot_delivery_prob(a, b), "pair delivery probability"
     ),
-    "list_groups": Op((), lambda s: s.list_groups(), "every group and its members"),
+    "list_groups": _read((), lambda s: s.list_groups(), "every group and its members"),
     "add_to_group": Op(GROUP, lambda s, g, n: s.add_to_group(g, n), "add a member"),
     "remove_from_group": Op(GROUP, lambda s, g, n: s.remove_from_group(g, n), "remove one"),
-    "stats": Op((), lambda s: s.snapshot_stats(), "accounting counters"),
+    "stats": _read((), lambda s: s.snapshot_stats(), "accounting counters"),
+    "list_pairs": _read((), lambda s: s.list_pairs(), "every pair with a parameter set"),
 }
-OPS["list_ops"] = Op((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
+OPS["list_ops"] = _read((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
 
 
 def op_signature(name: str) -> str:

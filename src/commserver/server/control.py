@@ -8,11 +8,10 @@ import structlog
 
 from commserver.exceptions import CommServerError
 from commserver.protocol import control as frames
-from commserver.protocol.ops import run_op
+from commserver.protocol.ops import OPS, run_op
 from commserver.server.connection import Session
 
 log = structlog.get_logger("commserver")
-READ_ONLY = ("get_", "list_", "is_", "stats")
 
 
 class ControlSession(Session):
@@ -42,7 +41,7 @@ class ControlSession(Session):
                 }
             )
             return
-        if not frame.op.startswith(READ_ONLY):
+        if not OPS[frame.op].read_only:
             log.info("control_op", op=frame.op, args=frame.args)
         self.send({"type": "response", "id": frame.id, "ok": True, "result": result})
 
