@@ -52,7 +52,7 @@ class ServerConfig:
     )
     handshake_timeout: float = field(default=5.0, metadata={"help": "seconds to send hello"})
     frame_timeout: float = field(
-        default=30.0, metadata={"help": "seconds a half-received frame may stall"}
+        default=30.0, metadata={"help": "seconds a frame may take from its first byte to its last"}
     )
     max_name_length: int = field(default=64, metadata={"help": "robot and group names"})
     max_groups_per_robot: int = field(default=64, metadata={"help": "groups one robot joins"})

@@ -54,6 +54,7 @@ class Session:
             writer, self.config.max_outbox_frames, self.config.max_outbox_bytes, self.on_space
         )
         self.closing = False
+        self._frame_deadline: float | None = None  # loop time the frame in progress must end by
         _keep_alive(writer)
 
     # --- to be provided by the endpoints -----------------------------------------
@@ -170,17 +171,24 @@ class Session:
                 return
             self.decoder.receive_data(data)
             if payloads := self.decoder.frames_received():
+                self._frame_deadline = None  # any bytes left over start a new frame
                 yield payloads
 
     async def _read(self) -> bytes:
         if not self.decoder.buffered:
+            self._frame_deadline = None
             return await self.reader.read(READ_CHUNK)
+        if self._frame_deadline is None:
+            # A deadline from the frame's first read, not an idle timer: a peer that
+            # trickles one byte at a time cannot hold a half frame open (slowloris).
+            loop = asyncio.get_running_loop()
+            self._frame_deadline = loop.time() + self.config.frame_timeout
         try:
-            async with asyncio.timeout(self.config.frame_timeout):
+            async with asyncio.timeout_at(self._frame_deadline):
                 return await self.reader.read(READ_CHUNK)
         except TimeoutError:
             raise ProtocolError(
-                "a frame stalled half-sent past the frame timeout", code="frame_timeout"
+                "a frame was not completed within the frame timeout", code="frame_timeout"
             ) from None
 
     # --- output ------------------------------------------------------------------
