@@ -169,7 +169,7 @@ class ControlOps(ModelState):
 
     def get_robot(self, name: str) -> dict[str, object]:
         """One robot's full record."""
-        return self._record(name).snapshot()
+        return self._record(name).snapshot(name in self._connected)
 
     def remove_robot(self, name: str) -> None:
         """Forget a robot: copies it holds or sent that are in flight go, as ``removed``.

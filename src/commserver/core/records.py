@@ -34,7 +34,6 @@ class RobotRecord:
     send_link: bool = True
     receive_link: bool = True
     range: float | None = None
-    connected: bool = False
     groups: set[str] = field(default_factory=set)
     queue: DeliveryQueue = field(default_factory=DeliveryQueue)
     next_seq: int = 0
@@ -45,12 +44,13 @@ class RobotRecord:
         """True when the robot has this capability bit."""
         return bool(self.comm_type & capability)
 
-    def snapshot(self) -> dict[str, object]:
-        """The full record as the get_robot operation returns it."""
+    def snapshot(self, connected: bool) -> dict[str, object]:
+        """The full record as the get_robot operation returns it (``connected`` is the
+        registry's to say: the record does not hold it)."""
         return {
             "name": self.name,
             "comm_type": self.comm_type,
-            "connected": self.connected,
+            "connected": connected,
             "send_link": self.send_link,
             "receive_link": self.receive_link,
             "range": self.range,

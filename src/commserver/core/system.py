@@ -47,7 +47,7 @@ class CommSystem(ControlOps, WorldOps):
         check_name(name, "name", self.max_name_length)
         capability = check_comm_type(comm_type)
         record = self._robots.get(name)
-        if record is not None and record.connected:
+        if record is not None and name in self._connected:
             raise NameInUseError(name)
         resumed = record is not None
         if record is None:
@@ -57,14 +57,17 @@ class CommSystem(ControlOps, WorldOps):
                 )
             record = self._robots[name] = RobotRecord(name, capability)
         self._change_capabilities(record, capability)
-        record.connected = True
         self._connected.add(name)
         return resumed
 
     def disconnect(self, name: str) -> None:
         """Mark a robot's connection gone; its record and queue stay for a resume."""
-        self._record(name).connected = False
+        self._record(name)
         self._connected.discard(name)
+
+    def is_connected(self, name: str) -> bool:
+        """True while a registered robot's connection is live: the one place this is kept."""
+        return name in self._connected
 
     # --- sending (SRS 3.2.3-3.2.16, OCL sendMessage) ---------------------------------
     def send(self, sender: str, kind: Kind, to: str, content: object) -> SendResult:
@@ -212,7 +215,7 @@ class CommSystem(ControlOps, WorldOps):
     def take_due(self, name: str, limit: int | None = None) -> list[Copy]:
         """Hand out a connected robot's copies with received_tick <= the current tick."""
         record = self._record(name)
-        if not record.connected:
+        if name not in self._connected:
             return []
         copies = record.queue.pop_due(self.tick, limit)
         self.stats.delivered += len(copies)
@@ -223,7 +226,7 @@ class CommSystem(ControlOps, WorldOps):
     def peek_due(self, name: str, limit: int | None = None) -> list[Copy]:
         """The copies ``take_due`` would hand out, without handing them out."""
         record = self._record(name)
-        return record.queue.peek_due(self.tick, limit) if record.connected else []
+        return record.queue.peek_due(self.tick, limit) if name in self._connected else []
 
     def count_due(self, name: str) -> int:
         """How many of a robot's copies are due now, connected or not."""

@@ -137,7 +137,14 @@ class CommServer:
     def deliver(self, names: Iterable[str]) -> int:
         """Hand the due copies of these robots to their connections; return how many."""
         frames: dict[tuple[int, int], bytes] = {}  # one encoding per (message, received_tick)
-        return sum(self._deliver_one(self.robots[n], frames) for n in names if n in self.robots)
+        # The core says who is connected; a session whose robot it no longer holds (just
+        # removed, its connection not yet closed) gets nothing.
+        core, robots = self.core, self.robots
+        return sum(
+            self._deliver_one(robots[n], frames)
+            for n in names
+            if n in robots and core.is_robot_exist(n) and core.is_connected(n)
+        )
 
     def _deliver_one(self, session: RobotSession, frames: dict[tuple[int, int], bytes]) -> int:
         assert session.name is not None
@@ -213,10 +220,14 @@ class CommServer:
 
     # --- control-panel helpers ---------------------------------------------------
     def kick_robot(self, name: str, code: str, message: str) -> None:
-        """Close a robot's connection, if it has one."""
-        session = self.robots.get(name)
-        if session is not None:
-            session.kick(code, message)
+        """Close a robot's connection, if it has one; from now on it is no robot's
+        session (``robots`` holds only the sessions of robots the core has connected)."""
+        session = self.robots.pop(name, None)
+        if session is None:
+            return
+        if self.core.is_robot_exist(name):
+            self.core.disconnect(name)
+        session.kick(code, message)
 
     def server_stats(self) -> dict[str, object]:
         """Counters of the server itself (errors, limits, connections)."""
