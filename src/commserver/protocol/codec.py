@@ -13,6 +13,7 @@ import msgpack
 from pydantic import TypeAdapter, ValidationError
 
 from commserver.exceptions import ProtocolError
+from commserver.protocol.messages import describe
 
 T = TypeVar("T")
 
@@ -57,18 +58,9 @@ def decode(adapter: TypeAdapter[T], payload: bytes) -> T:
 
 
 def _as_protocol_error(exc: ValidationError, frame: dict[str, Any]) -> ProtocolError:
-    errors = exc.errors(include_url=False, include_input=False)
+    errors = exc.errors(include_url=False, include_context=True)
     if errors and errors[0]["type"] == "union_tag_invalid":
         return ProtocolError(
             f"unknown frame type {frame.get('type')!r}", code="unknown_type", fatal=False
         )
-    described = "; ".join(_describe(e) for e in errors[:3])
-    return ProtocolError(
-        f"invalid {frame.get('type')!r} frame: {described}", code="invalid_message", fatal=False
-    )
-
-
-def _describe(error: Any) -> str:
-    # The first loc item is the union tag (the frame type); the rest is the field path.
-    path = ".".join(str(part) for part in error["loc"][1:]) or "frame"
-    return f"{path}: {error['msg']}"
+    return ProtocolError(describe(frame.get("type"), errors), code="invalid_message", fatal=False)

@@ -131,13 +131,18 @@ class Session:
             self.after_batch()
 
     def _decode_hello(self, payload: bytes) -> Any:
-        frame = unpack(payload)
+        try:
+            frame = unpack(payload)
+        except ProtocolError as exc:
+            if exc.fatal:
+                raise
+            frame = {}  # a map without a string type: not a hello either
         if frame.get("type") != "hello":
             raise ProtocolError("the first frame must be hello", code="hello_required")
         try:
             return validate(self.client_frames, frame)
         except ProtocolError as exc:
-            raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
+            raise ProtocolError(exc.message, code="bad_hello") from exc
 
     def _handle(self, payload: bytes) -> Awaitable[None] | None:
         try:

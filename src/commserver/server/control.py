@@ -18,7 +18,7 @@ class ControlSession(Session):
     """One control panel's connection (several may be connected)."""
 
     endpoint = "control"
-    client_frames = frames.CLIENT_FRAMES
+    client_frames = frames.WIRE_FRAMES
 
     async def on_hello(self, frame: Any) -> None:
         """Accept the panel if its token is right."""
@@ -26,24 +26,28 @@ class ControlSession(Session):
         self.send({"type": "welcome", "tick": self.server.core.tick})
 
     def on_frame(self, frame: Any) -> None:
-        """Run one op and answer with the same id."""
-        assert isinstance(frame, frames.Request)
+        """Run one op and answer with the same id; every request gets a response."""
+        assert isinstance(frame, frames.RawRequest)
         try:
-            result = self._run(frame.op, frame.args)
-        except CommServerError as exc:
-            log.warning("control_refused", op=frame.op, code=exc.code, error=exc.message)
-            self.send(
-                {
-                    "type": "response",
-                    "id": frame.id,
-                    "ok": False,
-                    "error": {"code": exc.code, "message": exc.message},
-                }
-            )
+            request = frames.check_request(frame)
+        except frames.BadRequest as exc:
+            self._refuse(exc.request_id, frame.op, exc)
             return
-        if not OPS[frame.op].read_only:
-            log.info("control_op", op=frame.op, args=frame.args)
-        self.send({"type": "response", "id": frame.id, "ok": True, "result": result})
+        try:
+            result = self._run(request.op, request.args)
+        except CommServerError as exc:
+            self._refuse(request.id, request.op, exc)
+            return
+        if not OPS[request.op].read_only:
+            log.info("control_op", op=request.op, args=request.args)
+        self.send({"type": "response", "id": request.id, "ok": True, "result": result})
+
+    def _refuse(self, request_id: int | str | None, op: object, exc: CommServerError) -> None:
+        shown = op if isinstance(op, str) and len(op) <= 64 else "?"  # the log stays bounded
+        log.warning("control_refused", op=shown, code=exc.code, error=exc.message)
+        self.server.counters[f"errors.{exc.code}"] += 1
+        error = {"code": exc.code, "message": exc.message}
+        self.send({"type": "response", "id": request_id, "ok": False, "error": error})
 
     def _run(self, op: str, args: dict[str, Any]) -> object:
         result = run_op(self.server.core, op, args)
