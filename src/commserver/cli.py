@@ -13,7 +13,15 @@ from pathlib import Path
 from typing import Any
 
 from commserver import __version__
-from commserver.config import FIELDS, ConfigError, ServerConfig, env_name, resolve
+from commserver.config import (
+    FIELDS,
+    ConfigError,
+    ServerConfig,
+    choices,
+    env_name,
+    resolve,
+    unknown_environment,
+)
 
 EXIT_USAGE = 2
 
@@ -47,47 +55,19 @@ def _parser() -> argparse.ArgumentParser:
 
 
 # --- serve ------------------------------------------------------------------------
-SERVE_FLAGS = [
-    "host",
-    "robot_port",
-    "environment_port",
-    "control_port",
-    "seed",
-    "max_frame_bytes",
-    "queue_limit",
-    "robot_token",
-    "environment_token",
-    "control_token",
-    "clock",
-    "max_robots",
-    "max_connections",
-    "handshake_timeout",
-    "frame_timeout",
-    "max_name_length",
-    "max_groups_per_robot",
-    "max_outbox_frames",
-    "max_outbox_bytes",
-    "slow_consumer",
-    "slow_consumer_grace",
-    "rate_limit",
-    "rate_burst",
-    "shutdown_timeout",
-    "log_format",
-    "log_level",
-]
-
-
 def _add_serve(parser: argparse.ArgumentParser) -> None:
+    """One flag per field of ServerConfig: the field table is the only list of settings."""
     parser.add_argument("--config", type=Path, help="a TOML file of settings")
     defaults = ServerConfig()
-    for name in SERVE_FLAGS:
-        spec = FIELDS[name]
+    for name, spec in FIELDS.items():
+        allowed = choices(name)
+        default = getattr(defaults, name)
         parser.add_argument(
             "--" + name.replace("_", "-"),
             dest=name,
             default=None,
-            metavar=name.upper(),
-            help=f"{spec.metadata['help']} (default {getattr(defaults, name)!r}; "
+            metavar="{" + ",".join(allowed) + "}" if allowed else name.upper(),
+            help=f"{spec.metadata['help']} (default {'off' if default is None else default}; "
             f"env {env_name(name)})",
         )
     parser.set_defaults(run=_run_serve)
@@ -96,10 +76,10 @@ def _add_serve(parser: argparse.ArgumentParser) -> None:
 def _run_serve(args: argparse.Namespace) -> int:
     from commserver.logs import configure_logging
 
+    for warning in unknown_environment():
+        print(f"commserver: warning: {warning}", file=sys.stderr)
     try:
-        config = resolve(
-            {name: getattr(args, name) for name in SERVE_FLAGS}, config_file=args.config
-        )
+        config = resolve({name: getattr(args, name) for name in FIELDS}, config_file=args.config)
     except ConfigError as exc:
         print(f"commserver: {exc}", file=sys.stderr)
         return EXIT_USAGE

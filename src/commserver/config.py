@@ -7,16 +7,18 @@ Precedence: command-line flag > environment variable ``COMMSERVER_<NAME>`` > TOM
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import math
 import os
 import tomllib
+import types
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 from commserver.exceptions import CommServerError
-
-SlowConsumerPolicy = Literal["drop", "disconnect"]
 
 
 class ConfigError(CommServerError):
@@ -30,12 +32,22 @@ class ServerConfig:
     """Everything the server can be told; each field's metadata holds its help text."""
 
     host: str = field(default="127.0.0.1", metadata={"help": "bind address of all endpoints"})
-    robot_port: int = field(default=7100, metadata={"help": "robot endpoint port (0 = any)"})
-    environment_port: int = field(default=7101, metadata={"help": "environment endpoint port"})
-    control_port: int = field(default=7102, metadata={"help": "control-panel endpoint port"})
+    robot_port: int = field(
+        default=7100, metadata={"help": "robot endpoint port (0 = any)", "min": 0, "max": 65535}
+    )
+    environment_port: int = field(
+        default=7101, metadata={"help": "environment endpoint port", "min": 0, "max": 65535}
+    )
+    control_port: int = field(
+        default=7102, metadata={"help": "control-panel endpoint port", "min": 0, "max": 65535}
+    )
     seed: int = field(default=0, metadata={"help": "seed of the per-copy loss draws"})
-    max_frame_bytes: int = field(default=1 << 20, metadata={"help": "largest frame accepted"})
-    queue_limit: int = field(default=10_000, metadata={"help": "pending copies per robot"})
+    max_frame_bytes: int = field(
+        default=1 << 20, metadata={"help": "largest frame accepted", "min": 64}
+    )
+    queue_limit: int = field(
+        default=10_000, metadata={"help": "pending copies per robot", "min": 1}
+    )
     robot_token: str | None = field(default=None, metadata={"help": "token robots must send"})
     environment_token: str | None = field(default=None, metadata={"help": "environment token"})
     control_token: str | None = field(default=None, metadata={"help": "control-panel token"})
@@ -43,26 +55,34 @@ class ServerConfig:
         default=None,
         metadata={
             "help": "seconds per tick of an internal clock while no "
-            "environment is connected (off by default)"
+            "environment is connected (off by default)",
+            "min": 0.001,
         },
     )
-    max_robots: int = field(default=10_000, metadata={"help": "registered robots at most"})
+    max_robots: int = field(
+        default=10_000, metadata={"help": "registered robots at most", "min": 1}
+    )
     max_connections: int = field(
-        default=11_000, metadata={"help": "open connections per endpoint at most"}
+        default=11_000, metadata={"help": "open connections per endpoint at most", "min": 1}
     )
-    handshake_timeout: float = field(default=5.0, metadata={"help": "seconds to send hello"})
+    handshake_timeout: float = field(
+        default=5.0, metadata={"help": "seconds to send hello", "min": 0.001}
+    )
     frame_timeout: float = field(
-        default=30.0, metadata={"help": "seconds a frame may take from its first byte to its last"}
+        default=30.0,
+        metadata={"help": "seconds a frame may take from its first byte to its last", "min": 0.001},
     )
-    max_name_length: int = field(default=64, metadata={"help": "robot and group names"})
-    max_groups_per_robot: int = field(default=64, metadata={"help": "groups one robot joins"})
+    max_name_length: int = field(default=64, metadata={"help": "robot and group names", "min": 1})
+    max_groups_per_robot: int = field(
+        default=64, metadata={"help": "groups one robot joins", "min": 0}
+    )
     max_outbox_frames: int = field(
-        default=4096, metadata={"help": "frames waiting for one slow connection"}
+        default=4096, metadata={"help": "frames waiting for one slow connection", "min": 1}
     )
     max_outbox_bytes: int = field(
-        default=4 << 20, metadata={"help": "bytes waiting for one slow connection"}
+        default=4 << 20, metadata={"help": "bytes waiting for one slow connection", "min": 1}
     )
-    slow_consumer: SlowConsumerPolicy = field(
+    slow_consumer: Literal["drop", "disconnect"] = field(
         default="drop",
         metadata={
             "help": "drop: count and drop copies a full outbox cannot "
@@ -70,14 +90,16 @@ class ServerConfig:
         },
     )
     slow_consumer_grace: float = field(
-        default=5.0, metadata={"help": "seconds a full outbox is tolerated (disconnect policy)"}
+        default=5.0,
+        metadata={"help": "seconds a full outbox is tolerated (disconnect policy)", "min": 0},
     )
     rate_limit: float | None = field(
-        default=None, metadata={"help": "messages per second per robot (token bucket)"}
+        default=None,
+        metadata={"help": "messages per second per robot (token bucket)", "min": 0.001},
     )
-    rate_burst: int = field(default=100, metadata={"help": "token bucket size"})
+    rate_burst: int = field(default=100, metadata={"help": "token bucket size", "min": 1})
     shutdown_timeout: float = field(
-        default=5.0, metadata={"help": "seconds to flush and close on shutdown"}
+        default=5.0, metadata={"help": "seconds to flush and close on shutdown", "min": 0}
     )
     loop: Literal["asyncio", "uvloop"] = field(
         default="asyncio", metadata={"help": "event loop: asyncio, or uvloop (extra 'fast')"}
@@ -85,7 +107,9 @@ class ServerConfig:
     log_format: Literal["console", "json"] = field(
         default="console", metadata={"help": "console or json"}
     )
-    log_level: str = field(default="info", metadata={"help": "debug, info, warning, error"})
+    log_level: Literal["debug", "info", "warning", "error"] = field(
+        default="info", metadata={"help": "debug, info, warning or error"}
+    )
 
     def endpoint_ports(self) -> dict[str, int]:
         """Endpoint name to port."""
@@ -97,7 +121,10 @@ class ServerConfig:
 
 
 FIELDS = {f.name: f for f in dataclasses.fields(ServerConfig)}
+HINTS = typing.get_type_hints(ServerConfig)
 ENV_PREFIX = "COMMSERVER_"
+# Variables read by other commands (commserver ctl), so not unknown to serve.
+OTHER_ENV = {"COMMSERVER_CONTROL_HOST"}
 
 
 def env_name(name: str) -> str:
@@ -105,33 +132,74 @@ def env_name(name: str) -> str:
     return ENV_PREFIX + name.upper()
 
 
+def choices(name: str) -> tuple[str, ...]:
+    """The allowed values of a setting whose type is a Literal (else empty)."""
+    kind = HINTS[name]
+    return typing.get_args(kind) if typing.get_origin(kind) is Literal else ()
+
+
+def _kinds(name: str) -> tuple[object, ...]:
+    kind = HINTS[name]
+    return typing.get_args(kind) if typing.get_origin(kind) is types.UnionType else (kind,)
+
+
 def _coerce(name: str, value: Any) -> Any:
-    kind = str(FIELDS[name].type)
-    if value is None or (isinstance(value, str) and value == "" and "None" in kind):
+    """A value from a flag, a variable (strings) or TOML as the setting's type."""
+    kinds = _kinds(name)
+    if value is None or (value == "" and type(None) in kinds):
         return None
+    if int in kinds:
+        return _number(name, value, int, "an integer")
+    if float in kinds:
+        return _number(name, value, float, "a number")
+    return value if isinstance(value, str) else _refuse(name, value, "a string")
+
+
+def _number(name: str, value: Any, kind: type[float], words: str) -> Any:
+    if isinstance(value, bool) or not isinstance(value, str | int | float):
+        _refuse(name, value, words)
     try:
-        if kind.startswith("int"):
-            return int(value)
-        if kind.startswith("float"):
-            return float(value)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{name}: expected a number, got {value!r}") from exc
-    if "Literal" in kind or kind.startswith("str") or kind == "SlowConsumerPolicy":
-        return str(value)
-    return value
+        number = kind(value) if isinstance(value, str) else value
+    except ValueError:
+        _refuse(name, value, words)
+    if kind is int and (isinstance(number, float) or not isinstance(number, int)):
+        _refuse(name, value, words)  # 2.5 is not an integer; 2.0 in TOML is not either
+    if not math.isfinite(number):
+        _refuse(name, value, words)
+    return kind(number)
+
+
+def _refuse(name: str, value: object, words: str) -> typing.NoReturn:
+    raise ConfigError(f"{name}: expected {words}, got {value!r}")
 
 
 def _check(config: ServerConfig) -> ServerConfig:
-    if config.slow_consumer not in ("drop", "disconnect"):
-        raise ConfigError(f"slow_consumer: 'drop' or 'disconnect', not {config.slow_consumer!r}")
-    if config.loop not in ("asyncio", "uvloop"):
-        raise ConfigError(f"loop: 'asyncio' or 'uvloop', not {config.loop!r}")
-    if config.log_format not in ("console", "json"):
-        raise ConfigError(f"log_format: 'console' or 'json', not {config.log_format!r}")
-    for name in ("max_frame_bytes", "queue_limit", "max_outbox_frames", "max_robots"):
-        if getattr(config, name) < 1:
-            raise ConfigError(f"{name}: must be at least 1")
+    """Every setting against its type's choices and its field's bounds."""
+    for name, spec in FIELDS.items():
+        value = getattr(config, name)
+        allowed = choices(name)
+        if allowed and value not in allowed:
+            raise ConfigError(f"{name}: must be one of {', '.join(allowed)}, not {value!r}")
+        if value is None or not isinstance(value, int | float):
+            continue
+        low, high = spec.metadata.get("min"), spec.metadata.get("max")
+        if low is not None and value < low:
+            raise ConfigError(f"{name}: must be at least {low}, not {value!r}")
+        if high is not None and value > high:
+            raise ConfigError(f"{name}: must be at most {high}, not {value!r}")
     return config
+
+
+def unknown_environment(environ: Mapping[str, str] | None = None) -> list[str]:
+    """A warning for each ``COMMSERVER_*`` variable that names no setting."""
+    environ = os.environ if environ is None else environ
+    known = {env_name(name) for name in FIELDS} | OTHER_ENV
+    out = []
+    for variable in sorted(v for v in environ if v.startswith(ENV_PREFIX) and v not in known):
+        close = difflib.get_close_matches(variable, sorted(known), n=1)
+        hint = f" (did you mean {close[0]}?)" if close else ""
+        out.append(f"unknown environment variable {variable} is ignored{hint}")
+    return out
 
 
 def load_toml(path: Path) -> dict[str, Any]:
@@ -143,7 +211,9 @@ def load_toml(path: Path) -> dict[str, Any]:
     table = data.get("commserver", data)
     unknown = sorted(set(table) - set(FIELDS))
     if unknown:
-        raise ConfigError(f"{path}: unknown setting {unknown[0]!r}")
+        close = difflib.get_close_matches(unknown[0], sorted(FIELDS), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ConfigError(f"{path}: unknown setting {unknown[0]!r}{hint}")
     return dict(table)
 
 

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
 
-from commserver.config import ConfigError, ServerConfig, resolve
+from commserver.cli import main
+from commserver.config import FIELDS, ConfigError, ServerConfig, resolve, unknown_environment
 
 
 @pytest.fixture
@@ -82,3 +84,53 @@ def test_bad_number_is_named() -> None:
 def test_bad_policy_is_named() -> None:
     with pytest.raises(ConfigError, match="slow_consumer"):
         resolve({"slow_consumer": "ignore"}, environ={})
+
+
+# --- item 9.9: one field table, every field checked ----------------------------------
+@pytest.mark.parametrize(
+    ("flags", "environ", "message"),
+    [
+        ({"log_level": "verbose"}, {}, "log_level: must be one of debug, info, warning, error"),
+        ({}, {"COMMSERVER_LOG_LEVEL": "verbose"}, "log_level: must be one of"),
+        ({"shutdown_timeout": "-1"}, {}, "shutdown_timeout: must be at least 0"),
+        ({"frame_timeout": "0"}, {}, "frame_timeout: must be at least"),
+        ({"robot_port": "70000"}, {}, "robot_port: must be at most 65535"),
+        ({"queue_limit": "2.5"}, {}, "queue_limit: expected an integer"),
+        ({"rate_limit": "nan"}, {}, "rate_limit: expected a number"),
+        ({"loop": "trio"}, {}, "loop: must be one of asyncio, uvloop"),
+    ],
+)
+def test_every_field_is_checked_by_name(
+    flags: dict[str, str], environ: dict[str, str], message: str
+) -> None:
+    with pytest.raises(ConfigError, match=message):
+        resolve(flags, environ=environ)
+
+
+def test_a_toml_number_of_the_wrong_kind_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text("queue_limit = 2.5\n")
+    with pytest.raises(ConfigError, match="queue_limit: expected an integer"):
+        resolve({}, environ={}, config_file=path)
+
+
+def test_an_unknown_commserver_variable_is_warned_by_name() -> None:
+    warnings = unknown_environment({"COMMSERVER_CONTROLPORT": "1", "COMMSERVER_SEED": "2"})
+    assert warnings == [
+        "unknown environment variable COMMSERVER_CONTROLPORT is ignored "
+        "(did you mean COMMSERVER_CONTROL_PORT?)"
+    ]
+
+
+def test_a_toml_typo_suggests_the_setting(tmp_path: Path) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text("sede = 1\n")
+    with pytest.raises(ConfigError, match="did you mean 'seed'"):
+        resolve({}, environ={}, config_file=path)
+
+
+def test_serve_has_a_flag_for_every_field(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["serve", "--help"])
+    flags = set(re.findall(r"^  --([a-z-]+)", capsys.readouterr().out, re.MULTILINE))
+    assert flags - {"help", "config"} == {name.replace("_", "-") for name in FIELDS}
