@@ -18,10 +18,15 @@ def frames(*maps: dict[str, Any]) -> bytes:
     return b"".join(encode_frame(pack(m)) for m in maps)
 
 
+CONTROL_WELCOME = {"type": "welcome", "tick": 0}
+
+
 @asynccontextmanager
-async def scripted_server(script: Script) -> AsyncIterator[int]:
-    """A server answering hello with welcome and each later frame with ``script(frame)``,
-    all of one answer written in a single write; yields its port."""
+async def scripted_server(
+    script: Script, welcome: dict[str, Any] = CONTROL_WELCOME
+) -> AsyncIterator[int]:
+    """A server answering hello with ``welcome`` and each later frame with
+    ``script(frame)``, all of one answer written in a single write; yields its port."""
 
     async def handle(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         decoder = FrameDecoder()
@@ -30,7 +35,7 @@ async def scripted_server(script: Script) -> AsyncIterator[int]:
             for payload in decoder.frames_received():
                 frame = unpack(payload)
                 answer = (
-                    [{"type": "welcome", "tick": 0}] if frame["type"] == "hello" else script(frame)
+                    [welcome] if frame["type"] == "hello" else script(frame)
                 )
                 writer.write(frames(*answer))
         writer.close()

@@ -99,15 +99,16 @@ class RobotClient(BaseClient):
     async def until_tick(self, tick: int) -> list[frames.Deliver]:
         """The deliveries before the step marker of ``tick`` (needs ``step_markers``).
 
-        Markers of earlier ticks are skipped.  This is the seed's end-of-step
-        NULL_MESSAGE: everything due at ``tick`` has arrived when it returns.
+        Markers of earlier ticks are skipped; a later one also ends the wait (the server
+        skips a marker its outbox cannot take, and the next one implies it).  This is the
+        seed's end-of-step NULL_MESSAGE: see protocol/robot.md for what it promises.
         """
         got: list[frames.Deliver] = []
         while True:
             event = await self.receive()
             if isinstance(event, frames.Deliver):
                 got.append(event)
-            elif event.tick == tick:
+            elif event.tick >= tick:
                 return got
 
     async def __aiter__(self) -> AsyncIterator[Event]:
