@@ -29,8 +29,8 @@ def deliver_then_a_later_marker(frame: dict[str, Any]) -> list[dict[str, Any]]:
 async def test_until_tick_returns_at_a_later_marker_when_its_own_was_skipped() -> None:
     # Item 9.10: a marker skipped for a full outbox is implied by the next one; until_tick
     # waited for exactly its tick and hung.
-    async with scripted_server(deliver_then_a_later_marker, WELCOME) as port:
-        async with RobotClient("r1", port=port, step_markers=True) as robot:
-            await robot.send_frame({"type": "ping"})  # the pong never comes: no reply wait
-            got = await asyncio.wait_for(robot.until_tick(3), WAIT)
+    server = scripted_server(deliver_then_a_later_marker, WELCOME)
+    async with server as port, RobotClient("r1", port=port, step_markers=True) as robot:
+        await robot.send_frame({"type": "ping"})  # the pong never comes: no reply wait
+        got = await asyncio.wait_for(robot.until_tick(3), WAIT)
     assert [d.content for d in got] == ["x"]
