@@ -36,3 +36,23 @@ def test_core_does_not_depend_on_the_protocol_or_server() -> None:
         text = path.read_text()
         assert "commserver.protocol" not in text, path
         assert "commserver.server" not in text, path
+
+
+def test_the_cli_and_the_demo_do_not_import_each_other() -> None:
+    # Rendering lives in commserver.render, which both use.
+    assert "commserver.demo" not in imported_names(SRC / "cli.py", top_level_only=True)
+    assert "commserver.cli" not in imported_names(SRC / "demo.py", top_level_only=False)
+
+
+def imported_names(path: Path, *, top_level_only: bool) -> set[str]:
+    """Full module names imported by a file (at module level only, if asked: the CLI
+    imports its subcommands lazily, inside functions)."""
+    tree = ast.parse(path.read_text())
+    nodes = tree.body if top_level_only else list(ast.walk(tree))
+    names: set[str] = set()
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+    return names

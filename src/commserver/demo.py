@@ -16,10 +16,10 @@ from collections import Counter
 from collections.abc import Awaitable, Callable
 from typing import Any
 
-from commserver.cli import render
 from commserver.client import ControlClient, EnvironmentClient, RobotClient
 from commserver.config import ServerConfig
 from commserver.protocol import robot as frames
+from commserver.render import render
 from commserver.server import CommServer
 
 ROBOTS = {"alpha": 7, "bravo": 7, "charlie": 7, "delta": 3, "echo": 1, "foxtrot": 2}

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import pytest
 
-from commserver.cli import parse_ctl_args, render
+from commserver.cli import parse_ctl_args
+from commserver.render import render
 
 PYTHON = [sys.executable, "-m", "commserver"]
 WAIT = 20
