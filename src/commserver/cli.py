@@ -6,6 +6,7 @@ import argparse
 import asyncio
 import gc
 import json
+import os
 import signal
 import sys
 from collections.abc import Callable, Coroutine, Sequence
@@ -33,7 +34,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         _parser().print_help()
         return EXIT_USAGE
-    result: int = args.run(args)
+    try:
+        result: int = args.run(args)
+    except BrokenPipeError:
+        # The reader went away (``commserver demo | head -1``): not an error of ours.
+        # Point stdout at /dev/null so the interpreter's last flush does not fail too.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     return result
 
 
@@ -47,12 +54,25 @@ def _parser() -> argparse.ArgumentParser:
     _add_serve(commands.add_parser("serve", help="run the server in the foreground"))
     _add_ctl(commands.add_parser("ctl", help="send one control-panel op"))
     demo = commands.add_parser("demo", help="run an in-process demonstration")
-    demo.add_argument("--ticks", type=int, default=17, help="how many ticks to run")
+    demo.add_argument(
+        "--ticks", type=_positive, default=16, help="how many ticks to run (default 16)"
+    )
     demo.set_defaults(run=_run_demo)
     bench = commands.add_parser("bench", help="run the benchmark (see scripts/bench.py)")
     bench.add_argument("bench_args", nargs=argparse.REMAINDER)
     bench.set_defaults(run=_run_bench)
     return parser
+
+
+def _positive(text: str) -> int:
+    """An argparse type: an integer of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, not {value}")
+    return value
 
 
 # --- serve ------------------------------------------------------------------------
@@ -165,7 +185,6 @@ def parse_ctl_args(pairs: Sequence[str]) -> dict[str, Any]:
 
 
 def _run_ctl(args: argparse.Namespace) -> int:
-    import os
 
     from commserver.client import ControlClient, ServerReplyError
 
