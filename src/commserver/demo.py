@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import math
+import textwrap
 from collections import Counter
 from collections.abc import Awaitable, Callable
 from typing import Any
@@ -35,7 +36,7 @@ SCRIPT: list[tuple[int, str, Step]] = [
     (6, "set_range(range=12)", lambda p: p.set_range(12)),
     (
         7,
-        "set_robot_range(alpha, 8)  -> alpha reaches 12 + 8",
+        "set_robot_range(alpha, 8): alpha's range is now 12 + 8",
         lambda p: p.set_robot_range("alpha", 8),
     ),
     (
@@ -45,7 +46,7 @@ SCRIPT: list[tuple[int, str, Step]] = [
     ),
     (
         9,
-        "set_robot_delivery_prob(alpha, charlie, 20) -> average 40",
+        "set_robot_delivery_prob(alpha, charlie, 20): their copies face the average, 40",
         lambda p: p.set_robot_delivery_prob("alpha", "charlie", 20),
     ),
     (
@@ -92,7 +93,7 @@ def positions(tick: int) -> dict[str, list[float]]:
 
 
 class Demo:
-    """Drives the clients and prints each tick."""
+    """Drives the clients and prints each tick as a section a researcher can follow."""
 
     def __init__(self, server: CommServer) -> None:
         self.server = server
@@ -100,16 +101,19 @@ class Demo:
         self.panel = ControlClient(port=server.ports["control"])
         self.env = EnvironmentClient(port=server.ports["environment"])
         self.last_stats: dict[str, Any] = {}
+        self.early: dict[str, list[frames.Deliver]] = {}  # arrivals stamped a later tick
 
-    async def connect(self, name: str) -> None:
+    async def connect(self, name: str) -> str:
+        """Connect (or reconnect) a robot; a line to print when it resumed."""
         waiting = 0
         if await self.panel.is_robot_exist(name):
             waiting = (await self.panel.get_robot(name))["queued"]
         robot = RobotClient(name, ROBOTS[name], port=self.server.ports["robot"], step_markers=True)
         await robot.connect()
         self.robots[name] = robot
-        if robot.welcome.resumed:
-            print(f"  {name} reconnects and resumes its record: {waiting} copies were waiting")
+        if not robot.welcome.resumed:
+            return ""
+        return f"{name} reconnects and resumes its record: {waiting} copies were waiting for it"
 
     async def run(self, ticks: int) -> None:
         await self.panel.connect()
@@ -118,69 +122,161 @@ class Demo:
             await self.connect(name)
         for name in ("alpha", "bravo", "charlie"):
             await self.robots[name].join(GROUP)
+        print(INTRO)
         await self.env.tick(1, positions=positions(1))
-        print(
-            f"robots: {', '.join(f'{n}(comm_type {c})' for n, c in ROBOTS.items())}; "
-            f"group {GROUP!r}: alpha, bravo, charlie\n"
-        )
+        for robot in self.robots.values():
+            await asyncio.wait_for(robot.until_tick(1), WAIT)
         self.last_stats = await self.panel.stats()
-        for tick in range(1, ticks):
+        for tick in range(1, ticks + 1):
             await self.tick(tick)
-        print("\nfinal stats")
+        print("\nfinal stats (every counter since the start)")
         print(render(await self.panel.stats()))
+        print(COUNTERS)
 
     async def tick(self, tick: int) -> None:
-        """Control changes, then every robot sends at ``tick``; show all until tick + 1."""
-        print(f"tick {tick:2d} " + "-" * 64)
-        for when, label, call in SCRIPT:
-            if when == tick:
-                await call(self.panel)
-                print(f"  control: {label}")
+        """One section: where the robots are, what changed, what each sent, what arrived."""
+        print(f"\n== tick {tick} " + "=" * 60)
+        print("  robots at: " + "  ".join(f"{n} {_xy(p)}" for n, p in positions(tick).items()))
+        for line in await self.control(tick):
+            print(f"  control: {line}")
         if tick == 12:
             await self.robots.pop("charlie").close()
             print("  charlie's connection drops (copies for it wait in its queue)")
         if tick == 14:
-            await self.connect("charlie")
-        await self.send_all(tick)
+            print("  " + await self.connect("charlie"))
+        sends = "; ".join(await self.send_all(tick))
+        print(textwrap.fill(sends, 88, initial_indent="  sends: ", subsequent_indent="    "))
         await self.env.tick(tick + 1, positions=positions(tick + 1))
-        delivered = 0
-        for name, robot in self.robots.items():
-            got = await asyncio.wait_for(robot.until_tick(tick + 1), WAIT)
-            delivered += len(got)
+        arrived = await self.collect(tick)
+        print(f"  arrived at tick {tick}:" + ("" if any(arrived.values()) else " nothing"))
+        for name, got in arrived.items():
             if got:
-                print(f"  {name:8s} <- " + ", ".join(_describe(d) for d in got))
-        await self.print_drops(delivered)
+                print(f"    {name:8s} <- " + ", ".join(_describe(d) for d in got))
+        await self.print_counts(sum(len(got) for got in arrived.values()))
 
-    async def send_all(self, tick: int) -> None:
-        names = list(self.robots)
+    async def control(self, tick: int) -> list[str]:
+        """Run this tick's control changes; each with a note when a setting overrides it."""
+        lines = []
+        for when, label, call in SCRIPT:
+            if when == tick:
+                await call(self.panel)
+                lines.append(label)
+                lines += [f"  note: {note}" for note in await self.overrides(label)]
+        return lines
+
+    async def overrides(self, label: str) -> list[str]:
+        """Robot or pair settings that keep a system change from applying everywhere."""
+        pairs = await self.panel.request("list_pairs")
+        notes = []
+        if label.startswith(("set_delivery_prob", "set_range(-1); set_delivery_prob")):
+            notes += [
+                f"the pair {p['robot1']}-{p['robot2']} keeps its own probability "
+                f"{p['delivery_prob']:g}, which still applies to the copies between them"
+                for p in pairs
+                if p["delivery_prob"] is not None
+            ]
+        if label.startswith("set_range"):
+            system = (await self.panel.get_system())["range"]
+            for name in ROBOTS:
+                own = (await self.panel.get_robot(name))["range"]
+                if own is not None:
+                    reach = own if system is None else own + system
+                    notes.append(
+                        f"{name} keeps its own range {own:g}: a range is the sum of the set "
+                        f"ones, so {name}'s broadcasts still reach only {reach:g}"
+                    )
+        return notes
+
+    async def send_all(self, tick: int) -> list[str]:
+        """Every connected robot sends what its capabilities allow; one line per robot."""
+        names, lines = list(self.robots), []
         for name, robot in self.robots.items():
-            caps = ROBOTS[name]
+            caps, sent = ROBOTS[name], []
             if caps & 1:
                 await robot.broadcast(f"{name} says hi at {tick}")
+                sent.append("broadcast")
             if caps & 2:
                 peer = names[(names.index(name) + 1) % len(names)]
                 await robot.send(peer, f"{name} -> {peer}")
-        if "alpha" in self.robots:
-            await self.robots["alpha"].multicast(GROUP, "scouts, regroup")
+                sent.append(f"p2p->{peer}")
+            if name == "alpha":
+                await robot.multicast(GROUP, "scouts, regroup")
+                sent.append(f"multicast->{GROUP}")
+            lines.append(f"{name} {', '.join(sent)}")
         for robot in self.robots.values():
             await robot.ping()
+        return lines
 
-    async def print_drops(self, delivered: int) -> None:
+    async def collect(self, tick: int) -> dict[str, list[frames.Deliver]]:
+        """Copies stamped ``tick`` for each robot: those that arrived when it began and
+        those sent during it with delay 0 (they follow its marker); later ones wait."""
+        arrived: dict[str, list[frames.Deliver]] = {}
+        for name, robot in self.robots.items():
+            got = self.early.pop(name, []) + await asyncio.wait_for(
+                robot.until_tick(tick + 1), WAIT
+            )
+            arrived[name] = [d for d in got if d.received_tick <= tick]
+            self.early[name] = [d for d in got if d.received_tick > tick]
+        return arrived
+
+    async def print_counts(self, delivered: int) -> None:
         stats = await self.panel.stats()
         dropped = _diff(stats["copies"]["dropped"], self.last_stats["copies"]["dropped"])
         rejected = _diff(stats["messages"]["rejected"], self.last_stats["messages"]["rejected"])
         self.last_stats = stats
-        print(f"  delivered: {delivered}; still pending: {stats['copies']['pending']}")
-        if rejected:
-            print(f"  rejected at the sender: {_fmt(rejected)}")
-        if dropped:
-            print(f"  copies dropped: {_fmt(dropped)}")
+        pending = stats["copies"]["pending"]
+        print(f"  delivered: {delivered}; pending: {pending} (for a later tick or an absent robot)")
+        for reason, count in sorted(rejected.items()):
+            print(f"  rejected at the sender: {count} x {reason} ({REASONS.get(reason, '')})")
+        for reason, count in sorted(dropped.items()):
+            print(f"  copies dropped: {count} x {reason} ({REASONS.get(reason, '')})")
 
     async def close(self) -> None:
         for robot in self.robots.values():
             await robot.close()
         await self.env.close()
         await self.panel.close()
+
+
+INTRO = f"""commserver demo: six robots on one emulated radio, tick by tick.
+robots: {", ".join(f"{n} (comm_type {c})" for n, c in ROBOTS.items())}
+  comm_type bits: 1 broadcast, 2 point-to-point, 4 multicast; group {GROUP!r}: alpha,
+  bravo, charlie.  alpha sits at the centre; the others circle it.  Each tick every
+  robot sends what its bits allow; a control panel changes the radio as it goes.
+  Each section is headed by the tick its copies arrive at: a copy sent at tick t with
+  delay d arrives at t + d (shown as 'sent->arrived' when d > 0)."""
+
+REASONS = {
+    "system_link_down": "all links are shut down",
+    "send_link_down": "the sender's send link is down",
+    "no_capability": "the sender or receiver lacks the kind's comm_type bit",
+    "unknown_receiver": "p2p to a name that is not registered",
+    "self_address": "p2p to itself",
+    "receive_link_down": "the receiver's receive link is down",
+    "out_of_range": "the receiver is beyond the sender's range",
+    "lost": "lost to the delivery-probability draw",
+    "queue_full": "the receiver's queue is at its limit",
+    "removed": "a robot was removed",
+    "slow_consumer": "the receiver did not read",
+}
+
+COUNTERS = """
+what the counters mean:
+  messages.accepted    send frames the server took
+  messages.fanned_out  messages that passed the sender checks (link, capability, receiver)
+  messages.rejected    messages stopped at the sender, by reason
+  copies.created       one per (message, candidate receiver)
+  copies.delivered     copies handed to a robot's connection
+  copies.pending       copies waiting for their tick or for their robot to reconnect
+  copies.dropped       copies that will never arrive, by reason
+  always: accepted = fanned_out + rejected, created = delivered + pending + dropped
+
+next: start a server you can poke with  scripts/serve  (or: .venv/bin/commserver serve),
+then in another terminal:  .venv/bin/commserver ctl get_system"""
+
+
+def _xy(p: list[float]) -> str:
+    return f"({p[0]:g}, {p[1]:g})"
 
 
 def _describe(d: frames.Deliver) -> str:
@@ -192,11 +288,7 @@ def _diff(now: dict[str, int], before: dict[str, int]) -> Counter[str]:
     return Counter({k: v - before.get(k, 0) for k, v in now.items() if v - before.get(k, 0)})
 
 
-def _fmt(counts: Counter[str]) -> str:
-    return ", ".join(f"{reason}={n}" for reason, n in sorted(counts.items()))
-
-
-async def run_demo(ticks: int = 17, seed: int = 2004) -> int:
+async def run_demo(ticks: int = 16, seed: int = 2004) -> int:
     """Run the demo against a fresh in-process server; 0 on success."""
     config = dataclasses.replace(
         ServerConfig(),

@@ -144,13 +144,16 @@ def test_demo_runs_to_completion_showing_deliveries_and_drops() -> None:
     assert result.returncode == 0, result.stderr
     for seen in (
         " <- ",
-        "copies dropped: ",
-        "out_of_range=",
-        "lost=",
+        "robots at: alpha (0, 0)",
+        "sends: alpha broadcast, p2p->bravo, multicast->scouts",
+        "x out_of_range (the receiver is beyond the sender's range)",
+        "x lost (lost to the delivery-probability draw)",
         "rejected at the sender",
         "resumes its record",
+        "note: the pair alpha-charlie keeps its own probability 20",
         "final stats",
-        "multicast",
+        "copies.pending       copies waiting",
+        "scripts/serve",
     ):
         assert seen in result.stdout, seen
 
