@@ -123,8 +123,8 @@ class ServerConfig:
 FIELDS = {f.name: f for f in dataclasses.fields(ServerConfig)}
 HINTS = typing.get_type_hints(ServerConfig)
 ENV_PREFIX = "COMMSERVER_"
-# Variables read by other commands (commserver ctl), so not unknown to serve.
-OTHER_ENV = {"COMMSERVER_CONTROL_HOST"}
+# Variables the clients and `commserver ctl` read (where to connect), not unknown to serve.
+OTHER_ENV = {f"COMMSERVER_{e}_HOST" for e in ("ROBOT", "ENVIRONMENT", "CONTROL")}
 
 
 def env_name(name: str) -> str:

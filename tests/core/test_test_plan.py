@@ -183,8 +183,10 @@ def test_t021_set_robot_delivery_probability_applies_both_ways(system: CommSyste
 
 
 def test_robot_level_operation_on_unknown_robot_names_it(system: CommSystem) -> None:
+    # Links and range may be preset for a name not registered yet; a capability needs
+    # the robot itself (its comm_type comes with its hello).
     with pytest.raises(UnknownRobotError, match="'ghost'"):
-        system.shutdown_send_link("ghost")
+        system.disable_broadcast("ghost")
 
 
 @pytest.mark.parametrize("bad", [-1, 101, float("nan"), float("inf"), "50", True])

@@ -59,6 +59,7 @@ async def test_robot_ops_answer_with_the_record(panel, op: str, field: str, valu
 async def test_get_robot_is_the_full_record(panel) -> None:  # type: ignore[no-untyped-def]
     assert await panel.get_robot("a") == {
         "name": "a",
+        "registered": True,
         "comm_type": 3,
         "connected": True,
         "send_link": True,
@@ -124,7 +125,8 @@ async def test_stats_has_both_sections(panel) -> None:  # type: ignore[no-untype
         ("set_delay", {"delay": -1}, "invalid_args", "delay"),
         ("set_delay", {}, "invalid_args", "delay"),
         ("set_delivery_prob", {"prob": 101}, "invalid_args", "prob"),
-        ("set_robot_delay", {"robot1": "a", "robot2": "zz", "delay": 1}, "unknown_robot", "zz"),
+        ("set_robot_delay", {"robot1": "a", "robot2": "z z", "delay": 1}, "invalid_args", "robot2"),
+        ("disable_p2p", {"name": "zz"}, "unknown_robot", "zz"),
         ("get_robot", {"name": "ghost"}, "unknown_robot", "ghost"),
     ],
 )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import os
 from typing import Any, Self
 
 from pydantic import TypeAdapter
@@ -20,23 +21,31 @@ def connection_closed() -> ServerReplyError:
     return ServerReplyError("connection_closed", "the server closed the connection")
 
 
+def _env(endpoint: str, setting: str) -> str | None:
+    return os.environ.get(f"COMMSERVER_{endpoint.upper()}_{setting.upper()}") or None
+
+
 class BaseClient:
     """An async context manager around one connection to one endpoint."""
 
     server_frames: TypeAdapter[Any]
+    endpoint: str
     default_port: int
 
     def __init__(
         self,
-        host: str = "127.0.0.1",
+        host: str | None = None,
         port: int | None = None,
         *,
         token: str | None = None,
         max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES,
     ) -> None:
-        self.host = host
-        self.port = self.default_port if port is None else port
-        self.token = token
+        # What is not given comes from the variables `commserver serve` reads
+        # (COMMSERVER_ROBOT_PORT, COMMSERVER_CONTROL_TOKEN, ...), then the defaults.
+        self.host = host or _env(self.endpoint, "host") or "127.0.0.1"
+        self.port = port if port is not None else int(_env(self.endpoint, "port") or 0)
+        self.port = self.port or self.default_port
+        self.token = token if token is not None else _env(self.endpoint, "token")
         self._decoder = FrameDecoder(max_frame_bytes)
         self._replies: asyncio.Queue[Any] = asyncio.Queue()
         self._reader_task: asyncio.Task[None] | None = None

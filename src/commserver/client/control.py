@@ -17,10 +17,11 @@ class ControlClient(BaseClient):
     """A control panel: ``await panel.set_delay(2)``; a failed op raises ServerReplyError."""
 
     server_frames = frames.SERVER_FRAMES
+    endpoint = "control"
     default_port = 7102
 
     def __init__(
-        self, host: str = "127.0.0.1", port: int | None = None, *, token: str | None = None
+        self, host: str | None = None, port: int | None = None, *, token: str | None = None
     ) -> None:
         super().__init__(host, port, token=token)
         self._ids = itertools.count(1)

@@ -14,6 +14,7 @@ class EnvironmentClient(BaseClient):
     """The environment: ``await env.tick(1, positions={"r1": [0, 0]})``."""
 
     server_frames = frames.SERVER_FRAMES
+    endpoint = "environment"
     default_port = 7101
 
     async def tick(

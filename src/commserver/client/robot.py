@@ -20,13 +20,14 @@ class RobotClient(BaseClient):
     """A robot: ``async with RobotClient("r1") as r: await r.broadcast(...)``."""
 
     server_frames = frames.SERVER_FRAMES
+    endpoint = "robot"
     default_port = 7100
 
     def __init__(
         self,
         name: str,
         comm_type: int = int(ALL_CAPABILITIES),
-        host: str = "127.0.0.1",
+        host: str | None = None,
         port: int | None = None,
         *,
         token: str | None = None,

@@ -56,22 +56,22 @@ class ControlOps(ModelState):
     # --- a robot's links and capabilities (SRS 3.2.2, 3.2.17) --------------------
     def startup_send_link(self, name: str) -> None:
         """Enable a robot's send link (T-011)."""
-        self._record(name).send_link = True
+        self._settable(name).send_link = True
 
     def shutdown_send_link(self, name: str) -> None:
         """Disable a robot's send link; its copies in flight go (T-012, OCL sendAbility)."""
-        self._record(name).send_link = False
+        self._settable(name).send_link = False
         self._purge(lambda c: c.sender == name, Reason.SEND_LINK_DOWN)
 
     def startup_receive_link(self, name: str) -> None:
         """Enable a robot's receive link (T-013)."""
-        record = self._record(name)
+        record = self._settable(name)
         record.receive_link = True
         self._refresh_unable(record)
 
     def shutdown_receive_link(self, name: str) -> None:
         """Disable a robot's receive link; its queue empties (T-014, OCL receiveAbility)."""
-        record = self._record(name)
+        record = self._settable(name)
         record.receive_link = False
         self._refresh_unable(record)
         self._purge_queue(record, Reason.RECEIVE_LINK_DOWN)
@@ -109,11 +109,22 @@ class ControlOps(ModelState):
 
     def set_robot_range(self, name: str, range: float | None) -> None:
         """Set a robot's own range, None for unlimited (SRS 3.2.19, T-019)."""
-        self._record(name).range = check_range(range)
+        self._settable(name).range = check_range(range)
 
-    def get_robot_range(self, name: str) -> float | None:
-        """A robot's own range (None = unlimited)."""
-        return self._record(name).range
+    def _settable(self, name: str) -> RobotRecord:
+        """The record a robot parameter is set on: the registered robot's, or for a name
+        not registered yet a preset that its registration takes over (so a scenario can
+        be set up before the robots connect)."""
+        record = self._robots.get(name) or self._presets.get(name)
+        if record is not None:
+            return record
+        check_name(name, "name", self.max_name_length)
+        if self.max_robots is not None and len(self._presets) >= self.max_robots:
+            raise LimitExceededError(
+                f"the server holds {self.max_robots} presets already", code="server_full"
+            )
+        record = self._presets[name] = RobotRecord(name, 0)
+        return record
 
     # --- pair parameters, symmetric (User Manual table 5) ------------------------
     def set_robot_delay(self, robot1: str, robot2: str, delay: int | None) -> None:
@@ -144,9 +155,10 @@ class ControlOps(ModelState):
 
     def _pair(self, robot1: str, robot2: str) -> PairParams:
         """A pair's parameters, read only: an unset pair is not stored (so a read
-        changes nothing and sends keep their no-pairs fast path)."""
-        self._record(robot1)
-        self._record(robot2)
+        changes nothing and sends keep their no-pairs fast path).  Either robot may be
+        one that has not registered yet."""
+        check_name(robot1, "robot1", self.max_name_length)
+        check_name(robot2, "robot2", self.max_name_length)
         if robot1 == robot2:
             raise InvalidArgumentError("robot2", "must name a robot other than robot1")
         return self._pairs.get(pair_key(robot1, robot2), UNSET_PAIR)
@@ -168,7 +180,11 @@ class ControlOps(ModelState):
         return sorted(self._robots)
 
     def get_robot(self, name: str) -> dict[str, object]:
-        """One robot's full record."""
+        """One robot's full record; for a name not registered yet but given parameters,
+        its preset (``registered`` false, ``comm_type`` 0 until its hello)."""
+        preset = self._presets.get(name)
+        if preset is not None and name not in self._robots:
+            return preset.snapshot(False, registered=False)
         return self._record(name).snapshot(name in self._connected)
 
     def remove_robot(self, name: str) -> None:
@@ -176,7 +192,11 @@ class ControlOps(ModelState):
 
         Its sent copies go too, so that a new robot registered under the same name
         never inherits copies its capabilities would forbid (OCL *Ability1, sendAbility).
+        A name's preset (and pair settings) go the same way.
         """
+        if name not in self._robots and self._presets.pop(name, None) is not None:
+            self._pairs = {k: v for k, v in self._pairs.items() if name not in k}
+            return
         record = self._record(name)
         self._purge(lambda c: name in (c.sender, c.receiver), Reason.REMOVED)
         for group in list(record.groups):

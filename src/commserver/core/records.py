@@ -44,11 +44,12 @@ class RobotRecord:
         """True when the robot has this capability bit."""
         return bool(self.comm_type & capability)
 
-    def snapshot(self, connected: bool) -> dict[str, object]:
+    def snapshot(self, connected: bool, *, registered: bool = True) -> dict[str, object]:
         """The full record as the get_robot operation returns it (``connected`` is the
         registry's to say: the record does not hold it)."""
         return {
             "name": self.name,
+            "registered": registered,
             "comm_type": self.comm_type,
             "connected": connected,
             "send_link": self.send_link,

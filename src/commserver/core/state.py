@@ -43,6 +43,7 @@ class ModelState:
         self._pairs: dict[tuple[str, str], PairParams] = {}
         self._groups: dict[str, set[str]] = {}
         self._connected: set[str] = set()
+        self._presets: dict[str, RobotRecord] = {}  # parameters of names not registered yet
         # Robots that cannot receive a kind (receive link down or capability off): the
         # range-indexed broadcast examines these one by one so reasons match a full scan.
         self._unable: dict[Kind, set[str]] = {kind: set() for kind in Kind}
@@ -56,7 +57,9 @@ class ModelState:
         return record
 
     def _refresh_unable(self, record: RobotRecord) -> None:
-        """Recompute which kinds this robot cannot receive."""
+        """Recompute which kinds this robot cannot receive (presets wait for register)."""
+        if record.name not in self._robots:
+            return
         for kind, names in self._unable.items():
             if record.receive_link and record.can(kind.capability):
                 names.discard(record.name)

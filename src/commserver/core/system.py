@@ -55,7 +55,8 @@ class CommSystem(ControlOps, WorldOps):
                 raise LimitExceededError(
                     f"the server holds {self.max_robots} robots already", code="server_full"
                 )
-            record = self._robots[name] = RobotRecord(name, capability)
+            preset = self._presets.pop(name, None)  # parameters set before it connected
+            record = self._robots[name] = preset or RobotRecord(name, capability)
         self._change_capabilities(record, capability)
         self._connected.add(name)
         return resumed
