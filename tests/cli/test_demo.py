@@ -22,12 +22,14 @@ def test_demo_piped_into_head_ends_without_a_traceback() -> None:
         stderr=subprocess.PIPE,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},  # the first line comes at once
     )
-    assert process.stdout is not None and process.stderr is not None
+    assert process.stdout is not None
+    assert process.stderr is not None
     first = process.stdout.readline()
     process.stdout.close()  # what head does after its line; the demo goes on printing
     _out, err = process.communicate(timeout=WAIT)
     assert first.startswith(b"commserver demo"), first
-    assert b"Traceback" not in err and b"BrokenPipe" not in err, err.decode()
+    assert b"Traceback" not in err, err.decode()
+    assert b"BrokenPipe" not in err, err.decode()
     assert process.returncode == 0
 
 

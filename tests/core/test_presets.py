@@ -16,7 +16,8 @@ def test_a_preset_is_shown_unregistered_and_taken_over_by_the_hello() -> None:
     preset = system.get_robot("scout")
     assert (preset["registered"], preset["connected"], preset["comm_type"]) == (False, False, 0)
     assert (preset["range"], preset["receive_link"]) == (5, False)
-    assert system.list_robots() == [] and not system.is_robot_exist("scout")
+    assert system.list_robots() == []
+    assert not system.is_robot_exist("scout")
     assert system.register("scout", 3) is False  # a new robot, not a resume
     record = system.get_robot("scout")
     assert (record["registered"], record["range"], record["receive_link"]) == (True, 5, False)
