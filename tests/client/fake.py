@@ -34,9 +34,7 @@ async def scripted_server(
             decoder.receive_data(data)
             for payload in decoder.frames_received():
                 frame = unpack(payload)
-                answer = (
-                    [welcome] if frame["type"] == "hello" else script(frame)
-                )
+                answer = [welcome] if frame["type"] == "hello" else script(frame)
                 writer.write(frames(*answer))
         writer.close()
 

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import inspect
+
 import pytest
 
-from commserver.core import CommSystem
+from commserver.client import ControlClient
+from commserver.core import CommSystem, Kind
 from commserver.exceptions import InvalidArgumentError, UnknownRobotError
 from commserver.protocol.ops import OPS, UnknownOpError, run_op
 
@@ -130,4 +133,66 @@ def test_every_op_is_read_only_or_not_by_its_table_row() -> None:
         "list_pairs",
         "stats",
         "list_ops",
+        "get_config",
     }
+
+
+def test_every_op_is_a_control_client_method_with_the_same_arguments() -> None:
+    # One table: the ControlClient's methods are checked against it, both ways.
+    methods = {
+        name
+        for name, member in inspect.getmembers(ControlClient, inspect.iscoroutinefunction)
+        if not name.startswith("_")
+        and name not in {"connect", "close", "request", "send_frame", "reply"}
+    }
+    assert methods == set(OPS)
+    for name, spec in OPS.items():
+        parameters = list(inspect.signature(getattr(ControlClient, name)).parameters)[1:]
+        assert parameters == [arg for arg, _ in spec.args], name
+
+
+def test_reset_restores_defaults_and_keeps_robots(system: CommSystem) -> None:
+    fresh = CommSystem()
+    fresh.register("a", 3)
+    fresh.register("b", 3)
+    system.set_delay(3)
+    system.set_delivery_prob(50)
+    system.set_robot_range("a", 4)
+    system.set_robot_delay("a", "b", 2)
+    system.set_robot_range("later", 1)
+    system.add_to_group("g", "a")
+    system.send("a", Kind.P2P, "b", "x")
+    assert run_op(system, "reset", {}) == {"removed": []}
+    assert _state(system) == _state(fresh)
+    with pytest.raises(UnknownRobotError):
+        system.get_robot("later")  # the preset went too
+
+
+def test_reset_restarts_the_draws_of_a_fresh_server() -> None:
+    # Message numbers restart, so the same sends after a reset meet the same draws.
+    def losses(system: CommSystem) -> list[list[str]]:
+        system.set_delivery_prob(50)
+        return [system.send("a", Kind.BROADCAST, "broadcast", i).queued for i in range(20)]
+
+    system = CommSystem(seed=3)
+    for name in ("a", "b", "c"):
+        system.register(name, 1)
+    first = losses(system)
+    run_op(system, "reset", {})
+    assert losses(system) == first
+
+
+def test_reset_may_remove_every_robot(system: CommSystem) -> None:
+    assert run_op(system, "reset", {"remove_robots": True}) == {"removed": ["a", "b"]}
+    assert system.list_robots() == []
+
+
+def test_reset_refuses_a_non_boolean(system: CommSystem) -> None:
+    with pytest.raises(InvalidArgumentError, match="remove_robots"):
+        run_op(system, "reset", {"remove_robots": "yes"})
+
+
+def test_get_config_reports_the_seed() -> None:
+    config = run_op(CommSystem(seed=42, queue_limit=7), "get_config", {})
+    assert isinstance(config, dict)
+    assert (config["seed"], config["queue_limit"]) == (42, 7)

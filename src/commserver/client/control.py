@@ -199,3 +199,20 @@ class ControlClient(BaseClient):
     async def stats(self) -> dict[str, Any]:
         """The accounting counters."""
         return cast("dict[str, Any]", await self.request("stats"))
+
+    async def list_pairs(self) -> list[dict[str, Any]]:
+        """Every pair with a parameter set."""
+        return cast("list[dict[str, Any]]", await self.request("list_pairs"))
+
+    async def reset(self, remove_robots: bool = False) -> dict[str, Any]:
+        """Parameters, pairs, presets, groups and counters back to defaults; ``removed``
+        lists the robots forgotten (all of them with ``remove_robots``)."""
+        return cast("dict[str, Any]", await self.request("reset", remove_robots=remove_robots))
+
+    async def get_config(self) -> dict[str, Any]:
+        """The seed and every setting the server runs with (tokens only as set or not)."""
+        return cast("dict[str, Any]", await self.request("get_config"))
+
+    async def list_ops(self) -> dict[str, str]:
+        """Every op with its arguments and what it does."""
+        return cast("dict[str, str]", await self.request("list_ops"))

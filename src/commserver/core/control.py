@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from commserver.core.records import PairParams, RobotRecord, pair_key
+from commserver.core.records import PairParams, RobotRecord, SystemParams, pair_key
 from commserver.core.state import ModelState
+from commserver.core.stats import Stats
 from commserver.core.types import Kind, Reason
 from commserver.core.validate import check_delay, check_name, check_probability, check_range
 from commserver.exceptions import InvalidArgumentError, LimitExceededError
@@ -206,6 +207,40 @@ class ControlOps(ModelState):
         self._connected.discard(name)
         self._pairs = {k: v for k, v in self._pairs.items() if name not in k}
         del self._robots[name]
+
+    def reset(self, remove_robots: bool = False) -> list[str]:
+        """Parameters, pairs, presets, groups and counters back to their defaults.
+
+        Pending copies go uncounted (the counters restart at zero, so both identities
+        hold), and each robot's message numbers restart, so the loss draws after a
+        reset are those of a fresh server with the same seed.  Robots keep their
+        registration and comm_type, or are all forgotten with ``remove_robots``; the
+        tick and the geometry stay (the environment owns them).  Returns the robots
+        removed.
+        """
+        removed = list(self._robots) if remove_robots else []
+        for name in removed:
+            self.remove_robot(name)
+        self.system = SystemParams()
+        self._pairs, self._presets, self._groups = {}, {}, {}
+        for record in self._robots.values():
+            record.queue.remove_if(lambda _copy: True)
+            record.send_link = record.receive_link = True
+            record.range, record.next_seq, record.sent, record.received = None, 0, 0, 0
+            record.groups.clear()
+            self._refresh_unable(record)
+        self.stats = Stats()
+        return removed
+
+    def get_config(self) -> dict[str, object]:
+        """The model's own settings: the seed of every draw and its limits."""
+        return {
+            "seed": self.seed,
+            "queue_limit": self.queue_limit,
+            "max_robots": self.max_robots,
+            "max_groups_per_robot": self.max_groups_per_robot,
+            "max_name_length": self.max_name_length,
+        }
 
     # --- multicast groups (Chapter 11 §4.1) --------------------------------------
     def list_groups(self) -> dict[str, list[str]]:

@@ -9,7 +9,7 @@ unlimited; a probability of null unsets it.  Setters answer with the state they 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from commserver.core import CommSystem
@@ -38,6 +38,12 @@ def _range(argument: str, value: object) -> object:
     return value
 
 
+def _bool(argument: str, value: object) -> bool:
+    if not isinstance(value, bool):
+        raise InvalidArgumentError(argument, f"must be true or false, not {value!r}")
+    return value
+
+
 def _value(argument: str, value: object) -> object:
     return value  # checked by the core, which names the argument
 
@@ -50,6 +56,7 @@ class Op:
     run: Callable[..., object]
     doc: str
     read_only: bool = False  # changes nothing: not logged as a control change
+    defaults: Mapping[str, object] = field(default_factory=dict)  # optional args
 
 
 NAME = (("name", _string),)
@@ -138,6 +145,14 @@ OPS: dict[str, Op] = {
     "remove_from_group": Op(GROUP, lambda s, g, n: s.remove_from_group(g, n), "remove one"),
     "stats": _read((), lambda s: s.snapshot_stats(), "accounting counters"),
     "list_pairs": _read((), lambda s: s.list_pairs(), "every pair with a parameter set"),
+    "reset": Op(
+        (("remove_robots", _bool),),
+        lambda s, remove: {"removed": s.reset(remove)},
+        "parameters, pairs, presets, groups and counters back to defaults; robots stay "
+        "unless remove_robots",
+        defaults={"remove_robots": False},
+    ),
+    "get_config": _read((), lambda s: s.get_config(), "the seed and every effective setting"),
 }
 OPS["list_ops"] = _read((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
 
@@ -145,7 +160,8 @@ OPS["list_ops"] = _read((), lambda s: {name: op_signature(name) for name in OPS}
 def op_signature(name: str) -> str:
     """``name(arg, ...) - doc`` for one op."""
     op = OPS[name]
-    return f"{name}({', '.join(arg for arg, _ in op.args)}) - {op.doc}"
+    args = [arg if arg not in op.defaults else f"{arg}={op.defaults[arg]!r}" for arg, _ in op.args]
+    return f"{name}({', '.join(args)}) - {op.doc}"
 
 
 def run_op(system: CommSystem, op: str, args: Mapping[str, Any]) -> object:
@@ -157,8 +173,8 @@ def run_op(system: CommSystem, op: str, args: Mapping[str, Any]) -> object:
     unexpected = sorted(set(args) - set(expected))
     if unexpected:
         raise InvalidArgumentError(unexpected[0], f"{op} takes no argument {unexpected[0]!r}")
-    missing = [arg for arg in expected if arg not in args]
+    missing = [arg for arg in expected if arg not in args and arg not in spec.defaults]
     if missing:
         raise InvalidArgumentError(missing[0], f"{op} needs the argument {missing[0]!r}")
-    values = [convert(arg, args[arg]) for arg, convert in spec.args]
+    values = [convert(arg, args.get(arg, spec.defaults.get(arg))) for arg, convert in spec.args]
     return spec.run(system, *values)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import functools
 from collections import Counter
 from collections.abc import Iterable
@@ -228,6 +229,16 @@ class CommServer:
         if self.core.is_robot_exist(name):
             self.core.disconnect(name)
         session.kick(code, message)
+
+    def effective_config(self) -> dict[str, object]:
+        """Every setting the server runs with (get_config); a token shows only whether
+        it is set, never its value."""
+        out: dict[str, object] = dataclasses.asdict(self.config)
+        for name in out:
+            if name.endswith("_token"):
+                out[name] = "<set>" if out[name] is not None else None
+        out["ports"] = dict(self.ports)
+        return out
 
     def server_stats(self) -> dict[str, object]:
         """Counters of the server itself (errors, limits, connections)."""

@@ -54,6 +54,13 @@ class ControlSession(Session):
         if op == "stats":
             assert isinstance(result, dict)
             result["server"] = self.server.server_stats()
+        elif op == "get_config":
+            assert isinstance(result, dict)
+            result.update(self.server.effective_config())
         elif op == "remove_robot":
             self.server.kick_robot(args["name"], "removed", "the control panel removed this robot")
+        elif op == "reset":
+            assert isinstance(result, dict)
+            for name in result["removed"]:
+                self.server.kick_robot(name, "removed", "the control panel reset the server")
         return result
