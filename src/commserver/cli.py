@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import gc
-import json
 import os
 import signal
 import sys
@@ -23,7 +22,6 @@ from commserver.config import (
     resolve,
     unknown_environment,
 )
-from commserver.render import render
 
 EXIT_USAGE = 2
 
@@ -156,59 +154,10 @@ async def serve(config: ServerConfig) -> None:
 
 # --- ctl --------------------------------------------------------------------------
 def _add_ctl(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("op", help="the op, e.g. set_delay; list_ops lists them all")
-    parser.add_argument(
-        "args",
-        nargs="*",
-        metavar="key=value",
-        help="arguments; values are read as JSON where they parse",
-    )
-    parser.add_argument("--host", default="127.0.0.1")
-    parser.add_argument("--port", type=int, default=7102)
-    parser.add_argument("--token", default=None, help=f"or env {env_name('control_token')}")
-    parser.add_argument("--json", action="store_true", help="print the raw JSON result")
-    parser.set_defaults(run=_run_ctl)
+    from commserver import ctl
 
-
-def parse_ctl_args(pairs: Sequence[str]) -> dict[str, Any]:
-    """``key=value`` pairs; values parse as JSON where they can, else stay strings."""
-    out: dict[str, Any] = {}
-    for pair in pairs:
-        key, sep, raw = pair.partition("=")
-        if not sep or not key:
-            raise ValueError(f"expected key=value, got {pair!r}")
-        try:
-            out[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key] = raw
-    return out
-
-
-def _run_ctl(args: argparse.Namespace) -> int:
-
-    from commserver.client import ControlClient, ServerReplyError
-
-    try:
-        op_args = parse_ctl_args(args.args)
-    except ValueError as exc:
-        print(f"commserver ctl: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    token = args.token or os.environ.get(env_name("control_token"))
-
-    async def run() -> Any:
-        async with ControlClient(args.host, args.port, token=token) as panel:
-            return await panel.request(args.op, **op_args)
-
-    try:
-        result = asyncio.run(run())
-    except ServerReplyError as exc:
-        print(f"error {exc.code}: {exc.server_message}", file=sys.stderr)
-        return 1
-    except OSError as exc:
-        print(f"commserver ctl: cannot reach {args.host}:{args.port}: {exc}", file=sys.stderr)
-        return 1
-    print(json.dumps(result, indent=2, sort_keys=True) if args.json else render(result))
-    return 0
+    ctl.add_arguments(parser)
+    parser.set_defaults(run=ctl.run)
 
 
 # --- demo and bench ---------------------------------------------------------------

@@ -18,8 +18,13 @@ def render(value: Any) -> str:
         width = max(len(k) for k, _ in rows)
         return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
     if isinstance(value, list):
-        return "\n".join(str(item) for item in value) or "(none)"
-    return "ok" if value is None else str(value)
+        return "\n".join(_scalar(item) for item in value) or "(none)"
+    return "ok" if value is None else _scalar(value)
+
+
+def _scalar(value: Any) -> str:
+    """A value as JSON (true, null, {"a": 1}), except a string, shown bare."""
+    return value if isinstance(value, str) else json.dumps(value, sort_keys=True)
 
 
 def _flatten(value: dict[str, Any], prefix: str = "") -> list[tuple[str, str]]:
@@ -28,7 +33,5 @@ def _flatten(value: dict[str, Any], prefix: str = "") -> list[tuple[str, str]]:
         if isinstance(item, dict) and item:
             rows += _flatten(item, f"{prefix}{key}.")
         else:
-            rows.append(
-                (prefix + str(key), json.dumps(item) if not isinstance(item, str) else item)
-            )
+            rows.append((prefix + str(key), _scalar(item)))
     return rows

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from commserver.cli import parse_ctl_args
+from commserver.ctl import parse_ctl_args
 from commserver.render import render
 
 PYTHON = [sys.executable, "-m", "commserver"]

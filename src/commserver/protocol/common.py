@@ -37,6 +37,7 @@ class ServerWelcome(Frame):
 
     type: Literal["welcome"] = "welcome"
     tick: StrictInt
+    endpoint: Literal["environment", "control"] | None = None  # which endpoint answered
 
 
 def error_frame(code: str, message: str) -> dict[str, Any]:

@@ -8,7 +8,8 @@ unlimited; a probability of null unsets it.  Setters answer with the state they 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import difflib
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,8 +22,15 @@ class UnknownOpError(CommServerError):
 
     code = "unknown_op"
 
-    def __init__(self, op: str) -> None:
-        super().__init__(f"unknown op {op!r}; list_ops() names every op")
+    def __init__(self, op: str, known: Iterable[str] = ()) -> None:
+        hint = did_you_mean(op, known)
+        super().__init__(f"unknown op {op!r}{hint}; list_ops names every op")
+
+
+def did_you_mean(word: str, known: Iterable[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest known word, or nothing."""
+    close = difflib.get_close_matches(word, sorted(known), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _string(argument: str, value: object) -> str:
@@ -168,11 +176,12 @@ def run_op(system: CommSystem, op: str, args: Mapping[str, Any]) -> object:
     """Check the args of ``op`` and run it; raises UnknownOpError or a ModelError."""
     spec = OPS.get(op)
     if spec is None:
-        raise UnknownOpError(op)
+        raise UnknownOpError(op, OPS)
     expected = [arg for arg, _ in spec.args]
     unexpected = sorted(set(args) - set(expected))
     if unexpected:
-        raise InvalidArgumentError(unexpected[0], f"{op} takes no argument {unexpected[0]!r}")
+        hint = did_you_mean(unexpected[0], expected)
+        raise InvalidArgumentError(unexpected[0], f"{op} takes no argument {unexpected[0]!r}{hint}")
     missing = [arg for arg in expected if arg not in args and arg not in spec.defaults]
     if missing:
         raise InvalidArgumentError(missing[0], f"{op} needs the argument {missing[0]!r}")

@@ -23,7 +23,7 @@ class ControlSession(Session):
     async def on_hello(self, frame: Any) -> None:
         """Accept the panel if its token is right."""
         self.check_token(self.config.control_token, frame.token)
-        self.send({"type": "welcome", "tick": self.server.core.tick})
+        self.send({"type": "welcome", "tick": self.server.core.tick, "endpoint": "control"})
 
     def on_frame(self, frame: Any) -> None:
         """Run one op and answer with the same id; every request gets a response."""

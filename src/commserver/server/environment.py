@@ -27,7 +27,7 @@ class EnvironmentSession(Session):
             raise ProtocolError("another environment is connected", code="environment_busy")
         self.server.environment = self
         log.info("environment_attached", tick=self.server.core.tick)
-        self.send({"type": "welcome", "tick": self.server.core.tick})
+        self.send({"type": "welcome", "tick": self.server.core.tick, "endpoint": "environment"})
 
     def on_frame(self, frame: Any) -> Awaitable[None] | None:
         """tick: geometry, clock, deliveries, then tick_ack; update: geometry only."""

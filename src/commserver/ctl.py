@@ -1,0 +1,212 @@
+"""``commserver ctl``: one control-panel op, or with no op an interactive shell.
+
+Where to connect comes from ``--host/--port/--token``, else the variables ``commserver
+serve`` reads (``COMMSERVER_CONTROL_HOST``, ``_PORT``, ``_TOKEN``), else the defaults.
+Every failure is one line naming what went wrong, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import shlex
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from commserver.client import ControlClient, ServerReplyError
+from commserver.protocol.ops import OPS, did_you_mean
+from commserver.render import render
+
+EXIT_FAILED, EXIT_USAGE = 1, 2
+CONNECT_TIMEOUT = 10.0  # seconds for the handshake: a port that accepts but never answers
+HISTORY = Path.home() / ".commserver_history"
+QUIT = {"quit", "exit"}
+
+
+class CtlError(Exception):
+    """A failure to report on one line (exit 1)."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ctl flags, their defaults read from the environment like serve's."""
+    host = os.environ.get("COMMSERVER_CONTROL_HOST") or "127.0.0.1"
+    port = os.environ.get("COMMSERVER_CONTROL_PORT") or "7102"
+    parser.add_argument("op", nargs="?", help="the op, e.g. set_delay; none: a shell")
+    parser.add_argument(
+        "args", nargs="*", metavar="key=value", help="arguments; values parse as JSON if they can"
+    )
+    parser.add_argument(
+        "--host", default=host, help=f"(default {host}; env COMMSERVER_CONTROL_HOST)"
+    )
+    parser.add_argument(
+        "--port", type=int, default=int(port), help=f"(default {port}; env COMMSERVER_CONTROL_PORT)"
+    )
+    parser.add_argument("--token", default=None, help="(default: env COMMSERVER_CONTROL_TOKEN)")
+    parser.add_argument("--json", action="store_true", help="print results as indented JSON")
+
+
+def parse_ctl_args(pairs: Sequence[str]) -> dict[str, Any]:
+    """``key=value`` pairs; values parse as JSON where they can, else stay strings."""
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"expected key=value, got {pair!r}")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run one op, or the shell when no op is given."""
+    if args.op is None:
+        return shell(args)
+    try:
+        op_args = parse_ctl_args(args.args)
+    except ValueError as exc:
+        print(f"commserver ctl: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+    async def one() -> Any:
+        panel = await connect(args)
+        try:
+            return await panel.request(args.op, **op_args)
+        finally:
+            await panel.close()
+
+    try:
+        result = asyncio.run(one())
+    except (CtlError, ServerReplyError) as exc:
+        print(_failure(exc), file=sys.stderr)
+        return EXIT_FAILED
+    print(show(result, as_json=args.json))
+    return 0
+
+
+def show(result: Any, *, as_json: bool) -> str:
+    """A result as JSON (``--json``) or as the readable table."""
+    return json.dumps(result, indent=2, sort_keys=True) if as_json else render(result)
+
+
+def _failure(exc: Exception) -> str:
+    if isinstance(exc, ServerReplyError):
+        return f"error {exc.code}: {exc.server_message}"
+    return f"commserver ctl: {exc}"
+
+
+async def connect(args: argparse.Namespace) -> ControlClient:
+    """A connected panel, or CtlError saying what answered instead."""
+    where = f"{args.host}:{args.port}"
+    token = args.token or os.environ.get("COMMSERVER_CONTROL_TOKEN") or None
+    panel = ControlClient(args.host, args.port, token=token)
+    try:
+        async with asyncio.timeout(CONNECT_TIMEOUT):
+            await panel.connect()
+    except ConnectionRefusedError:
+        raise CtlError(f"nothing listens on {where}: is `commserver serve` running?") from None
+    except TimeoutError:
+        raise CtlError(f"{where} accepted but never answered the handshake") from None
+    except OSError as exc:
+        raise CtlError(f"cannot reach {where}: {exc.strerror or exc}") from None
+    except ServerReplyError as exc:
+        raise CtlError(_refused(where, exc)) from None
+    endpoint = getattr(panel.welcome, "endpoint", None) or "control"
+    if endpoint != "control":
+        await panel.close()
+        raise CtlError(f"{where} is commserver's {endpoint} endpoint, not its control endpoint")
+    return panel
+
+
+def _refused(where: str, exc: ServerReplyError) -> str:
+    if exc.code == "bad_hello":  # a control hello has no robot name
+        return f"{where} is commserver's robot endpoint, not its control endpoint"
+    if exc.code == "connection_closed":
+        return f"{where} closed the connection: is it a commserver control endpoint?"
+    return f"{where} refused the connection: {exc.code}: {exc.server_message}"
+
+
+# --- the interactive shell -----------------------------------------------------------
+def completions(text: str, line: str) -> list[str]:
+    """What may complete ``text`` at the end of ``line``: an op name first, then that
+    op's argument names (as ``name=``)."""
+    words = line.split()
+    if not words or (len(words) == 1 and not line.endswith(" ")):
+        return sorted(name for name in [*OPS, *QUIT, "help"] if name.startswith(text))
+    spec = OPS.get(words[0])
+    if spec is None:
+        return []
+    given = {word.partition("=")[0] for word in words[1:]}
+    return [f"{arg}=" for arg, _ in spec.args if arg.startswith(text) and arg not in given - {text}]
+
+
+def shell(args: argparse.Namespace) -> int:
+    """Read ops line by line over one connection, until quit or end of input."""
+    interactive = sys.stdin.isatty()
+    if interactive:
+        _set_up_readline()
+    with asyncio.Runner() as runner:
+        try:
+            panel = runner.run(connect(args))
+        except CtlError as exc:
+            print(_failure(exc), file=sys.stderr)
+            return EXIT_FAILED
+        if interactive:
+            print(f"connected to {args.host}:{args.port}; help lists the ops, quit leaves")
+        try:
+            while (line := _read_line(interactive)) is not None:
+                if line.strip() in QUIT:
+                    break
+                if line.strip():
+                    print(runner.run(_answer(panel, line, args.json)))
+        finally:
+            runner.run(panel.close())
+    return 0
+
+
+def _read_line(interactive: bool) -> str | None:
+    try:
+        return input("commserver> " if interactive else "")
+    except EOFError:
+        return None
+    except KeyboardInterrupt:
+        print()
+        return ""
+
+
+async def _answer(panel: ControlClient, line: str, as_json: bool) -> str:
+    """One shell line's output: the result, or the error on one line."""
+    try:
+        op, *pairs = shlex.split(line)
+        if op == "help":
+            return "\n".join((await panel.list_ops()).values())
+        if op not in OPS:
+            return f"unknown op {op!r}{did_you_mean(op, OPS)}; help lists them"
+        return show(await panel.request(op, **parse_ctl_args(pairs)), as_json=as_json)
+    except ValueError as exc:
+        return f"commserver ctl: {exc}"
+    except ServerReplyError as exc:
+        if exc.code == "connection_closed":
+            raise SystemExit(f"commserver ctl: {exc.server_message}") from None
+        return _failure(exc)
+
+
+def _set_up_readline() -> None:
+    import atexit
+    import readline
+
+    def complete(text: str, state: int) -> str | None:
+        options = completions(text, readline.get_line_buffer())
+        return options[state] if state < len(options) else None
+
+    readline.set_completer(complete)
+    readline.set_completer_delims(" ")
+    readline.parse_and_bind("tab: complete")
+    if HISTORY.exists():
+        readline.read_history_file(HISTORY)
+    atexit.register(readline.write_history_file, HISTORY)
