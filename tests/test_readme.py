@@ -5,11 +5,15 @@ from __future__ import annotations
 import asyncio
 import os
 import re
+import shlex
 import sys
 from pathlib import Path
 
 import pytest
 
+from commserver.cli import main
+from commserver.config import FIELDS, env_name
+from tests.reliability.live import ServerThread, robot
 from tests.server.harness import running
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -38,3 +42,36 @@ async def test_a_readme_python_block_runs_twice_against_a_live_server(code: str)
             out, err = await asyncio.wait_for(process.communicate(), WAIT)
             assert process.returncode == 0, err.decode()
             assert out, "every snippet prints what it shows"
+
+
+CHEAT_SHEET = next(
+    block
+    for block in re.findall(r"^```sh\n(.*?)^```", README.read_text(), re.MULTILINE | re.DOTALL)
+    if "commserver ctl list_ops" in block
+)
+CTL_LINES = [
+    shlex.split(line.split("  #")[0])[1:]
+    for line in CHEAT_SHEET.splitlines()
+    if line.startswith("commserver ctl ")
+]
+
+
+def test_every_cheat_sheet_line_runs_against_a_live_server(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # With robots r1 and r2 connected, as the README says; each line exits 0.
+    with ServerThread() as live, robot(live.port("robot"), "r1"), robot(live.port("robot"), "r2"):
+        port = str(live.port("control"))
+        for args in CTL_LINES:
+            assert main([*args, "--port", port]) == 0, (args, capsys.readouterr().err)
+    assert len(CTL_LINES) >= 20
+
+
+def test_the_configuration_table_has_a_row_for_every_field() -> None:
+    # The table is prose, so it is checked against the one field table, not copied from it.
+    rows = re.findall(
+        r"^\| `--([a-z-]+)` \| `(COMMSERVER_[A-Z_]+)` \| `([a-z_]+)` \|",
+        README.read_text(),
+        re.MULTILINE,
+    )
+    assert sorted(rows) == sorted((name.replace("_", "-"), env_name(name), name) for name in FIELDS)

@@ -9,7 +9,7 @@ import pytest
 from commserver.client import ControlClient
 from commserver.core import CommSystem, Kind
 from commserver.exceptions import InvalidArgumentError, UnknownRobotError
-from commserver.protocol.ops import OPS, UnknownOpError, run_op
+from commserver.protocol.ops import OPS, UnknownOpError, op_signature, run_op
 
 
 @pytest.fixture
@@ -20,7 +20,18 @@ def system() -> CommSystem:
     return s
 
 
-def test_minus_one_range_means_unlimited(system: CommSystem) -> None:
+def test_minus_one_range_means_not_set_so_the_robots_own_range_applies(
+    system: CommSystem,
+) -> None:
+    # The words match the rule: -1 is "not set", and ranges add up (User Manual 4.2).
+    run_op(system, "set_robot_range", {"name": "a", "range": 5})
+    run_op(system, "set_range", {"range": -1})
+    system.update_geometry([["a", "b", 6.0]])
+    assert system.send("a", Kind.P2P, "b", "x").queued == []  # 6 > 5: out of range
+    assert "not set" in op_signature("set_range")
+
+
+def test_minus_one_range_is_stored_as_not_set(system: CommSystem) -> None:
     run_op(system, "set_range", {"range": 20})
     assert run_op(system, "set_range", {"range": -1}) == system.get_system()
     assert system.get_system()["range"] is None

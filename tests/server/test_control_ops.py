@@ -30,7 +30,7 @@ async def test_system_setters_answer_with_the_system(panel) -> None:  # type: ig
     assert (await panel.startup_all_links())["link_enabled"] is True
 
 
-async def test_range_minus_one_and_null_mean_unlimited(panel) -> None:  # type: ignore[no-untyped-def]
+async def test_range_minus_one_and_null_mean_not_set(panel) -> None:  # type: ignore[no-untyped-def]
     await panel.set_range(20)
     assert (await panel.set_range(-1))["range"] is None
     await panel.set_robot_range("a", 5)

@@ -77,7 +77,7 @@ class ControlClient(BaseClient):
         return cast("dict[str, Any]", await self.request("shutdown_all_links"))
 
     async def set_range(self, range: float | None) -> dict[str, Any]:
-        """System range; None or -1 = unlimited."""
+        """System range; None or -1: not set (a copy's range is the sum of the set ones)."""
         return cast("dict[str, Any]", await self.request("set_range", range=range))
 
     async def set_delay(self, delay: int) -> dict[str, Any]:
@@ -85,7 +85,7 @@ class ControlClient(BaseClient):
         return cast("dict[str, Any]", await self.request("set_delay", delay=delay))
 
     async def set_delivery_prob(self, prob: float | None) -> dict[str, Any]:
-        """System delivery probability 0-100; None unsets."""
+        """System delivery probability 0-100; None: not set."""
         return cast("dict[str, Any]", await self.request("set_delivery_prob", prob=prob))
 
     async def get_system(self) -> dict[str, Any]:
@@ -134,7 +134,7 @@ class ControlClient(BaseClient):
         return cast("dict[str, Any]", await self.request("disable_multicast", name=name))
 
     async def set_robot_range(self, name: str, range: float | None) -> dict[str, Any]:
-        """A robot's own range; None or -1 = unlimited."""
+        """A robot's own range; None or -1: not set (ranges add up)."""
         return cast("dict[str, Any]", await self.request("set_robot_range", name=name, range=range))
 
     async def get_robot(self, name: str) -> dict[str, Any]:

@@ -32,7 +32,7 @@ class ControlOps(ModelState):
         self._purge(lambda _copy: True, Reason.SYSTEM_LINK_DOWN)
 
     def set_range(self, range: float | None) -> None:
-        """Set the system range, None for unlimited (SRS 3.2.19, T-008)."""
+        """Set the system range, None for not set (SRS 3.2.19, T-008; ranges add up)."""
         self.system.range = check_range(range)
 
     def set_delay(self, delay: int) -> None:
@@ -109,7 +109,7 @@ class ControlOps(ModelState):
         )
 
     def set_robot_range(self, name: str, range: float | None) -> None:
-        """Set a robot's own range, None for unlimited (SRS 3.2.19, T-019)."""
+        """Set a robot's own range, None for not set (SRS 3.2.19, T-019; ranges add up)."""
         self._settable(name).range = check_range(range)
 
     def _settable(self, name: str) -> RobotRecord:

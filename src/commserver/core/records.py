@@ -9,7 +9,7 @@ from commserver.core.queue import DeliveryQueue
 
 @dataclass(slots=True)
 class SystemParams:
-    """System-wide parameters (User Manual table 4); None means unset / unlimited."""
+    """System-wide parameters (User Manual table 4); None means not set."""
 
     link_enabled: bool = True
     range: float | None = None

@@ -64,8 +64,8 @@ def check_probability(value: object, argument: str = "prob") -> float | None:
 
 
 def check_range(value: object, argument: str = "range") -> float | None:
-    """A range limit >= 0, or None for unlimited (the seed's -1 is mapped by the caller)."""
-    return _non_negative_or_none(value, argument, "null for unlimited")
+    """A range >= 0, or None for not set (the seed's -1 is mapped by the caller)."""
+    return _non_negative_or_none(value, argument, "null (or -1) for not set")
 
 
 def check_distance(value: object, argument: str = "distance") -> float | None:

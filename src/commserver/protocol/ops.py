@@ -2,8 +2,10 @@
 
 Op names are the seed's CommunicationsSystem methods in snake_case.  Each op declares
 its arguments in order; a missing or unexpected one raises InvalidArgumentError naming
-it, and the core checks each value and names it too.  A range of -1 or null means
-unlimited; a probability of null unsets it.  Setters answer with the state they set.
+it, and the core checks each value and names it too.  A range of -1 or null is not
+set (a copy's range is the sum of the set ones, User Manual 4.2: unlimited only when
+neither system nor sender sets one); a probability or pair delay of null is not set.
+Setters answer with the state they set.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ def _string(argument: str, value: object) -> str:
 
 
 def _range(argument: str, value: object) -> object:
-    # The seed's -1 means "no range limit"; the core checks everything else.
+    # The seed's -1 means "not set" (as null does); the core checks everything else.
     if not isinstance(value, bool) and isinstance(value, int | float) and value == -1:
         return None
     return value
@@ -117,10 +119,10 @@ def pair_view(system: CommSystem, robot1: str, robot2: str) -> dict[str, object]
 OPS: dict[str, Op] = {
     "startup_all_links": _system("startup_all_links", "enable the system link"),
     "shutdown_all_links": _system("shutdown_all_links", "disable the system link"),
-    "set_range": _system("set_range", "system range (-1/null = unlimited)", ("range", _range)),
+    "set_range": _system("set_range", "system range (-1/null: not set; ranges add up)", ("range", _range)),
     "set_delay": _system("set_delay", "system delay in ticks", ("delay", _value)),
     "set_delivery_prob": _system(
-        "set_delivery_prob", "system delivery probability 0-100 (null unsets)", ("prob", _value)
+        "set_delivery_prob", "system delivery probability 0-100 (null: not set)", ("prob", _value)
     ),
     "get_system": _read((), lambda s: s.get_system(), "system parameters and tick"),
     "startup_send_link": _robot("startup_send_link", "enable a robot's send link"),
@@ -134,7 +136,7 @@ OPS: dict[str, Op] = {
     "enable_multicast": _robot("enable_multicast", "give a robot multicast"),
     "disable_multicast": _robot("disable_multicast", "take multicast away"),
     "set_robot_range": _robot(
-        "set_robot_range", "a robot's own range (-1/null = unlimited)", ("range", _range)
+        "set_robot_range", "a robot's own range (-1/null: not set; ranges add up)", ("range", _range)
     ),
     "get_robot": _read(NAME, lambda s, name: s.get_robot(name), "a robot's full record"),
     "is_robot_exist": _read(NAME, lambda s, name: s.is_robot_exist(name), "is it registered"),
