@@ -119,7 +119,9 @@ def pair_view(system: CommSystem, robot1: str, robot2: str) -> dict[str, object]
 OPS: dict[str, Op] = {
     "startup_all_links": _system("startup_all_links", "enable the system link"),
     "shutdown_all_links": _system("shutdown_all_links", "disable the system link"),
-    "set_range": _system("set_range", "system range (-1/null: not set; ranges add up)", ("range", _range)),
+    "set_range": _system(
+        "set_range", "system range (-1/null: not set; ranges add up)", ("range", _range)
+    ),
     "set_delay": _system("set_delay", "system delay in ticks", ("delay", _value)),
     "set_delivery_prob": _system(
         "set_delivery_prob", "system delivery probability 0-100 (null: not set)", ("prob", _value)
@@ -136,7 +138,9 @@ OPS: dict[str, Op] = {
     "enable_multicast": _robot("enable_multicast", "give a robot multicast"),
     "disable_multicast": _robot("disable_multicast", "take multicast away"),
     "set_robot_range": _robot(
-        "set_robot_range", "a robot's own range (-1/null: not set; ranges add up)", ("range", _range)
+        "set_robot_range",
+        "a robot's own range (-1/null: not set; ranges add up)",
+        ("range", _range),
     ),
     "get_robot": _read(NAME, lambda s, name: s.get_robot(name), "a robot's full record"),
     "is_robot_exist": _read(NAME, lambda s, name: s.is_robot_exist(name), "is it registered"),
