@@ -18,13 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from commserver.exceptions import CommServerError
+from commserver.exceptions import ConfigError
 
-
-class ConfigError(CommServerError):
-    """A configuration value is missing its meaning or has the wrong type."""
-
-    code = "bad_config"
+__all__ = ["ConfigError", "ServerConfig", "resolve"]
 
 
 @dataclass(frozen=True, slots=True)

@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from commserver.client import ControlClient, ServerReplyError
-from commserver.protocol.ops import OPS, did_you_mean
+from commserver.exceptions import did_you_mean
+from commserver.protocol.ops import OPS
 from commserver.render import render
 
 EXIT_FAILED, EXIT_USAGE = 1, 2

@@ -1,30 +1,44 @@
 """Every exception commserver raises on purpose, split by whose fault it is.
 
+Two questions are kept apart, as h11 and websockets do: *whose fault* is the class;
+*whether the connection closes* is the instance's ``fatal`` flag, set where the error is
+raised (a framing error is fatal, a bad request is not, and during the handshake every
+refusal closes whatever its class).
+
 ::
 
-    CommServerError                 base; ``code`` is the snake_case wire error code
-    ├── ModelError                  a call the model refuses (the caller's fault)
-    │   ├── InvalidArgumentError    invalid_args: a value out of its range, names the argument
-    │   ├── UnknownRobotError       unknown_robot: a robot-level call on an unregistered name
-    │   ├── NameInUseError          name_in_use: register while the name is held live
-    │   ├── TickNotIncreasingError  tick_not_increasing: advance() not strictly increasing
-    │   └── LimitExceededError      a configured limit was hit (server_full, too_many_groups)
-    ├── ProtocolError               the peer sent bytes or frames we cannot accept
-    │                               (``fatal`` says whether the connection must close)
+    CommServerError                 base; ``code`` is the wire error code, ``fatal`` closes
+    ├── PeerError                   the peer's fault: a warning and an error frame
+    │   ├── ProtocolError           bytes or frames we cannot accept (fatal by default)
+    │   │   └── BadRequest          control: a request that cannot be run as sent
+    │   └── ModelError              a call the model refuses; nothing changed
+    │       ├── InvalidArgumentError    invalid_args: a value out of its range, names it
+    │       ├── UnknownRobotError       unknown_robot: a robot-level call on an unknown name
+    │       ├── UnknownOpError          unknown_op: no control op of that name
+    │       ├── NameInUseError          name_in_use: the name is held by a live connection
+    │       ├── TickNotIncreasingError  tick_not_increasing: the clock only moves forward
+    │       ├── LimitExceededError      too_many_groups: the peer asked for more than allowed
+    │       └── RateLimitedError        rate_limited: more messages per second than allowed
+    ├── CapacityError               server_full: the server is at a limit; nobody's fault
+    ├── ConfigError                 the operator's settings (``serve`` exits 2)
+    ├── ListenError                 an endpoint cannot listen (also an OSError)
     └── ServerReplyError            client side: the server answered with an error frame
 
-The peer's faults (``ModelError``, ``ProtocolError``) are logged as warnings and sent
-back as error frames.  Anything else escaping a handler is our bug: it is logged with
-its traceback and the peer only ever sees ``internal_error`` with no detail.
+Anything else escaping a handler is our bug: it is logged with its traceback and the
+peer only ever sees ``internal_error`` with no detail.
 """
 
 from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
 
 
 class CommServerError(Exception):
     """Base of every deliberate commserver error; ``code`` is the wire error code."""
 
     code = "error"
+    fatal = False  # whether the connection that caused it must close
 
     def __init__(self, message: str, *, code: str | None = None) -> None:
         super().__init__(message)
@@ -37,7 +51,11 @@ class CommServerError(Exception):
         return str(self)
 
 
-class ModelError(CommServerError):
+class PeerError(CommServerError):
+    """The peer's fault: logged as a warning and answered with an error frame."""
+
+
+class ModelError(PeerError):
     """The communication model refuses a call; nothing changed."""
 
     code = "invalid_args"
@@ -83,10 +101,33 @@ class TickNotIncreasingError(ModelError):
 
 
 class LimitExceededError(ModelError):
-    """A configured limit (max robots, max groups per robot, ...) was hit."""
+    """The peer asked for more than a configured limit allows (too many groups)."""
 
 
-class ProtocolError(CommServerError):
+class UnknownOpError(ModelError):
+    """The op name is not one of the control panel's operations."""
+
+    code = "unknown_op"
+
+    def __init__(self, op: str, known: Iterable[str] = ()) -> None:
+        hint = did_you_mean(op, known)
+        super().__init__(f"unknown op {op!r}{hint}; list_ops names every op")
+
+
+class RateLimitedError(ModelError):
+    """A robot sent more messages per second than ``--rate-limit``; not accepted."""
+
+    code = "rate_limited"
+
+
+class CapacityError(CommServerError):
+    """The server is at a configured capacity (max robots, connections): not the
+    caller's fault, and nothing it sent was wrong."""
+
+    code = "server_full"
+
+
+class ProtocolError(PeerError):
     """The peer broke the wire protocol; ``fatal`` ones close the connection."""
 
     code = "bad_frame"
@@ -96,9 +137,31 @@ class ProtocolError(CommServerError):
         self.fatal = fatal
 
 
+class ConfigError(CommServerError):
+    """A setting is unknown, of the wrong type or out of its bounds; names it."""
+
+    code = "bad_config"
+
+
+class ListenError(CommServerError, OSError):
+    """An endpoint could not listen (most often: its port is in use)."""
+
+    code = "cannot_listen"
+
+    def __init__(self, endpoint: str, host: str, port: int, cause: OSError) -> None:
+        reason = cause.strerror or str(cause)
+        super().__init__(f"cannot listen on {host}:{port} for the {endpoint} endpoint: {reason}")
+
+
 class ServerReplyError(CommServerError):
     """Raised by the clients when the server answers with an error."""
 
     def __init__(self, code: str, message: str) -> None:
         super().__init__(f"{code}: {message}", code=code)
         self.server_message = message
+
+
+def did_you_mean(word: str, known: Iterable[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest known word, or nothing."""
+    close = difflib.get_close_matches(word, sorted(known), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""

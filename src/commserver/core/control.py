@@ -13,7 +13,7 @@ from commserver.core.state import ModelState
 from commserver.core.stats import Stats
 from commserver.core.types import Kind, Reason
 from commserver.core.validate import check_delay, check_name, check_probability, check_range
-from commserver.exceptions import InvalidArgumentError, LimitExceededError
+from commserver.exceptions import CapacityError, InvalidArgumentError, LimitExceededError
 
 UNSET_PAIR = PairParams()  # never mutated: setters store a replaced copy
 
@@ -121,9 +121,7 @@ class ControlOps(ModelState):
             return record
         check_name(name, "name", self.max_name_length)
         if self.max_robots is not None and len(self._presets) >= self.max_robots:
-            raise LimitExceededError(
-                f"the server holds {self.max_robots} presets already", code="server_full"
-            )
+            raise CapacityError(f"the server holds {self.max_robots} presets already")
         record = self._presets[name] = RobotRecord(name, 0)
         return record
 

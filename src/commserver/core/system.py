@@ -25,10 +25,7 @@ from commserver.core.validate import (
     check_name,
 )
 from commserver.core.world import WorldOps
-from commserver.exceptions import (
-    LimitExceededError,
-    NameInUseError,
-)
+from commserver.exceptions import CapacityError, NameInUseError
 
 # Below this many robots a range-limited broadcast scans everyone: the index costs more.
 INDEX_THRESHOLD = 64
@@ -52,9 +49,7 @@ class CommSystem(ControlOps, WorldOps):
         resumed = record is not None
         if record is None:
             if self.max_robots is not None and len(self._robots) >= self.max_robots:
-                raise LimitExceededError(
-                    f"the server holds {self.max_robots} robots already", code="server_full"
-                )
+                raise CapacityError(f"the server holds {self.max_robots} robots already")
             preset = self._presets.pop(name, None)  # parameters set before it connected
             record = self._robots[name] = preset or RobotRecord(name, capability)
         self._change_capabilities(record, capability)

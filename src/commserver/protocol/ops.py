@@ -10,29 +10,12 @@ Setters answer with the state they set.
 
 from __future__ import annotations
 
-import difflib
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from commserver.core import CommSystem
-from commserver.exceptions import CommServerError, InvalidArgumentError
-
-
-class UnknownOpError(CommServerError):
-    """The op name is not one of the control panel's operations."""
-
-    code = "unknown_op"
-
-    def __init__(self, op: str, known: Iterable[str] = ()) -> None:
-        hint = did_you_mean(op, known)
-        super().__init__(f"unknown op {op!r}{hint}; list_ops names every op")
-
-
-def did_you_mean(word: str, known: Iterable[str]) -> str:
-    """`` (did you mean 'x'?)`` for the closest known word, or nothing."""
-    close = difflib.get_close_matches(word, sorted(known), n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+from commserver.exceptions import InvalidArgumentError, UnknownOpError, did_you_mean
 
 
 def _string(argument: str, value: object) -> str:

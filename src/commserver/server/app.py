@@ -20,6 +20,7 @@ import structlog
 
 from commserver.config import ServerConfig
 from commserver.core import CommSystem, Reason
+from commserver.exceptions import ListenError
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 from commserver.protocol.robot import encode_deliver
@@ -36,15 +37,6 @@ SESSIONS: dict[str, type[Session]] = {
 }
 ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are cancelled
 TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
-
-
-class ListenError(OSError):
-    """An endpoint could not listen (most often: its port is in use)."""
-
-    def __init__(self, endpoint: str, host: str, port: int, cause: OSError) -> None:
-        reason = cause.strerror or str(cause)
-        super().__init__(f"cannot listen on {host}:{port} for the {endpoint} endpoint: {reason}")
-        self.endpoint, self.port = endpoint, port
 
 
 class CommServer:

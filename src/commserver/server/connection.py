@@ -1,8 +1,9 @@
 """One client connection: a reader loop feeding a handler, a writer task draining an outbox.
 
-Errors are split by fault.  The peer's (ProtocolError, ModelError): a warning, an
-error frame, and the connection closed if fatal.  Ours (anything else): the traceback
-in our log, ``internal_error`` with no detail to the peer, the connection closed.
+Errors are split by fault.  Deliberate ones (CommServerError): a warning, an error
+frame, and the connection closed if ``fatal`` or raised during the handshake.  Ours
+(anything else): the traceback in our log, ``internal_error`` with no detail to the
+peer, the connection closed.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ class Session:
 
     # --- to be provided by the endpoints -----------------------------------------
     async def on_hello(self, frame: Any) -> None:
-        """Handle the first frame (raise a fatal ProtocolError to refuse it)."""
+        """Handle the first frame; any CommServerError refuses it and closes."""
         raise NotImplementedError
 
     def on_frame(self, frame: Any) -> Awaitable[None] | None:
@@ -87,7 +88,7 @@ class Session:
             log.info("connected")
             try:
                 await self._serve()
-            except ProtocolError as exc:
+            except CommServerError as exc:  # fatal, or a refusal during the handshake
                 log.warning("protocol_error", code=exc.code, error=exc.message)
                 self.server.counters[f"errors.{exc.code}"] += 1
                 self.send_error(exc.code, exc.message)
@@ -152,11 +153,9 @@ class Session:
                     "hello was already received", code="invalid_message", fatal=False
                 )
             return self.on_frame(frame)
-        except ProtocolError as exc:
+        except CommServerError as exc:
             if exc.fatal:
                 raise
-            self.reject(exc)
-        except CommServerError as exc:
             self.reject(exc)
         return None
 

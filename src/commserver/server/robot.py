@@ -13,13 +13,7 @@ import structlog
 
 from commserver.core import BROADCAST_ADDRESS, Kind
 from commserver.core.validate import check_name
-from commserver.exceptions import (
-    CommServerError,
-    InvalidArgumentError,
-    LimitExceededError,
-    NameInUseError,
-    ProtocolError,
-)
+from commserver.exceptions import InvalidArgumentError, ProtocolError, RateLimitedError
 from commserver.protocol import robot as frames
 from commserver.server.connection import Session
 
@@ -67,9 +61,7 @@ class RobotSession(Session):
         core = self.server.core
         try:
             resumed = core.register(frame.name, frame.comm_type)
-        except (NameInUseError, LimitExceededError) as exc:
-            raise ProtocolError(exc.message, code=exc.code) from exc
-        except InvalidArgumentError as exc:
+        except InvalidArgumentError as exc:  # the hello's own fields: reported as its code
             raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
         self.name, self.step_markers = frame.name, frame.step_markers
         self.bucket = (
@@ -110,9 +102,7 @@ class RobotSession(Session):
         # The sender is always this connection's name: any 'from' key was ignored.
         if self.bucket is not None and not self.bucket.take():
             self.server.counters["messages.rate_limited"] += 1
-            raise CommServerError(
-                f"more than {self.config.rate_limit} messages per second", code="rate_limited"
-            )
+            raise RateLimitedError(f"more than {self.config.rate_limit} messages per second")
         if frame.group is not None:
             kind, to = Kind.MULTICAST, check_name(frame.group, "group", self.config.max_name_length)
         elif frame.to == BROADCAST_ADDRESS:
