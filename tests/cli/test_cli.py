@@ -54,7 +54,7 @@ def served() -> Iterator[Served]:
         env={**os.environ, "COMMSERVER_SEED": "9"},
     )
     assert process.stderr is not None
-    lines = []
+    lines: list[str] = []
     while sum('"listening"' in line for line in lines) < 3:  # the server says when it is up
         line = process.stderr.readline()
         assert line, "serve exited before listening"

@@ -59,7 +59,7 @@ class Reference:
         lost = [kind for kind, bit in BITS.items() if robot.comm_type & bit and not comm_type & bit]
         robot.comm_type, robot.connected = comm_type, True
         for kind in lost:  # copies of a kind it lost, sent or held, go
-            self._drop(lambda e, owner, k=kind: e[4] == k and name in (e[2], owner))
+            self._drop(_of_kind(kind, name))
 
     def disconnect(self, name: str) -> None:
         self.robots[name].connected = False
@@ -96,7 +96,7 @@ class Reference:
                 robot.comm_type |= BITS[kind]
             else:
                 robot.comm_type &= ~BITS[kind]
-                self._drop(lambda e, owner: e[4] == kind and name in (e[2], owner))
+                self._drop(_of_kind(kind, name))
 
     def system_link(self, up: bool) -> None:
         self.link = up
@@ -196,3 +196,8 @@ class Reference:
         """Drop every pending copy the predicate selects; it sees each queue's owner."""
         for owner, queue in self.queues.items():
             self.queues[owner] = [e for e in queue if not predicate(e, owner)]
+
+
+def _of_kind(kind: str, name: str) -> Callable[[Entry, str], bool]:
+    """Copies of ``kind`` that ``name`` sent or holds."""
+    return lambda entry, owner: entry[4] == kind and name in (entry[2], owner)

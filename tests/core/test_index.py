@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
@@ -13,8 +14,12 @@ ROBOT = st.tuples(COORD, COORD, st.integers(1, 7), st.booleans())
 
 
 def outcome(
-    robots: list[tuple[float, float, int, bool]], rng: float, cell: float, threshold: int, monkey
-) -> dict[str, list[str]]:  # type: ignore[no-untyped-def]
+    robots: list[tuple[float, float, int, bool]],
+    rng: float,
+    cell: float,
+    threshold: int,
+    monkey: pytest.MonkeyPatch,
+) -> dict[str, list[str]]:
     monkey.setattr(system_module, "INDEX_THRESHOLD", threshold)
     system = CommSystem(seed=3, grid_cell_size=cell)
     for index, (x, y, comm_type, receive) in enumerate(robots):

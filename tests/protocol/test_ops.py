@@ -8,8 +8,8 @@ import pytest
 
 from commserver.client import ControlClient
 from commserver.core import CommSystem, Kind
-from commserver.exceptions import InvalidArgumentError, UnknownRobotError
-from commserver.protocol.ops import OPS, UnknownOpError, op_signature, run_op
+from commserver.exceptions import InvalidArgumentError, UnknownOpError, UnknownRobotError
+from commserver.protocol.ops import OPS, op_signature, run_op
 
 
 @pytest.fixture

@@ -119,9 +119,9 @@ def request(port: int, op: str, **args: Any) -> Any:
 
 def identities_hold(stats: dict[str, Any]) -> bool:
     m, c = stats["messages"], stats["copies"]
-    return m["accepted"] == m["fanned_out"] + sum(m["rejected"].values()) and c["created"] == c[
-        "delivered"
-    ] + c["pending"] + sum(c["dropped"].values())
+    messages_ok: bool = m["accepted"] == m["fanned_out"] + sum(m["rejected"].values())
+    copies_ok: bool = c["created"] == c["delivered"] + c["pending"] + sum(c["dropped"].values())
+    return messages_ok and copies_ok
 
 
 def exchange(port: int, sender: Conn, receiver: Conn, receiver_name: str, content: Any) -> Any:

@@ -103,7 +103,9 @@ async def test_chaos_keeps_accounting_exact_and_leaks_nothing(seed: int) -> None
             await chaos.drop(name, abrupt=True)
         stats = await sim.panel.stats()
         pending = sum(len(r.queue) for r in sim.server.core.records())
-        open_robots = sim.server.server_stats()["open_connections"].get("robot", 0)  # type: ignore[union-attr]
+        open_connections = sim.server.server_stats()["open_connections"]
+        assert isinstance(open_connections, dict)
+        open_robots = open_connections.get("robot", 0)
     m, c = stats["messages"], stats["copies"]
     assert m["accepted"] == m["fanned_out"] + sum(m["rejected"].values())
     assert c["created"] == c["delivered"] + c["pending"] + sum(c["dropped"].values())

@@ -9,6 +9,7 @@ import socket
 import statistics
 import time
 
+from commserver.protocol import robot as frames
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 from tests.server.harness import WAIT, Sim, running
@@ -108,6 +109,7 @@ async def test_a_reading_robot_gets_a_backlog_larger_than_its_outbox() -> None:
             await a.send("b", i)
         await a.ping()
         async with sim.server_robot("b") as again:
-            got = [(await asyncio.wait_for(again.receive(), WAIT)).content for _ in range(500)]
+            events = [await asyncio.wait_for(again.receive(), WAIT) for _ in range(500)]
+            got = [e.content for e in events if isinstance(e, frames.Deliver)]
         stats = await (await sim.control()).stats()
     assert (got, stats["copies"]["dropped"], b.name) == (list(range(500)), {}, "b")

@@ -19,7 +19,7 @@ async def exchange(port: int, *sent: dict[str, Any], answers: int) -> list[dict[
     """Send frames in one write; read ``answers`` frames back (or until the server closes)."""
     reader, writer = await asyncio.open_connection("127.0.0.1", port)
     writer.write(b"".join(encode_frame(pack(frame)) for frame in sent))
-    decoder, out = FrameDecoder(), []
+    decoder, out = FrameDecoder(), list[dict[str, Any]]()
     while len(out) < answers and (chunk := await asyncio.wait_for(reader.read(65536), WAIT)):
         decoder.receive_data(chunk)
         out += [unpack(p) for p in decoder.frames_received()]
