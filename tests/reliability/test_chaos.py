@@ -11,7 +11,8 @@ import random
 import pytest
 
 from commserver.client import RobotClient
-from tests.server.harness import WAIT, Sim, running
+from tests.reliability.test_slow_consumer import disconnected
+from tests.server.harness import WAIT, Sim, running, until
 
 ROBOTS = [f"c{i:02d}" for i in range(20)]
 ROUNDS = 1500
@@ -41,22 +42,20 @@ class Chaos:
         if client.welcome.resumed:
             self.resumes += 1
             self.resumed_with_due += bool(due)
-            if client._events.qsize() != due:
-                self.resumed_short.append((name, due, client._events.qsize()))
+            if client.waiting() != due:
+                self.resumed_short.append((name, due, client.waiting()))
         self.live[name] = client
 
     async def drop(self, name: str, abrupt: bool) -> None:
         client = self.live.pop(name)
         if abrupt:
-            assert client._writer is not None
-            client._writer.transport.abort()  # a reset, no goodbye
+            client.abort()  # a reset, no goodbye
         else:
             await client.send_frame({"type": "bye"})
         await client.close()
         panel = self.sim.panel
         assert panel is not None
-        while (await panel.get_robot(name))["connected"]:
-            pass  # acknowledged round trips until the server saw it go
+        await until(lambda: disconnected(panel, name))  # until the server saw it go
 
     async def step(self) -> None:
         rng, panel = self.rng, self.sim.panel

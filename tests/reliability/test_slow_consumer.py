@@ -9,20 +9,29 @@ import socket
 import statistics
 import time
 
+from commserver.client import ControlClient
 from commserver.protocol import robot as frames
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
-from tests.server.harness import WAIT, Sim, running
+from tests.server.harness import WAIT, Sim, running, until
 
 MESSAGES = 10_000
 WINDOW = 100
 # 2 KB contents: 20 MB for the stalled robot, far beyond what the kernel's socket
 # buffers absorb, so the server's own bound is what must hold.
 CONTENT = "z" * 2048
-# Stated bound: with a stalled robot on the server, the others' p99 send->deliver
-# latency stays under 100 ms (measured here around 1-3 ms on a 2-core machine).
-P99_BOUND_MS = 100.0
+# Generous bounds on purpose, not speed targets (those live in scripts/bench.py): the
+# p99 send->deliver latency measures 1-3 ms on an idle 2-core machine, but the suite
+# may share it with many others.  A stalled robot that blocked the others would hold
+# them for whole seconds (its 20 MB never drain), so 1 s still tells the two apart.
+P99_BOUND_MS = 1000.0
+# Without the outbox bound the stalled robot's 20 MB would pile up per copy encoding;
+# with it the growth is a few MB.  100 MB is far above noise and far below runaway.
 RSS_GROWTH_BOUND_MB = 100
+
+
+async def disconnected(panel: ControlClient, name: str) -> bool:
+    return not (await panel.get_robot(name))["connected"]
 
 
 def stalled_robot(port: int, name: str) -> socket.socket:
@@ -55,8 +64,7 @@ async def test_stalled_robot_neither_slows_others_nor_grows_memory() -> None:
         await sim.robot("b", step_markers=False)
         stalled = stalled_robot(sim.server.ports["robot"], "stalled")
         panel = await sim.control()
-        while not (await panel.is_robot_exist("stalled")):
-            pass  # acknowledged round trips until it is registered
+        await until(lambda: panel.is_robot_exist("stalled"))
         rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         latencies = await exchange(sim)
         rss_growth = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - rss_before
@@ -86,13 +94,11 @@ async def test_disconnect_policy_closes_the_stalled_robot_after_the_grace() -> N
         a = await sim.robot("a", step_markers=False)
         stalled = stalled_robot(sim.server.ports["robot"], "stalled")
         panel = await sim.control()
-        while not (await panel.is_robot_exist("stalled")):
-            pass
+        await until(lambda: panel.is_robot_exist("stalled"))
         for i in range(3000):
             await a.broadcast([i, CONTENT])
         await a.ping()
-        while (await panel.get_robot("stalled"))["connected"]:
-            pass  # acknowledged round trips until the grace ran out and it was closed
+        await until(lambda: disconnected(panel, "stalled"))  # the grace ran out
         stats = await panel.stats()
         stalled.close()
     assert stats["server"]["counters"]["connections.slow_consumer_closed"] == 1

@@ -58,7 +58,7 @@ async def test_a_server_bug_sends_no_detail_and_logs_the_traceback(
 def test_non_loopback_without_tokens_warns_for_each_endpoint() -> None:
     server = CommServer(make_config(host="0.0.0.0", control_token="set"))
     with capture_logs() as logs:
-        server._warn_if_open()
+        server.warn_if_open()
     assert sorted(e["endpoint"] for e in logs if e["event"] == "endpoint_open_without_token") == [
         "environment",
         "robot",
@@ -67,5 +67,5 @@ def test_non_loopback_without_tokens_warns_for_each_endpoint() -> None:
 
 def test_loopback_does_not_warn() -> None:
     with capture_logs() as logs:
-        CommServer(make_config())._warn_if_open()
+        CommServer(make_config()).warn_if_open()
     assert logs == []

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import AsyncExitStack, asynccontextmanager
 from typing import Any
 
@@ -84,6 +84,14 @@ async def running(**overrides: Any) -> AsyncIterator[Sim]:
         await server.start()
         stack.push_async_callback(server.close)
         yield Sim(server, stack)
+
+
+async def until(check: Callable[[], Awaitable[bool]], wait: float = WAIT) -> None:
+    """Repeat an acknowledged check (a control round trip, never a sleep) until it
+    holds; fail after ``wait`` seconds instead of spinning forever."""
+    async with asyncio.timeout(wait):
+        while not await check():
+            pass
 
 
 def senders(deliveries: list[frames.Deliver]) -> list[str]:

@@ -79,6 +79,11 @@ class BaseClient:
             with contextlib.suppress(asyncio.CancelledError):
                 await self._reader_task
 
+    def abort(self) -> None:
+        """Cut the connection with a reset, no goodbye (what a crashed robot does)."""
+        if self._writer is not None:
+            self._writer.transport.abort()
+
     async def __aenter__(self) -> Self:
         return await self.connect()
 

@@ -87,6 +87,10 @@ class RobotClient(BaseClient):
         await self.send_frame({"type": "bye"})
         await self.close()
 
+    def waiting(self) -> int:
+        """How many deliveries and markers have arrived and wait to be received."""
+        return self._events.qsize()
+
     async def receive(self) -> Event:
         """The next delivery or step marker; a server error is raised."""
         event = await self._events.get()

@@ -68,7 +68,7 @@ class CommServer:
     # --- start and accept --------------------------------------------------------
     async def start(self) -> None:
         """Listen on the three endpoints (port 0 picks a free one; see ``ports``)."""
-        self._warn_if_open()
+        self.warn_if_open()
         try:
             for endpoint, port in self.config.endpoint_ports().items():
                 try:
@@ -88,8 +88,9 @@ class CommServer:
         if self.config.clock:
             self._clock_task = asyncio.create_task(self._run_clock(self.config.clock))
 
-    def _warn_if_open(self) -> None:
-        # The control panel can cut every link: say so when anyone may reach it.
+    def warn_if_open(self) -> None:
+        """Warn for each endpoint on a non-loopback address without a token (the
+        control panel can cut every link: say so when anyone may reach it)."""
         if self.config.host in ("127.0.0.1", "localhost", "::1"):
             return
         tokens = {
