@@ -122,7 +122,7 @@ def _log_serve_error(exc: OSError) -> None:
     # every other line of the server (the container's logs stay machine-readable).
     import structlog
 
-    from commserver.server.app import ListenError
+    from commserver.exceptions import ListenError
 
     log = structlog.get_logger("commserver")
     if isinstance(exc, ListenError):

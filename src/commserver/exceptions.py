@@ -151,6 +151,7 @@ class ListenError(CommServerError, OSError):
     def __init__(self, endpoint: str, host: str, port: int, cause: OSError) -> None:
         reason = cause.strerror or str(cause)
         super().__init__(f"cannot listen on {host}:{port} for the {endpoint} endpoint: {reason}")
+        self.endpoint, self.port = endpoint, port  # the cannot_listen log line names both
 
 
 class ServerReplyError(CommServerError):
