@@ -202,8 +202,10 @@ def load_toml(path: Path) -> dict[str, Any]:
     """Settings from a TOML file: top-level keys or a [commserver] table."""
     try:
         data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"cannot read config file {path}: {exc}") from exc
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {path}: {exc.strerror or exc}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file {path} is not valid TOML: {exc}") from exc
     table = data.get("commserver", data)
     unknown = sorted(set(table) - set(FIELDS))
     if unknown:

@@ -134,3 +134,16 @@ def test_serve_has_a_flag_for_every_field(capsys: pytest.CaptureFixture[str]) ->
         main(["serve", "--help"])
     flags = set(re.findall(r"^  --([a-z-]+)", capsys.readouterr().out, re.MULTILINE))
     assert flags - {"help", "config"} == {name.replace("_", "-") for name in FIELDS}
+
+
+def test_a_missing_or_broken_config_file_is_one_sentence(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError) as missing:
+        resolve({}, environ={}, config_file=tmp_path / "nope.toml")
+    assert (
+        str(missing.value)
+        == f"cannot read config file {tmp_path / 'nope.toml'}: No such file or directory"
+    )
+    broken = tmp_path / "broken.toml"
+    broken.write_text("seed = = 1\n")
+    with pytest.raises(ConfigError, match="is not valid TOML: .*line 1"):
+        resolve({}, environ={}, config_file=broken)
