@@ -20,7 +20,7 @@ from typing import Any
 from commserver.client import ControlClient, EnvironmentClient, RobotClient
 from commserver.config import ServerConfig
 from commserver.protocol import robot as frames
-from commserver.render import render
+from commserver.render import COUNTERS, REASONS, render
 from commserver.server import CommServer
 
 ROBOTS = {"alpha": 7, "bravo": 7, "charlie": 7, "delta": 3, "echo": 1, "foxtrot": 2}
@@ -245,34 +245,6 @@ robots: {", ".join(f"{n} (comm_type {c})" for n, c in ROBOTS.items())}
   robot sends what its bits allow; a control panel changes the radio as it goes.
   Each section is headed by the tick its copies arrive at: a copy sent at tick t with
   delay d arrives at t + d (shown as 'sent->arrived' when d > 0)."""
-
-REASONS = {
-    "system_link_down": "all links are shut down",
-    "send_link_down": "the sender's send link is down",
-    "no_capability": "the sender or receiver lacks the kind's comm_type bit",
-    "unknown_receiver": "p2p to a name that is not registered",
-    "self_address": "p2p to itself",
-    "receive_link_down": "the receiver's receive link is down",
-    "out_of_range": "the receiver is beyond the sender's range",
-    "lost": "lost to the delivery-probability draw",
-    "queue_full": "the receiver's queue is at its limit",
-    "removed": "a robot was removed",
-    "slow_consumer": "the receiver did not read",
-}
-
-COUNTERS = """
-what the counters mean:
-  messages.accepted    send frames the server took
-  messages.fanned_out  messages that passed the sender checks (link, capability, receiver)
-  messages.rejected    messages stopped at the sender, by reason
-  copies.created       one per (message, candidate receiver)
-  copies.delivered     copies handed to a robot's connection
-  copies.pending       copies waiting for their tick or for their robot to reconnect
-  copies.dropped       copies that will never arrive, by reason
-  always: accepted = fanned_out + rejected, created = delivered + pending + dropped
-
-next: start a server you can poke with  scripts/serve  (or: .venv/bin/commserver serve),
-then in another terminal:  .venv/bin/commserver ctl get_system"""
 
 
 def _xy(p: list[float]) -> str:
