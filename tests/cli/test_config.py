@@ -145,5 +145,5 @@ def test_a_missing_or_broken_config_file_is_one_sentence(tmp_path: Path) -> None
     )
     broken = tmp_path / "broken.toml"
     broken.write_text("seed = = 1\n")
-    with pytest.raises(ConfigError, match="is not valid TOML: .*line 1"):
+    with pytest.raises(ConfigError, match=r"is not valid TOML: .*line 1"):
         resolve({}, environ={}, config_file=broken)

@@ -99,12 +99,15 @@ def _state(system: CommSystem) -> object:
     )
 
 
-READ_ARGS: dict[str, dict[str, object]] = {
-    "get_robot": {"name": "a"},
-    "is_robot_exist": {"name": "a"},
-    "get_robot_delay": {"robot1": "a", "robot2": "b"},
-    "get_robot_delivery_prob": {"robot1": "a", "robot2": "b"},
-}
+# A sample value for each argument name an op may take (robots a and b are registered).
+SAMPLE = {"name": "a", "robot1": "a", "robot2": "b", "sender": "a", "receiver": "b", "group": "g"}
+READ_PREFIXES = ("get_", "list_", "is_")
+
+
+def sample_args(op: str) -> dict[str, object]:
+    missing = [arg for arg, _ in OPS[op].args if arg not in SAMPLE and arg not in OPS[op].defaults]
+    assert not missing, f"add a sample value for {missing} to SAMPLE"
+    return {arg: SAMPLE[arg] for arg, _ in OPS[op].args if arg in SAMPLE}
 
 
 @pytest.mark.parametrize("op", sorted(name for name, spec in OPS.items() if spec.read_only))
@@ -112,7 +115,7 @@ def test_a_read_only_op_changes_nothing(system: CommSystem, op: str) -> None:
     # Item 9.5: get_robot_delay and get_robot_delivery_prob used to store an empty
     # pair record, which list_pairs then showed and which took sends off their fast path.
     before = _state(system)
-    run_op(system, op, READ_ARGS.get(op, {}))
+    run_op(system, op, sample_args(op))
     assert _state(system) == before
 
 
@@ -131,21 +134,11 @@ def test_a_pair_unset_again_is_gone_from_list_pairs(system: CommSystem) -> None:
     assert system.list_pairs() == []
 
 
-def test_every_op_is_read_only_or_not_by_its_table_row() -> None:
+def test_an_op_is_read_only_exactly_when_its_name_says_it_reads() -> None:
     read_only = {name for name, spec in OPS.items() if spec.read_only}
-    assert read_only == {
-        "get_system",
-        "get_robot",
-        "is_robot_exist",
-        "list_robots",
-        "get_robot_delay",
-        "get_robot_delivery_prob",
-        "list_groups",
-        "list_pairs",
-        "stats",
-        "list_ops",
-        "get_config",
-    }
+    reads = {name for name in OPS if name.startswith(READ_PREFIXES) or name == "stats"}
+    assert read_only == reads
+    assert {"get_robot_delay", "get_robot_delivery_prob", "list_pairs", "get_config"} <= reads
 
 
 def test_every_op_is_a_control_client_method_with_the_same_arguments() -> None:
