@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import pytest
 
-from commserver.cli import parse_ctl_args, render
+from commserver.ctl import parse_ctl_args
+from commserver.render import render
 
 PYTHON = [sys.executable, "-m", "commserver"]
 WAIT = 20
@@ -56,7 +57,7 @@ def served() -> Iterator[Served]:
         env={**os.environ, "COMMSERVER_SEED": "9"},
     )
     assert process.stderr is not None
-    lines = []
+    lines: list[str] = []
     while sum('"listening"' in line for line in lines) < 3:  # the server says when it is up
         line = process.stderr.readline()
         assert line, "serve exited before listening"
@@ -169,13 +170,16 @@ def test_demo_runs_to_completion_showing_deliveries_and_drops() -> None:
     assert result.returncode == 0, result.stderr
     for seen in (
         " <- ",
-        "copies dropped: ",
-        "out_of_range=",
-        "lost=",
+        "robots at: alpha (0, 0)",
+        "sends: alpha broadcast, p2p->bravo, multicast->scouts",
+        "x out_of_range (the receiver is beyond the sender's range)",
+        "x lost (lost to the delivery-probability draw)",
         "rejected at the sender",
         "resumes its record",
+        "note: the pair alpha-charlie keeps its own probability 20",
         "final stats",
-        "multicast",
+        "copies.pending       copies waiting",
+        "scripts/serve",
     ):
         assert seen in result.stdout, seen
 

@@ -22,7 +22,6 @@ if TYPE_CHECKING:
     from commserver.server.app import CommServer
 
 log = structlog.get_logger("commserver")
-READ_ONLY = ("get_", "list_", "is_", "stats")
 STREAM_OPS = ("subscribe", "unsubscribe")  # ops of a connection, not of the model
 
 
@@ -30,26 +29,33 @@ def run_control_op(server: CommServer, op: str, args: dict[str, Any], via: str) 
     """One model op as the control endpoint and the HTTP API both run it, counted."""
     label = op if op in OPS else "unknown"  # a bounded label set for the metrics
     try:
-        result = _run(server, op, args, via)
+        result = _run(server, op, args)
     except CommServerError as exc:
         server.op_counts[(label, exc.code)] += 1
         raise
     server.op_counts[(label, "ok")] += 1
+    if not OPS[op].read_only:
+        log.info("control_op", op=op, args=args, via=via)
+        server.events.control(op, args, via)
     return result
 
 
-def _run(server: CommServer, op: str, args: dict[str, Any], via: str) -> object:
+def _run(server: CommServer, op: str, args: dict[str, Any]) -> object:
     if op in STREAM_OPS:
         raise CommServerError(f"{op} is a stream op of the control endpoint", code="stream_op")
     result = run_op(server.core, op, args)
     if op == "stats":
         assert isinstance(result, dict)
         result["server"] = server.server_stats()
+    elif op == "get_config":
+        assert isinstance(result, dict)
+        result.update(server.effective_config())
     elif op == "remove_robot":
         server.kick_robot(args["name"], "removed", "the control panel removed this robot")
-    if not op.startswith(READ_ONLY):
-        log.info("control_op", op=op, args=args, via=via)
-        server.events.control(op, args, via)
+    elif op == "reset":
+        assert isinstance(result, dict)
+        for name in result["removed"]:
+            server.kick_robot(name, "removed", "the control panel reset the server")
     return result
 
 
@@ -84,34 +90,38 @@ class ControlSession(Session):
     """One control panel's connection (several may be connected)."""
 
     endpoint = "control"
-    client_frames = frames.CLIENT_FRAMES
+    client_frames = frames.WIRE_FRAMES
     subscriber: StreamSubscriber | None = None
 
     async def on_hello(self, frame: Any) -> None:
         """Accept the panel if its token is right."""
         self.check_token(self.config.control_token, frame.token)
-        self.send({"type": "welcome", "tick": self.server.core.tick})
+        self.send({"type": "welcome", "tick": self.server.core.tick, "endpoint": "control"})
 
     def on_frame(self, frame: Any) -> None:
-        """Run one op and answer with the same id."""
-        assert isinstance(frame, frames.Request)
+        """Run one op and answer with the same id; every request gets a response."""
+        assert isinstance(frame, frames.RawRequest)
         try:
-            if frame.op in STREAM_OPS:
-                result = self._stream_op(frame.op, frame.args)
-            else:
-                result = run_control_op(self.server, frame.op, frame.args, "control")
-        except CommServerError as exc:
-            log.warning("control_refused", op=frame.op, code=exc.code, error=exc.message)
-            self.send(
-                {
-                    "type": "response",
-                    "id": frame.id,
-                    "ok": False,
-                    "error": {"code": exc.code, "message": exc.message},
-                }
-            )
+            request = frames.check_request(frame)
+        except frames.BadRequest as exc:
+            self._refuse(exc.request_id, frame.op, exc)
             return
-        self.send({"type": "response", "id": frame.id, "ok": True, "result": result})
+        try:
+            if request.op in STREAM_OPS:
+                result = self._stream_op(request.op, request.args)
+            else:
+                result = run_control_op(self.server, request.op, request.args, "control")
+        except CommServerError as exc:
+            self._refuse(request.id, request.op, exc)
+            return
+        self.send({"type": "response", "id": request.id, "ok": True, "result": result})
+
+    def _refuse(self, request_id: int | str | None, op: object, exc: CommServerError) -> None:
+        shown = op if isinstance(op, str) and len(op) <= 64 else "?"  # the log stays bounded
+        log.warning("control_refused", op=shown, code=exc.code, error=exc.message)
+        self.server.counters[f"errors.{exc.code}"] += 1
+        error = {"code": exc.code, "message": exc.message}
+        self.send({"type": "response", "id": request_id, "ok": False, "error": error})
 
     def _stream_op(self, op: str, args: dict[str, Any]) -> object:
         hub = self.server.events

@@ -20,7 +20,7 @@ from aiohttp import web
 
 from commserver.exceptions import CommServerError
 from commserver.protocol.ops import OPS
-from commserver.server.control import READ_ONLY, STREAM_OPS, run_control_op
+from commserver.server.control import STREAM_OPS, run_control_op
 from commserver.server.metrics import CONTENT_TYPE, registry_for, render
 from commserver.server.websocket import SOCKETS, close_sockets, events_socket
 
@@ -100,7 +100,7 @@ async def list_ops(request: web.Request) -> web.Response:
             "name": name,
             "args": [arg for arg, _ in op.args],
             "doc": op.doc,
-            "read_only": name.startswith(READ_ONLY),
+            "read_only": op.read_only,
         }
         for name, op in OPS.items()
         if name not in STREAM_OPS
@@ -144,7 +144,7 @@ async def robots(request: web.Request) -> web.Response:
     core = request.app[SERVER_KEY].core
     rows = []
     for record in sorted(core.records(), key=lambda r: r.name):
-        row = record.snapshot()
+        row = record.snapshot(core.is_connected(record.name))
         where = core.geometry.position(record.name)
         row["position"] = None if where is None else [where[0], where[1]]
         row["effective_range"] = core.effective_range(record)
