@@ -48,7 +48,7 @@ async def test_a_bad_option_is_refused_naming_it(
 ) -> None:
     panel = await sim.control()
     with pytest.raises(ServerReplyError) as caught:
-        await panel.subscribe(**options)
+        await panel.request("subscribe", **options)  # raw: the typed method refuses these
     assert (caught.value.code, argument in caught.value.server_message) == ("invalid_args", True)
 
 
