@@ -20,6 +20,8 @@ its traceback and the peer only ever sees ``internal_error`` with no detail.
 
 from __future__ import annotations
 
+from commserver.quoting import quote
+
 
 class CommServerError(Exception):
     """Base of every deliberate commserver error; ``code`` is the wire error code."""
@@ -59,7 +61,7 @@ class UnknownRobotError(ModelError):
     code = "unknown_robot"
 
     def __init__(self, name: str) -> None:
-        super().__init__(f"no robot named {name!r} is registered")
+        super().__init__(f"no robot named {quote(name)} is registered")
         self.name = name
 
 
@@ -69,7 +71,7 @@ class NameInUseError(ModelError):
     code = "name_in_use"
 
     def __init__(self, name: str) -> None:
-        super().__init__(f"the name {name!r} is held by a connected robot")
+        super().__init__(f"the name {quote(name)} is held by a connected robot")
         self.name = name
 
 

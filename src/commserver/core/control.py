@@ -11,6 +11,7 @@ from commserver.core.state import ModelState
 from commserver.core.types import Kind, Reason
 from commserver.core.validate import check_delay, check_name, check_probability, check_range
 from commserver.exceptions import InvalidArgumentError, LimitExceededError
+from commserver.quoting import quote
 
 
 class ControlOps(ModelState):
@@ -164,6 +165,7 @@ class ControlOps(ModelState):
             names.discard(name)
         self._connected.discard(name)
         self._pairs = {k: v for k, v in self._pairs.items() if name not in k}
+        self.geometry.forget(name)  # where a forgotten robot was is forgotten too
         del self._robots[name]
 
     # --- multicast groups (Chapter 11 §4.1) --------------------------------------
@@ -179,7 +181,7 @@ class ControlOps(ModelState):
             return False
         if len(record.groups) >= self.max_groups_per_robot:
             raise LimitExceededError(
-                f"robot {name!r} is already in {self.max_groups_per_robot} groups",
+                f"robot {quote(name)} is already in {self.max_groups_per_robot} groups",
                 code="too_many_groups",
             )
         record.groups.add(group)

@@ -2,56 +2,116 @@
 
 distance(A, B) is the explicit pair distance if one is set, else the Euclidean
 distance of both positions if both are known, else unknown (None).  Names need not
-be registered robots.  The grid lets a range-limited broadcast look only at nearby
-cells; ``near`` returns a superset that the caller filters with ``distance``.
+be registered robots (an environment may place a fleet before it connects), but at
+most ``max_unregistered`` such names are held at once: beyond that, an entry for a
+further unregistered name is dropped and counted in ``dropped``, so a peer cannot
+grow the model without bound.  The grid lets a range-limited broadcast look only at
+nearby cells; ``_grid_near`` returns a superset that ``within`` filters by distance.
 """
 
 from __future__ import annotations
 
 import math
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Container, Iterable
 
 Position = tuple[float, ...]
 _Cell = tuple[int, int]
+DEFAULT_MAX_UNREGISTERED = 10_000  # names held that are not registered robots, at most
 
 
 class Geometry:
     """Pair distances and positions, with a 2-D grid over the x, y of the positions."""
 
-    def __init__(self, cell_size: float = 10.0) -> None:
+    def __init__(
+        self, cell_size: float = 10.0, max_unregistered: int = DEFAULT_MAX_UNREGISTERED
+    ) -> None:
         self.cell_size = cell_size
-        self._pair: dict[str, dict[str, float]] = defaultdict(dict)
+        self.max_unregistered = max_unregistered
+        self.dropped = 0  # entries refused for unregistered names past the bound
+        self._strangers: set[str] = set()  # held names that are not registered robots
+        self._pair: dict[str, dict[str, float]] = {}
         self._position: dict[str, Position] = {}
         self._cell_of: dict[str, _Cell] = {}
         self._cells: dict[_Cell, set[str]] = defaultdict(set)
 
-    def set_distance(self, a: str, b: str, distance: float | None) -> None:
+    @property
+    def unregistered(self) -> int:
+        """How many names are held that are not registered robots."""
+        return len(self._strangers)
+
+    def set_distance(
+        self, a: str, b: str, distance: float | None, registered: Container[str] = ()
+    ) -> None:
         """Set (or, with None, clear) the symmetric distance between a and b."""
         if distance is None:
-            self._pair[a].pop(b, None)
-            self._pair[b].pop(a, None)
-        else:
-            self._pair[a][b] = distance
-            self._pair[b][a] = distance
+            self._unpair(a, b)
+            self._unpair(b, a)
+        elif self._admit(a, registered) and self._admit(b, registered):
+            self._pair.setdefault(a, {})[b] = distance
+            self._pair.setdefault(b, {})[a] = distance
 
-    def set_positions(self, positions: Iterable[tuple[str, Position]]) -> None:
-        """Place many robots (the body of ``set_position``, inlined for big ticks)."""
+    def _unpair(self, a: str, b: str) -> None:
+        pairs = self._pair.get(a)
+        if pairs is not None:
+            pairs.pop(b, None)
+            if not pairs:  # an empty entry would be held forever
+                del self._pair[a]
+                self._release(a)
+
+    def _admit(self, name: str, registered: Container[str]) -> bool:
+        # Registered robots and names already held always; others while there is room.
+        if name in registered or name in self._position or name in self._pair:
+            return True
+        if len(self._strangers) >= self.max_unregistered:
+            self.dropped += 1
+            return False
+        self._strangers.add(name)
+        return True
+
+    def _release(self, name: str) -> None:
+        if name not in self._position and name not in self._pair:
+            self._strangers.discard(name)
+
+    def registered(self, name: str) -> None:
+        """``name`` became a registered robot: it no longer counts against the bound."""
+        self._strangers.discard(name)
+
+    def forget(self, name: str) -> None:
+        """Drop every entry of ``name`` (its robot was removed)."""
+        for other in list(self._pair.get(name, ())):
+            self._unpair(other, name)
+        self._pair.pop(name, None)
+        self._position.pop(name, None)
+        cell = self._cell_of.pop(name, None)
+        if cell is not None:
+            self._leave_cell(name, cell)
+        self._strangers.discard(name)
+
+    def set_positions(
+        self, positions: Iterable[tuple[str, Position]], registered: Container[str] = ()
+    ) -> None:
+        """Place many robots (one inlined loop: a tick may carry 10,000 positions)."""
         size, where, cell_of, cells = self.cell_size, self._position, self._cell_of, self._cells
         for name, position in positions:
             if len(position) == 2:  # held in 3-D: distances need no conversion
                 position = (position[0], position[1], 0.0)
+            old = cell_of.get(name)
+            if old is None and not self._admit(name, registered):
+                continue  # counted in dropped
             where[name] = position
             cell = (int(position[0] // size), int(position[1] // size))
-            old = cell_of.get(name)
             if old != cell:
                 if old is not None:
-                    members = cells[old]
-                    members.discard(name)
-                    if not members:
-                        del cells[old]
+                    self._leave_cell(name, old)
                 cells[cell].add(name)
                 cell_of[name] = cell
+
+    def _leave_cell(self, name: str, cell: _Cell) -> None:
+        members = self._cells[cell]
+        members.discard(name)
+        if not members:
+            del self._cells[cell]
 
     def knows(self, name: str) -> bool:
         """True when a position is held for this name."""
@@ -94,6 +154,9 @@ class Geometry:
         # <= radius (math.dist rounds), and the filter after this uses that distance.
         x, y = position[0], position[1]
         reach = radius + (radius + abs(x) + abs(y)) * 1e-9
+        if not math.isfinite(abs(x) + reach + abs(y)):
+            # An infinite radius (or a box past the float range) has no cells: everyone.
+            return [n for members in self._cells.values() for n in members]
         low_x, low_y = self._cell((x - reach, y - reach))
         high_x, high_y = self._cell((x + reach, y + reach))
         if (high_x - low_x + 1) * (high_y - low_y + 1) > len(self._cells):

@@ -56,6 +56,7 @@ class CommSystem(ControlOps, WorldOps):
                     f"the server holds {self.max_robots} robots already", code="server_full"
                 )
             record = self._robots[name] = RobotRecord(name, capability)
+            self.geometry.registered(name)
         self._change_capabilities(record, capability)
         record.connected = True
         self._connected.add(name)
@@ -248,6 +249,10 @@ class CommSystem(ControlOps, WorldOps):
             "connected": len(self._connected),
             "messages": self.stats.messages_snapshot(),
             "copies": self.stats.copies_snapshot(),
+            "geometry": {
+                "unregistered_names": self.geometry.unregistered,
+                "dropped_unregistered": self.geometry.dropped,
+            },
         }
 
     def records(self) -> Iterable[RobotRecord]:

@@ -7,9 +7,15 @@ import re
 
 from commserver.core.types import ALL_CAPABILITIES, BROADCAST_ADDRESS
 from commserver.exceptions import InvalidArgumentError
+from commserver.quoting import quote
 
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
 DEFAULT_MAX_NAME_LENGTH = 64
+# Coordinates, distances and ranges are at most this in magnitude.  A float64 still
+# resolves 0.1 mm at 1e12, and sums of two (system + robot range, a point plus a
+# reach) stay finite, so the grid index never meets infinity.  Units are the
+# environment's (usually metres).
+MAX_MAGNITUDE = 1e12
 
 
 def check_name(
@@ -30,26 +36,28 @@ def check_name(
 def check_comm_type(value: object) -> int:
     """A capability mask 1..7 (registerRobot precond_3, widened for multicast)."""
     if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= ALL_CAPABILITIES:
-        raise InvalidArgumentError("comm_type", f"must be an integer from 1 to 7, not {value!r}")
+        raise InvalidArgumentError(
+            "comm_type", f"must be an integer from 1 to 7, not {quote(value)}"
+        )
     return value
 
 
 def _finite_number(value: object, argument: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InvalidArgumentError(argument, f"must be a number, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be a number, not {quote(value)}")
     try:
         number = float(value)  # an int too large for a float is not a usable number
     except OverflowError:
-        raise InvalidArgumentError(argument, f"must be finite, not {value!r}") from None
+        raise InvalidArgumentError(argument, f"must be finite, not {quote(value)}") from None
     if not math.isfinite(number):
-        raise InvalidArgumentError(argument, f"must be finite, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be finite, not {quote(value)}")
     return number
 
 
 def check_delay(value: object, argument: str = "delay") -> int:
     """A delay in ticks: an integer >= 0 (User Manual table 4, System Delay)."""
     if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise InvalidArgumentError(argument, f"must be an integer >= 0, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be an integer >= 0, not {quote(value)}")
     return value
 
 
@@ -59,17 +67,17 @@ def check_probability(value: object, argument: str = "prob") -> float | None:
         return None
     number = _finite_number(value, argument)
     if not 0 <= number <= 100:
-        raise InvalidArgumentError(argument, f"must be between 0 and 100, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be between 0 and 100, not {quote(value)}")
     return number
 
 
 def check_range(value: object, argument: str = "range") -> float | None:
-    """A range limit >= 0, or None for unlimited (the seed's -1 is mapped by the caller)."""
+    """A range limit 0..MAX_MAGNITUDE, or None for unlimited (the caller maps -1)."""
     return _non_negative_or_none(value, argument, "null for unlimited")
 
 
 def check_distance(value: object, argument: str = "distance") -> float | None:
-    """A pair distance >= 0, or None to clear it."""
+    """A pair distance 0..MAX_MAGNITUDE, or None to clear it."""
     return _non_negative_or_none(value, argument, "null to clear it")
 
 
@@ -77,20 +85,31 @@ def _non_negative_or_none(value: object, argument: str, none_means: str) -> floa
     if value is None:
         return None
     number = _finite_number(value, argument)
-    if number < 0:
-        raise InvalidArgumentError(argument, f"must be >= 0 (or {none_means}), not {value!r}")
+    if not 0 <= number <= MAX_MAGNITUDE:
+        raise InvalidArgumentError(
+            argument, f"must be 0 to {MAX_MAGNITUDE:g} (or {none_means}), not {quote(value)}"
+        )
     return number
 
 
 def check_position(value: object, argument: str = "position") -> tuple[float, ...]:
-    """A position [x, y] or [x, y, z] of finite numbers."""
+    """A position [x, y] or [x, y, z] of numbers within +-MAX_MAGNITUDE."""
     if not isinstance(value, list | tuple) or len(value) not in (2, 3):
-        raise InvalidArgumentError(argument, f"must be [x, y] or [x, y, z], not {value!r}")
-    return tuple(_finite_number(v, argument) for v in value)
+        raise InvalidArgumentError(argument, f"must be [x, y] or [x, y, z], not {quote(value)}")
+    return tuple(_coordinate(v, argument) for v in value)
+
+
+def _coordinate(value: object, argument: str) -> float:
+    number = _finite_number(value, argument)
+    if not -MAX_MAGNITUDE <= number <= MAX_MAGNITUDE:
+        raise InvalidArgumentError(
+            argument, f"each coordinate must be within +-{MAX_MAGNITUDE:g}, not {quote(value)}"
+        )
+    return number
 
 
 def check_tick(value: object, argument: str = "tick") -> int:
     """A tick: an integer >= 0."""
     if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise InvalidArgumentError(argument, f"must be an integer >= 0, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be an integer >= 0, not {quote(value)}")
     return value

@@ -13,6 +13,7 @@ import msgpack
 from pydantic import TypeAdapter, ValidationError
 
 from commserver.exceptions import ProtocolError
+from commserver.quoting import clip, quote
 
 T = TypeVar("T")
 
@@ -60,15 +61,18 @@ def _as_protocol_error(exc: ValidationError, frame: dict[str, Any]) -> ProtocolE
     errors = exc.errors(include_url=False, include_input=False)
     if errors and errors[0]["type"] == "union_tag_invalid":
         return ProtocolError(
-            f"unknown frame type {frame.get('type')!r}", code="unknown_type", fatal=False
+            f"unknown frame type {quote(frame.get('type'))}", code="unknown_type", fatal=False
         )
     described = "; ".join(_describe(e) for e in errors[:3])
     return ProtocolError(
-        f"invalid {frame.get('type')!r} frame: {described}", code="invalid_message", fatal=False
+        f"invalid {quote(frame.get('type'))} frame: {described}",
+        code="invalid_message",
+        fatal=False,
     )
 
 
 def _describe(error: Any) -> str:
     # The first loc item is the union tag (the frame type); the rest is the field path.
-    path = ".".join(str(part) for part in error["loc"][1:]) or "frame"
+    # A part may be a peer's map key (a robot name in positions): clipped.
+    path = ".".join(clip(str(part)) for part in error["loc"][1:]) or "frame"
     return f"{path}: {error['msg']}"

@@ -14,6 +14,7 @@ from typing import Any
 
 from commserver.core import CommSystem
 from commserver.exceptions import CommServerError, InvalidArgumentError
+from commserver.quoting import clip, quote
 
 
 class UnknownOpError(CommServerError):
@@ -22,12 +23,12 @@ class UnknownOpError(CommServerError):
     code = "unknown_op"
 
     def __init__(self, op: str) -> None:
-        super().__init__(f"unknown op {op!r}; list_ops() names every op")
+        super().__init__(f"unknown op {quote(op)}; list_ops() names every op")
 
 
 def _string(argument: str, value: object) -> str:
     if not isinstance(value, str):
-        raise InvalidArgumentError(argument, f"must be a string, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be a string, not {quote(value)}")
     return value
 
 
@@ -146,9 +147,11 @@ def run_op(system: CommSystem, op: str, args: Mapping[str, Any]) -> object:
     expected = [arg for arg, _ in spec.args]
     unexpected = sorted(set(args) - set(expected))
     if unexpected:
-        raise InvalidArgumentError(unexpected[0], f"{op} takes no argument {unexpected[0]!r}")
+        raise InvalidArgumentError(
+            clip(unexpected[0]), f"{op} takes no argument {quote(unexpected[0])}"
+        )
     missing = [arg for arg in expected if arg not in args]
     if missing:
-        raise InvalidArgumentError(missing[0], f"{op} needs the argument {missing[0]!r}")
+        raise InvalidArgumentError(missing[0], f"{op} needs the argument {quote(missing[0])}")
     values = [convert(arg, args[arg]) for arg, convert in spec.args]
     return spec.run(system, *values)
