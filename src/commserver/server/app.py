@@ -116,8 +116,7 @@ class CommServer:
         session = SESSIONS[endpoint](self, reader, writer)
         if self._open[endpoint] >= self.config.max_connections:
             self.counters["connections.refused_server_full"] += 1
-            session.send_error("server_full", f"the {endpoint} endpoint is at its connection limit")
-            session.closing = True
+            session.kick("server_full", f"the {endpoint} endpoint is at its connection limit")
         self.sessions.add(session)
         self._open[endpoint] += 1
         self._tasks.add(task)
@@ -142,6 +141,8 @@ class CommServer:
     def _deliver_one(self, session: RobotSession, frames: dict[tuple[int, int], bytes]) -> int:
         assert session.name is not None
         name, outbox, total = session.name, session.outbox, 0
+        if outbox.sealed:
+            return 0  # closing: its copies stay queued for a resume (not a slow consumer)
         limit = outbox.max_frames
         while True:
             batch = self.core.peek_due(name, limit)
@@ -169,15 +170,17 @@ class CommServer:
             dropped = self.core.drop_due(session.name, Reason.SLOW_CONSUMER)
             log.debug("slow_consumer_drop", name=session.name, dropped=dropped)
             return
-        loop = asyncio.get_running_loop()
-        if session.full_since is None:
-            session.full_since = loop.time()
-            loop.call_later(self.config.slow_consumer_grace, self._check_slow, session)
+        if session.slow_timer is None:  # a new episode: its own grace, from now
+            self.counters["connections.slow_consumer_episodes"] += 1
+            session.slow_timer = asyncio.get_running_loop().call_later(
+                self.config.slow_consumer_grace, self._check_slow, session
+            )
 
     def _check_slow(self, session: RobotSession) -> None:
+        # Runs only while the episode that armed it lasts: on_space and on_close cancel it.
+        session.slow_timer = None
         if (
-            session.full_since is not None
-            and session.name is not None
+            session.name is not None
             and self.core.is_robot_exist(session.name)
             and self.core.has_due(session.name)
         ):

@@ -3,6 +3,14 @@
 Errors are split by fault.  The peer's (ProtocolError, ModelError): a warning, an
 error frame, and the connection closed if fatal.  Ours (anything else): the traceback
 in our log, ``internal_error`` with no detail to the peer, the connection closed.
+
+Closing from our side (a fatal error, ``kick``) sends one final error frame and seals
+the outbox behind it: nothing else is ever sent.  The reader is woken through its
+read's timeout, never by feeding the StreamReader an EOF (the socket is still being
+read, and asyncio would then fail in ``data_received``).  The close lingers: our FIN
+goes out after the frame, and what the peer still sends is read and discarded until
+it closes or falls silent, so the kernel never answers unread input with a reset that
+would destroy the frame on its way to a peer that reads.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ if TYPE_CHECKING:
 log = structlog.get_logger("commserver")
 READ_CHUNK = 65536
 CLOSE_TIMEOUT = 1.0  # seconds to flush a closing connection's last frames
+LINGER_IDLE = 0.05  # seconds of silence after our FIN: the peer has nothing in flight
 _conn_ids = itertools.count(1)
 
 
@@ -54,6 +63,7 @@ class Session:
             writer, self.config.max_outbox_frames, self.config.max_outbox_bytes, self.on_space
         )
         self.closing = False
+        self._read_timeout: asyncio.Timeout | None = None  # the pending read's, for kick
         _keep_alive(writer)
 
     # --- to be provided by the endpoints -----------------------------------------
@@ -89,13 +99,13 @@ class Session:
             except ProtocolError as exc:
                 log.warning("protocol_error", code=exc.code, error=exc.message)
                 self.server.counters[f"errors.{exc.code}"] += 1
-                self.send_error(exc.code, exc.message)
+                self._send_final(exc.code, exc.message)
             except (ConnectionError, OSError) as exc:
                 log.info("connection_lost", error=str(exc))
             except Exception:
                 log.exception("internal_error")
                 self.server.counters["errors.internal_error"] += 1
-                self.send_error("internal_error", "the server failed to handle a frame")
+                self._send_final("internal_error", "the server failed to handle a frame")
             finally:
                 self.on_close()
                 await self._close(writer_task)
@@ -173,15 +183,21 @@ class Session:
                 yield payloads
 
     async def _read(self) -> bytes:
-        if not self.decoder.buffered:
-            return await self.reader.read(READ_CHUNK)
+        # Every read runs under a timeout (no deadline unless a frame is half-read), so
+        # that kick() can wake it by rescheduling the deadline to now.
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.config.frame_timeout if self.decoder.buffered else None
         try:
-            async with asyncio.timeout(self.config.frame_timeout):
+            async with asyncio.timeout_at(deadline) as self._read_timeout:
                 return await self.reader.read(READ_CHUNK)
         except TimeoutError:
+            if self.closing:
+                return b""  # kicked: the reader loop ends as if at EOF
             raise ProtocolError(
                 "a frame stalled half-sent past the frame timeout", code="frame_timeout"
             ) from None
+        finally:
+            self._read_timeout = None
 
     # --- output ------------------------------------------------------------------
     def send(self, frame: dict[str, Any]) -> None:
@@ -200,17 +216,29 @@ class Session:
             raise ProtocolError(f"a valid {self.endpoint} token is required", code="unauthorized")
 
     def kick(self, code: str, message: str) -> None:
-        """Close this connection from the server's side with a final error frame."""
-        if not self.closing:
-            log.info("kicked", code=code)
-            self.send_error(code, message)
-            self.closing = True
-            self.reader.feed_eof()  # the reader loop ends as if the peer had closed
+        """Close this connection from the server's side with a final error frame.
+
+        Used for ``removed``, ``shutting_down``, ``slow_consumer`` and ``server_full``:
+        after the frame nothing else is sent, and the reader stops at its next read.
+        """
+        if self.closing:
+            return
+        log.info("kicked", code=code, kicked_conn_id=self.conn_id)  # logged in the caller's context
+        self._send_final(code, message)
+        if self._read_timeout is not None:
+            self._read_timeout.reschedule(asyncio.get_running_loop().time())
+
+    def _send_final(self, code: str, message: str) -> None:
+        self.send_error(code, message)
+        self.outbox.seal()
+        self.closing = True
 
     async def _close(self, writer_task: asyncio.Task[None]) -> None:
         self.closing = True
+        self.outbox.seal()
+        budget = min(CLOSE_TIMEOUT, self.config.shutdown_timeout / 2)
         try:
-            async with asyncio.timeout(min(CLOSE_TIMEOUT, self.config.shutdown_timeout / 2)):
+            async with asyncio.timeout(budget):
                 await self.outbox.wait_empty()
         except TimeoutError:
             log.warning("close_flush_timeout")
@@ -223,8 +251,26 @@ class Session:
             log.warning("unsent_at_close", frames=unsent)
         if self.outbox.congested:
             self.writer.transport.abort()  # the peer is not reading: do not wait for it
-        else:
-            self.writer.close()
+            return
+        with contextlib.suppress(ConnectionError, OSError):
+            await self._linger(budget)
+        self.writer.close()
+
+    async def _linger(self, budget: float) -> None:
+        """FIN after the last frame, then discard input until EOF, silence or ``budget``."""
+        if self.reader.at_eof() or self.writer.transport.is_closing():
+            return
+        if self.writer.can_write_eof():
+            self.writer.write_eof()
+        loop = asyncio.get_running_loop()
+        until = loop.time() + budget
+        while (left := until - loop.time()) > 0:
+            try:
+                async with asyncio.timeout(min(LINGER_IDLE, left)):
+                    if not await self.reader.read(READ_CHUNK):
+                        return  # the peer closed: it read everything it wanted
+            except TimeoutError:
+                return  # silent: nothing unread would turn our close into a reset
 
 
 def _keep_alive(writer: asyncio.StreamWriter) -> None:

@@ -5,7 +5,8 @@ never wait on one slow peer).  The writer task joins what is queued into one wri
 awaits ``drain()``, so the transport's flow control bounds what sits in the kernel.
 When the outbox reaches its bound while the transport is still flowing, the queued
 frames are written at once instead; only a peer whose transport is over its
-high-water mark (it is not reading) makes the outbox refuse frames.
+high-water mark (it is not reading) makes the outbox refuse frames.  A sealed outbox
+(the connection sent its final frame) refuses every frame after it.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ class Outbox:
         self.enqueued = 0  # frames ever queued
         self.written = 0  # frames ever handed to the transport
         self.closed = False
+        self.sealed = False  # the final frame is queued: nothing may follow it
 
     @property
     def congested(self) -> bool:
@@ -49,9 +51,14 @@ class Outbox:
         """Frames queued but never handed to the transport."""
         return len(self._frames)
 
+    def seal(self) -> None:
+        """Refuse every later frame (what is queued is still written)."""
+        self.sealed = True
+
     def put(self, frame: bytes, *, force: bool = False) -> bool:
-        """Queue a frame; False (nothing queued) when full and congested, unless ``force``."""
-        if self.closed:
+        """Queue a frame; False (nothing queued) when sealed, or full and congested
+        unless ``force``."""
+        if self.closed or self.sealed:
             return False
         if not force and (len(self._frames) >= self.max_frames or self._bytes >= self.max_bytes):
             if self.congested or self._transport.is_closing():

@@ -6,6 +6,7 @@ ReceiveHandler (the writer task) drains this robot's outbox.
 
 from __future__ import annotations
 
+import asyncio
 import time
 from typing import Any
 
@@ -55,7 +56,9 @@ class RobotSession(Session):
     name: str | None = None
     step_markers = False
     bucket: TokenBucket | None = None
-    full_since: float | None = None  # when the outbox first refused a copy (slow consumer)
+    # The slow-consumer grace of the current episode (armed when the outbox first
+    # refuses a copy); cancelled when it drains, so no earlier episode's timer fires.
+    slow_timer: asyncio.TimerHandle | None = None
 
     def __init__(self, *args: Any) -> None:
         super().__init__(*args)
@@ -132,12 +135,18 @@ class RobotSession(Session):
 
     def on_space(self) -> None:
         """The outbox drained: hand out copies that were waiting for room."""
+        self._end_slow_episode()
         if self.name is not None and not self.closing and self.server.robots.get(self.name) is self:
-            self.full_since = None
             self.server.deliver([self.name])
+
+    def _end_slow_episode(self) -> None:
+        if self.slow_timer is not None:
+            self.slow_timer.cancel()
+            self.slow_timer = None
 
     def on_close(self) -> None:
         """Mark the robot disconnected; its record and queue stay for a resume."""
+        self._end_slow_episode()
         if self.name is not None and self.server.robots.get(self.name) is self:
             del self.server.robots[self.name]
             if self.server.core.is_robot_exist(self.name):
