@@ -90,4 +90,3 @@ def test_quote_is_short_for_anything() -> None:
         "1.5",
         "...",
     )
-

@@ -119,9 +119,10 @@ def request(port: int, op: str, **args: Any) -> Any:
 
 def identities_hold(stats: dict[str, Any]) -> bool:
     m, c = stats["messages"], stats["copies"]
-    return m["accepted"] == m["fanned_out"] + sum(m["rejected"].values()) and c["created"] == c[
-        "delivered"
-    ] + c["pending"] + sum(c["dropped"].values())
+    return bool(
+        m["accepted"] == m["fanned_out"] + sum(m["rejected"].values())
+        and c["created"] == c["delivered"] + c["pending"] + sum(c["dropped"].values())
+    )
 
 
 def exchange(port: int, sender: Conn, receiver: Conn, receiver_name: str, content: Any) -> Any:

@@ -1,0 +1,1 @@
+"""Long-running reliability tools: the fuzzer and the soak (``scripts/fuzz``, ``scripts/soak``)."""

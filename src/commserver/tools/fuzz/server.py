@@ -1,0 +1,117 @@
+"""A commserver process under test: launched on ephemeral ports, its log watched.
+
+The log (JSON lines on stderr, to a file) gives the ports it listens on and is
+scanned for tracebacks, which ``errors.internal_error`` does not count when asyncio
+itself logs them (a failed ``data_received``).  /proc gives its RSS and open fds.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ENDPOINTS = ("robot", "environment", "control")
+TRACEBACK_MARKERS = ("Traceback (most recent call last)", "Fatal error")
+START_TIMEOUT = 30.0  # seconds for a loaded machine to start the child
+
+
+@dataclass
+class LogWatch:
+    """Reads a growing log file from where it left off and counts tracebacks."""
+
+    path: Path
+    offset: int = 0
+    tracebacks: int = 0
+    excerpts: list[str] = field(default_factory=list)
+
+    def scan(self) -> int:
+        """Tracebacks found since the last scan (their lines kept in ``excerpts``)."""
+        with self.path.open("rb") as log:
+            log.seek(self.offset)
+            chunk = log.read()
+        end = chunk.rfind(b"\n") + 1  # a half-written last line waits for the next scan
+        self.offset += end
+        found = 0
+        for line in chunk[:end].decode(errors="replace").splitlines():
+            if any(marker in line for marker in TRACEBACK_MARKERS):
+                found += 1
+                if len(self.excerpts) < 20:
+                    self.excerpts.append(line[:2000])
+        self.tracebacks += found
+        return found
+
+
+@dataclass
+class ServerProcess:
+    """A ``commserver serve`` child process and what it listens on."""
+
+    process: subprocess.Popen[bytes]
+    log: LogWatch
+    ports: dict[str, int]
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def rss_mb(self) -> float:
+        """Resident memory in MB (from /proc)."""
+        pages = int(Path(f"/proc/{self.pid}/statm").read_text().split()[1])
+        return pages * os.sysconf("SC_PAGE_SIZE") / 1e6
+
+    def fds(self) -> int:
+        """Open file descriptors."""
+        return len(os.listdir(f"/proc/{self.pid}/fd"))
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    def stop(self) -> int:
+        """SIGTERM (an orderly shutdown), then the exit code."""
+        self.process.terminate()
+        try:
+            return self.process.wait(30)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            return self.process.wait()
+
+
+def launch(
+    log_path: Path, extra: tuple[str, ...] = (), source: Path | None = None
+) -> ServerProcess:
+    """Start ``commserver serve`` on ephemeral ports; return once all three listen.
+
+    ``source``: another ``src`` directory to run (an older commit, to show that the
+    fuzzer finds what it should).
+    """
+    cmd = [sys.executable, "-m", "commserver", "serve", "--log-format", "json"]
+    cmd += [arg for endpoint in ENDPOINTS for arg in (f"--{endpoint}-port", "0")]
+    env = dict(os.environ)
+    if source is not None:
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(source), env.get("PYTHONPATH")]))
+    log_file = log_path.open("wb")
+    process = subprocess.Popen([*cmd, *extra], stderr=log_file, stdout=subprocess.DEVNULL, env=env)
+    log_file.close()
+    ports = _wait_for_ports(log_path, process)
+    return ServerProcess(process, LogWatch(log_path), ports)
+
+
+def _wait_for_ports(log_path: Path, process: subprocess.Popen[bytes]) -> dict[str, int]:
+    deadline = time.monotonic() + START_TIMEOUT
+    while time.monotonic() < deadline:
+        ports = {}
+        for line in log_path.read_text(errors="replace").splitlines():
+            if '"listening"' in line:
+                event = json.loads(line)
+                ports[event["endpoint"]] = int(event["port"])
+        if set(ENDPOINTS) <= set(ports):
+            return ports
+        if process.poll() is not None:
+            raise RuntimeError(f"the server exited with {process.returncode}: see {log_path}")
+        time.sleep(0.05)  # a child process starting; there is nothing to wait on
+    process.kill()
+    raise RuntimeError(f"the server did not listen within {START_TIMEOUT} s: see {log_path}")
