@@ -227,6 +227,7 @@ class CommServer:
         return {
             "open_connections": dict(sorted(by_endpoint.items())),
             "counters": dict(sorted(self.counters.items())),
+            "tasks": len(asyncio.all_tasks()),  # a leak shows here first (scripts/soak)
         }
 
     # --- shutdown ----------------------------------------------------------------

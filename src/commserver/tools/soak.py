@@ -1,0 +1,330 @@
+"""``scripts/soak --minutes N``: a realistic mixed load on one server process for N minutes.
+
+Robots connect, send (broadcast, point-to-point, multicast), join and leave groups,
+and go again (a ``bye`` or an abrupt close; names come back and resume); an
+environment ticks and moves them; a control panel changes links, ranges, pair
+parameters and groups, and removes robots while they send.  A probe pair, which
+nothing else touches, measures send-to-deliver latency.  Every interval (a minute by
+default) a sample: the server's RSS, fds and asyncio tasks, latency percentiles, the
+accounting identities, error counters and tracebacks in the server log.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import random
+import statistics
+import sys
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from commserver.client import ControlClient, EnvironmentClient, RobotClient
+from commserver.exceptions import ServerReplyError
+from commserver.protocol import robot as frames
+from commserver.tools.fuzz.health import identities_hold
+from commserver.tools.fuzz.server import ServerProcess, launch
+
+PROBES = ("probe-a", "probe-b")
+GROUPS = ("north", "south", "relay")
+
+
+@dataclass(frozen=True)
+class Load:
+    """How heavy the load is (the defaults: what ``scripts/soak`` runs)."""
+
+    robots: int = 30  # robots connected at a time, about
+    send_hz: float = 4.0  # messages per second per robot
+    tick_hz: float = 10.0
+    control_hz: float = 2.0
+    lifetime_s: float = 20.0  # mean life of a robot's connection
+    probe_hz: float = 50.0
+
+
+@dataclass
+class Sample:
+    """One interval's figures."""
+
+    minute: float
+    rss_mb: float
+    fds: int
+    tasks: int
+    connections: int
+    latency_ms: dict[str, float]
+    identities: bool
+    accepted: int
+    delivered: int
+    connects: int
+    control_ops: int
+    internal_errors: int
+    tracebacks: int
+
+
+@dataclass
+class Tally:
+    """What the load did (counted by the load itself)."""
+
+    connects: int = 0
+    leaves: Counter[str] = field(default_factory=Counter)
+    control: Counter[str] = field(default_factory=Counter)
+    probes_sent: int = 0
+    latencies: list[float] = field(default_factory=list)
+    all_latencies: list[float] = field(default_factory=list)
+
+
+class Soak:
+    """The load's tasks and the sampler, against one server process."""
+
+    def __init__(self, server: ServerProcess, load: Load, seed: int = 0) -> None:
+        self.server = server
+        self.load = load
+        self.rng = random.Random(seed)
+        self.tally = Tally()
+        self.live: dict[str, RobotClient] = {}
+        self.names = [f"r{i}" for i in range(load.robots * 2)]
+        self.samples: list[Sample] = []
+        self.probes_received = 0
+
+    def port(self, endpoint: str) -> int:
+        return self.server.ports[endpoint]
+
+    async def run(self, minutes: float, interval: float) -> list[Sample]:
+        """Load the server for ``minutes``, sampling every ``interval`` seconds."""
+        async with (
+            ControlClient(port=self.port("control")) as panel,
+            EnvironmentClient(port=self.port("environment")) as env,
+            RobotClient(PROBES[0], 7, port=self.port("robot")) as a,
+            RobotClient(PROBES[1], 7, port=self.port("robot")) as b,
+        ):
+            start = time.monotonic()
+            loops = [
+                self.fleet(),
+                self.environment(env),
+                self.control(panel),
+                self.probe_send(a),
+                self.probe_receive(b),
+            ]
+            tasks = [asyncio.create_task(loop) for loop in loops]
+            try:
+                while (elapsed := time.monotonic() - start) < minutes * 60:
+                    await asyncio.sleep(min(interval, minutes * 60 - elapsed))
+                    self.samples.append(await self.sample(panel, start))
+            finally:
+                for task in tasks:
+                    task.cancel()
+                await asyncio.gather(*tasks, return_exceptions=True)
+                await asyncio.gather(*(r.close() for r in list(self.live.values())))
+        return self.samples
+
+    # --- the load ----------------------------------------------------------------
+    async def fleet(self) -> None:
+        """Keep about ``robots`` robots alive, each living a random while."""
+        lives: set[asyncio.Task[None]] = set()
+        while True:
+            free = [n for n in self.names if n not in self.live]
+            if len(lives) < self.load.robots and free:
+                task = asyncio.create_task(self.life(self.rng.choice(free)))
+                lives.add(task)
+                task.add_done_callback(lives.discard)
+            await asyncio.sleep(0.05)  # paced arrivals: about 20 connections a second at most
+
+    async def life(self, name: str) -> None:
+        """One connection of one robot: send at its rate, then leave."""
+        rng, load = self.rng, self.load
+        robot = RobotClient(name, 7, port=self.port("robot"))
+        try:
+            await robot.connect()
+        except (ServerReplyError, OSError):
+            return  # its previous connection is still being closed: next time
+        self.live[name] = robot
+        self.tally.connects += 1
+        drain = asyncio.create_task(_drain(robot))
+        try:
+            deadline = time.monotonic() + rng.expovariate(1 / load.lifetime_s)
+            while time.monotonic() < deadline and not drain.done():
+                await self.act(robot, rng)
+                await asyncio.sleep(rng.expovariate(load.send_hz))
+            how = "bye" if rng.random() < 0.5 else "abrupt"
+            await (robot.bye() if how == "bye" else robot.close())
+            self.tally.leaves[how if not drain.done() else "kicked"] += 1
+        except (ServerReplyError, ConnectionError):
+            self.tally.leaves["kicked"] += 1
+        finally:
+            self.live.pop(name, None)
+            drain.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await drain
+            await robot.close()
+
+    async def act(self, robot: RobotClient, rng: random.Random) -> None:
+        roll = rng.random()
+        content = {"t": time.time(), "n": rng.randrange(1000), "pad": "x" * rng.randrange(200)}
+        if roll < 0.55:
+            await robot.broadcast(content)
+        elif roll < 0.8 and self.live:
+            await robot.send(rng.choice(list(self.live)), content)
+        elif roll < 0.92:
+            await robot.multicast(rng.choice(GROUPS), content)
+        elif roll < 0.96:
+            await robot.join(rng.choice(GROUPS))
+        else:
+            await robot.leave(rng.choice(GROUPS))
+
+    async def environment(self, env: EnvironmentClient) -> None:
+        """Tick at ``tick_hz``, moving every robot a little (the probes stay put)."""
+        where: dict[str, tuple[float, float]] = {}
+        tick = env.welcome.tick
+        while True:
+            for name in list(self.live):
+                x, y = where.get(name, (self.rng.uniform(-100, 100), self.rng.uniform(-100, 100)))
+                where[name] = (x + self.rng.uniform(-2, 2), y + self.rng.uniform(-2, 2))
+            positions = {n: where[n] for n in self.live if n in where}
+            positions |= dict.fromkeys(PROBES, (0.0, 0.0))
+            tick += 1
+            await env.tick(tick, positions=positions)
+            await asyncio.sleep(1 / self.load.tick_hz)
+
+    async def control(self, panel: ControlClient) -> None:
+        """Change parameters of fleet robots (never the probes) at ``control_hz``."""
+        rng = self.rng
+        while True:
+            await asyncio.sleep(rng.expovariate(self.load.control_hz))
+            names = list(self.live) or ["r0"]
+            a, b = rng.choice(names), rng.choice(self.names)
+            choices: list[tuple[str, dict[str, Any]]] = [
+                ("set_range", {"range": rng.choice((None, 60.0, 150.0))}),
+                ("set_robot_range", {"name": a, "range": rng.choice((None, 20.0))}),
+                ("set_robot_delay", {"robot1": a, "robot2": b, "delay": rng.randrange(3)}),
+                ("set_robot_delivery_prob", {"robot1": a, "robot2": b, "prob": 80.0}),
+                ("shutdown_receive_link", {"name": a}),
+                ("startup_receive_link", {"name": a}),
+                ("add_to_group", {"group": rng.choice(GROUPS), "name": a}),
+                ("remove_robot", {"name": a}),
+                ("stats", {}),
+            ]
+            op, args = rng.choice(choices)
+            try:
+                await panel.request(op, **args)
+                self.tally.control[op] += 1
+            except ServerReplyError as exc:  # a robot that just left: refused, counted
+                self.tally.control[f"refused.{exc.code}"] += 1
+
+    async def probe_send(self, robot: RobotClient) -> None:
+        while True:
+            await robot.send(PROBES[1], time.perf_counter())
+            self.tally.probes_sent += 1
+            await asyncio.sleep(1 / self.load.probe_hz)
+
+    async def probe_receive(self, robot: RobotClient) -> None:
+        async for event in robot:
+            if isinstance(event, frames.Deliver) and event.from_ == PROBES[0]:
+                latency = (time.perf_counter() - float(event.content)) * 1000
+                self.tally.latencies.append(latency)
+                self.tally.all_latencies.append(latency)
+                self.probes_received += 1
+
+    # --- the sampler -------------------------------------------------------------
+    async def sample(self, panel: ControlClient, start: float) -> Sample:
+        stats = await panel.request("stats")
+        server = stats["server"]
+        window, self.tally.latencies = self.tally.latencies, []
+        self.server.log.scan()
+        return Sample(
+            minute=round((time.monotonic() - start) / 60, 2),
+            rss_mb=round(self.server.rss_mb(), 1),
+            fds=self.server.fds(),
+            tasks=int(server.get("tasks", -1)),
+            connections=sum(server["open_connections"].values()),
+            latency_ms=percentiles(window),
+            identities=identities_hold(stats),
+            accepted=stats["messages"]["accepted"],
+            delivered=stats["copies"]["delivered"],
+            connects=self.tally.connects,
+            control_ops=sum(self.tally.control.values()),
+            internal_errors=server["counters"].get("errors.internal_error", 0),
+            tracebacks=self.server.log.tracebacks,
+        )
+
+
+async def _drain(robot: RobotClient) -> None:
+    async for _event in robot:
+        pass
+
+
+def percentiles(values: list[float]) -> dict[str, float]:
+    """p50, p95, p99 and max of a window, in the same unit."""
+    if len(values) < 2:
+        return {}
+    cuts = statistics.quantiles(values, n=100, method="inclusive")
+    return {
+        "p50": round(cuts[49], 2),
+        "p95": round(cuts[94], 2),
+        "p99": round(cuts[98], 2),
+        "max": round(max(values), 2),
+    }
+
+
+def verdict(soak: Soak, samples: list[Sample]) -> dict[str, Any]:
+    """The summary and what was wrong (RSS and fds are reported; a person judges flat)."""
+    problems = []
+    if not all(s.identities for s in samples):
+        problems.append("an accounting identity did not hold")
+    if samples and samples[-1].internal_errors:
+        problems.append("internal_error")
+    if samples and samples[-1].tracebacks:
+        problems.append("tracebacks in the server log")
+    if not soak.server.alive():
+        problems.append("the server process exited")
+    return {
+        "samples": len(samples),
+        "rss_mb_first_last_max": _first_last_max([s.rss_mb for s in samples]),
+        "fds_first_last_max": _first_last_max([float(s.fds) for s in samples]),
+        "tasks_first_last_max": _first_last_max([float(s.tasks) for s in samples]),
+        "latency_ms": percentiles(soak.tally.all_latencies),
+        "probes_sent_received": [soak.tally.probes_sent, soak.probes_received],
+        "connects": soak.tally.connects,
+        "leaves": dict(soak.tally.leaves),
+        "control": dict(soak.tally.control),
+        "messages_accepted": samples[-1].accepted if samples else 0,
+        "copies_delivered": samples[-1].delivered if samples else 0,
+        "problems": problems,
+    }
+
+
+def _first_last_max(values: list[float]) -> list[float]:
+    return [values[0], values[-1], max(values)] if values else []
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the soak; print one line per sample and a JSON summary; 1 if anything broke."""
+    p = argparse.ArgumentParser(prog="scripts/soak", description=__doc__.split("\n")[0])
+    p.add_argument("--minutes", type=float, default=10.0)
+    p.add_argument("--interval", type=float, default=60.0, help="seconds between samples")
+    p.add_argument("--robots", type=int, default=Load.robots)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="soak-out", help="the server log and the samples")
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    server = launch(out / "server.log")
+    try:
+        soak = Soak(server, Load(robots=args.robots), args.seed)
+        samples = asyncio.run(soak.run(args.minutes, args.interval))
+        summary = verdict(soak, samples)
+    finally:
+        summary_exit = server.stop()
+    for s in samples:
+        print(json.dumps(asdict(s)))
+    summary["server_exit_code"] = summary_exit
+    (out / "samples.json").write_text(json.dumps([asdict(s) for s in samples], indent=1))
+    print(json.dumps(summary, indent=2))
+    return 1 if summary["problems"] or summary_exit != 0 else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
