@@ -28,7 +28,7 @@ from commserver.client import ControlClient, EnvironmentClient, RobotClient
 from commserver.exceptions import ServerReplyError
 from commserver.protocol import robot as frames
 from commserver.tools.fuzz.health import identities_hold
-from commserver.tools.fuzz.server import ServerProcess, launch
+from commserver.tools.fuzz.server import ServerProcess, launch, stop_on_sigterm
 
 PROBES = ("probe-a", "probe-b")
 GROUPS = ("north", "south", "relay")
@@ -252,8 +252,9 @@ class Soak:
 
 
 async def _drain(robot: RobotClient) -> None:
-    async for _event in robot:
-        pass
+    with contextlib.suppress(ServerReplyError):  # removed or kicked: the life ends
+        async for _event in robot:
+            pass
 
 
 def percentiles(values: list[float]) -> dict[str, float]:
@@ -309,6 +310,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="soak-out", help="the server log and the samples")
     args = p.parse_args(argv)
+    stop_on_sigterm()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     server = launch(out / "server.log")

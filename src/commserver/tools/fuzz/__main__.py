@@ -15,13 +15,14 @@ import tempfile
 from pathlib import Path
 
 from commserver.tools.fuzz.run import Fuzzer
-from commserver.tools.fuzz.server import launch
+from commserver.tools.fuzz.server import launch, stop_on_sigterm
 from commserver.tools.fuzz.wire import ANSWER_TIMEOUT, Answer, Conn
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run; exit status 1 when anything was found."""
     args = parser().parse_args(argv)
+    stop_on_sigterm()
     if args.replay:
         return replay(Path(args.replay), args.server_source)
     workdir = Path(args.out)
