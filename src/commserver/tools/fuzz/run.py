@@ -14,6 +14,7 @@ import random
 import statistics
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,13 +31,29 @@ MAX_SAVED = 200  # findings written to disk at most (all are counted)
 
 @dataclass
 class Endpoint:
-    """One fuzzed endpoint: how inputs are made and sent.  Adding an endpoint (the
-    HTTP one, say) is one entry in ``ENDPOINTS`` with its generator and session."""
+    """One fuzzed endpoint: how inputs are made and sent."""
 
     name: str
     generator: Generator
     session: Session
     conn: Conn | None = None
+
+
+def framed(name: str, rng: random.Random, pools: Pools, port: int, max_frame: int) -> Endpoint:
+    """An endpoint speaking length-prefixed msgpack frames (the three TCP endpoints)."""
+    return Endpoint(name, Generator(name, rng, pools, max_frame), Session(name, port))
+
+
+# The endpoints fuzzed, in turn.  Adding one (issue 13's HTTP endpoint, say) is one row:
+# its name as the server logs it when listening, and a factory whose generator makes
+# its inputs and whose session sends them (an HTTP session would answer a 5xx status
+# as an error frame with code internal_error, so the same findings apply); and its
+# name in ``server.ENDPOINTS`` so the launcher gives it an ephemeral port.
+ENDPOINTS: dict[str, Callable[[str, random.Random, Pools, int, int], Endpoint]] = {
+    "robot": framed,
+    "environment": framed,
+    "control": framed,
+}
 
 
 def problems_of(fuzz_input: FuzzInput, answer: Answer) -> list[str]:
@@ -111,7 +128,7 @@ class Fuzzer:
         out: Path,
         seed: int = 0,
         check_every: int = 1000,
-        max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES,
+        max_frame: int = DEFAULT_MAX_FRAME_BYTES,
     ) -> None:
         self.server = server
         self.out = out
@@ -121,12 +138,8 @@ class Fuzzer:
         self.recent: list[str] = []  # labels of the last inputs (suspects of a traceback)
         self.pools = pools = Pools()
         self.endpoints = [
-            Endpoint(
-                name,
-                Generator(name, random.Random(f"{seed}-{name}"), pools, max_frame_bytes),
-                Session(name, server.ports[name]),
-            )
-            for name in ("robot", "environment", "control")
+            factory(name, random.Random(f"{seed}-{name}"), pools, server.ports[name], max_frame)
+            for name, factory in ENDPOINTS.items()
         ]
 
     def run(self, per_endpoint: int) -> Report:
