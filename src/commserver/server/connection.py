@@ -5,9 +5,10 @@ error frame, and the connection closed if fatal.  Ours (anything else): the trac
 in our log, ``internal_error`` with no detail to the peer, the connection closed.
 
 Closing from our side (a fatal error, ``kick``) sends one final error frame and seals
-the outbox behind it: nothing else is ever sent.  The reader is woken through its
-read's timeout, never by feeding the StreamReader an EOF (the socket is still being
-read, and asyncio would then fail in ``data_received``).  The close lingers: our FIN
+the outbox behind it: nothing else is ever sent.  A reader waiting for bytes is woken
+by cancelling its read (and taking the cancellation back), never by feeding the
+StreamReader an EOF: the socket is still being read, and asyncio would then fail in
+``data_received``.  The close lingers: our FIN
 goes out after the frame, and what the peer still sends is read and discarded until
 it closes or falls silent, so the kernel never answers unread input with a reset that
 would destroy the frame on its way to a peer that reads.
@@ -63,7 +64,8 @@ class Session:
             writer, self.config.max_outbox_frames, self.config.max_outbox_bytes, self.on_space
         )
         self.closing = False
-        self._read_timeout: asyncio.Timeout | None = None  # the pending read's, for kick
+        self._task: asyncio.Task[Any] | None = None  # the task serving this connection
+        self._reading = False  # it waits in _read: kick() may cancel that wait
         _keep_alive(writer)
 
     # --- to be provided by the endpoints -----------------------------------------
@@ -91,6 +93,7 @@ class Session:
     # --- the connection's life ---------------------------------------------------
     async def run(self) -> None:
         """Serve the connection until it closes, whatever the reason."""
+        self._task = asyncio.current_task()
         writer_task = asyncio.create_task(self.outbox.run(), name=f"writer-{self.conn_id}")
         with bound_contextvars(conn_id=self.conn_id, endpoint=self.endpoint, peer=self.peer):
             log.info("connected")
@@ -183,21 +186,28 @@ class Session:
                 yield payloads
 
     async def _read(self) -> bytes:
-        # Every read runs under a timeout (no deadline unless a frame is half-read), so
-        # that kick() can wake it by rescheduling the deadline to now.
-        loop = asyncio.get_running_loop()
-        deadline = loop.time() + self.config.frame_timeout if self.decoder.buffered else None
+        self._reading = True
         try:
-            async with asyncio.timeout_at(deadline) as self._read_timeout:
+            if not self.decoder.buffered:
+                return await self.reader.read(READ_CHUNK)
+            async with asyncio.timeout(self.config.frame_timeout):
                 return await self.reader.read(READ_CHUNK)
         except TimeoutError:
-            if self.closing:
-                return b""  # kicked: the reader loop ends as if at EOF
             raise ProtocolError(
                 "a frame stalled half-sent past the frame timeout", code="frame_timeout"
             ) from None
+        except asyncio.CancelledError:
+            if self._kicked_out_of_read():
+                return b""  # the reader loop ends as if at EOF
+            raise
         finally:
-            self._read_timeout = None
+            self._reading = False
+
+    def _kicked_out_of_read(self) -> bool:
+        # kick() cancelled the read: take that cancellation back.  Any other one (the
+        # server's last resort at shutdown) is still pending and propagates.
+        task = asyncio.current_task()
+        return self.closing and task is not None and task.uncancel() == 0
 
     # --- output ------------------------------------------------------------------
     def send(self, frame: dict[str, Any]) -> None:
@@ -225,8 +235,8 @@ class Session:
             return
         log.info("kicked", code=code, kicked_conn_id=self.conn_id)  # logged in the caller's context
         self._send_final(code, message)
-        if self._read_timeout is not None:
-            self._read_timeout.reschedule(asyncio.get_running_loop().time())
+        if self._reading and self._task is not None:
+            self._task.cancel()  # wakes _read, which ends the reader loop
 
     def _send_final(self, code: str, message: str) -> None:
         self.send_error(code, message)
