@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from commserver.tools.fuzz.run import Fuzzer
-from commserver.tools.fuzz.server import launch
+from commserver.tools.process import launch
 
 PER_ENDPOINT = 1000
 CHECK_EVERY = 250

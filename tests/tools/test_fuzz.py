@@ -24,8 +24,8 @@ from commserver.tools.fuzz.generate import (
 from commserver.tools.fuzz.health import identities_hold
 from commserver.tools.fuzz.msgpack_raw import Raw, encode, nested
 from commserver.tools.fuzz.run import problems_of
-from commserver.tools.fuzz.server import LogWatch
 from commserver.tools.fuzz.wire import Answer
+from commserver.tools.process import LogWatch
 
 VALUES = st.recursive(
     st.none() | st.booleans() | st.integers(-(2**63), 2**64 - 1) | st.text(max_size=5),

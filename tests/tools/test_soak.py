@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from commserver.tools.fuzz.server import launch
+from commserver.tools.process import launch
 from commserver.tools.soak import Load, Soak, percentiles, verdict
 
 # Short lives and a busy panel, so a few seconds see churn, kicks and every kind of op.

@@ -28,7 +28,7 @@ from commserver.client import ControlClient, EnvironmentClient, RobotClient
 from commserver.exceptions import ServerReplyError
 from commserver.protocol import robot as frames
 from commserver.tools.fuzz.health import identities_hold
-from commserver.tools.fuzz.server import ServerProcess, launch, stop_on_sigterm
+from commserver.tools.process import ServerProcess, launch, stop_on_sigterm
 
 PROBES = ("probe-a", "probe-b")
 GROUPS = ("north", "south", "relay")

@@ -15,8 +15,8 @@ import tempfile
 from pathlib import Path
 
 from commserver.tools.fuzz.run import Fuzzer
-from commserver.tools.fuzz.server import launch, stop_on_sigterm
 from commserver.tools.fuzz.wire import ANSWER_TIMEOUT, Answer, Conn
+from commserver.tools.process import launch, stop_on_sigterm
 
 
 def main(argv: list[str] | None = None) -> int:

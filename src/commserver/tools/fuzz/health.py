@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from commserver.tools.fuzz.generate import HEALTH_NAMES
-from commserver.tools.fuzz.server import ServerProcess
 from commserver.tools.fuzz.wire import ANSWER_TIMEOUT, Answer, Conn
+from commserver.tools.process import ServerProcess
 
 RESTORE: tuple[tuple[str, dict[str, Any]], ...] = (
     ("startup_all_links", {}),

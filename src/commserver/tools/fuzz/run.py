@@ -22,8 +22,8 @@ from typing import Any
 from commserver.protocol.framing import DEFAULT_MAX_FRAME_BYTES
 from commserver.tools.fuzz.generate import FuzzInput, Generator, Pools
 from commserver.tools.fuzz.health import Check, Health
-from commserver.tools.fuzz.server import ServerProcess
 from commserver.tools.fuzz.wire import Answer, Conn, Session
+from commserver.tools.process import ServerProcess
 
 FLEET = 70  # names registered before fuzzing: above the grid index threshold (64)
 MAX_SAVED = 200  # findings written to disk at most (all are counted)

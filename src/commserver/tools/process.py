@@ -1,4 +1,4 @@
-"""A commserver process under test: launched on ephemeral ports, its log watched.
+"""A commserver process under test (fuzz and soak): on ephemeral ports, its log watched.
 
 The log (JSON lines on stderr, to a file) gives the ports it listens on and is
 scanned for tracebacks, which ``errors.internal_error`` does not count when asyncio
