@@ -37,6 +37,8 @@ class Check:
     fds: int
     tracebacks: int
     problems: list[str] = field(default_factory=list)
+    robots: int = 0  # registered (records stay for a resume)
+    pending: int = 0  # copies queued (bounded per robot by the queue limit)
 
 
 def identities_hold(stats: dict[str, Any]) -> bool:
@@ -83,7 +85,10 @@ class Health:
             problems.append("the server process exited")
             return Check(inputs, latency, identities, errors, 0.0, 0, tracebacks, problems)
         rss, fds = self.server.rss_mb(), self.server.fds()
-        return Check(inputs, latency, identities, errors, rss, fds, tracebacks, problems)
+        check = Check(inputs, latency, identities, errors, rss, fds, tracebacks, problems)
+        if stats:
+            check.robots, check.pending = stats["robots"], stats["copies"]["pending"]
+        return check
 
     def request(self, op: str, args: dict[str, Any]) -> Any:
         """One control request on the kept connection; its result."""

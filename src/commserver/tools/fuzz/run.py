@@ -110,6 +110,12 @@ class Report:
             "rss_mb_first_last_max": _first_last_max([c.rss_mb for c in self.checks]),
             "fds_first_last_max": _first_last_max([float(c.fds) for c in self.checks]),
             "tracebacks": sum(c.tracebacks for c in self.checks),
+            # One row per tenth of the run: does memory follow what the model holds?
+            "trend": [
+                {"inputs": c.inputs, "rss_mb": round(c.rss_mb, 1), "fds": c.fds}
+                | {"robots": c.robots, "pending_copies": c.pending}
+                for c in self.checks[:: max(1, len(self.checks) // 10)]
+            ],
             "error_counters": last.errors if last else {},
             "saved": self.saved[:10],
         }
