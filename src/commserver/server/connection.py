@@ -8,10 +8,10 @@ Closing from our side (a fatal error, ``kick``) sends one final error frame and 
 the outbox behind it: nothing else is ever sent.  A reader waiting for bytes is woken
 by cancelling its read (and taking the cancellation back), never by feeding the
 StreamReader an EOF: the socket is still being read, and asyncio would then fail in
-``data_received``.  The close lingers: our FIN
-goes out after the frame, and what the peer still sends is read and discarded until
-it closes or falls silent, so the kernel never answers unread input with a reset that
-would destroy the frame on its way to a peer that reads.
+``data_received``.  The close lingers: our FIN goes out after the frame, and what
+the peer still sends is read and discarded until it closes or falls silent, so the
+kernel never answers unread input with a reset that would destroy the frame on its
+way to a peer that reads.
 """
 
 from __future__ import annotations
