@@ -33,6 +33,8 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 
+from commserver.quoting import quote
+
 
 class CommServerError(Exception):
     """Base of every deliberate commserver error; ``code`` is the wire error code."""
@@ -77,7 +79,7 @@ class UnknownRobotError(ModelError):
     code = "unknown_robot"
 
     def __init__(self, name: str) -> None:
-        super().__init__(f"no robot named {name!r} is registered")
+        super().__init__(f"no robot named {quote(name)} is registered")
         self.name = name
 
 
@@ -87,7 +89,7 @@ class NameInUseError(ModelError):
     code = "name_in_use"
 
     def __init__(self, name: str) -> None:
-        super().__init__(f"the name {name!r} is held by a connected robot")
+        super().__init__(f"the name {quote(name)} is held by a connected robot")
         self.name = name
 
 
@@ -111,7 +113,7 @@ class UnknownOpError(ModelError):
 
     def __init__(self, op: str, known: Iterable[str] = ()) -> None:
         hint = did_you_mean(op, known)
-        super().__init__(f"unknown op {op!r}{hint}; list_ops names every op")
+        super().__init__(f"unknown op {quote(op)}{hint}; list_ops names every op")
 
 
 class RateLimitedError(ModelError):

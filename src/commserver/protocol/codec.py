@@ -14,6 +14,7 @@ from pydantic import TypeAdapter, ValidationError
 
 from commserver.exceptions import ProtocolError
 from commserver.protocol.messages import describe
+from commserver.quoting import quote
 
 T = TypeVar("T")
 
@@ -61,6 +62,6 @@ def _as_protocol_error(exc: ValidationError, frame: dict[str, Any]) -> ProtocolE
     errors = exc.errors(include_url=False, include_context=True)
     if errors and errors[0]["type"] == "union_tag_invalid":
         return ProtocolError(
-            f"unknown frame type {frame.get('type')!r}", code="unknown_type", fatal=False
+            f"unknown frame type {quote(frame.get('type'))}", code="unknown_type", fatal=False
         )
     return ProtocolError(describe(frame.get("type"), errors), code="invalid_message", fatal=False)

@@ -16,11 +16,12 @@ from typing import Any
 
 from commserver.core import CommSystem
 from commserver.exceptions import InvalidArgumentError, UnknownOpError, did_you_mean
+from commserver.quoting import clip, quote
 
 
 def _string(argument: str, value: object) -> str:
     if not isinstance(value, str):
-        raise InvalidArgumentError(argument, f"must be a string, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be a string, not {quote(value)}")
     return value
 
 
@@ -170,9 +171,11 @@ def run_op(system: CommSystem, op: str, args: Mapping[str, Any]) -> object:
     unexpected = sorted(set(args) - set(expected))
     if unexpected:
         hint = did_you_mean(unexpected[0], expected)
-        raise InvalidArgumentError(unexpected[0], f"{op} takes no argument {unexpected[0]!r}{hint}")
+        raise InvalidArgumentError(
+            clip(unexpected[0]), f"{op} takes no argument {quote(unexpected[0])}{hint}"
+        )
     missing = [arg for arg in expected if arg not in args and arg not in spec.defaults]
     if missing:
-        raise InvalidArgumentError(missing[0], f"{op} needs the argument {missing[0]!r}")
+        raise InvalidArgumentError(missing[0], f"{op} needs the argument {quote(missing[0])}")
     values = [convert(arg, args.get(arg, spec.defaults.get(arg))) for arg, convert in spec.args]
     return spec.run(system, *values)
