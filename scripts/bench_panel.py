@@ -301,15 +301,15 @@ def table(results: list[Result], robots: int, ticks: int, rounds: int) -> str:
     lines = [
         f"{robots} robots, a tenth broadcasting each tick (~{NEIGHBOURS} in range), "
         f"{ticks} ticks per phase, {rounds} rounds, scenarios interleaved",
-        "| run | scenario | server CPU per tick at 10 ticks/s | deliveries/s flat out "
-        "| watcher saw |",
-        "|---|---|---|---|---|",
+        "| run | scenario | server CPU per tick, paced | ticks/s reached (of 10) "
+        "| deliveries/s flat out | watcher saw |",
+        "|---|---|---|---|---|---|",
     ]
     for i, r in enumerate(results, 1):
         saw = ", ".join(f"{k} {v}" for k, v in sorted(r.watcher.items())) or "-"
         lines.append(
-            f"| {i} | {r.scenario} | {r.cpu_ms_per_tick:.1f} ms | {r.deliveries_per_s:,.0f} "
-            f"| {saw} |"
+            f"| {i} | {r.scenario} | {r.cpu_ms_per_tick:.1f} ms | {r.paced_ticks_per_s:.1f} "
+            f"| {r.deliveries_per_s:,.0f} | {saw} |"
         )
     by: dict[str, list[Result]] = {}
     for r in results:
