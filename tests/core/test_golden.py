@@ -1,0 +1,42 @@
+"""Same seed, same deliveries before and after radio v2: the recorded v1 run replays.
+
+``data/golden_v1.json`` was written by the v1 core (before the stage pipeline existed)
+with ``python -m tests.core.test_golden``; with no radio model configured, today's core
+must deliver exactly the same copies at the same ticks and count exactly the same.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from tests.core.golden import run_scenario
+
+FIXTURE = Path(__file__).with_name("data") / "golden_v1.json"
+
+
+def as_json(data: object) -> object:
+    """What the fixture holds: the data after a JSON round trip (tuples become lists)."""
+    return json.loads(json.dumps(data))
+
+
+def test_v1_golden_run_replays_exactly() -> None:
+    expected = json.loads(FIXTURE.read_text())
+    actual = as_json(run_scenario())
+    assert isinstance(actual, dict)
+    assert len(expected["deliveries"]) > 1000  # the scenario is not trivially empty
+    assert expected["stats"] == actual["stats"]
+    assert expected["deliveries"] == actual["deliveries"]
+
+
+def test_the_scenario_exercises_every_v1_drop_reason() -> None:
+    stats = json.loads(FIXTURE.read_text())["stats"]
+    dropped, rejected = stats["copies"]["dropped"], stats["messages"]["rejected"]
+    for reason in ("out_of_range", "lost", "receive_link_down", "no_capability", "removed"):
+        assert dropped.get(reason, 0) > 0, reason
+    for reason in ("system_link_down", "send_link_down", "no_capability"):
+        assert rejected.get(reason, 0) > 0, reason
+
+
+if __name__ == "__main__":  # regenerate only from a v1 core: the fixture is the v1 record
+    FIXTURE.write_text(json.dumps(run_scenario(), separators=(",", ":")) + "\n")
