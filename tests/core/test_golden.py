@@ -10,7 +10,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from tests.core.golden import run_scenario
+from commserver.core import CommSystem
+from commserver.core.outcomes import Outcome
+from tests.core.golden import SEED, run_scenario
 
 FIXTURE = Path(__file__).with_name("data") / "golden_v1.json"
 
@@ -40,3 +42,19 @@ def test_the_scenario_exercises_every_v1_drop_reason() -> None:
 
 if __name__ == "__main__":  # regenerate only from a v1 core: the fixture is the v1 record
     FIXTURE.write_text(json.dumps(run_scenario(), separators=(",", ":")) + "\n")
+
+
+def test_the_radio_path_with_no_model_on_replays_v1_exactly() -> None:
+    """Link statistics, a sink and metadata put every copy on the per-stage path; with no
+    model on, that path decides exactly as v1 did."""
+    system = CommSystem(seed=SEED, queue_limit=50)
+    records: list[Outcome] = []
+    system.set_link_stats(True)
+    system.attach_sink(records.append)
+    system.enable_metadata()
+    assert system.radio.active
+    expected = json.loads(FIXTURE.read_text())
+    actual = as_json(run_scenario(system))
+    assert isinstance(actual, dict)
+    assert expected == actual
+    assert len(records) > len(expected["deliveries"])

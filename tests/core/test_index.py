@@ -6,7 +6,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from commserver.core import BROADCAST_ADDRESS, CommSystem, Kind
-from commserver.core import system as system_module
+from commserver.core import fanout as system_module
 
 COORD = st.floats(-60, 60, allow_nan=False)
 ROBOT = st.tuples(COORD, COORD, st.integers(1, 7), st.booleans())

@@ -74,6 +74,18 @@ class DeliveryQueue:
         self._entries = kept
         return removed
 
+    def take_if(self, predicate: Callable[[Copy], bool]) -> list[Copy]:
+        """Remove every copy the predicate selects and return them, in queue order."""
+        kept: list[_Entry] = []
+        taken: list[Copy] = []
+        for entry in self._entries:
+            if predicate(entry[2]):
+                taken.append(entry[2])
+            else:
+                kept.append(entry)
+        self._entries = kept
+        return taken
+
     def received_ticks(self) -> list[int]:
         """The received ticks in queue order (for checking OCL priorityQueue)."""
         return [entry[0] for entry in self._entries]

@@ -52,8 +52,13 @@ class Reason(StrEnum):
     SELF_ADDRESS = "self_address"
     # copy side
     RECEIVE_LINK_DOWN = "receive_link_down"
+    BLOCKED = "blocked"  # radio v2: the environment says a wall is in the way
     OUT_OF_RANGE = "out_of_range"
+    RAMP_LOSS = "ramp_loss"
+    BELOW_SENSITIVITY = "below_sensitivity"
+    RADIO_LOSS = "radio_loss"  # logistic or BER reception
     LOST = "lost"
+    BURST_LOSS = "burst_loss"
     QUEUE_FULL = "queue_full"
     REMOVED = "removed"
     SLOW_CONSUMER = "slow_consumer"
@@ -70,15 +75,45 @@ class Message(NamedTuple):
     sent_tick: int
 
 
+class CopyMeta(NamedTuple):
+    """How the radio made a copy (radio v2, when delivery metadata is on).
+
+    Values a stage did not compute are None (no path loss: no rx power).  The delay is
+    received_tick - sent_tick = base + propagation + jitter.
+    """
+
+    distance: float | None
+    path_loss_db: float | None
+    rx_power_dbm: float | None
+    snr_db: float | None
+    duplicate: bool
+    base: int
+    propagation: int
+    jitter: int
+
+    def as_dict(self) -> dict[str, object]:
+        """The ``radio`` field of a deliver frame."""
+        return {
+            "distance": self.distance,
+            "path_loss_db": self.path_loss_db,
+            "rx_power_dbm": self.rx_power_dbm,
+            "snr_db": self.snr_db,
+            "duplicate": self.duplicate,
+            "delay": {"base": self.base, "propagation": self.propagation, "jitter": self.jitter},
+        }
+
+
 class Copy(NamedTuple):
     """One receiver's copy of a message, waiting in that receiver's queue.
 
     Message and Copy are named tuples: immutable, and cheap to make once per copy.
+    ``meta`` is filled only on the radio pipeline's path with metadata on.
     """
 
     message: Message
     receiver: str
     received_tick: int
+    meta: CopyMeta | None = None
 
     @property
     def sender(self) -> str:

@@ -1,0 +1,70 @@
+"""Keyed draws and named streams: every random number is a function of its key only.
+
+Stream 0 is the thesis's loss draw with v1's key, byte for byte (``loss_draw``).  Every
+radio stage has its own stream (``Stream``); a per-copy draw is keyed by
+``(seed, stream, sender, sender seq, receiver, copy index, k)`` and a per-link draw by
+``(seed, stream, sender, receiver, window, k)``, so turning a model on, or dropping a copy
+early, never shifts another model's draws, and the same per-sender streams give the same
+deliveries however frames from different robots interleave.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from enum import IntEnum
+
+_SCALE = 100.0 / 2**64
+_UNIT = 1.0 / 2**64
+
+
+class Stream(IntEnum):
+    """One stream per model that draws; 0 is the thesis's loss draw."""
+
+    LOSS = 0
+    RAMP = 1
+    SHADOWING = 2
+    RECEPTION = 3
+    BURST = 4
+    DUPLICATION = 5
+    JITTER = 6
+    REORDER = 7
+
+
+def seed_key(seed: int) -> bytes:
+    """The BLAKE2b key for a seed (any int, negative included)."""
+    return seed.to_bytes(16, "big", signed=True)
+
+
+def loss_draw(key: bytes, sender: str, seq: int, receiver: str) -> float:
+    """A uniform number in [0, 100) for one copy; lost when it is >= the probability."""
+    data = f"{sender}\x00{seq}\x00{receiver}".encode()
+    digest = hashlib.blake2b(data, key=key, digest_size=8).digest()
+    return int.from_bytes(digest, "big") * _SCALE
+
+
+def copy_uniform(
+    key: bytes, stream: Stream, sender: str, seq: int, receiver: str, copy: int = 0, k: int = 0
+) -> float:
+    """A uniform number in [0, 1) for draw ``k`` of one copy in one stream."""
+    # \x01 after the stream number: no per-copy key can equal a stream-0 key.
+    data = f"{int(stream)}\x01{sender}\x00{seq}\x00{receiver}\x00{copy}\x00{k}".encode()
+    return _unit(data, key)
+
+
+def window_uniform(
+    key: bytes, stream: Stream, sender: str, receiver: str, window: int, k: int = 0
+) -> float:
+    """A uniform number in [0, 1) for draw ``k`` of a directed link in one time window."""
+    data = f"{int(stream)}\x02{sender}\x00{receiver}\x00{window}\x00{k}".encode()
+    return _unit(data, key)
+
+
+def _unit(data: bytes, key: bytes) -> float:
+    digest = hashlib.blake2b(data, key=key, digest_size=8).digest()
+    return int.from_bytes(digest, "big") * _UNIT
+
+
+def standard_normal(u1: float, u2: float) -> float:
+    """Box-Muller: a N(0, 1) variate from two uniforms in [0, 1)."""
+    return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)

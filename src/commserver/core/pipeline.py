@@ -1,0 +1,112 @@
+"""The radio pipeline: which stages run on a directed link, and running them on a copy.
+
+Parameters resolve once per directed link into a ``Link`` (cached until any parameter
+changes).  ``active`` is False when no radio model is on, no obstruction is held, and
+nothing (link statistics, an outcome sink, delivery metadata) asks for the per-copy
+path: then ``CommSystem`` takes the thesis's fast path, untouched since v1.
+"""
+
+from __future__ import annotations
+
+from commserver.core.params import ParamStore, Value
+from commserver.core.radio import TABLE, burst, delay, duplicate, pathloss, ramp, reception
+from commserver.core.radio.context import CopyContext, LinkState
+from commserver.core.radio.delay import Placement
+from commserver.core.radio.obstruction import Obstructions
+from commserver.core.types import Reason
+
+MAX_CACHED_LINKS = 200_000  # resolved links kept; past this the cache starts again
+
+
+class Link:
+    """One directed link's effective parameters and which stages are on."""
+
+    __slots__ = (
+        "burst",
+        "duplication",
+        "needs_distance",
+        "path_loss",
+        "ramp",
+        "state",
+        "values",
+    )
+
+    def __init__(self, values: dict[str, Value], state: LinkState) -> None:
+        self.values, self.state = values, state
+        self.ramp = ramp.active(values)
+        self.path_loss = pathloss.active(values)
+        self.burst = burst.active(values)
+        self.duplication = duplicate.active(values)
+        self.needs_distance = self.ramp or self.path_loss or bool(values["propagation.speed"])
+
+
+class Pipeline:
+    """Radio parameters, obstructions and per-link state, and the stages in order."""
+
+    def __init__(self, key: bytes) -> None:
+        self.key = key
+        self.params = ParamStore(TABLE)
+        self.obstructions = Obstructions()
+        self.states: dict[tuple[str, str], LinkState] = {}
+        self._links: dict[tuple[str, str], Link] = {}
+        self._version = -1
+        self.forced = False  # something wants the per-copy path even with no model on
+        self.active = False
+
+    def refresh(self) -> None:
+        """Recompute ``active`` and forget resolved links (after any change)."""
+        self._links.clear()
+        self.active = self.forced or self.params.any_set() or bool(self.obstructions.links)
+
+    def link(self, sender: str, receiver: str) -> Link:
+        """The resolved directed link (cached per parameter version)."""
+        if self._version != self.params.version:
+            self._links.clear()
+            self._version = self.params.version
+        key = (sender, receiver)
+        found = self._links.get(key)
+        if found is None:
+            if len(self._links) >= MAX_CACHED_LINKS:
+                self._links.clear()
+            state = self.states.get(key)
+            if state is None:
+                state = self.states[key] = LinkState()
+            found = self._links[key] = Link(self.params.effective(sender, receiver), state)
+        return found
+
+    def context(
+        self, link: Link, sender: str, seq: int, receiver: str, sent_tick: int
+    ) -> CopyContext:
+        """A fresh context for one copy on ``link``."""
+        return CopyContext(self.key, sender, seq, receiver, sent_tick, link.values, link.state)
+
+    @staticmethod
+    def channel(link: Link, ctx: CopyContext) -> Reason | None:
+        """The stages between range and the thesis's probability: ramp, path loss +
+        reception.  ``ctx.distance`` is known when ``link.needs_distance``."""
+        if link.ramp:
+            reason = ramp.decide(ctx)
+            if reason is not None:
+                return reason
+        if link.path_loss:
+            pathloss.receive_power(ctx)
+            return reception.decide(ctx)
+        return None
+
+    @staticmethod
+    def after_probability(link: Link, ctx: CopyContext) -> Reason | None:
+        """The stages between the thesis's probability and the queue bound: burst."""
+        return burst.decide(ctx) if link.burst else None
+
+    @staticmethod
+    def placements(link: Link, ctx: CopyContext, base: int) -> list[Placement]:
+        """Duplication, then each copy's delay; the original comes first."""
+        count = 1 + (duplicate.extra_copies(ctx) if link.duplication else 0)
+        return [delay.place(ctx, copy, base) for copy in range(count)]
+
+    def forget(self, name: str) -> None:
+        """Drop every parameter, obstruction and link state naming a removed robot."""
+        self.params.forget(name)
+        self.obstructions.forget(name)
+        self.states = {k: v for k, v in self.states.items() if name not in k}
+        self.refresh()

@@ -1,0 +1,42 @@
+"""Burst loss: a Gilbert-Elliott chain per directed link (netem's ``loss gemodel``).
+
+Two states, good and bad; each copy on the link first steps the chain (good -> bad with
+probability p, bad -> good with r), then is lost with loss_good or loss_bad.  Long-run
+loss = (p * loss_bad + r * loss_good) / (p + r); mean bad run 1/r, mean good run 1/p.
+The chain of a->b is stepped only by a's copies to b, in a's order: interleaving with
+other senders never changes it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from commserver.core.draws import Stream
+from commserver.core.params import Param, Value, unit
+from commserver.core.radio.context import CopyContext
+from commserver.core.types import Reason
+
+PARAMS = (
+    Param("burst_loss", "p", 0.0, unit, doc="good -> bad per copy"),
+    Param("burst_loss", "r", 1.0, unit, doc="bad -> good per copy"),
+    Param("burst_loss", "loss_bad", 1.0, unit, doc="loss probability in the bad state"),
+    Param("burst_loss", "loss_good", 0.0, unit, doc="loss probability in the good state"),
+)
+
+
+def active(values: Mapping[str, Value]) -> bool:
+    """On when the chain can leave the good state or the good state loses."""
+    return bool(values["burst_loss.p"] or values["burst_loss.loss_good"])
+
+
+def decide(ctx: CopyContext) -> Reason | None:
+    """Step the link's chain, then lose the copy with the new state's loss probability."""
+    state = ctx.state
+    step = ctx.uniform(Stream.BURST, 0)
+    if state.bad:
+        state.bad = step >= ctx.number("burst_loss.r")
+    else:
+        state.bad = step < ctx.number("burst_loss.p")
+    loss = ctx.number("burst_loss.loss_bad" if state.bad else "burst_loss.loss_good")
+    ctx.draw = ctx.uniform(Stream.BURST, 1)
+    return Reason.BURST_LOSS if ctx.draw < loss else None

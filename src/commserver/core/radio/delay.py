@@ -1,0 +1,84 @@
+"""When a copy is due: base delay + propagation + jitter, or a reorder's shortcut.
+
+base: the thesis's system + pair delay.  propagation: ceil(d / speed) ticks (speed in
+distance units per tick; 0 = off).  jitter: ``uniform`` in [-J, J] or ``normal`` with
+sigma J, rounded; the total never falls below the base delay.  With order ``fifo`` a
+copy never overtakes an earlier one on the same directed link (netem's rate-limited
+queue); ``reorder`` lets jitter reorder.  reorder (netem's semantics): after gap - 1
+normal copies on a link, the next skips the base delay and the jitter with probability
+prob, and the count starts again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import NamedTuple
+
+from commserver.core.draws import Stream, standard_normal
+from commserver.core.params import Param, Value, at_least, choice, unit, whole
+from commserver.core.radio.context import CopyContext
+
+PARAMS = (
+    Param("propagation", "speed", 0.0, at_least(0), doc="distance units per tick (0 = off)"),
+    Param("jitter", "amount", 0.0, at_least(0), role="sender", doc="J in ticks"),
+    Param("jitter", "kind", "uniform", choice("uniform", "normal"), doc="its distribution"),
+    Param("jitter", "order", "fifo", choice("fifo", "reorder"), doc="may jitter reorder"),
+    Param("reorder", "prob", 0.0, unit, doc="chance a due copy skips the delay"),
+    Param("reorder", "gap", 1, whole(1), doc="normal copies between two reorders, + 1"),
+)
+
+
+class Placement(NamedTuple):
+    """A copy's received tick and how its delay was made up."""
+
+    received_tick: int
+    base: int
+    propagation: int
+    jitter: int  # everything else: the jitter, FIFO's hold, or a reorder's shortcut
+
+
+def propagation_ticks(values: Mapping[str, Value], distance: float | None) -> int:
+    """ceil(d / speed), 0 when propagation is off."""
+    speed = values["propagation.speed"]
+    if not speed or distance is None:
+        return 0
+    assert isinstance(speed, float)
+    return math.ceil(distance / speed)
+
+
+def jitter_ticks(ctx: CopyContext, copy: int) -> int:
+    """This copy's jitter in whole ticks (0 when jitter is off)."""
+    amount = ctx.number("jitter.amount")
+    if not amount:
+        return 0
+    u1 = ctx.uniform(Stream.JITTER, 0, copy)
+    if ctx.values["jitter.kind"] == "uniform":
+        return round(-amount + 2.0 * amount * u1)
+    return round(amount * standard_normal(u1, ctx.uniform(Stream.JITTER, 1, copy)))
+
+
+def _reordered(ctx: CopyContext, copy: int) -> bool:
+    prob = ctx.number("reorder.prob")
+    if not prob:
+        return False
+    state = ctx.state
+    if state.since_reorder >= int(ctx.number("reorder.gap")) - 1 and (
+        ctx.uniform(Stream.REORDER, 0, copy) < prob
+    ):
+        state.since_reorder = 0
+        return True
+    state.since_reorder += 1
+    return False
+
+
+def place(ctx: CopyContext, copy: int, base: int) -> Placement:
+    """The received tick of copy ``copy`` (0 = the original) of this message."""
+    sent, propagation = ctx.sent_tick, propagation_ticks(ctx.values, ctx.distance)
+    if _reordered(ctx, copy):
+        return Placement(sent + propagation, base, propagation, -base)
+    tick = sent + max(base, base + propagation + jitter_ticks(ctx, copy))
+    if ctx.values["jitter.amount"] and ctx.values["jitter.order"] == "fifo":
+        tick = max(tick, ctx.state.last_received)
+        ctx.state.last_received = tick
+    return Placement(tick, base, propagation, tick - sent - base - propagation)

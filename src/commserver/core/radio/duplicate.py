@@ -1,0 +1,37 @@
+"""Duplication: extra copies floor(P) + [u < frac(P)] (netem's ``duplicate``, widened
+to P > 1).  A duplicate is never duplicated again; each copy gets its own jitter."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+from commserver.core.draws import Stream
+from commserver.core.params import Param, Value, at_least
+from commserver.core.radio.context import CopyContext
+from commserver.exceptions import InvalidArgumentError
+
+MAX_PROB = 16.0  # more extra copies per copy than any study needs; bounds the fan-out
+
+
+def _prob(value: object, argument: str) -> Value:
+    number = at_least(0)(value, argument)
+    assert isinstance(number, float)
+    if number > MAX_PROB:
+        raise InvalidArgumentError(argument, f"must be at most {MAX_PROB:g}, not {value!r}")
+    return number
+
+
+PARAMS = (Param("duplication", "prob", 0.0, _prob, doc="mean extra copies per copy"),)
+
+
+def active(values: Mapping[str, Value]) -> bool:
+    """On when the mean number of extra copies is above 0."""
+    return bool(values["duplication.prob"])
+
+
+def extra_copies(ctx: CopyContext) -> int:
+    """How many duplicates this copy gets."""
+    prob = ctx.number("duplication.prob")
+    whole = math.floor(prob)
+    return whole + (ctx.uniform(Stream.DUPLICATION) < prob - whole)

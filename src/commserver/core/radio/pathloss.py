@@ -1,0 +1,103 @@
+"""Path loss and shadowing: the received power of a copy.
+
+Prx = Ptx - PL(max(d, d0)) - extra_loss_db + N(0, sigma^2)  (dBm), with PL one of
+``log_distance`` (ns-3's LogDistance, SubT's and RFComms' model), ``three_log``
+(ns-3's ThreeLogDistance) or ``friis`` (free space at ``frequency_hz``; distances in
+metres).  Shadowing is drawn per copy (coherence_ticks 0) or once per directed link
+and ``coherence_ticks``-tick window, so a link stays good or bad for a while.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+from commserver.core.draws import Stream, standard_normal
+from commserver.core.params import Param, Value, at_least, choice, finite, numbers, whole
+from commserver.core.radio.context import CopyContext
+
+SPEED_OF_LIGHT = 299_792_458.0  # m/s
+KINDS = ("off", "log_distance", "three_log", "friis")
+PARAMS = (
+    Param("path_loss", "kind", "off", choice(*KINDS), doc="the path-loss model"),
+    Param("path_loss", "ref_loss_db", 40.0, finite, doc="loss at ref_distance"),
+    Param("path_loss", "ref_distance", 1.0, at_least(0, strict=True), doc="d0"),
+    Param("path_loss", "exponent", 2.5, at_least(0), doc="log_distance exponent"),
+    Param(
+        "path_loss",
+        "breakpoints",
+        (200.0, 500.0),
+        numbers(2, at_least(0, strict=True)),
+        doc="three_log d1, d2",
+    ),
+    Param(
+        "path_loss",
+        "exponents",
+        (1.9, 3.8, 3.8),
+        numbers(3, at_least(0)),
+        doc="three_log n0, n1, n2",
+    ),
+    Param("path_loss", "frequency_hz", 2.4e9, at_least(0, strict=True), doc="friis carrier"),
+    Param("path_loss", "tx_power_dbm", 20.0, finite, role="sender", doc="the sender's power"),
+    Param("path_loss", "shadowing_sigma_db", 0.0, at_least(0), doc="log-normal shadowing"),
+    Param("path_loss", "coherence_ticks", 0, whole(0), doc="0 = a draw per copy"),
+)
+
+
+def active(values: Mapping[str, Value]) -> bool:
+    """On when a kind other than ``off`` is chosen."""
+    return values["path_loss.kind"] != "off"
+
+
+def loss_db(values: Mapping[str, Value], distance: float) -> float:
+    """PL(max(d, d0)) in dB for the link's kind."""
+    d0 = float(values["path_loss.ref_distance"])  # type: ignore[arg-type]
+    d = max(distance, d0)
+    kind = values["path_loss.kind"]
+    if kind == "friis":
+        f = float(values["path_loss.frequency_hz"])  # type: ignore[arg-type]
+        return 20.0 * math.log10(4.0 * math.pi * d * f / SPEED_OF_LIGHT)
+    base = float(values["path_loss.ref_loss_db"])  # type: ignore[arg-type]
+    if kind == "log_distance":
+        return base + 10.0 * float(values["path_loss.exponent"]) * math.log10(d / d0)  # type: ignore[arg-type]
+    return base + _three_log(values, d0, d)
+
+
+def _three_log(values: Mapping[str, Value], d0: float, d: float) -> float:
+    breakpoints, exponents = values["path_loss.breakpoints"], values["path_loss.exponents"]
+    assert isinstance(breakpoints, tuple)
+    assert isinstance(exponents, tuple)
+    edges = (d0, *breakpoints)
+    loss = 0.0
+    for index, start in enumerate(edges):
+        end = edges[index + 1] if index + 1 < len(edges) else math.inf
+        if d <= start:
+            break
+        loss += 10.0 * exponents[index] * math.log10(min(d, end) / start)
+    return loss
+
+
+def shadowing_db(ctx: CopyContext) -> float:
+    """sigma * N(0, 1): per copy, or per link and coherence window."""
+    sigma = ctx.number("path_loss.shadowing_sigma_db")
+    if not sigma:
+        return 0.0
+    coherence = int(ctx.number("path_loss.coherence_ticks"))
+    if coherence:
+        window = ctx.sent_tick // coherence
+        u1, u2 = (ctx.window_uniform(Stream.SHADOWING, window, k) for k in (0, 1))
+    else:
+        u1, u2 = (ctx.uniform(Stream.SHADOWING, k) for k in (0, 1))
+    return sigma * standard_normal(u1, u2)
+
+
+def receive_power(ctx: CopyContext) -> None:
+    """Fill in the copy's path loss and received power."""
+    assert ctx.distance is not None
+    ctx.path_loss_db = loss_db(ctx.values, ctx.distance)
+    ctx.rx_power_dbm = (
+        ctx.number("path_loss.tx_power_dbm")
+        - ctx.path_loss_db
+        - ctx.extra_loss_db
+        + shadowing_db(ctx)
+    )

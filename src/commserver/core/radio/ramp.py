@@ -1,0 +1,43 @@
+"""Ramp: delivery probability falls linearly from 1 at full_range to 0 at zero_range.
+
+p = clamp((zero - d) / (zero - full), 0, 1); off while zero_range is 0.  A ramp, like
+Cooja's UDGM with a transmission and an interference range, but with a slope between.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from commserver.core.draws import Stream
+from commserver.core.params import Param, Value, at_least
+from commserver.core.radio.context import CopyContext
+from commserver.core.types import Reason
+
+PARAMS = (
+    Param("ramp", "full_range", 0.0, at_least(0), doc="distance up to which p = 1"),
+    Param("ramp", "zero_range", 0.0, at_least(0), doc="distance from which p = 0 (0 = off)"),
+)
+
+
+def active(values: Mapping[str, Value]) -> bool:
+    """On when a zero range is set."""
+    return bool(values["ramp.zero_range"])
+
+
+def probability(full: float, zero: float, distance: float) -> float:
+    """The ramp's delivery probability at a distance."""
+    if distance <= full:
+        return 1.0
+    if distance >= zero:
+        return 0.0
+    return (zero - distance) / (zero - full)
+
+
+def decide(ctx: CopyContext) -> Reason | None:
+    """Drop as ``ramp_loss`` when the copy's draw is at or above the ramp's p."""
+    assert ctx.distance is not None
+    p = probability(ctx.number("ramp.full_range"), ctx.number("ramp.zero_range"), ctx.distance)
+    if p >= 1.0:
+        return None
+    ctx.draw = ctx.uniform(Stream.RAMP)
+    return Reason.RAMP_LOSS if ctx.draw >= p else None

@@ -1,0 +1,69 @@
+"""Reception: whether a copy at its received power gets through.
+
+``threshold``: delivered if Prx >= sensitivity_dbm (else ``below_sensitivity``);
+``logistic``: p = 1 / (1 + exp(-(Prx - midpoint_dbm) / width_db)) (Cooja-like PRR);
+``ber_qpsk``: p = (1 - BER)^bytes with BER = erfc(sqrt(SNR)), SNR linear over
+noise_floor_dbm, bytes the content's msgpack size: SubT's per-byte rule.  The last two
+drop as ``radio_loss``.  Applies only where path loss gives a received power.
+"""
+
+from __future__ import annotations
+
+import math
+
+import msgpack
+
+from commserver.core.draws import Stream
+from commserver.core.params import Param, at_least, choice, finite
+from commserver.core.radio.context import CopyContext
+from commserver.core.types import Reason
+
+KINDS = ("threshold", "logistic", "ber_qpsk")
+PARAMS = (
+    Param("reception", "kind", "threshold", choice(*KINDS), doc="the reception rule"),
+    Param("reception", "sensitivity_dbm", -90.0, finite, role="receiver", doc="threshold"),
+    Param("reception", "midpoint_dbm", -92.0, finite, doc="logistic: p = 1/2 here"),
+    Param("reception", "width_db", 1.0, at_least(0, strict=True), doc="logistic width"),
+    Param("reception", "noise_floor_dbm", -90.0, finite, role="receiver", doc="ber_qpsk"),
+)
+
+
+def logistic(rx_power_dbm: float, midpoint_dbm: float, width_db: float) -> float:
+    """The logistic reception probability."""
+    z = (rx_power_dbm - midpoint_dbm) / width_db
+    if z < -700:  # exp would overflow: the probability is 0 to double precision
+        return 0.0
+    return 1.0 / (1.0 + math.exp(-z))
+
+
+def ber_qpsk(snr_db: float) -> float:
+    """QPSK bit error rate erfc(sqrt(SNR)), SNR linear (as SubT computes it)."""
+    return math.erfc(math.sqrt(10.0 ** (snr_db / 10.0)))
+
+
+def content_bytes(content: object) -> int:
+    """The content's size on the wire (msgpack); raw bytes count as themselves."""
+    if isinstance(content, bytes | bytearray | memoryview):
+        return len(content)
+    return len(msgpack.packb(content, use_bin_type=True))
+
+
+def decide(ctx: CopyContext) -> Reason | None:
+    """Apply the link's reception rule to the copy's received power."""
+    assert ctx.rx_power_dbm is not None
+    kind = ctx.values["reception.kind"]
+    ctx.snr_db = ctx.rx_power_dbm - ctx.number("reception.noise_floor_dbm")
+    if kind == "threshold":
+        if ctx.rx_power_dbm < ctx.number("reception.sensitivity_dbm"):
+            return Reason.BELOW_SENSITIVITY
+        return None
+    if kind == "logistic":
+        p = logistic(
+            ctx.rx_power_dbm,
+            ctx.number("reception.midpoint_dbm"),
+            ctx.number("reception.width_db"),
+        )
+    else:
+        p = (1.0 - ber_qpsk(ctx.snr_db)) ** content_bytes(ctx.content)
+    ctx.draw = ctx.uniform(Stream.RECEPTION)
+    return Reason.RADIO_LOSS if ctx.draw >= p else None

@@ -1,0 +1,190 @@
+"""Radio v2's operations: each model's parameters at each scope, obstruction, link
+statistics, the outcome feed and delivery metadata.
+
+Every setter checks all its values first and changes nothing on an error, which names
+the argument (``params.exponent``).  A value of None unsets it at that scope.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import TYPE_CHECKING
+
+from commserver.core.params import Scope, Value
+from commserver.core.radio import MODELS, ROLE_MODELS
+from commserver.core.radio.obstruction import Row, check_row
+from commserver.core.state import ModelState
+from commserver.exceptions import InvalidArgumentError
+
+if TYPE_CHECKING:
+    from commserver.core.linkstats import LinkStats
+    from commserver.core.outcomes import OutcomeFeed, Sink
+    from commserver.core.pipeline import Pipeline
+
+SCOPES: tuple[Scope, ...] = ("system", "robot", "pair", "link")
+MAX_TOP = 10_000
+
+
+class RadioOps(ModelState):
+    """Radio parameters at system, robot, pair and directed-link scope."""
+
+    radio: Pipeline
+    link_stats: LinkStats
+    outcomes: OutcomeFeed
+    metadata: bool
+
+    def set_radio_params(
+        self, model: str, params: Mapping[str, object], scope: Scope = "system", *names: str
+    ) -> dict[str, Value]:
+        """Set some of a model's parameters at one scope; return that scope's values."""
+        self._check_scope(model, scope, names)
+        changes = self.radio.params.check(model, params, scope)
+        store = self.radio.params
+        store.apply(store.scope_values(scope, *names), changes)
+        self.radio.refresh()
+        return self.get_radio_params(model, scope, *names)
+
+    def get_radio_params(
+        self, model: str, scope: Scope = "system", *names: str
+    ) -> dict[str, Value]:
+        """The parameters of a model set at one scope (unset ones are absent)."""
+        self._check_scope(model, scope, names)
+        values = self.radio.params.peek(scope, *names)
+        prefix = f"{model}."
+        return {k[len(prefix) :]: v for k, v in sorted(values.items()) if k.startswith(prefix)}
+
+    def _check_scope(self, model: str, scope: Scope, names: tuple[str, ...]) -> None:
+        if model not in MODELS:
+            raise InvalidArgumentError(
+                "model", f"must be one of {', '.join(MODELS)}, not {model!r}"
+            )
+        if scope == "robot" and model not in ROLE_MODELS:
+            raise InvalidArgumentError("name", f"{model} has no per-robot parameters")
+        wanted = {"system": 0, "robot": 1, "pair": 2, "link": 2}[scope]
+        if len(names) != wanted:
+            raise InvalidArgumentError("scope", f"{scope} scope takes {wanted} robot names")
+        for index, name in enumerate(names):
+            self._record(name)
+            if index == 1 and name == names[0]:
+                raise InvalidArgumentError("robot2", "must name a robot other than robot1")
+
+    def effective_radio(self, sender: str, receiver: str) -> dict[str, object]:
+        """Every radio parameter of the directed link sender -> receiver, each with the
+        scope it came from, plus the thesis's own parameters and which stages are on."""
+        self._check_scope("ramp", "link", (sender, receiver))
+        store = self.radio.params
+        models: dict[str, dict[str, object]] = {}
+        for key, param in store.table.items():
+            value, source = store.resolve(key, sender, receiver)
+            shown = list(value) if isinstance(value, tuple) else value
+            models.setdefault(param.model, {})[param.name] = {"value": shown, "source": source}
+        link = self.radio.link(sender, receiver)
+        stages = [
+            name
+            for name, on in (
+                ("ramp", link.ramp),
+                ("path_loss", link.path_loss),
+                ("burst_loss", link.burst),
+                ("duplication", link.duplication),
+            )
+            if on
+        ]
+        return {"sender": sender, "receiver": receiver, "models": models, "active": stages}
+
+    # --- obstruction (pushed by the environment) -----------------------------------
+    def check_obstructions(self, rows: Iterable[object]) -> list[Row]:
+        """Check every obstruction row (all before any applies)."""
+        return [check_row(row, i, self.max_name_length) for i, row in enumerate(rows)]
+
+    def set_obstructions(self, rows: Iterable[object]) -> None:
+        """Apply obstruction rows ``{a, b, blocked, extra_loss_db, directed}``."""
+        self._apply_obstructions(self.check_obstructions(rows))
+
+    def _apply_obstructions(self, checked: list[Row]) -> None:
+        if checked:
+            self.radio.obstructions.apply(checked)
+            self.radio.refresh()
+
+    # --- what is observed ----------------------------------------------------------
+    def set_link_stats(self, enabled: bool) -> None:
+        """Count per directed link (this puts every copy on the radio path)."""
+        if not isinstance(enabled, bool):
+            raise InvalidArgumentError("enabled", f"must be true or false, not {enabled!r}")
+        self.link_stats.enabled = enabled
+        self._refresh_forced()
+
+    def query_link_stats(self, query: Mapping[str, object]) -> dict[str, object]:
+        """``{sender, receiver}``, ``{robot}`` or ``{top}``: rows of link counters."""
+        if not isinstance(query, Mapping):
+            raise InvalidArgumentError(
+                "query", "must be an object: {sender, receiver}, {robot} or {top}"
+            )
+        keys = set(query)
+        stats = self.link_stats
+        if keys == {"sender", "receiver"}:
+            rows = stats.one(*(self._query_name(query, k) for k in ("sender", "receiver")))
+        elif keys == {"robot"}:
+            rows = stats.of_robot(self._query_name(query, "robot"))
+        elif keys == {"top"}:
+            top = query["top"]
+            if isinstance(top, bool) or not isinstance(top, int) or not 1 <= top <= MAX_TOP:
+                raise InvalidArgumentError(
+                    "query.top", f"must be an integer from 1 to {MAX_TOP}, not {top!r}"
+                )
+            rows = stats.top(top)
+        else:
+            raise InvalidArgumentError("query", "must hold sender and receiver, robot, or top")
+        return {"enabled": stats.enabled, "links": rows}
+
+    def _query_name(self, query: Mapping[str, object], key: str) -> str:
+        value = query[key]
+        if not isinstance(value, str):
+            raise InvalidArgumentError(f"query.{key}", f"must be a robot name, not {value!r}")
+        return value
+
+    def attach_sink(self, sink: Sink) -> None:
+        """Send every outcome record to ``sink`` (see ``outcomes.py``)."""
+        self.outcomes.attach(sink)
+        self._refresh_forced()
+
+    def detach_sink(self, sink: Sink) -> None:
+        """Stop sending outcome records to ``sink``."""
+        self.outcomes.detach(sink)
+        self._refresh_forced()
+
+    def enable_metadata(self) -> None:
+        """Fill in each new copy's radio metadata (a robot asked for it in hello)."""
+        self.metadata = True
+        self._refresh_forced()
+
+    def _refresh_forced(self) -> None:
+        self.radio.forced = self.link_stats.enabled or self.outcomes.active or self.metadata
+        self.radio.refresh()
+
+    # --- a radio profile: the [radio] table of a TOML file --------------------------
+    def load_radio_profile(self, profile: Mapping[str, object]) -> None:
+        """Apply a profile ``{model: {param: value}, link_stats: bool}`` at system
+        scope; every value is checked before any applies (errors name radio.model.param)."""
+        checked = []
+        for model, params in profile.items():
+            if model == "link_stats":
+                continue
+            if model not in MODELS:
+                raise InvalidArgumentError(
+                    f"radio.{model}",
+                    f"is not a model; the models are {', '.join(MODELS)} (and link_stats)",
+                )
+            try:
+                checked.append(self.radio.params.check(model, params, "system"))
+            except InvalidArgumentError as exc:
+                name = exc.argument.removeprefix("params")
+                problem = exc.message.partition(": ")[2]
+                raise InvalidArgumentError(f"radio.{model}{name}", problem) from None
+        link_stats = profile.get("link_stats", self.link_stats.enabled)
+        if not isinstance(link_stats, bool):
+            raise InvalidArgumentError(
+                "radio.link_stats", f"must be true or false, not {link_stats!r}"
+            )
+        for changes in checked:
+            self.radio.params.apply(self.radio.params.system, changes)
+        self.set_link_stats(link_stats)
