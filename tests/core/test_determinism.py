@@ -79,3 +79,94 @@ def test_delivery_sequence_is_identical_per_receiver_for_identical_calls() -> No
         return out
 
     assert sequence(5) == sequence(5)
+
+
+def every_model_on(system: CommSystem) -> None:
+    """Every radio v2 model switched on, at several scopes, plus an obstruction."""
+    system.set_radio_params("ramp", {"full_range": 20, "zero_range": 60})
+    system.set_radio_params(
+        "path_loss",
+        {"kind": "log_distance", "shadowing_sigma_db": 4, "coherence_ticks": 0},
+    )
+    system.set_radio_params("path_loss", {"coherence_ticks": 3}, "pair", "a", "b")
+    system.set_radio_params("reception", {"kind": "logistic", "midpoint_dbm": -70})
+    system.set_radio_params("reception", {"kind": "ber_qpsk"}, "link", "c", "d")
+    system.set_radio_params("burst_loss", {"p": 0.1, "r": 0.3})
+    system.set_radio_params("duplication", {"prob": 0.4})
+    system.set_radio_params("propagation", {"speed": 7})
+    system.set_radio_params("jitter", {"amount": 2, "kind": "normal"})
+    system.set_radio_params("jitter", {"amount": 3}, "robot", "b")
+    system.set_radio_params("jitter", {"order": "reorder"}, "link", "a", "c")
+    system.set_radio_params("reorder", {"prob": 0.2, "gap": 2})
+    positions: dict[str, object] = {
+        n: [float(7 * i), float(i * i)] for i, n in enumerate(RECEIVERS)
+    }
+    system.update_geometry(
+        positions=positions,
+        obstructions=[
+            {"a": "a", "b": "e", "blocked": True, "directed": True},
+            {"a": "b", "b": "c", "extra_loss_db": 6.0},
+        ],
+    )
+
+
+def run_radio(seed: int, order: list[str]) -> dict[str, list[tuple[object, ...]]]:
+    """As ``run``, every model on; with received ticks and duplicates kept."""
+    system = CommSystem(seed=seed)
+    for name in RECEIVERS:
+        system.register(name, 3)
+    system.set_delivery_prob(90)
+    every_model_on(system)
+    positions = dict.fromkeys(SENDERS, 0)
+    plan = streams()
+    for sender in order:
+        kind, to = plan[sender][positions[sender]]
+        system.send(sender, kind, to, positions[sender])
+        positions[sender] += 1
+    system.advance(10_000)
+    return {
+        name: sorted(
+            (c.sender, c.message.seq, c.received_tick, c.meta is not None and c.meta.duplicate)
+            for c in system.take_due(name)
+        )
+        for name in RECEIVERS
+    }
+
+
+def test_every_model_on_same_seed_same_deliveries() -> None:
+    first = run_radio(42, round_robin())
+    assert first == run_radio(42, round_robin())
+    assert first != run_radio(43, round_robin())
+    assert sum(map(len, first.values())) > 100  # the radio let enough through to compare
+
+
+def test_every_model_on_interleaving_does_not_change_who_gets_what_when() -> None:
+    assert run_radio(42, round_robin()) == run_radio(42, shuffled(99))
+    assert run_radio(42, round_robin()) == run_radio(42, shuffled(7))
+
+
+def test_turning_a_model_on_never_shifts_another_models_draws() -> None:
+    """The thesis's loss draw decides the same copies with or without duplication on."""
+
+    def lost(duplication: float) -> set[tuple[str, int, str]]:
+        system = CommSystem(seed=9)
+        for name in RECEIVERS:
+            system.register(name, 3)
+        system.set_delivery_prob(50)
+        system.set_link_stats(True)
+        if duplication:
+            system.set_radio_params("duplication", {"prob": duplication})
+        kept: set[tuple[str, int, str]] = set()
+        system.attach_sink(
+            lambda o: (
+                kept.add((o.sender, o.seq, o.receiver))
+                if getattr(o, "reason", None) == "lost"
+                else None
+            )
+        )
+        for i in range(300):
+            system.send("a", Kind.BROADCAST, BROADCAST_ADDRESS, i)
+        return kept
+
+    assert lost(0.0) == lost(2.5)
+    assert lost(0.0)
