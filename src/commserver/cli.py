@@ -74,6 +74,7 @@ SERVE_FLAGS = [
     "shutdown_timeout",
     "log_format",
     "log_level",
+    "radio",
 ]
 
 

@@ -86,6 +86,10 @@ class ServerConfig:
         default="console", metadata={"help": "console or json"}
     )
     log_level: str = field(default="info", metadata={"help": "debug, info, warning, error"})
+    radio: str | None = field(
+        default=None,
+        metadata={"help": "a TOML radio profile: its [radio] table sets the radio models"},
+    )
 
     def endpoint_ports(self) -> dict[str, int]:
         """Endpoint name to port."""
@@ -131,6 +135,8 @@ def _check(config: ServerConfig) -> ServerConfig:
     for name in ("max_frame_bytes", "queue_limit", "max_outbox_frames", "max_robots"):
         if getattr(config, name) < 1:
             raise ConfigError(f"{name}: must be at least 1")
+    if config.radio is not None:
+        load_radio_profile(config.radio)
     return config
 
 
@@ -140,11 +146,32 @@ def load_toml(path: Path) -> dict[str, Any]:
         data = tomllib.loads(path.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"cannot read config file {path}: {exc}") from exc
-    table = data.get("commserver", data)
+    table = dict(data.get("commserver", data))
+    if isinstance(table.get("radio"), dict):  # a [radio] profile inside the config file
+        table["radio"] = str(path)
     unknown = sorted(set(table) - set(FIELDS))
     if unknown:
         raise ConfigError(f"{path}: unknown setting {unknown[0]!r}")
-    return dict(table)
+    return table
+
+
+def load_radio_profile(path: str | Path) -> dict[str, Any]:
+    """The ``[radio]`` table of a TOML file, checked against the radio models."""
+    from commserver.core import CommSystem
+    from commserver.exceptions import InvalidArgumentError
+
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"cannot read radio profile {path}: {exc}") from exc
+    profile = data.get("radio")
+    if not isinstance(profile, dict):
+        raise ConfigError(f"{path}: no [radio] table")
+    try:
+        CommSystem().load_radio_profile(profile)  # checks every value, names the bad one
+    except InvalidArgumentError as exc:
+        raise ConfigError(f"{path}: {exc.message}") from exc
+    return profile
 
 
 def resolve(

@@ -22,10 +22,16 @@ class EnvironmentClient(BaseClient):
         *,
         distances: Sequence[Sequence[Any]] | None = None,
         positions: Mapping[str, Sequence[float]] | None = None,
+        obstructions: Sequence[Mapping[str, Any]] | None = None,
     ) -> frames.TickAck:
-        """Advance to ``tick``; returns once its deliveries were handed to the robots."""
+        """Advance to ``tick``; returns once its deliveries were handed to the robots.
+
+        ``obstructions``: rows ``{a, b, blocked, extra_loss_db, directed}`` (radio v2).
+        """
         frame: dict[str, Any] = {"type": "tick", "tick": tick}
         frame.update(_geometry(distances, positions))
+        if obstructions is not None:
+            frame["obstructions"] = [dict(row) for row in obstructions]
         await self.send_frame(frame)
         ack: frames.TickAck = await self.reply()
         return ack
@@ -35,9 +41,13 @@ class EnvironmentClient(BaseClient):
         *,
         distances: Sequence[Sequence[Any]] | None = None,
         positions: Mapping[str, Sequence[float]] | None = None,
+        obstructions: Sequence[Mapping[str, Any]] | None = None,
     ) -> None:
         """Geometry only; returns once applied."""
-        await self.send_frame({"type": "update", **_geometry(distances, positions)})
+        frame: dict[str, Any] = {"type": "update", **_geometry(distances, positions)}
+        if obstructions is not None:
+            frame["obstructions"] = [dict(row) for row in obstructions]
+        await self.send_frame(frame)
         await self.reply()
 
 

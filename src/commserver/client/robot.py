@@ -31,11 +31,13 @@ class RobotClient(BaseClient):
         *,
         token: str | None = None,
         step_markers: bool = False,
+        radio_metadata: bool = False,
     ) -> None:
         super().__init__(host, port, token=token)
         self.name = name
         self.comm_type = comm_type
         self.step_markers = step_markers
+        self.radio_metadata = radio_metadata
         self._events: asyncio.Queue[Any] = asyncio.Queue()
         self._awaiting_reply = 0
 
@@ -46,6 +48,7 @@ class RobotClient(BaseClient):
             "name": self.name,
             "comm_type": self.comm_type,
             "step_markers": self.step_markers,
+            **({"radio_metadata": True} if self.radio_metadata else {}),
         }
 
     async def connect(self) -> RobotClient:

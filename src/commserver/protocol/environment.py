@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, StrictFloat, StrictInt, StrictStr, TypeAdapter
 
@@ -12,6 +12,8 @@ DistanceRow = Annotated[
     tuple[StrictStr, StrictStr, StrictFloat | None], Field(strict=False)
 ]  # [a, b, d]: a msgpack array, so the tuple must accept a list
 Position = Annotated[list[StrictFloat], Field(min_length=2, max_length=3)]
+# {a, b, blocked, extra_loss_db, directed}: checked field by field by the core (radio v2)
+ObstructionRow = dict[StrictStr, Any]
 
 
 class Tick(Frame):
@@ -21,6 +23,7 @@ class Tick(Frame):
     tick: StrictInt
     distances: list[DistanceRow] | None = None
     positions: dict[StrictStr, Position] | None = None
+    obstructions: list[ObstructionRow] | None = None
 
 
 class Update(Frame):
@@ -29,6 +32,7 @@ class Update(Frame):
     type: Literal["update"] = "update"
     distances: list[DistanceRow] | None = None
     positions: dict[StrictStr, Position] | None = None
+    obstructions: list[ObstructionRow] | None = None
 
 
 class TickAck(Frame):

@@ -129,6 +129,65 @@ OPS: dict[str, Op] = {
     "remove_from_group": Op(GROUP, lambda s, g, n: s.remove_from_group(g, n), "remove one"),
     "stats": Op((), lambda s: s.snapshot_stats(), "accounting counters"),
 }
+# --- radio v2: every model's parameters at every scope (generated from the model table)
+LINK = (("sender", _string), ("receiver", _string))
+PARAMS_ARG = (("params", _value),)
+RADIO_SCOPES: dict[str, tuple[str, tuple[tuple[str, Callable[[str, object], object]], ...]]] = {
+    "": ("system", ()),
+    "robot_": ("robot", NAME),
+    "pair_": ("pair", PAIR),
+    "link_": ("link", LINK),
+}
+
+
+def _radio(model: str, scope: str, names: tuple[tuple[str, Any], ...], setter: bool) -> Op:
+    def run(system: CommSystem, *values: object) -> object:
+        robots = [str(v) for v in values[: len(names)]]
+        if setter:
+            params = values[len(names)]
+            return system.set_radio_params(model, params, scope, *robots)  # type: ignore[arg-type]
+        return system.get_radio_params(model, scope, *robots)  # type: ignore[arg-type]
+
+    where = {
+        "system": "system-wide",
+        "robot": "a robot's own",
+        "pair": "a pair's",
+        "link": "a directed link's",
+    }[scope]
+    doc = f"{where} {model} parameters" + (" (null unsets one)" if setter else "")
+    return Op((*names, *PARAMS_ARG) if setter else names, run, doc)
+
+
+def radio_ops() -> dict[str, Op]:
+    """set_/get_ + [robot_|pair_|link_] + model for every model and scope it has."""
+    from commserver.core.radio import MODELS, ROLE_MODELS
+
+    ops: dict[str, Op] = {}
+    for model in MODELS:
+        for prefix, (scope, names) in RADIO_SCOPES.items():
+            if scope == "robot" and model not in ROLE_MODELS:
+                continue
+            ops[f"set_{prefix}{model}"] = _radio(model, scope, names, setter=True)
+            ops[f"get_{prefix}{model}"] = _radio(model, scope, names, setter=False)
+    ops["get_link_radio"] = Op(
+        LINK,
+        lambda s, a, b: s.effective_radio(a, b),
+        "a directed link's effective radio parameters, each with its source scope",
+    )
+    ops["set_link_stats"] = Op(
+        (("enabled", _value),),
+        lambda s, on: (s.set_link_stats(on), {"enabled": on})[1],
+        "count attempts, deliveries and drops per directed link",
+    )
+    ops["link_stats"] = Op(
+        (("query", _value),),
+        lambda s, q: s.query_link_stats(q),
+        "per-link counters: {sender, receiver}, {robot} or {top}",
+    )
+    return ops
+
+
+OPS.update(radio_ops())
 OPS["list_ops"] = Op((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
 
 

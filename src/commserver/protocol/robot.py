@@ -20,6 +20,7 @@ class Hello(Frame):
     comm_type: StrictInt
     token: Text | None = None
     step_markers: StrictBool = False
+    radio_metadata: StrictBool = False  # radio v2: a ``radio`` field in each deliver
 
 
 class Send(Frame):
@@ -91,6 +92,7 @@ class Deliver(Frame):
     content: Any = None
     sent_tick: StrictInt
     received_tick: StrictInt
+    radio: dict[str, Any] | None = None  # only with radio_metadata in hello
 
 
 class Tick(Frame):
@@ -124,8 +126,12 @@ SERVER_FRAMES: TypeAdapter[Welcome | Deliver | Tick | Joined | Left | Pong | Err
 )
 
 
-def encode_deliver(copy: Copy, packer: msgpack.Packer) -> bytes:
-    """The whole ``deliver`` frame of a copy (built by hand: it is the hot path)."""
+def encode_deliver(copy: Copy, packer: msgpack.Packer, *, metadata: bool = False) -> bytes:
+    """The whole ``deliver`` frame of a copy (built by hand: it is the hot path).
+
+    With ``metadata`` (the robot asked in hello) the frame carries ``radio``: distance,
+    path loss, rx power, SNR, duplicate, and the delay's parts (radio v2).
+    """
     m = copy.message
     frame = {
         "type": "deliver",
@@ -136,5 +142,7 @@ def encode_deliver(copy: Copy, packer: msgpack.Packer) -> bytes:
         "sent_tick": m.sent_tick,
         "received_tick": copy.received_tick,
     }
+    if metadata:
+        frame["radio"] = None if copy.meta is None else copy.meta.as_dict()
     payload: bytes = packer.pack(frame)
     return encode_frame(payload)

@@ -17,7 +17,7 @@ from typing import Any
 import msgpack
 import structlog
 
-from commserver.config import ServerConfig
+from commserver.config import ServerConfig, load_radio_profile
 from commserver.core import CommSystem, Reason
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
@@ -58,6 +58,8 @@ class CommServer:
             max_groups_per_robot=config.max_groups_per_robot,
             max_name_length=config.max_name_length,
         )
+        if config.radio is not None:
+            self.core.load_radio_profile(load_radio_profile(config.radio))
         self.robots: dict[str, RobotSession] = {}
         self.environment: EnvironmentSession | None = None
         self.sessions: set[Session] = set()
@@ -147,10 +149,13 @@ class CommServer:
             batch = self.core.peek_due(name, limit)
             handed = 0
             for copy in batch:
-                key = (id(copy.message), copy.received_tick)
-                frame = frames.get(key) or frames.setdefault(
-                    key, encode_deliver(copy, self._packer)
-                )
+                if session.radio_metadata:  # per copy: the metadata is the receiver's own
+                    frame = encode_deliver(copy, self._packer, metadata=True)
+                else:
+                    key = (id(copy.message), copy.received_tick)
+                    frame = frames.get(key) or frames.setdefault(
+                        key, encode_deliver(copy, self._packer)
+                    )
                 if not outbox.put(frame):
                     break
                 handed += 1

@@ -35,10 +35,10 @@ class EnvironmentSession(Session):
         if isinstance(frame, frames.Tick):
             if frame.tick <= core.tick:  # checked first: the whole frame is then ignored
                 raise TickNotIncreasingError(frame.tick, core.tick)
-            core.update_geometry(frame.distances or (), frame.positions)
+            core.update_geometry(frame.distances or (), frame.positions, frame.obstructions)
             return self._tick(frame.tick)
         if isinstance(frame, frames.Update):
-            core.update_geometry(frame.distances or (), frame.positions)
+            core.update_geometry(frame.distances or (), frame.positions, frame.obstructions)
             self.send({"type": "update_ack"})
         return None
 

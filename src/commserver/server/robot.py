@@ -54,6 +54,7 @@ class RobotSession(Session):
 
     name: str | None = None
     step_markers = False
+    radio_metadata = False
     bucket: TokenBucket | None = None
     full_since: float | None = None  # when the outbox first refused a copy (slow consumer)
 
@@ -72,6 +73,9 @@ class RobotSession(Session):
         except InvalidArgumentError as exc:
             raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
         self.name, self.step_markers = frame.name, frame.step_markers
+        if frame.radio_metadata:
+            self.radio_metadata = True
+            core.enable_metadata()
         self.bucket = (
             TokenBucket(self.config.rate_limit, self.config.rate_burst)
             if self.config.rate_limit
