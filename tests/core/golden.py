@@ -10,6 +10,7 @@ code and expects the very same deliveries, tick by tick, and the same counters.
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
 
 from commserver.core import BROADCAST_ADDRESS, CommSystem, Kind
 
@@ -46,7 +47,7 @@ def _geometry(system: CommSystem, tick: int, rng: random.Random) -> None:
 
 
 def _controls(system: CommSystem, tick: int) -> None:
-    steps = {
+    steps: dict[int, Callable[[], object]] = {
         5: lambda: system.set_range(40.0),
         8: lambda: system.shutdown_receive_link("s3"),
         11: lambda: system.startup_receive_link("s3"),

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import random
 
-from commserver.core import BROADCAST_ADDRESS, CommSystem, Kind
+from commserver.core import BROADCAST_ADDRESS, CommSystem, Kind, Reason
+from commserver.core.outcomes import Dropped, Outcome
 
 SENDERS = ["a", "b", "c"]
 RECEIVERS = ["a", "b", "c", "d", "e"]
@@ -157,13 +158,12 @@ def test_turning_a_model_on_never_shifts_another_models_draws() -> None:
         if duplication:
             system.set_radio_params("duplication", {"prob": duplication})
         kept: set[tuple[str, int, str]] = set()
-        system.attach_sink(
-            lambda o: (
-                kept.add((o.sender, o.seq, o.receiver))
-                if getattr(o, "reason", None) == "lost"
-                else None
-            )
-        )
+
+        def keep(outcome: Outcome) -> None:
+            if isinstance(outcome, Dropped) and outcome.reason is Reason.LOST:
+                kept.add((outcome.sender, outcome.seq, outcome.receiver))
+
+        system.attach_sink(keep)
         for i in range(300):
             system.send("a", Kind.BROADCAST, BROADCAST_ADDRESS, i)
         return kept

@@ -62,6 +62,10 @@ class LinkStats:
         ranked = sorted(self.links.items(), key=lambda kv: (-kv[1].dropped.total(), kv[0]))
         return [c.snapshot(k) for k, c in ranked[:count]]
 
-    def forget(self, name: str) -> None:
-        """Drop the links of a removed robot."""
-        self.links = {k: v for k, v in self.links.items() if name not in k}
+    def totals(self) -> tuple[int, int, Counter[Reason]]:
+        """Attempts, deliveries and drops summed over every link."""
+        dropped: Counter[Reason] = Counter()
+        for counters in self.links.values():
+            dropped.update(counters.dropped)
+        links = self.links.values()
+        return sum(c.attempts for c in links), sum(c.delivered for c in links), dropped

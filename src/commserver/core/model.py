@@ -88,10 +88,13 @@ class CommSystem(RadioOps, ControlOps, WorldOps):
         self._apply_obstructions(checked)
 
     def remove_robot(self, name: str) -> None:
-        """Forget a robot (see ``ControlOps.remove_robot``), its radio settings too."""
+        """Forget a robot (see ``ControlOps.remove_robot``), its radio settings too.
+
+        Its link counters stay: they account for copies that were created, so that the
+        links' totals keep equalling the global counters.
+        """
         super().remove_robot(name)
         self.radio.forget(name)
-        self.link_stats.forget(name)
 
     # --- sending (SRS 3.2.3-3.2.16, OCL sendMessage) ---------------------------------
     def send(self, sender: str, kind: Kind, to: str, content: object) -> SendResult:

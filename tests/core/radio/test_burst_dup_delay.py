@@ -4,7 +4,6 @@ statistic, with its bound derived here (4 standard errors, fixed seeds)."""
 from __future__ import annotations
 
 import math
-from collections import Counter
 from itertools import groupby
 
 import pytest
@@ -126,11 +125,11 @@ def test_fifo_jitter_never_reorders_a_link() -> None:
 
 def rounded_uniform_pmf(amount: int) -> dict[int, float]:
     """P(max(0, round(U(-J, J))) = k): the extra delay on top of the base delay."""
-    pmf: Counter[int] = Counter()
+    pmf: dict[int, float] = {}
     for k in range(-amount, amount + 1):
         low, high = max(k - 0.5, -amount), min(k + 0.5, amount)
-        pmf[max(0, k)] += (high - low) / (2 * amount)
-    return dict(pmf)
+        pmf[max(0, k)] = pmf.get(max(0, k), 0.0) + (high - low) / (2 * amount)
+    return pmf
 
 
 def test_reorder_order_inversion_share_matches_the_distribution() -> None:
