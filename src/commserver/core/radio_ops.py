@@ -22,6 +22,15 @@ if TYPE_CHECKING:
     from commserver.core.pipeline import Pipeline
 
 SCOPES: tuple[Scope, ...] = ("system", "robot", "pair", "link")
+ACTIVE_WHEN = (  # a model is on while this parameter is not 0 / "off"
+    ("ramp", "ramp.zero_range"),
+    ("path_loss", "path_loss.kind"),
+    ("burst_loss", "burst_loss.p"),
+    ("duplication", "duplication.prob"),
+    ("propagation", "propagation.speed"),
+    ("jitter", "jitter.amount"),
+    ("reorder", "reorder.prob"),
+)
 MAX_TOP = 10_000
 
 
@@ -78,17 +87,19 @@ class RadioOps(ModelState):
             value, source = store.resolve(key, sender, receiver)
             shown = list(value) if isinstance(value, tuple) else value
             models.setdefault(param.model, {})[param.name] = {"value": shown, "source": source}
-        link = self.radio.link(sender, receiver)
-        stages = [
-            name
-            for name, on in (
-                ("ramp", link.ramp),
-                ("path_loss", link.path_loss),
-                ("burst_loss", link.burst),
-                ("duplication", link.duplication),
-            )
-            if on
-        ]
+        values = self.radio.link(sender, receiver).values
+        stages = [model for model, key in ACTIVE_WHEN if values[key] not in (0, 0.0, "off")]
+        obstruction = self.radio.obstructions.get(sender, receiver)
+        models["obstruction"] = {
+            "blocked": {
+                "value": bool(obstruction and obstruction.blocked),
+                "source": "environment",
+            },
+            "extra_loss_db": {
+                "value": obstruction.extra_loss_db if obstruction else 0.0,
+                "source": "environment",
+            },
+        }
         return {"sender": sender, "receiver": receiver, "models": models, "active": stages}
 
     # --- obstruction (pushed by the environment) -----------------------------------
