@@ -45,6 +45,8 @@ class Sizes:
     ticks: int = 10
     idle_robots: int = 1000
     repeats: int = 3  # throughput runs per target; the best is reported
+    radio_robots: int = 100
+    radio_rounds: int = 10
 
 
 QUICK = Sizes(
@@ -62,6 +64,8 @@ QUICK = Sizes(
     ticks=3,
     idle_robots=50,
     repeats=1,
+    radio_robots=10,
+    radio_rounds=2,
 )
 
 
@@ -206,6 +210,50 @@ async def _broadcast_rounds(target: Target, robots: list[Peer], sizes: Sizes) ->
         spent = target.cpu_seconds() - before
         if spent >= sizes.scale_cpu_seconds or sent >= sizes.scale_max_messages:
             return sent, spent
+
+
+# Path loss with shadowing, burst loss and jitter (radio v2): the radio workload's models.
+RADIO_MODELS: dict[str, dict[str, object]] = {
+    "path_loss": {"kind": "log_distance", "shadowing_sigma_db": 6.0},
+    "burst_loss": {"p": 0.05, "r": 0.3},
+    "jitter": {"amount": 1.0},
+}
+
+
+async def radio_broadcast(target: Target, sizes: Sizes) -> dict[str, float]:
+    """N robots on a 1 km square, all broadcasting with the radio models on; per round a
+    tick delivers what is due.  Server CPU us per created copy, and the delivered share."""
+    # Earlier workloads' robots are closed but still registered: a broadcast would make
+    # (cheap, undeliverable) copies for them too, so they go first.
+    stale = await control(target, "list_robots")
+    await control_many(target, [("remove_robot", {"name": name}) for name in stale])
+    for model, params in RADIO_MODELS.items():
+        await control(target, f"set_{model}", params=params)
+    rng = random.Random(10)
+    names = [f"radio{i}" for i in range(sizes.radio_robots)]
+    robots = await peers(target.robot_port, names)
+    positions = {name: [rng.uniform(0, 1000), rng.uniform(0, 1000)] for name in names}
+    await push_tick(target, positions)
+    before = (await control(target, "stats"))["copies"]
+    frame = send_frame("broadcast", PAYLOAD) * sizes.burst
+    cpu = target.cpu_seconds()
+    for _ in range(sizes.radio_rounds):
+        for robot in robots:
+            robot.send(frame)
+        for robot in robots:
+            await robot.writer.drain()
+        await barrier(robots)
+        await push_tick(target, {})
+    spent = target.cpu_seconds() - cpu
+    after = (await control(target, "stats"))["copies"]
+    created = after["created"] - before["created"]
+    delivered = after["delivered"] - before["delivered"]
+    await control_many(target, [("remove_robot", {"name": name}) for name in names])
+    for robot in robots:
+        await robot.close()
+    for model, params in RADIO_MODELS.items():  # back to the thesis's radio
+        await control(target, f"set_{model}", params=dict.fromkeys(params))
+    return {"cpu_us_per_copy": spent * 1e6 / created, "delivered_share": delivered / created}
 
 
 async def tick_cost(target: Target, sizes: Sizes) -> dict[str, float]:
