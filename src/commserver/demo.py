@@ -215,4 +215,6 @@ async def run_demo(ticks: int = 17, seed: int = 2004) -> int:
             await demo.run(ticks)
         finally:
             await demo.close()
-    return 0
+    from commserver.demo_radio import run_radio_demo  # radio v2's part (issue 10)
+
+    return await run_radio_demo(seed=seed)
