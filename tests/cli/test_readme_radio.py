@@ -1,0 +1,29 @@
+"""The README's radio profiles are valid profiles, and its figure is in the repository."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from commserver.config import load_radio_profile
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def radio_section() -> str:
+    text = (ROOT / "README.md").read_text()
+    return text.split("## Radio models", 1)[1].split("\n## ", 1)[0]
+
+
+def test_every_toml_block_of_the_radio_section_is_a_valid_profile(tmp_path: Path) -> None:
+    blocks = re.findall(r"```toml\n(.*?)```", radio_section(), re.S)
+    assert len(blocks) == 2  # SubT-like and netem-like
+    for index, block in enumerate(blocks):
+        path = tmp_path / f"profile{index}.toml"
+        path.write_text(block)
+        assert load_radio_profile(path)
+
+
+def test_the_figure_is_there() -> None:
+    (image,) = re.findall(r"!\[[^]]*\]\(([^)]+)\)", radio_section())
+    assert (ROOT / image).read_bytes()[:4] == b"\x89PNG"
