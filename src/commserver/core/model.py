@@ -11,22 +11,20 @@ runs the stages in the issue's order.  Control and world operations live in the
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from commserver.core import fanout
 from commserver.core.control import ControlOps
 from commserver.core.draw import loss_draw
 from commserver.core.linkstats import LinkStats
-from commserver.core.outcomes import Delivered, Dropped, OutcomeFeed, Queued, Rejected
+from commserver.core.outcomes import OutcomeFeed, Rejected
 from commserver.core.pipeline import Pipeline
-from commserver.core.radio.context import CopyContext
-from commserver.core.radio_ops import RadioOps
-from commserver.core.records import PairParams, RobotRecord, pair_key
+from commserver.core.radio_path import RadioPath
+from commserver.core.records import RobotRecord, pair_key
 from commserver.core.types import (
     CAPABILITY_BIT,
     Copy,
-    CopyMeta,
     Kind,
     Message,
     Reason,
@@ -37,7 +35,7 @@ from commserver.core.world import WorldOps
 from commserver.exceptions import LimitExceededError, NameInUseError
 
 
-class CommSystem(RadioOps, ControlOps, WorldOps):
+class CommSystem(RadioPath, ControlOps, WorldOps):
     """The whole communication model; see the module docstring."""
 
     def __init__(self, seed: int = 0, **limits: Any) -> None:
@@ -139,31 +137,6 @@ class CommSystem(RadioOps, ControlOps, WorldOps):
             return Reason.SELF_ADDRESS
         return None
 
-    def effective_range(self, sender: RobotRecord) -> float | None:
-        """Sum of the set ones of system range and the sender's range; None if neither."""
-        system_range, robot_range = self.system.range, sender.range
-        if system_range is None:
-            return robot_range
-        return system_range if robot_range is None else system_range + robot_range
-
-    def effective_delay(self, sender: str, receiver: str) -> int:
-        """System delay plus the pair's delay (unset = 0)."""
-        return self._delay(self._pairs.get(pair_key(sender, receiver)))
-
-    def _delay(self, pair: PairParams | None) -> int:
-        return self.system.delay + (pair.delay or 0 if pair is not None else 0)
-
-    def effective_probability(self, sender: str, receiver: str) -> float:
-        """Average of the set ones of system and pair probability; 100 when neither."""
-        pair = self._pairs.get(pair_key(sender, receiver))
-        return self._probability(pair.delivery_prob if pair is not None else None)
-
-    def _probability(self, pair_prob: float | None) -> float:
-        system_prob = self.system.delivery_prob
-        if system_prob is None:
-            return 100.0 if pair_prob is None else pair_prob
-        return system_prob if pair_prob is None else (system_prob + pair_prob) / 2
-
     # --- the v1 fast path: no radio model on -----------------------------------------
     def _fan_out(self, record: RobotRecord, message: Message, result: SendResult) -> None:
         range_limit = self.effective_range(record)
@@ -226,179 +199,6 @@ class CommSystem(RadioOps, ControlOps, WorldOps):
         self.stats.pending += 1
         return received_tick
 
-    def _count_drop(self, result: SendResult, reason: Reason, count: int = 1) -> None:
-        if count:
-            self.stats.drop(reason, count)
-            result.dropped[reason] = result.dropped.get(reason, 0) + count
-
-    # --- the radio path: a model, obstruction, link stats, a sink or metadata on ------
-    def _fan_out_radio(self, record: RobotRecord, message: Message, result: SendResult) -> None:
-        """Every candidate examined one by one (no index: each link gets its reason)."""
-        range_limit = self.effective_range(record)
-        candidates: Iterable[str] = (message.to,)
-        if message.kind is not Kind.P2P:
-            candidates, _ = fanout.candidates(
-                self._robots,
-                self._groups,
-                self.geometry,
-                self._unable[Kind.BROADCAST],
-                message,
-                range_limit,
-                index=False,
-            )
-        for receiver in candidates:
-            self._offer_radio(message, self._robots[receiver], range_limit, result)
-
-    def _offer_radio(
-        self,
-        message: Message,
-        receiver: RobotRecord,
-        range_limit: float | None,
-        result: SendResult,
-    ) -> None:
-        """One candidate through the stages, in the issue's order; queue or drop."""
-        name, sender = receiver.name, message.sender
-        link = self.radio.link(sender, name)
-        ctx = self.radio.context(link, sender, message.seq, name, message.sent_tick)
-        ctx.content = message.content
-        self._created(sender, name)
-        reason = self._decide(message, receiver, range_limit, link, ctx)
-        if reason is not None:
-            self._drop_copy(result, ctx, reason)
-            return
-        pair = self._pairs.get(pair_key(sender, name)) if self._pairs else None
-        for copy, placement in enumerate(self.radio.placements(link, ctx, self._delay(pair))):
-            if copy:
-                self._created(sender, name)
-            self._queue_copy(result, message, receiver, ctx, copy, placement)
-
-    def _decide(
-        self,
-        message: Message,
-        receiver: RobotRecord,
-        range_limit: float | None,
-        link: Any,
-        ctx: CopyContext,
-    ) -> Reason | None:
-        """links and capabilities -> blocked -> range -> ramp -> path loss + reception ->
-        the thesis's probability -> burst; the first drop reason, or None."""
-        if not receiver.receive_link:
-            return Reason.RECEIVE_LINK_DOWN
-        if not receiver.comm_type & CAPABILITY_BIT[message.kind]:
-            return Reason.NO_CAPABILITY
-        obstruction = self.radio.obstructions.get(message.sender, receiver.name)
-        if obstruction is not None:
-            if obstruction.blocked:
-                return Reason.BLOCKED
-            ctx.extra_loss_db = obstruction.extra_loss_db
-        if range_limit is not None or link.needs_distance or self.metadata:
-            ctx.distance = self.geometry.distance(message.sender, receiver.name)
-            if ctx.distance is None and (range_limit is not None or link.needs_distance):
-                return Reason.OUT_OF_RANGE  # a distance-dependent rule needs a distance
-            if (
-                range_limit is not None
-                and ctx.distance is not None
-                and (ctx.distance > range_limit)
-            ):
-                return Reason.OUT_OF_RANGE
-        reason = self.radio.channel(link, ctx)
-        if reason is not None:
-            return reason
-        probability = self.effective_probability(message.sender, receiver.name)
-        if probability < 100:
-            draw = loss_draw(self._key, message.sender, message.seq, receiver.name)
-            if draw >= probability:
-                ctx.draw = draw / 100.0
-                return Reason.LOST
-        return self.radio.after_probability(link, ctx)
-
-    def _queue_copy(
-        self,
-        result: SendResult,
-        message: Message,
-        receiver: RobotRecord,
-        ctx: CopyContext,
-        copy: int,
-        placement: Any,
-    ) -> None:
-        if len(receiver.queue) >= self.queue_limit:
-            self._drop_copy(result, ctx, Reason.QUEUE_FULL, copy)
-            return
-        meta = None
-        if self.metadata:
-            meta = CopyMeta(
-                ctx.distance,
-                ctx.path_loss_db,
-                ctx.rx_power_dbm,
-                ctx.snr_db,
-                copy > 0,
-                placement.base,
-                placement.propagation,
-                placement.jitter,
-            )
-        tick = placement.received_tick
-        self._arrival += 1
-        receiver.queue.push(Copy(message, receiver.name, tick, meta), self._arrival)
-        self.stats.pending += 1
-        result.queued.append(receiver.name)
-        if tick <= self.tick and receiver.name in self._connected:
-            result.due_now.append(receiver.name)
-        if self.outcomes.active:
-            self.outcomes.emit(
-                Queued(self.tick, message.sender, message.seq, receiver.name, copy, tick)
-            )
-
-    def _created(self, sender: str, receiver: str) -> None:
-        self.stats.created += 1
-        if self.link_stats.enabled:
-            self.link_stats.counters(sender, receiver).attempts += 1
-
-    def _drop_copy(
-        self, result: SendResult, ctx: CopyContext, reason: Reason, copy: int = 0
-    ) -> None:
-        self._count_drop(result, reason)
-        if self.link_stats.enabled:
-            self.link_stats.counters(ctx.sender, ctx.receiver).dropped[reason] += 1
-        if self.outcomes.active:
-            self.outcomes.emit(
-                Dropped(
-                    self.tick,
-                    ctx.sender,
-                    ctx.seq,
-                    ctx.receiver,
-                    reason,
-                    copy,
-                    ctx.distance,
-                    ctx.rx_power_dbm,
-                    ctx.draw,
-                )
-            )
-
-    # --- purges: a link or capability went off ---------------------------------------
-    def _purge(self, predicate: Callable[[Copy], bool], reason: Reason) -> int:
-        """As ``ModelState._purge``; with link stats or a sink, copy by copy."""
-        if not (self.link_stats.enabled or self.outcomes.active):
-            return super()._purge(predicate, reason)
-        removed = [c for r in self._robots.values() for c in r.queue.take_if(predicate)]
-        self._purged(removed, reason)
-        return len(removed)
-
-    def _purge_queue(self, record: RobotRecord, reason: Reason) -> int:
-        """As ``ModelState._purge_queue``; with link stats or a sink, copy by copy."""
-        if not (self.link_stats.enabled or self.outcomes.active):
-            return super()._purge_queue(record, reason)
-        removed = record.queue.take_if(lambda _copy: True)
-        self._purged(removed, reason)
-        return len(removed)
-
-    def _purged(self, removed: list[Copy], reason: Reason) -> None:
-        self.stats.drop(reason, len(removed), was_pending=True)
-        for c in removed:
-            if self.link_stats.enabled:
-                self.link_stats.counters(c.sender, c.receiver).dropped[reason] += 1
-            if self.outcomes.active:
-                self.outcomes.emit(Dropped(self.tick, c.sender, c.message.seq, c.receiver, reason))
-
     # --- delivery (OCL getMessage) -------------------------------------------------
     def take_due(self, name: str, limit: int | None = None) -> list[Copy]:
         """Hand out a connected robot's copies with received_tick <= the current tick."""
@@ -412,15 +212,6 @@ class CommSystem(RadioOps, ControlOps, WorldOps):
         if self.link_stats.enabled or self.outcomes.active:
             self._delivered(copies)
         return copies
-
-    def _delivered(self, copies: list[Copy]) -> None:
-        for c in copies:
-            if self.link_stats.enabled:
-                self.link_stats.counters(c.sender, c.receiver).delivered += 1
-            if self.outcomes.active:
-                self.outcomes.emit(
-                    Delivered(self.tick, c.sender, c.message.seq, c.receiver, c.received_tick)
-                )
 
     def peek_due(self, name: str, limit: int | None = None) -> list[Copy]:
         """The copies ``take_due`` would hand out, without handing them out."""

@@ -1,0 +1,200 @@
+"""The per-copy path: taken when a radio model, an obstruction, link statistics, an
+outcome sink or delivery metadata is on.  With no model on it decides exactly as the
+v1 fast path does (``tests/core/test_golden.py`` replays v1 through it); it also feeds
+the per-link counters and the outcome records, copy by copy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+from commserver.core import fanout
+from commserver.core.draws import loss_draw
+from commserver.core.outcomes import Delivered, Dropped, Queued
+from commserver.core.pipeline import Link
+from commserver.core.radio.context import CopyContext
+from commserver.core.radio.delay import Placement
+from commserver.core.radio_ops import RadioOps
+from commserver.core.records import RobotRecord, pair_key
+from commserver.core.rules import ThesisRules
+from commserver.core.types import CAPABILITY_BIT, Copy, CopyMeta, Kind, Message, Reason, SendResult
+
+
+class RadioPath(ThesisRules, RadioOps):
+    """Fan-out through the stages, and the observed purges and deliveries."""
+
+    def _fan_out_radio(self, record: RobotRecord, message: Message, result: SendResult) -> None:
+        """Every candidate examined one by one (no index: each link gets its reason)."""
+        range_limit = self.effective_range(record)
+        candidates: Iterable[str] = (message.to,)
+        if message.kind is not Kind.P2P:
+            candidates, _ = fanout.candidates(
+                self._robots,
+                self._groups,
+                self.geometry,
+                self._unable[Kind.BROADCAST],
+                message,
+                range_limit,
+                index=False,
+            )
+        for receiver in candidates:
+            self._offer_radio(message, self._robots[receiver], range_limit, result)
+
+    def _offer_radio(
+        self,
+        message: Message,
+        receiver: RobotRecord,
+        range_limit: float | None,
+        result: SendResult,
+    ) -> None:
+        """One candidate through the stages, in the issue's order; queue or drop."""
+        name, sender = receiver.name, message.sender
+        link = self.radio.link(sender, name)
+        ctx = self.radio.context(link, sender, message.seq, name, message.sent_tick)
+        ctx.content = message.content
+        self._created(sender, name)
+        reason = self._decide(message, receiver, range_limit, link, ctx)
+        if reason is not None:
+            self._drop_copy(result, ctx, reason)
+            return
+        pair = self._pairs.get(pair_key(sender, name)) if self._pairs else None
+        for copy, placement in enumerate(self.radio.placements(link, ctx, self._delay(pair))):
+            if copy:
+                self._created(sender, name)
+            self._queue_copy(result, message, receiver, ctx, copy, placement)
+
+    def _decide(
+        self,
+        message: Message,
+        receiver: RobotRecord,
+        range_limit: float | None,
+        link: Link,
+        ctx: CopyContext,
+    ) -> Reason | None:
+        """links and capabilities -> blocked -> range -> ramp -> path loss + reception ->
+        the thesis's probability -> burst; the first drop reason, or None."""
+        if not receiver.receive_link:
+            return Reason.RECEIVE_LINK_DOWN
+        if not receiver.comm_type & CAPABILITY_BIT[message.kind]:
+            return Reason.NO_CAPABILITY
+        obstruction = self.radio.obstructions.get(message.sender, receiver.name)
+        if obstruction is not None:
+            if obstruction.blocked:
+                return Reason.BLOCKED
+            ctx.extra_loss_db = obstruction.extra_loss_db
+        if range_limit is not None or link.needs_distance or self.metadata:
+            ctx.distance = self.geometry.distance(message.sender, receiver.name)
+            if ctx.distance is None and (range_limit is not None or link.needs_distance):
+                return Reason.OUT_OF_RANGE  # a distance-dependent rule needs a distance
+            if (
+                range_limit is not None
+                and ctx.distance is not None
+                and (ctx.distance > range_limit)
+            ):
+                return Reason.OUT_OF_RANGE
+        reason = self.radio.channel(link, ctx)
+        if reason is not None:
+            return reason
+        probability = self.effective_probability(message.sender, receiver.name)
+        if probability < 100:
+            draw = loss_draw(self._key, message.sender, message.seq, receiver.name)
+            if draw >= probability:
+                ctx.draw = draw / 100.0
+                return Reason.LOST
+        return self.radio.after_probability(link, ctx)
+
+    def _queue_copy(
+        self,
+        result: SendResult,
+        message: Message,
+        receiver: RobotRecord,
+        ctx: CopyContext,
+        copy: int,
+        placement: Placement,
+    ) -> None:
+        if len(receiver.queue) >= self.queue_limit:
+            self._drop_copy(result, ctx, Reason.QUEUE_FULL, copy)
+            return
+        meta = None
+        if self.metadata:
+            meta = CopyMeta(
+                ctx.distance,
+                ctx.path_loss_db,
+                ctx.rx_power_dbm,
+                ctx.snr_db,
+                copy > 0,
+                placement.base,
+                placement.propagation,
+                placement.jitter,
+            )
+        tick = placement.received_tick
+        self._arrival += 1
+        receiver.queue.push(Copy(message, receiver.name, tick, meta), self._arrival)
+        self.stats.pending += 1
+        result.queued.append(receiver.name)
+        if tick <= self.tick and receiver.name in self._connected:
+            result.due_now.append(receiver.name)
+        if self.outcomes.active:
+            self.outcomes.emit(
+                Queued(self.tick, message.sender, message.seq, receiver.name, copy, tick)
+            )
+
+    def _created(self, sender: str, receiver: str) -> None:
+        self.stats.created += 1
+        if self.link_stats.enabled:
+            self.link_stats.counters(sender, receiver).attempts += 1
+
+    def _drop_copy(
+        self, result: SendResult, ctx: CopyContext, reason: Reason, copy: int = 0
+    ) -> None:
+        self._count_drop(result, reason)
+        if self.link_stats.enabled:
+            self.link_stats.counters(ctx.sender, ctx.receiver).dropped[reason] += 1
+        if self.outcomes.active:
+            self.outcomes.emit(
+                Dropped(
+                    self.tick,
+                    ctx.sender,
+                    ctx.seq,
+                    ctx.receiver,
+                    reason,
+                    copy,
+                    ctx.distance,
+                    ctx.rx_power_dbm,
+                    ctx.draw,
+                )
+            )
+
+    # --- purges: a link or capability went off ---------------------------------------
+    def _purge(self, predicate: Callable[[Copy], bool], reason: Reason) -> int:
+        """As ``ModelState._purge``; with link stats or a sink, copy by copy."""
+        if not (self.link_stats.enabled or self.outcomes.active):
+            return super()._purge(predicate, reason)
+        removed = [c for r in self._robots.values() for c in r.queue.take_if(predicate)]
+        self._purged(removed, reason)
+        return len(removed)
+
+    def _purge_queue(self, record: RobotRecord, reason: Reason) -> int:
+        """As ``ModelState._purge_queue``; with link stats or a sink, copy by copy."""
+        if not (self.link_stats.enabled or self.outcomes.active):
+            return super()._purge_queue(record, reason)
+        removed = record.queue.take_if(lambda _copy: True)
+        self._purged(removed, reason)
+        return len(removed)
+
+    def _purged(self, removed: list[Copy], reason: Reason) -> None:
+        self.stats.drop(reason, len(removed), was_pending=True)
+        for c in removed:
+            if self.link_stats.enabled:
+                self.link_stats.counters(c.sender, c.receiver).dropped[reason] += 1
+            if self.outcomes.active:
+                self.outcomes.emit(Dropped(self.tick, c.sender, c.message.seq, c.receiver, reason))
+
+    def _delivered(self, copies: list[Copy]) -> None:
+        for c in copies:
+            if self.link_stats.enabled:
+                self.link_stats.counters(c.sender, c.receiver).delivered += 1
+            if self.outcomes.active:
+                self.outcomes.emit(
+                    Delivered(self.tick, c.sender, c.message.seq, c.receiver, c.received_tick)
+                )
