@@ -65,6 +65,31 @@ def _unit(data: bytes, key: bytes) -> float:
     return int.from_bytes(digest, "big") * _UNIT
 
 
+class Keyed:
+    """A seed's keyed BLAKE2b, ready to hash: copying a keyed state costs less than
+    keying a new one, and the hot path draws several numbers per copy.  ``unit(data)``
+    equals ``_unit(data, key)`` exactly."""
+
+    __slots__ = ("_hasher",)
+
+    def __init__(self, key: bytes) -> None:
+        self._hasher = hashlib.blake2b(key=key, digest_size=8)
+
+    def unit(self, data: bytes) -> float:
+        """The uniform in [0, 1) of one draw's key bytes."""
+        hasher = self._hasher.copy()
+        hasher.update(data)
+        return int.from_bytes(hasher.digest(), "big") * _UNIT
+
+
+def copy_prefix(sender: str, seq: int, receiver: str) -> bytes:
+    """The part of a per-copy draw's key that all its streams share (see copy_uniform)."""
+    return f"\x01{sender}\x00{seq}\x00{receiver}\x00".encode()
+
+
+STREAM_BYTES = {stream: str(int(stream)).encode() for stream in Stream}
+
+
 def standard_normal(u1: float, u2: float) -> float:
     """Box-Muller: a N(0, 1) variate from two uniforms in [0, 1)."""
     return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)

@@ -8,9 +8,10 @@ path: then ``CommSystem`` takes the thesis's fast path, untouched since v1.
 
 from __future__ import annotations
 
+from commserver.core.draws import Keyed
 from commserver.core.params import ParamStore, Value
 from commserver.core.radio import TABLE, burst, delay, duplicate, pathloss, ramp, reception
-from commserver.core.radio.context import CopyContext, LinkState
+from commserver.core.radio.context import CopyContext, LinkState, numbers_of
 from commserver.core.radio.delay import Placement
 from commserver.core.radio.obstruction import Obstructions
 from commserver.core.types import Reason
@@ -25,6 +26,7 @@ class Link:
         "burst",
         "duplication",
         "needs_distance",
+        "nums",
         "path_loss",
         "ramp",
         "state",
@@ -33,6 +35,7 @@ class Link:
 
     def __init__(self, values: dict[str, Value], state: LinkState) -> None:
         self.values, self.state = values, state
+        self.nums = numbers_of(values)
         self.ramp = ramp.active(values)
         self.path_loss = pathloss.active(values)
         self.burst = burst.active(values)
@@ -45,6 +48,7 @@ class Pipeline:
 
     def __init__(self, key: bytes) -> None:
         self.key = key
+        self.hasher = Keyed(key)
         self.params = ParamStore(TABLE)
         self.obstructions = Obstructions()
         self.states: dict[tuple[str, str], LinkState] = {}
@@ -78,7 +82,17 @@ class Pipeline:
         self, link: Link, sender: str, seq: int, receiver: str, sent_tick: int
     ) -> CopyContext:
         """A fresh context for one copy on ``link``."""
-        return CopyContext(self.key, sender, seq, receiver, sent_tick, link.values, link.state)
+        return CopyContext(
+            self.key,
+            self.hasher,
+            sender,
+            seq,
+            receiver,
+            sent_tick,
+            link.values,
+            link.state,
+            link.nums,
+        )
 
     @staticmethod
     def channel(link: Link, ctx: CopyContext) -> Reason | None:

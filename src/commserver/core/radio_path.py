@@ -24,19 +24,29 @@ class RadioPath(ThesisRules, RadioOps):
     """Fan-out through the stages, and the observed purges and deliveries."""
 
     def _fan_out_radio(self, record: RobotRecord, message: Message, result: SendResult) -> None:
-        """Every candidate examined one by one (no index: each link gets its reason)."""
+        """Every candidate through the stages.  The range index may skip the out-of-range
+        ones in bulk only when nothing needs them one by one (link counters, a sink) and no
+        link is blocked (``blocked`` comes before range)."""
         range_limit = self.effective_range(record)
         candidates: Iterable[str] = (message.to,)
+        skipped = None
         if message.kind is not Kind.P2P:
-            candidates, _ = fanout.candidates(
+            candidates, skipped = fanout.candidates(
                 self._robots,
                 self._groups,
                 self.geometry,
                 self._unable[Kind.BROADCAST],
                 message,
                 range_limit,
-                index=False,
+                index=not (
+                    self.link_stats.enabled
+                    or self.outcomes.active
+                    or self.radio.obstructions.any_blocked()
+                ),
             )
+        if skipped is not None:
+            self.stats.created += skipped
+            self._count_drop(result, Reason.OUT_OF_RANGE, skipped)
         for receiver in candidates:
             self._offer_radio(message, self._robots[receiver], range_limit, result)
 

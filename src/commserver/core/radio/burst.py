@@ -34,9 +34,9 @@ def decide(ctx: CopyContext) -> Reason | None:
     state = ctx.state
     step = ctx.uniform(Stream.BURST, 0)
     if state.bad:
-        state.bad = step >= ctx.number("burst_loss.r")
+        state.bad = step >= ctx.nums["burst_loss.r"]
     else:
-        state.bad = step < ctx.number("burst_loss.p")
-    loss = ctx.number("burst_loss.loss_bad" if state.bad else "burst_loss.loss_good")
+        state.bad = step < ctx.nums["burst_loss.p"]
+    loss = ctx.nums["burst_loss.loss_bad" if state.bad else "burst_loss.loss_good"]
     ctx.draw = ctx.uniform(Stream.BURST, 1)
     return Reason.BURST_LOSS if ctx.draw < loss else None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from commserver.core.draws import Stream, copy_uniform, window_uniform
+from commserver.core.draws import STREAM_BYTES, Keyed, Stream, copy_prefix, window_uniform
 from commserver.core.params import Value
 
 
@@ -19,6 +19,11 @@ class LinkState:
         self.since_reorder = 0
 
 
+def numbers_of(values: Mapping[str, Value]) -> dict[str, float]:
+    """The numeric parameters as floats (what the stages compute with)."""
+    return {k: float(v) for k, v in values.items() if isinstance(v, int | float)}
+
+
 class CopyContext:
     """One copy on its way through the stages; stages fill in what they compute."""
 
@@ -27,8 +32,11 @@ class CopyContext:
         "distance",
         "draw",
         "extra_loss_db",
+        "hasher",
         "key",
+        "nums",
         "path_loss_db",
+        "prefix",
         "receiver",
         "rx_power_dbm",
         "sender",
@@ -42,14 +50,19 @@ class CopyContext:
     def __init__(
         self,
         key: bytes,
+        hasher: Keyed,
         sender: str,
         seq: int,
         receiver: str,
         sent_tick: int,
         values: Mapping[str, Value],
         state: LinkState,
+        nums: Mapping[str, float] | None = None,
     ) -> None:
         self.key, self.sender, self.seq, self.receiver = key, sender, seq, receiver
+        self.hasher = hasher
+        self.nums = numbers_of(values) if nums is None else nums  # numeric parameters
+        self.prefix = b""  # built at the first per-copy draw
         self.sent_tick, self.values, self.state = sent_tick, values, state
         self.content: object = None
         self.distance: float | None = None
@@ -60,15 +73,11 @@ class CopyContext:
         self.draw: float | None = None  # the uniform that decided a drop, if any
 
     def uniform(self, stream: Stream, k: int = 0, copy: int = 0) -> float:
-        """This copy's draw ``k`` in ``stream``."""
-        return copy_uniform(self.key, stream, self.sender, self.seq, self.receiver, copy, k)
+        """This copy's draw ``k`` in ``stream`` (equal to ``draws.copy_uniform``)."""
+        if not self.prefix:
+            self.prefix = copy_prefix(self.sender, self.seq, self.receiver)
+        return self.hasher.unit(b"%b%b%d\x00%d" % (STREAM_BYTES[stream], self.prefix, copy, k))
 
     def window_uniform(self, stream: Stream, window: int, k: int = 0) -> float:
         """This directed link's draw ``k`` in ``stream`` for one time window."""
         return window_uniform(self.key, stream, self.sender, self.receiver, window, k)
-
-    def number(self, key: str) -> float:
-        """A numeric parameter's effective value on this link."""
-        value = self.values[key]
-        assert isinstance(value, int | float)
-        return value

@@ -49,7 +49,7 @@ def propagation_ticks(values: Mapping[str, Value], distance: float | None) -> in
 
 def jitter_ticks(ctx: CopyContext, copy: int) -> int:
     """This copy's jitter in whole ticks (0 when jitter is off)."""
-    amount = ctx.number("jitter.amount")
+    amount = ctx.nums["jitter.amount"]
     if not amount:
         return 0
     u1 = ctx.uniform(Stream.JITTER, 0, copy)
@@ -59,11 +59,11 @@ def jitter_ticks(ctx: CopyContext, copy: int) -> int:
 
 
 def _reordered(ctx: CopyContext, copy: int) -> bool:
-    prob = ctx.number("reorder.prob")
+    prob = ctx.nums["reorder.prob"]
     if not prob:
         return False
     state = ctx.state
-    if state.since_reorder >= int(ctx.number("reorder.gap")) - 1 and (
+    if state.since_reorder >= int(ctx.nums["reorder.gap"]) - 1 and (
         ctx.uniform(Stream.REORDER, 0, copy) < prob
     ):
         state.since_reorder = 0

@@ -32,6 +32,6 @@ def active(values: Mapping[str, Value]) -> bool:
 
 def extra_copies(ctx: CopyContext) -> int:
     """How many duplicates this copy gets."""
-    prob = ctx.number("duplication.prob")
+    prob = ctx.nums["duplication.prob"]
     whole = math.floor(prob)
     return whole + (ctx.uniform(Stream.DUPLICATION) < prob - whole)

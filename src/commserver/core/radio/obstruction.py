@@ -34,23 +34,30 @@ class Obstructions:
 
     def __init__(self) -> None:
         self.links: dict[tuple[str, str], Obstruction] = {}
+        self._blocked = 0  # how many links are blocked (the range index's guard)
 
     def get(self, sender: str, receiver: str) -> Obstruction | None:
         """What obstructs sender -> receiver, if anything."""
         return self.links.get((sender, receiver))
 
+    def any_blocked(self) -> bool:
+        """True when some link is blocked."""
+        return self._blocked > 0
+
     def apply(self, rows: Iterable[Row]) -> None:
         """Apply checked rows in order."""
         for a, b, what, directed in rows:
             for key in [(a, b)] if directed else [(a, b), (b, a)]:
+                old = self.links.pop(key, None)
+                self._blocked -= bool(old and old.blocked)
                 if what.blocked or what.extra_loss_db:
                     self.links[key] = what
-                else:
-                    self.links.pop(key, None)
+                    self._blocked += what.blocked
 
     def forget(self, name: str) -> None:
         """Drop every row naming a removed robot."""
         self.links = {k: v for k, v in self.links.items() if name not in k}
+        self._blocked = sum(v.blocked for v in self.links.values())
 
 
 def check_row(row: object, index: int, max_name_length: int) -> Row:

@@ -79,10 +79,10 @@ def _three_log(values: Mapping[str, Value], d0: float, d: float) -> float:
 
 def shadowing_db(ctx: CopyContext) -> float:
     """sigma * N(0, 1): per copy, or per link and coherence window."""
-    sigma = ctx.number("path_loss.shadowing_sigma_db")
+    sigma = ctx.nums["path_loss.shadowing_sigma_db"]
     if not sigma:
         return 0.0
-    coherence = int(ctx.number("path_loss.coherence_ticks"))
+    coherence = int(ctx.nums["path_loss.coherence_ticks"])
     if coherence:
         window = ctx.sent_tick // coherence
         u1, u2 = (ctx.window_uniform(Stream.SHADOWING, window, k) for k in (0, 1))
@@ -96,7 +96,7 @@ def receive_power(ctx: CopyContext) -> None:
     assert ctx.distance is not None
     ctx.path_loss_db = loss_db(ctx.values, ctx.distance)
     ctx.rx_power_dbm = (
-        ctx.number("path_loss.tx_power_dbm")
+        ctx.nums["path_loss.tx_power_dbm"]
         - ctx.path_loss_db
         - ctx.extra_loss_db
         + shadowing_db(ctx)

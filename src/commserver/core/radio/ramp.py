@@ -36,7 +36,7 @@ def probability(full: float, zero: float, distance: float) -> float:
 def decide(ctx: CopyContext) -> Reason | None:
     """Drop as ``ramp_loss`` when the copy's draw is at or above the ramp's p."""
     assert ctx.distance is not None
-    p = probability(ctx.number("ramp.full_range"), ctx.number("ramp.zero_range"), ctx.distance)
+    p = probability(ctx.nums["ramp.full_range"], ctx.nums["ramp.zero_range"], ctx.distance)
     if p >= 1.0:
         return None
     ctx.draw = ctx.uniform(Stream.RAMP)

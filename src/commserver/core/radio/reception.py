@@ -52,16 +52,16 @@ def decide(ctx: CopyContext) -> Reason | None:
     """Apply the link's reception rule to the copy's received power."""
     assert ctx.rx_power_dbm is not None
     kind = ctx.values["reception.kind"]
-    ctx.snr_db = ctx.rx_power_dbm - ctx.number("reception.noise_floor_dbm")
+    ctx.snr_db = ctx.rx_power_dbm - ctx.nums["reception.noise_floor_dbm"]
     if kind == "threshold":
-        if ctx.rx_power_dbm < ctx.number("reception.sensitivity_dbm"):
+        if ctx.rx_power_dbm < ctx.nums["reception.sensitivity_dbm"]:
             return Reason.BELOW_SENSITIVITY
         return None
     if kind == "logistic":
         p = logistic(
             ctx.rx_power_dbm,
-            ctx.number("reception.midpoint_dbm"),
-            ctx.number("reception.width_db"),
+            ctx.nums["reception.midpoint_dbm"],
+            ctx.nums["reception.width_db"],
         )
     else:
         p = (1.0 - ber_qpsk(ctx.snr_db)) ** content_bytes(ctx.content)
