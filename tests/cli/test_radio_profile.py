@@ -50,3 +50,57 @@ def test_serve_refuses_a_bad_profile_with_a_usage_error(
     path = write(tmp_path, "[radio.reorder]\ngap = 0\n")
     assert main(["serve", "--radio", str(path), "--robot-port", "0"]) == 2
     assert "radio.reorder.gap" in capsys.readouterr().err
+
+
+def test_serve_radio_profile_and_nested_ctl_arguments_end_to_end(tmp_path: Path) -> None:
+    import json
+    import subprocess
+
+    from tests.cli.test_cli import PYTHON, WAIT, free_port
+
+    profile = write(tmp_path, '[radio.path_loss]\nkind = "friis"\n')
+    control = free_port()
+    ports = ["--robot-port", str(free_port()), "--environment-port", str(free_port())]
+    server = subprocess.Popen(
+        [
+            *PYTHON,
+            "serve",
+            "--radio",
+            str(profile),
+            *ports,
+            "--control-port",
+            str(control),
+            "--log-format",
+            "json",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert server.stderr is not None
+        seen = 0
+        while seen < 3:  # the server says when each endpoint listens
+            line = server.stderr.readline()
+            assert line, "serve exited before listening"
+            seen += '"listening"' in line
+
+        def ctl(*args: str) -> object:
+            done = subprocess.run(
+                [*PYTHON, "ctl", *args, "--port", str(control), "--json"],
+                capture_output=True,
+                text=True,
+                timeout=WAIT,
+                check=True,
+            )
+            return json.loads(done.stdout)
+
+        assert ctl("get_path_loss") == {"kind": "friis"}
+        assert ctl("set_jitter", 'params={"amount": 2, "order": "reorder"}') == {
+            "amount": 2.0,
+            "order": "reorder",
+        }
+    finally:
+        server.kill()
+        server.wait(WAIT)
+        if server.stderr is not None:
+            server.stderr.close()
