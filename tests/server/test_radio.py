@@ -4,9 +4,11 @@ opt-in delivery metadata, link statistics; every wait is on an ack or a delivery
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+from commserver.client import RobotClient
 from commserver.exceptions import ServerReplyError
 from tests.server.harness import running
 
@@ -113,3 +115,17 @@ async def test_a_bad_obstruction_row_is_refused_by_name_and_moves_nothing() -> N
             await env.update(obstructions=[{"a": "x", "b": "y", "extra_loss_db": -3}])
         assert "obstructions[0].extra_loss_db" in info.value.server_message
         assert sim.server.core.radio.obstructions.links == {}
+
+
+class BadHello(RobotClient):
+    def hello(self) -> dict[str, Any]:
+        return {**super().hello(), "radio_metadata": "yes"}
+
+
+async def test_a_hello_with_a_bad_radio_metadata_flag_is_refused_by_name() -> None:
+    async with running() as sim:
+        robot = BadHello("r", 7, port=sim.server.ports["robot"])
+        with pytest.raises(ServerReplyError) as info:
+            await robot.connect()
+        assert "radio_metadata" in info.value.server_message
+        await robot.close()
