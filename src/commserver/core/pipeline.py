@@ -113,10 +113,14 @@ class Pipeline:
         return burst.decide(ctx) if link.burst else None
 
     @staticmethod
-    def placements(link: Link, ctx: CopyContext, base: int) -> list[Placement]:
-        """Duplication, then each copy's delay; the original comes first."""
-        count = 1 + (duplicate.extra_copies(ctx) if link.duplication else 0)
-        return [delay.place(ctx, copy, base) for copy in range(count)]
+    def copies(link: Link, ctx: CopyContext) -> int:
+        """How many copies leave the queue bound: 1, plus duplicates when that is on."""
+        return 1 + (duplicate.extra_copies(ctx) if link.duplication else 0)
+
+    @staticmethod
+    def place(ctx: CopyContext, copy: int, base: int) -> Placement:
+        """When copy ``copy`` (0 = the original) is due: base + propagation + jitter."""
+        return delay.place(ctx, copy, base)
 
     def forget(self, name: str) -> None:
         """Drop every parameter, obstruction and link state naming a removed robot."""

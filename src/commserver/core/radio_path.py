@@ -67,10 +67,18 @@ class RadioPath(ThesisRules, RadioOps):
         if reason is not None:
             self._drop_copy(result, ctx, reason)
             return
+        if len(receiver.queue) >= self.queue_limit:  # the queue bound, before duplication
+            self._drop_copy(result, ctx, Reason.QUEUE_FULL)
+            return
         pair = self._pairs.get(pair_key(sender, name)) if self._pairs else None
-        for copy, placement in enumerate(self.radio.placements(link, ctx, self._delay(pair))):
+        base = self._delay(pair)
+        for copy in range(self.radio.copies(link, ctx)):
             if copy:
                 self._created(sender, name)
+                if len(receiver.queue) >= self.queue_limit:  # a duplicate needs room too
+                    self._drop_copy(result, ctx, Reason.QUEUE_FULL, copy)
+                    continue
+            placement = self.radio.place(ctx, copy, base)
             self._queue_copy(result, message, receiver, ctx, copy, placement)
 
     def _decide(
@@ -122,9 +130,6 @@ class RadioPath(ThesisRules, RadioOps):
         copy: int,
         placement: Placement,
     ) -> None:
-        if len(receiver.queue) >= self.queue_limit:
-            self._drop_copy(result, ctx, Reason.QUEUE_FULL, copy)
-            return
         meta = None
         if self.metadata:
             meta = CopyMeta(

@@ -169,3 +169,21 @@ def test_reorder_gap_reorders_every_gapth_copy_when_prob_is_one() -> None:
     copies = send_many(system, 9)
     shortcut = [c.message.seq for c in copies if c.received_tick == c.sent_tick]
     assert shortcut == [2, 5, 8]
+
+
+def test_the_queue_bound_comes_before_duplication_and_holds_duplicates_too() -> None:
+    system = CommSystem(seed=2, queue_limit=5)
+    system.register("a", 7)
+    system.register("b", 7)
+    system.set_delay(9)  # nothing is due: the queue fills
+    system.set_radio_params("duplication", {"prob": 1})
+    for i in range(4):
+        system.send("a", Kind.P2P, "b", i)
+    # 5 fit: 0, 0', 1, 1', 2; then 2' is full, and 3 is refused before it is duplicated
+    assert drops(system) == {"queue_full": 2}
+    assert system.snapshot_stats()["copies"] == {
+        "created": 7,
+        "delivered": 0,
+        "pending": 5,
+        "dropped": {"queue_full": 2},
+    }
