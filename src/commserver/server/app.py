@@ -148,8 +148,9 @@ class CommServer:
         while True:
             batch = self.core.peek_due(name, limit)
             handed = 0
+            metadata = session.radio_metadata
             for copy in batch:
-                if session.radio_metadata:  # per copy: the metadata is the receiver's own
+                if metadata:  # encoded per copy: the metadata is the receiver's own
                     frame = encode_deliver(copy, self._packer, metadata=True)
                 else:
                     key = (id(copy.message), copy.received_tick)
