@@ -42,10 +42,12 @@ def ber_qpsk(snr_db: float) -> float:
 
 
 def content_bytes(content: object) -> int:
-    """The content's size on the wire (msgpack); raw bytes count as themselves."""
-    if isinstance(content, bytes | bytearray | memoryview):
-        return len(content)
-    return len(msgpack.packb(content, use_bin_type=True))
+    """The content's size on the wire: a bytes-like content (raw msgpack, as the robot
+    endpoint may pass it through) counts as itself, anything else as its msgpack."""
+    try:
+        return memoryview(content).nbytes  # type: ignore[arg-type]
+    except TypeError:
+        return len(msgpack.packb(content, use_bin_type=True))
 
 
 def decide(ctx: CopyContext) -> Reason | None:
