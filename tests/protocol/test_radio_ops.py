@@ -133,3 +133,19 @@ def test_link_stats_by_link_robot_and_top(system: CommSystem) -> None:
     robot = run_op(system, "link_stats", {"query": {"robot": "c"}})
     assert isinstance(robot, dict)
     assert [row["receiver"] for row in robot["links"]] == ["c"]
+
+
+RADIO_OPS = sorted(op for op in OPS if any(op.endswith(model) for model in MODELS))
+NAMES = {"name": "a", "robot1": "a", "robot2": "b", "sender": "a", "receiver": "b"}
+
+
+@pytest.mark.parametrize("op", RADIO_OPS)
+def test_every_radio_op_runs_and_refuses_a_non_object(system: CommSystem, op: str) -> None:
+    args: dict[str, Any] = {arg: NAMES[arg] for arg, _ in OPS[op].args if arg in NAMES}
+    if op.startswith("set_"):
+        assert run_op(system, op, {**args, "params": {}}) == {}
+        with pytest.raises(InvalidArgumentError) as info:
+            run_op(system, op, {**args, "params": "loud"})
+        assert info.value.argument == "params"
+    else:
+        assert run_op(system, op, args) == {}
