@@ -1,6 +1,258 @@
-"""The v1 home of CommSystem; the facade now lives in ``model.py``."""
+"""CommSystem: the seed's CommunicationsSystem as a pure, deterministic model.
 
-from commserver.core.fanout import INDEX_THRESHOLD
-from commserver.core.model import CommSystem
+Calls in, outcomes out: register robots, send messages, advance the clock, take the
+copies that are due.  The rules are the thesis's (SRS 3.2, OCL Chapter 6, User Manual
+4.2): see ``send`` for the order of the checks and the parameter combination rules.
+Radio v2 (``radio/``, ``pipeline.py``) adds channel models, all off by default: with
+none on, a copy takes the v1 path (``_offer``) exactly; with any on, ``_offer_radio``
+runs the stages in the issue's order.  Control and world operations live in the
+``ControlOps``, ``WorldOps`` and ``RadioOps`` parts.
+"""
 
-__all__ = ["INDEX_THRESHOLD", "CommSystem"]
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from commserver.core import fanout
+from commserver.core.control import ControlOps
+from commserver.core.draw import loss_draw
+from commserver.core.linkstats import LinkStats
+from commserver.core.outcomes import OutcomeFeed, Rejected
+from commserver.core.pipeline import Pipeline
+from commserver.core.radio_path import RadioPath
+from commserver.core.records import RobotRecord, pair_key
+from commserver.core.types import (
+    CAPABILITY_BIT,
+    Copy,
+    Kind,
+    Message,
+    Reason,
+    SendResult,
+)
+from commserver.core.validate import (
+    check_comm_type,
+    check_name,
+)
+from commserver.core.world import WorldOps
+from commserver.exceptions import (
+    LimitExceededError,
+    NameInUseError,
+)
+
+
+class CommSystem(RadioPath, ControlOps, WorldOps):
+    """The whole communication model; see the module docstring."""
+
+    def __init__(self, seed: int = 0, **limits: Any) -> None:
+        super().__init__(seed, **limits)
+        self.radio = Pipeline(self._key)
+        self.link_stats = LinkStats()
+        self.outcomes = OutcomeFeed()
+        self.metadata = False  # fill Copy.meta (robots asked for delivery metadata)
+
+    # --- registration and connection -----------------------------------------------
+    def register(self, name: str, comm_type: int) -> bool:
+        """Register a robot (SRS 3.2.1-3.2.2, OCL UniqueName); True when it resumed.
+
+        A name whose robot is disconnected resumes its record (parameters, queue,
+        groups) and takes the new comm_type; a name held by a connected robot is refused.
+        """
+        check_name(name, "name", self.max_name_length)
+        capability = check_comm_type(comm_type)
+        record = self._robots.get(name)
+        if record is not None and record.connected:
+            raise NameInUseError(name)
+        resumed = record is not None
+        if record is None:
+            if self.max_robots is not None and len(self._robots) >= self.max_robots:
+                raise LimitExceededError(
+                    f"the server holds {self.max_robots} robots already", code="server_full"
+                )
+            record = self._robots[name] = RobotRecord(name, capability)
+        self._change_capabilities(record, capability)
+        record.connected = True
+        self._connected.add(name)
+        return resumed
+
+    def disconnect(self, name: str) -> None:
+        """Mark a robot's connection gone; its record and queue stay for a resume."""
+        self._record(name).connected = False
+        self._connected.discard(name)
+
+    def update_geometry(
+        self,
+        distances: Iterable[Sequence[object]] = (),
+        positions: Mapping[str, object] | None = None,
+        obstructions: Iterable[object] | None = None,
+    ) -> None:
+        """Apply pair distances, positions and obstruction rows; all or nothing."""
+        checked = self.check_obstructions(obstructions or ())
+        super().update_geometry(distances, positions)
+        self._apply_obstructions(checked)
+
+    def remove_robot(self, name: str) -> None:
+        """Forget a robot (see ``ControlOps.remove_robot``), its radio settings too.
+
+        Its link counters stay: they account for copies that were created, so that the
+        links' totals keep equalling the global counters.
+        """
+        super().remove_robot(name)
+        self.radio.forget(name)
+
+    # --- sending (SRS 3.2.3-3.2.16, OCL sendMessage) ---------------------------------
+    def send(self, sender: str, kind: Kind, to: str, content: object) -> SendResult:
+        """Send one message and fan it out into the receivers' queues.
+
+        Sender side, in order: system link, send link, capability, and for p2p an
+        unknown or self receiver.  Then per candidate: receive link, capability,
+        range, loss draw, queue bound.  Parameters are fixed at send time:
+        range = system + robot range, delay = system + pair delay,
+        probability = average of the set ones of system and pair (User Manual 4.2).
+        """
+        record = self._record(sender)
+        message = Message(sender, kind, to, content, record.next_seq, self.tick)
+        record.next_seq += 1
+        self.stats.accepted += 1
+        result = SendResult(message.seq)
+        reason = self._sender_check(record, kind, to)
+        if reason is not None:
+            self.stats.rejected[reason] += 1
+            result.rejected = reason
+            if self.outcomes.active:
+                self.outcomes.emit(Rejected(self.tick, sender, message.seq, reason))
+            return result
+        self.stats.fanned_out += 1
+        record.sent += 1
+        if self.radio.active:
+            self._fan_out_radio(record, message, result)
+        else:
+            self._fan_out(record, message, result)
+        return result
+
+    def _sender_check(self, record: RobotRecord, kind: Kind, to: str) -> Reason | None:
+        if not self.system.link_enabled:
+            return Reason.SYSTEM_LINK_DOWN
+        if not record.send_link:
+            return Reason.SEND_LINK_DOWN
+        if not record.comm_type & CAPABILITY_BIT[kind]:
+            return Reason.NO_CAPABILITY
+        if kind is Kind.P2P and to not in self._robots:
+            return Reason.UNKNOWN_RECEIVER
+        if kind is Kind.P2P and to == record.name:
+            return Reason.SELF_ADDRESS
+        return None
+
+    # --- the v1 fast path: no radio model on -----------------------------------------
+    def _fan_out(self, record: RobotRecord, message: Message, result: SendResult) -> None:
+        range_limit = self.effective_range(record)
+        candidates: Iterable[str]
+        if message.kind is Kind.P2P:  # the common case, without a call
+            candidates, skipped = (message.to,), None
+        else:
+            candidates, skipped = fanout.candidates(
+                self._robots,
+                self._groups,
+                self.geometry,
+                self._unable[Kind.BROADCAST],
+                message,
+                range_limit,
+            )
+        if skipped is not None:  # the index already applied the range
+            range_limit = None
+        if skipped:
+            self.stats.created += skipped
+            self._count_drop(result, Reason.OUT_OF_RANGE, skipped)
+        tick, connected = self.tick, self._connected
+        for receiver in candidates:
+            self.stats.created += 1
+            outcome = self._offer(message, self._robots[receiver], range_limit)
+            if not isinstance(outcome, Reason):
+                result.queued.append(receiver)
+                if outcome <= tick and receiver in connected:
+                    result.due_now.append(receiver)
+            else:
+                self._count_drop(result, outcome)
+
+    def _offer(
+        self, message: Message, receiver: RobotRecord, range_limit: float | None
+    ) -> Reason | int:
+        """Copy checks at send time: queue the copy and return its received tick, or
+        return the reason it is dropped."""
+        if not receiver.receive_link:
+            return Reason.RECEIVE_LINK_DOWN
+        if not receiver.comm_type & CAPABILITY_BIT[message.kind]:
+            return Reason.NO_CAPABILITY
+        if range_limit is not None:
+            distance = self.geometry.distance(message.sender, receiver.name)
+            if distance is None or distance > range_limit:
+                return Reason.OUT_OF_RANGE
+        pair = self._pairs.get(pair_key(message.sender, receiver.name)) if self._pairs else None
+        if pair is not None or self.system.delivery_prob is not None:  # else 100: no draw
+            probability = self._probability(pair.delivery_prob if pair is not None else None)
+            if (
+                probability < 100
+                and loss_draw(self._key, message.sender, message.seq, receiver.name) >= probability
+            ):
+                return Reason.LOST
+        if len(receiver.queue) >= self.queue_limit:
+            return Reason.QUEUE_FULL
+        received_tick = message.sent_tick + (
+            self.system.delay if pair is None else self._delay(pair)
+        )
+        self._arrival += 1
+        receiver.queue.push(Copy(message, receiver.name, received_tick), self._arrival)
+        self.stats.pending += 1
+        return received_tick
+
+    # --- delivery (OCL getMessage) -------------------------------------------------
+    def take_due(self, name: str, limit: int | None = None) -> list[Copy]:
+        """Hand out a connected robot's copies with received_tick <= the current tick."""
+        record = self._record(name)
+        if not record.connected:
+            return []
+        copies = record.queue.pop_due(self.tick, limit)
+        self.stats.delivered += len(copies)
+        self.stats.pending -= len(copies)
+        record.received += len(copies)
+        if self.link_stats.enabled or self.outcomes.active:
+            self._delivered(copies)
+        return copies
+
+    def peek_due(self, name: str, limit: int | None = None) -> list[Copy]:
+        """The copies ``take_due`` would hand out, without handing them out."""
+        record = self._record(name)
+        return record.queue.peek_due(self.tick, limit) if record.connected else []
+
+    def count_due(self, name: str) -> int:
+        """How many of a robot's copies are due now, connected or not."""
+        return self._record(name).queue.count_due(self.tick)
+
+    def has_due(self, name: str) -> bool:
+        """True when a robot has a copy due at the current tick."""
+        return self._record(name).queue.has_due(self.tick)
+
+    def drop_due(self, name: str, reason: Reason) -> int:
+        """Drop a robot's copies that are due now (e.g. ``slow_consumer``); return how many."""
+        record = self._record(name)
+        if self.link_stats.enabled or self.outcomes.active:
+            removed = record.queue.pop_due(self.tick)
+            self._purged(removed, reason)
+            return len(removed)
+        dropped = len(record.queue.pop_due(self.tick))
+        self.stats.drop(reason, dropped, was_pending=True)
+        return dropped
+
+    def snapshot_stats(self) -> dict[str, object]:
+        """The stats operation: tick, robot counts, messages and copies counters."""
+        return {
+            "tick": self.tick,
+            "robots": len(self._robots),
+            "connected": len(self._connected),
+            "messages": self.stats.messages_snapshot(),
+            "copies": self.stats.copies_snapshot(),
+        }
+
+    def records(self) -> Iterable[RobotRecord]:
+        """Every robot record (read-only use: invariant checks and reports)."""
+        return self._robots.values()
