@@ -52,6 +52,7 @@ class Pipeline:
         self.params = ParamStore(TABLE)
         self.obstructions = Obstructions()
         self.states: dict[tuple[str, str], LinkState] = {}
+        self._stateless = LinkState()  # never written: see _state
         self._links: dict[tuple[str, str], Link] = {}
         self._version = -1
         self.forced = False  # something wants the per-copy path even with no model on
@@ -72,11 +73,19 @@ class Pipeline:
         if found is None:
             if len(self._links) >= MAX_CACHED_LINKS:
                 self._links.clear()
-            state = self.states.get(key)
-            if state is None:
-                state = self.states[key] = LinkState()
-            found = self._links[key] = Link(self.params.effective(sender, receiver), state)
+            values = self.params.effective(sender, receiver)
+            found = self._links[key] = Link(values, self._state(key, values))
         return found
+
+    def _state(self, key: tuple[str, str], values: dict[str, Value]) -> LinkState:
+        """The link's own state if a stateful stage is on (burst, FIFO jitter, reorder);
+        else a shared one that no stage touches, so a big world holds no state per link."""
+        if not (burst.active(values) or values["jitter.amount"] or values["reorder.prob"]):
+            return self._stateless
+        state = self.states.get(key)
+        if state is None:
+            state = self.states[key] = LinkState()
+        return state
 
     def context(
         self, link: Link, sender: str, seq: int, receiver: str, sent_tick: int

@@ -41,3 +41,15 @@ def test_index_and_full_scan_agree_with_the_radio_on(blocked: bool) -> None:
     dropped = indexed[1]["dropped"]  # type: ignore[index]
     assert dropped["out_of_range"] > 0
     assert dropped["below_sensitivity"] > 0
+
+
+def test_only_stateful_stages_keep_state_per_link() -> None:
+    system = CommSystem(seed=1)
+    for name in ("a", "b", "c"):
+        system.register(name, 7)
+    system.set_radio_params("duplication", {"prob": 0.5})  # stateless
+    system.send("a", Kind.BROADCAST, BROADCAST_ADDRESS, 1)
+    assert system.radio.states == {}
+    system.set_radio_params("burst_loss", {"p": 0.1}, "link", "a", "b")
+    system.send("a", Kind.BROADCAST, BROADCAST_ADDRESS, 2)
+    assert list(system.radio.states) == [("a", "b")]
