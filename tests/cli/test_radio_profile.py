@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -104,3 +105,60 @@ def test_serve_radio_profile_and_nested_ctl_arguments_end_to_end(tmp_path: Path)
         server.wait(WAIT)
         if server.stderr is not None:
             server.stderr.close()
+
+
+SCOPED_PROFILE = """\
+[radio.path_loss]
+kind = "log_distance"
+
+[[radio.robot]]
+name = "base"
+path_loss = { tx_power_dbm = 30.0 }
+
+[[radio.pair]]
+robot1 = "base"
+robot2 = "scout"
+jitter = { amount = 1.0 }
+
+[[radio.link]]
+sender = "scout"
+receiver = "base"
+burst_loss = { p = 0.2, r = 0.5 }
+"""
+
+
+def test_a_profile_sets_robot_pair_and_directed_link_scopes_before_robots_exist(
+    tmp_path: Path,
+) -> None:
+    from commserver.core import CommSystem
+
+    system = CommSystem()
+    system.load_radio_profile(load_radio_profile(write(tmp_path, SCOPED_PROFILE)))
+    system.register("base", 7)
+    system.register("scout", 7)
+    up = system.effective_radio("base", "scout")["models"]
+    down = system.effective_radio("scout", "base")["models"]
+    assert isinstance(up, dict)
+    assert isinstance(down, dict)
+    assert up["path_loss"]["tx_power_dbm"] == {"value": 30.0, "source": "robot:sender"}
+    assert up["jitter"]["amount"] == down["jitter"]["amount"] == {"value": 1.0, "source": "pair"}
+    assert down["burst_loss"]["p"] == {"value": 0.2, "source": "link"}
+    assert up["burst_loss"]["p"] == {"value": 0.0, "source": "default"}
+
+
+@pytest.mark.parametrize(
+    ("text", "named"),
+    [
+        (
+            '[[radio.link]]\nsender = "a"\nreceiver = "b"\nburst_loss = { p = 3 }\n',
+            "radio.link[0].burst_loss.p",
+        ),
+        ('[[radio.link]]\nsender = "a"\nburst_loss = { p = 0.1 }\n', "radio.link[0].receiver"),
+        ('[[radio.robot]]\nname = "a"\nramp = { zero_range = 3 }\n', "radio.robot[0].ramp"),
+        ('[[radio.pair]]\nrobot1 = "a"\nrobot2 = "a"\n', "radio.pair[0].robot2"),
+        ('[radio.link]\nsender = "a"\n', "radio.link"),
+    ],
+)
+def test_a_bad_scoped_entry_names_its_place(tmp_path: Path, text: str, named: str) -> None:
+    with pytest.raises(ConfigError, match=re.escape(named)):
+        load_radio_profile(write(tmp_path, text))

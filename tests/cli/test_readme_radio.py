@@ -17,7 +17,7 @@ def radio_section() -> str:
 
 def test_every_toml_block_of_the_radio_section_is_a_valid_profile(tmp_path: Path) -> None:
     blocks = re.findall(r"```toml\n(.*?)```", radio_section(), re.S)
-    assert len(blocks) == 2  # SubT-like and netem-like
+    assert len(blocks) == 3  # scoped entries, SubT-like and netem-like
     for index, block in enumerate(blocks):
         path = tmp_path / f"profile{index}.toml"
         path.write_text(block)

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 from commserver.core.params import Scope, Value
 from commserver.core.radio import MODELS, ROLE_MODELS
 from commserver.core.radio.obstruction import Row, check_row
+from commserver.core.radio.profile import apply_plan, check_profile
 from commserver.core.state import ModelState
 from commserver.exceptions import InvalidArgumentError
 
@@ -174,28 +175,13 @@ class RadioOps(ModelState):
 
     # --- a radio profile: the [radio] table of a TOML file --------------------------
     def load_radio_profile(self, profile: Mapping[str, object]) -> None:
-        """Apply a profile ``{model: {param: value}, link_stats: bool}`` at system
-        scope; every value is checked before any applies (errors name radio.model.param)."""
-        checked = []
-        for model, params in profile.items():
-            if model == "link_stats":
-                continue
-            if model not in MODELS:
-                raise InvalidArgumentError(
-                    f"radio.{model}",
-                    f"is not a model; the models are {', '.join(MODELS)} (and link_stats)",
-                )
-            try:
-                checked.append(self.radio.params.check(model, params, "system"))
-            except InvalidArgumentError as exc:
-                name = exc.argument.removeprefix("params")
-                problem = exc.message.partition(": ")[2]
-                raise InvalidArgumentError(f"radio.{model}{name}", problem) from None
+        """Apply a radio profile (``radio/profile.py``): every value is checked before
+        any applies, and an error names its place (``radio.path_loss.exponent``)."""
+        plan = check_profile(self.radio.params, profile, self.max_name_length)
         link_stats = profile.get("link_stats", self.link_stats.enabled)
         if not isinstance(link_stats, bool):
             raise InvalidArgumentError(
                 "radio.link_stats", f"must be true or false, not {link_stats!r}"
             )
-        for changes in checked:
-            self.radio.params.apply(self.radio.params.system, changes)
+        apply_plan(self.radio.params, plan)
         self.set_link_stats(link_stats)
