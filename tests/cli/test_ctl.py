@@ -88,7 +88,7 @@ async def test_with_no_op_ctl_reads_ops_line_by_line_over_one_connection(sim: Si
 
 
 def test_the_shell_completes_op_names_then_their_arguments() -> None:
-    assert completions("set_d", "set_d") == ["set_delay", "set_delivery_prob"]
+    assert completions("set_de", "set_de") == ["set_delay", "set_delivery_prob"]
     assert completions("", "set_robot_delay robot1=a ") == ["robot2=", "delay="]
     assert completions("ro", "set_robot_delay ro") == ["robot1=", "robot2="]
     assert completions("x", "teleport x") == []
