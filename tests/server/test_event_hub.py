@@ -117,3 +117,22 @@ def test_summing_tick_summaries_gives_stats() -> None:
     copies = core.snapshot_stats()["copies"]
     assert isinstance(copies, dict)
     assert totals == {"delivered": copies["delivered"], "lost": copies["dropped"]["lost"]}
+
+
+def test_a_dropped_copy_record_carries_the_draw_that_decided_it() -> None:
+    core, hub = hub_with("a", "b")
+    core.set_robot_delivery_prob("a", "b", 0)
+    listener = Listener(detail=True)
+    hub.subscribe(listener)  # detail attaches the core's outcomes feed
+    core.send("a", Kind.P2P, "b", "x")
+    hub.end_tick(1)
+    [record] = listener.got[-1]["copies"]
+    assert {k: record[k] for k in ("sender", "receiver", "seq", "outcome")} == {
+        "sender": "a",
+        "receiver": "b",
+        "seq": 0,
+        "outcome": "lost",
+    }
+    assert 0 <= record["draw"] < 1  # the loss draw compared with the probability 0
+    hub.unsubscribe(listener)
+    assert (hub.feed, core.outcomes.active) == (False, False)  # detached again

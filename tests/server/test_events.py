@@ -75,9 +75,8 @@ async def test_a_tick_summary_counts_what_the_tick_did(sim: Sim) -> None:
         ["a", "broadcast", "broadcast", True],
         ["a", "p2p", "b", True],
     ]
-    # The p2p drop is known per link today; a broadcast's drops join when the core's
-    # outcomes feed lands (server/events.py).
-    assert sorted(tick["links"]) == [["a", "b", 0, 1], ["a", "c", 1, 0]]
+    # Per link, from the core's outcomes feed: both copies to b lost, the one to c delivered.
+    assert sorted(tick["links"]) == [["a", "b", 0, 2], ["a", "c", 1, 0]]
 
 
 async def test_control_changes_and_connects_are_events(sim: Sim) -> None:

@@ -140,8 +140,16 @@ async def test_stats_and_system_match_the_ops(web: tuple[Sim, aiohttp.ClientSess
     _, system = await call(session, "GET", "/api/system")
     _, stats = await call(session, "GET", "/api/stats")
     expected = await panel.stats()
-    assert system["result"] == await panel.get_system()
+    assert system["result"] == {**await panel.get_system(), "radio": {}}
     assert stats["result"]["copies"] == expected["copies"]
+
+
+async def test_system_shows_the_radio_models_set(web: tuple[Sim, aiohttp.ClientSession]) -> None:
+    sim, session = web
+    panel = await sim.control()
+    await panel.request("set_duplication", params={"prob": 5})
+    _, system = await call(session, "GET", "/api/system")
+    assert system["result"]["radio"] == {"duplication": {"prob": 5}}
 
 
 async def test_metrics_off_is_a_json_404(web: tuple[Sim, aiohttp.ClientSession]) -> None:

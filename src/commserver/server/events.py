@@ -6,13 +6,13 @@ waits: a subscriber's ``offer`` either takes an event at once or refuses it, and
 subscriber that refuses (it stopped reading) is dropped from the stream and told so,
 so a slow panel never slows a tick.
 
-The per-tick summary is built from the core's counters (deltas since the last tick)
-and from what the server handed out; per-copy ``detail`` records come from
-``copy_outcome``, which today the server calls for each delivered copy and for each
-point-to-point drop (the receiver of a broadcast drop is not known outside the
-core).  When the core's outcomes feed exists, its sink calls ``copy_outcome`` for
-every copy and nothing else changes.  With no subscriber, every hook is a single
-attribute test on ``active``.
+The per-tick summary is built from the core's counters (deltas since the last tick).
+Links and per-copy ``detail`` records come from the core's outcomes feed
+(``core/outcomes.py``), attached only while a subscriber asks for them (the feed
+takes sends off their fast path): every delivered and dropped copy, with the values
+that decided a drop.  ``sent`` and ``delivered`` keep the server's own per-copy hooks
+for a core without the feed (``feed`` false).  With no subscriber, every hook is a
+single attribute test on ``active``.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from typing import Any
 import structlog
 
 from commserver.core import CommSystem, Copy, Kind
+from commserver.core.outcomes import Delivered, Dropped, Outcome
 from commserver.core.types import SendResult
 from commserver.server.subscription import OPTION_KEYS, Subscriber, wanted
 
@@ -89,6 +90,25 @@ class EventHub:
         self.sample_limit = max(
             (s.options["sample"] for s in self.subscribers if s.options.get("detail")), default=0
         )
+        if self.per_copy != self.feed:  # follow every copy through the core's outcomes feed
+            (self.core.attach_sink if self.per_copy else self.core.detach_sink)(self.on_outcome)
+            self.feed = self.per_copy
+
+    def on_outcome(self, outcome: Outcome) -> None:
+        """The core's outcomes sink: each delivered or dropped copy, with what decided it."""
+        if isinstance(outcome, Delivered):
+            self.copy_outcome(outcome.sender, outcome.receiver, outcome.seq, "delivered")
+        elif isinstance(outcome, Dropped):
+            self.copy_outcome(
+                outcome.sender,
+                outcome.receiver,
+                outcome.seq,
+                str(outcome.reason),
+                copy=outcome.copy or None,
+                distance=outcome.distance,
+                rx_power_dbm=outcome.rx_power_dbm,
+                draw=outcome.draw,
+            )
 
     def publish(self, event: dict[str, Any]) -> None:
         """Offer one event to every subscriber; drop the ones that cannot take it."""

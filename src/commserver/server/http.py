@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import structlog
 from aiohttp import web
 
+from commserver.core.radio import MODELS
 from commserver.exceptions import CommServerError
 from commserver.protocol.ops import OPS
 from commserver.server.control import STREAM_OPS, run_control_op
@@ -153,8 +154,17 @@ async def robots(request: web.Request) -> web.Response:
 
 
 async def system(request: web.Request) -> web.Response:
-    """The system parameters and the tick (the get_system op)."""
-    return _answer(request, "get_system", {})
+    """The system parameters and the tick (get_system), and the radio models set
+    system-wide (``radio``: model -> parameters; the panel shows it as the profile)."""
+    server = request.app[SERVER_KEY]
+    try:
+        result = run_control_op(server, "get_system", {}, "http")
+    except CommServerError as exc:
+        return error_response(exc.code, exc.message)
+    assert isinstance(result, dict)
+    core = server.core
+    result["radio"] = {m: p for m in MODELS if (p := core.get_radio_params(m, "system"))}
+    return web.json_response({"result": result})
 
 
 async def stats(request: web.Request) -> web.Response:
