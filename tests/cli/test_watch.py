@@ -51,9 +51,9 @@ async def test_watch_renders_ticks_robots_and_lossy_links(sim: Sim) -> None:
     ticks = await busy_ticks(sim, task)
     state = await asyncio.wait_for(task, WAIT)
     text = out.getvalue()
-    # Per tick a's p2p copy and its broadcast copy to b are lost: 2 drops on the link a-b.
+    # Per tick a's p2p copy and b's broadcast copy are lost: 2 drops, 1 on the p2p link.
     assert (state.ticks_seen, state.robots["a"].drops, ticks >= 3) == (3, 6, True)
-    assert state.link_drops.most_common(1) == [(("a", "b"), 6)]
+    assert state.link_drops.most_common(1) == [(("a", "b"), 3)]
     shown = ("tick 3", "robots", "links with the most drops", "lost=6")
     assert [s for s in shown if s not in text] == []
 

@@ -75,8 +75,10 @@ async def test_a_tick_summary_counts_what_the_tick_did(sim: Sim) -> None:
         ["a", "broadcast", "broadcast", True],
         ["a", "p2p", "b", True],
     ]
-    # Per link, from the core's outcomes feed: both copies to b lost, the one to c delivered.
-    assert sorted(tick["links"]) == [["a", "b", 0, 2], ["a", "c", 1, 0]]
+    # Without detail, links count deliveries and the p2p drop (a broadcast's drops have
+    # no receiver outside the core's outcomes feed, which only detail attaches).
+    assert sorted(tick["links"]) == [["a", "b", 0, 1], ["a", "c", 1, 0]]
+    assert sim.server.events.feed is False
 
 
 async def test_control_changes_and_connects_are_events(sim: Sim) -> None:
@@ -303,3 +305,19 @@ async def test_the_websocket_sends_msgpack_when_asked() -> None:
     assert message.type is aiohttp.WSMsgType.BINARY
     frame = msgpack.unpackb(message.data)
     assert (frame["type"], frame["event"]["kind"], frame["event"]["tick"]) == ("event", "tick", 1)
+
+
+async def test_detail_attributes_a_broadcasts_drops_to_their_receivers(sim: Sim) -> None:
+    a, _b = await sim.robot("a"), await sim.robot("b")
+    panel = await sim.control()
+    await panel.set_robot_delivery_prob("a", "b", 0)
+    await sim.robot("c")
+    await panel.subscribe(links=True, detail=True)
+    await a.broadcast("to b (lost) and c")
+    await sim.step()
+    tick = await next_of(panel, "tick")
+    assert sorted(tick["links"]) == [["a", "b", 0, 1], ["a", "c", 1, 0]]
+    assert sorted((c["receiver"], c["outcome"]) for c in tick["copies"]) == [
+        ("b", "lost"),
+        ("c", "delivered"),
+    ]

@@ -7,12 +7,12 @@ subscriber that refuses (it stopped reading) is dropped from the stream and told
 so a slow panel never slows a tick.
 
 The per-tick summary is built from the core's counters (deltas since the last tick).
-Links and per-copy ``detail`` records come from the core's outcomes feed
-(``core/outcomes.py``), attached only while a subscriber asks for them (the feed
-takes sends off their fast path): every delivered and dropped copy, with the values
-that decided a drop.  ``sent`` and ``delivered`` keep the server's own per-copy hooks
-for a core without the feed (``feed`` false).  With no subscriber, every hook is a
-single attribute test on ``active``.
+Per-copy ``detail`` records come from the core's outcomes feed (``core/outcomes.py``),
+attached only while a subscriber asks for detail (the feed takes sends off their fast
+path): every delivered and dropped copy, with the values that decided a drop.
+Without detail, ``links`` come from the server's own hooks, ``sent`` (point-to-point
+drops, whose receiver is the address) and ``delivered`` (copies handed out).  With no
+subscriber, every hook is a single attribute test on ``active``.
 """
 
 from __future__ import annotations
@@ -90,9 +90,14 @@ class EventHub:
         self.sample_limit = max(
             (s.options["sample"] for s in self.subscribers if s.options.get("detail")), default=0
         )
-        if self.per_copy != self.feed:  # follow every copy through the core's outcomes feed
-            (self.core.attach_sink if self.per_copy else self.core.detach_sink)(self.on_outcome)
-            self.feed = self.per_copy
+        # Detail follows every copy through the core's outcomes feed.  Links alone do not:
+        # with the feed on, a range-limited broadcast examines every robot and reports
+        # each out-of-range copy (100,000 records a tick for 1,000 robots), so links
+        # count what the server hands out and the point-to-point drops it sees.
+        detail = self.sample_limit > 0 or any(s.options.get("detail") for s in self.subscribers)
+        if detail != self.feed:
+            (self.core.attach_sink if detail else self.core.detach_sink)(self.on_outcome)
+            self.feed = detail
 
     def on_outcome(self, outcome: Outcome) -> None:
         """The core's outcomes sink: each delivered or dropped copy, with what decided it."""
