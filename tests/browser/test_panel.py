@@ -7,6 +7,7 @@ and waits on a condition, never on a fixed sleep.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
 import shutil
 from collections.abc import AsyncIterator
@@ -29,23 +30,30 @@ playwright = pytest.importorskip("playwright.async_api", reason="pip install pla
 
 pytestmark = pytest.mark.asyncio(loop_scope="module")
 PAGE_WAIT_MS = 20_000  # a loaded 2-core machine starts Chromium and draws slowly
+CLOSE_WAIT = 30.0  # seconds for Chromium and its driver to exit at the end
 
 
 @pytest_asyncio.fixture(loop_scope="module", scope="module")
-async def scene() -> AsyncIterator[Scene]:
+async def browser() -> AsyncIterator[Any]:
+    driver = await playwright.async_playwright().start()
+    chromium = await driver.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+    yield chromium
+    # Bounded: a loaded machine must not turn a slow browser exit into a hung suite.
+    with contextlib.suppress(TimeoutError):
+        await asyncio.wait_for(chromium.close(), CLOSE_WAIT)
+    with contextlib.suppress(TimeoutError):
+        await asyncio.wait_for(driver.stop(), CLOSE_WAIT)
+
+
+@pytest_asyncio.fixture(loop_scope="module", scope="module")
+async def scene(browser: Any) -> AsyncIterator[Scene]:
+    # Depends on the browser so that it is torn down first: the ticking stops, then
+    # the browser closes.
     async with running(http_port=0) as sim:
         scene = Scene(sim)
         await scene.start()
         yield scene
         await scene.stop()
-
-
-@pytest_asyncio.fixture(loop_scope="module", scope="module")
-async def browser() -> AsyncIterator[Any]:
-    async with playwright.async_playwright() as p:
-        chromium = await p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
-        yield chromium
-        await chromium.close()
 
 
 @pytest_asyncio.fixture(loop_scope="module")
@@ -60,7 +68,8 @@ async def page(scene: Scene, browser: Any) -> AsyncIterator[Any]:
         timeout=PAGE_WAIT_MS,
     )
     yield page
-    await page.close()
+    with contextlib.suppress(TimeoutError):
+        await asyncio.wait_for(page.close(), CLOSE_WAIT)
     assert errors == []  # no JavaScript error on the page
 
 
