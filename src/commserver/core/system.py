@@ -79,7 +79,7 @@ class CommSystem(ControlOps, WorldOps):
         message = Message(sender, kind, to, content, record.next_seq, self.tick)
         record.next_seq += 1
         self.stats.accepted += 1
-        result = SendResult(message.seq)
+        result = SendResult()
         reason = self._sender_check(record, kind, to)
         if reason is not None:
             self.stats.rejected[reason] += 1

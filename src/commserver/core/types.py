@@ -99,10 +99,9 @@ class Copy(NamedTuple):
 class SendResult:
     """What ``CommSystem.send`` did with one message (a plain class: one per message)."""
 
-    __slots__ = ("dropped", "due_now", "queued", "rejected", "seq")
+    __slots__ = ("dropped", "due_now", "queued", "rejected")
 
-    def __init__(self, seq: int) -> None:
-        self.seq = seq
+    def __init__(self) -> None:
         self.rejected: Reason | None = None
         self.queued: list[str] = []
         self.due_now: list[str] = []
