@@ -92,3 +92,10 @@ def test_the_shell_completes_op_names_then_their_arguments() -> None:
     assert completions("", "set_robot_delay robot1=a ") == ["robot2=", "delay="]
     assert completions("ro", "set_robot_delay ro") == ["robot1=", "robot2="]
     assert completions("x", "teleport x") == []
+
+
+async def test_ctl_help_shows_the_defaults_it_will_use() -> None:
+    code, out, _err = await ctl("--help", port=7999)  # COMMSERVER_CONTROL_PORT=7999
+    assert code == 0
+    assert "(default 7999; env COMMSERVER_CONTROL_PORT)" in out
+    assert "env COMMSERVER_CONTROL_HOST" in out
