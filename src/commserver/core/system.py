@@ -52,6 +52,7 @@ class CommSystem(ControlOps, WorldOps):
                 raise CapacityError(f"the server holds {self.max_robots} robots already")
             preset = self._presets.pop(name, None)  # parameters set before it connected
             record = self._robots[name] = preset or RobotRecord(name, capability)
+            self.geometry.registered(name)
         self._change_capabilities(record, capability)
         self._connected.add(name)
         return resumed
@@ -247,6 +248,10 @@ class CommSystem(ControlOps, WorldOps):
             "connected": len(self._connected),
             "messages": self.stats.messages_snapshot(),
             "copies": self.stats.copies_snapshot(),
+            "geometry": {
+                "unregistered_names": self.geometry.unregistered,
+                "dropped_unregistered": self.geometry.dropped,
+            },
         }
 
     def records(self) -> Iterable[RobotRecord]:
