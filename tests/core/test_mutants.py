@@ -7,13 +7,11 @@ OCL invariants alone hold for all three; the reference comparison catches them.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-
 import pytest
 from hypothesis import HealthCheck, Phase, settings
 from hypothesis.stateful import run_state_machine_as_test
 
-from commserver.core import CommSystem, Kind, Message, Reason
+from commserver.core import CommSystem, Kind, Message, Reason, SendResult
 from commserver.core.records import RobotRecord
 from tests.core.test_stateful import CommModel
 
@@ -34,12 +32,16 @@ class IgnoresDelays(CommSystem):
 
 
 class MulticastsToEveryone(CommSystem):
-    def _candidates(
-        self, record: RobotRecord, message: Message, range_limit: float | None
-    ) -> tuple[Iterable[str], int | None]:
-        if message.kind is Kind.MULTICAST:
-            return [n for n in self.list_robots() if n != record.name], None
-        return super()._candidates(record, message, range_limit)
+    def _fan_out(self, record: RobotRecord, message: Message, result: SendResult) -> None:
+        if message.kind is not Kind.MULTICAST:
+            super()._fan_out(record, message, result)
+            return
+        groups = self._groups  # for this message, its group holds every robot
+        self._groups = {**groups, message.to: set(self._robots)}
+        try:
+            super()._fan_out(record, message, result)
+        finally:
+            self._groups = groups
 
 
 QUICK = settings(

@@ -216,3 +216,46 @@ class ControlClient(BaseClient):
     async def list_ops(self) -> dict[str, str]:
         """Every op with its arguments and what it does."""
         return cast("dict[str, str]", await self.request("list_ops"))
+
+    # --- radio v2: the per-model ops are named set_/get_ + scope prefix + model ---
+    async def set_radio(self, model: str, params: dict[str, Any], **where: str) -> dict[str, Any]:
+        """``set_[robot_|pair_|link_]MODEL``, the scope told by the names given:
+        none (system), ``name``, ``robot1``/``robot2`` or ``sender``/``receiver``."""
+        op = f"set_{radio_scope(where)}{model}"
+        return cast("dict[str, Any]", await self.request(op, **where, params=params))
+
+    async def get_radio(self, model: str, **where: str) -> dict[str, Any]:
+        """``get_[robot_|pair_|link_]MODEL``: what is set at that scope (see set_radio)."""
+        op = f"get_{radio_scope(where)}{model}"
+        return cast("dict[str, Any]", await self.request(op, **where))
+
+    async def get_link_radio(self, sender: str, receiver: str) -> dict[str, Any]:
+        """A directed link's effective radio parameters, each with its source scope."""
+        result = await self.request("get_link_radio", sender=sender, receiver=receiver)
+        return cast("dict[str, Any]", result)
+
+    async def set_link_stats(self, enabled: bool) -> dict[str, Any]:
+        """Count attempts, deliveries and drops per directed link (or stop)."""
+        return cast("dict[str, Any]", await self.request("set_link_stats", enabled=enabled))
+
+    async def link_stats(self, query: dict[str, Any]) -> dict[str, Any]:
+        """Per-link counters: ``{"sender", "receiver"}``, ``{"robot"}`` or ``{"top": N}``."""
+        return cast("dict[str, Any]", await self.request("link_stats", query=query))
+
+
+RADIO_SCOPE_PREFIX = {
+    (): "",
+    ("name",): "robot_",
+    ("robot1", "robot2"): "pair_",
+    ("receiver", "sender"): "link_",
+}
+
+
+def radio_scope(where: dict[str, str]) -> str:
+    """The op-name prefix for the names a radio op was given (a ValueError otherwise)."""
+    prefix = RADIO_SCOPE_PREFIX.get(tuple(sorted(where)))
+    if prefix is None:
+        raise ValueError(
+            "give no names (system), name=, robot1= and robot2=, or sender= and receiver="
+        )
+    return prefix
