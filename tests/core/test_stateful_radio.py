@@ -1,7 +1,12 @@
 """The stateful test with radio v2: every model set at random scopes (good values and
 bad), obstruction rows, link statistics on from the start.  After each step the OCL
 invariants and both identities hold (duplicates count as created copies), and the
-per-link counters sum exactly to the global ones."""
+per-link counters sum exactly to the global ones.
+
+Link statistics put every copy on the per-stage path; until the first radio change is
+accepted, that path is also checked copy for copy against the v1 reference model (with
+no model on it must decide as v1 does).  The reference knows no radio model, so after
+that change only the invariants above are checked."""
 
 from __future__ import annotations
 
@@ -9,9 +14,8 @@ from typing import Any
 
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
-from hypothesis.stateful import invariant, rule
+from hypothesis.stateful import invariant, precondition, rule
 
-from commserver.core import CommSystem
 from tests.core.test_stateful import NAMES, CommModel
 
 MODEL_PARAMS: dict[str, st.SearchStrategy[dict[str, Any]]] = {
@@ -43,8 +47,24 @@ SCOPES = st.sampled_from(["system", "pair", "link", "robot"])
 class RadioCommModel(CommModel):
     def __init__(self) -> None:
         super().__init__()
-        self.system = CommSystem(seed=7, queue_limit=6)
         self.system.set_link_stats(True)
+        self.radio_changed = False  # from then on the v1 reference no longer applies
+
+    @invariant()
+    def every_queue_holds_what_the_reference_says(self) -> None:
+        if not self.radio_changed:
+            super().every_queue_holds_what_the_reference_says()
+
+    @precondition(CommModel.registered)
+    @rule(data=st.data())
+    def take_due(self, data: st.DataObject) -> None:
+        if not self.radio_changed:
+            super().take_due(data)
+            return
+        name = data.draw(st.sampled_from(self.system.list_robots()))
+        for copy in self.system.take_due(name):
+            assert copy.received_tick <= self.system.tick
+            assert copy.sender != name
 
     @rule(
         data=st.data(), model=st.sampled_from(sorted(MODEL_PARAMS)), scope=SCOPES, a=NAMES, b=NAMES
@@ -58,12 +78,14 @@ class RadioCommModel(CommModel):
                 for k, v in params.items()
                 if k in ("tx_power_dbm", "amount", "sensitivity_dbm")
             }
-        self.attempt(self.system.set_radio_params, model, params, scope, *names)
+        if self.attempt(self.system.set_radio_params, model, params, scope, *names):
+            self.radio_changed = True
 
     @rule(a=NAMES, b=NAMES, blocked=st.booleans(), loss=st.floats(-1, 20), directed=st.booleans())
     def obstruction(self, a: str, b: str, blocked: bool, loss: float, directed: bool) -> None:
         row = {"a": a, "b": b, "blocked": blocked, "extra_loss_db": loss, "directed": directed}
-        self.attempt(self.system.update_geometry, (), None, [row])
+        if self.attempt(self.system.update_geometry, (), None, [row]):
+            self.radio_changed = True
 
     @invariant()
     def link_counters_sum_to_the_global_ones(self) -> None:

@@ -42,6 +42,7 @@ class RadioOps(ModelState):
     link_stats: LinkStats
     outcomes: OutcomeFeed
     metadata: bool
+    profile: Mapping[str, object] | None
 
     def set_radio_params(
         self, model: str, params: Mapping[str, object], scope: Scope = "system", *names: str
@@ -185,3 +186,4 @@ class RadioOps(ModelState):
             )
         apply_plan(self.radio.params, plan)
         self.set_link_stats(link_stats)
+        self.profile = profile

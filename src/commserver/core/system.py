@@ -35,10 +35,7 @@ from commserver.core.validate import (
     check_name,
 )
 from commserver.core.world import WorldOps
-from commserver.exceptions import (
-    LimitExceededError,
-    NameInUseError,
-)
+from commserver.exceptions import CapacityError, NameInUseError
 
 
 class CommSystem(RadioPath, ControlOps, WorldOps):
@@ -50,6 +47,7 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         self.link_stats = LinkStats()
         self.outcomes = OutcomeFeed()
         self.metadata = False  # fill Copy.meta (robots asked for delivery metadata)
+        self.profile: Mapping[str, object] | None = None  # the loaded radio profile
 
     # --- registration and connection -----------------------------------------------
     def register(self, name: str, comm_type: int) -> bool:
@@ -61,24 +59,26 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         check_name(name, "name", self.max_name_length)
         capability = check_comm_type(comm_type)
         record = self._robots.get(name)
-        if record is not None and record.connected:
+        if record is not None and name in self._connected:
             raise NameInUseError(name)
         resumed = record is not None
         if record is None:
             if self.max_robots is not None and len(self._robots) >= self.max_robots:
-                raise LimitExceededError(
-                    f"the server holds {self.max_robots} robots already", code="server_full"
-                )
-            record = self._robots[name] = RobotRecord(name, capability)
+                raise CapacityError(f"the server holds {self.max_robots} robots already")
+            preset = self._presets.pop(name, None)  # parameters set before it connected
+            record = self._robots[name] = preset or RobotRecord(name, capability)
         self._change_capabilities(record, capability)
-        record.connected = True
         self._connected.add(name)
         return resumed
 
     def disconnect(self, name: str) -> None:
         """Mark a robot's connection gone; its record and queue stay for a resume."""
-        self._record(name).connected = False
+        self._record(name)
         self._connected.discard(name)
+
+    def is_connected(self, name: str) -> bool:
+        """True while a registered robot's connection is live: the one place this is kept."""
+        return name in self._connected
 
     def update_geometry(
         self,
@@ -90,6 +90,19 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         checked = self.check_obstructions(obstructions or ())
         super().update_geometry(distances, positions)
         self._apply_obstructions(checked)
+
+    def reset(self, remove_robots: bool = False) -> list[str]:
+        """As ``ControlOps.reset``, and the radio as it started: every model off again
+        but for the loaded radio profile, which applies anew; obstruction, link state
+        and link counters cleared.  Attached sinks and delivery metadata stay (they
+        belong to the server's faces and its robots)."""
+        removed = super().reset(remove_robots)
+        self.radio = Pipeline(self._key)
+        self.link_stats = LinkStats()
+        self._refresh_forced()
+        if self.profile is not None:
+            self.load_radio_profile(self.profile)
+        return removed
 
     def remove_robot(self, name: str) -> None:
         """Forget a robot (see ``ControlOps.remove_robot``), its radio settings too.
@@ -150,14 +163,7 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         if message.kind is Kind.P2P:  # the common case, without a call
             candidates, skipped = (message.to,), None
         else:
-            candidates, skipped = fanout.candidates(
-                self._robots,
-                self._groups,
-                self.geometry,
-                self._unable[Kind.BROADCAST],
-                message,
-                range_limit,
-            )
+            candidates, skipped = self._candidates(record, message, range_limit)
         if skipped is not None:  # the index already applied the range
             range_limit = None
         if skipped:
@@ -173,6 +179,19 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
                     result.due_now.append(receiver)
             else:
                 self._count_drop(result, outcome)
+
+    def _candidates(
+        self, record: RobotRecord, message: Message, range_limit: float | None
+    ) -> tuple[Iterable[str], int | None]:
+        """Broadcast and multicast receivers to examine (``fanout.candidates``)."""
+        return fanout.candidates(
+            self._robots,
+            self._groups,
+            self.geometry,
+            self._unable[Kind.BROADCAST],
+            message,
+            range_limit,
+        )
 
     def _offer(
         self, message: Message, receiver: RobotRecord, range_limit: float | None
@@ -209,7 +228,7 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
     def take_due(self, name: str, limit: int | None = None) -> list[Copy]:
         """Hand out a connected robot's copies with received_tick <= the current tick."""
         record = self._record(name)
-        if not record.connected:
+        if name not in self._connected:
             return []
         copies = record.queue.pop_due(self.tick, limit)
         self.stats.delivered += len(copies)
@@ -222,7 +241,7 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
     def peek_due(self, name: str, limit: int | None = None) -> list[Copy]:
         """The copies ``take_due`` would hand out, without handing them out."""
         record = self._record(name)
-        return record.queue.peek_due(self.tick, limit) if record.connected else []
+        return record.queue.peek_due(self.tick, limit) if name in self._connected else []
 
     def count_due(self, name: str) -> int:
         """How many of a robot's copies are due now, connected or not."""

@@ -2,27 +2,20 @@
 
 Op names are the seed's CommunicationsSystem methods in snake_case.  Each op declares
 its arguments in order; a missing or unexpected one raises InvalidArgumentError naming
-it, and the core checks each value and names it too.  A range of -1 or null means
-unlimited; a probability of null unsets it.  Setters answer with the state they set.
+it, and the core checks each value and names it too.  A range of -1 or null is not
+set (a copy's range is the sum of the set ones, User Manual 4.2: unlimited only when
+neither system nor sender sets one); a probability or pair delay of null is not set.
+Setters answer with the state they set.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from commserver.core import CommSystem
-from commserver.exceptions import CommServerError, InvalidArgumentError
-
-
-class UnknownOpError(CommServerError):
-    """The op name is not one of the control panel's operations."""
-
-    code = "unknown_op"
-
-    def __init__(self, op: str) -> None:
-        super().__init__(f"unknown op {op!r}; list_ops() names every op")
+from commserver.exceptions import InvalidArgumentError, UnknownOpError, did_you_mean
 
 
 def _string(argument: str, value: object) -> str:
@@ -32,9 +25,15 @@ def _string(argument: str, value: object) -> str:
 
 
 def _range(argument: str, value: object) -> object:
-    # The seed's -1 means "no range limit"; the core checks everything else.
+    # The seed's -1 means "not set" (as null does); the core checks everything else.
     if not isinstance(value, bool) and isinstance(value, int | float) and value == -1:
         return None
+    return value
+
+
+def _bool(argument: str, value: object) -> bool:
+    if not isinstance(value, bool):
+        raise InvalidArgumentError(argument, f"must be true or false, not {value!r}")
     return value
 
 
@@ -49,6 +48,8 @@ class Op:
     args: tuple[tuple[str, Callable[[str, object], object]], ...]
     run: Callable[..., object]
     doc: str
+    read_only: bool = False  # changes nothing: not logged as a control change
+    defaults: Mapping[str, object] = field(default_factory=dict)  # optional args
 
 
 NAME = (("name", _string),)
@@ -72,6 +73,14 @@ def _system(method: str, doc: str, *args: tuple[str, Callable[[str, object], obj
     return Op(args, run, doc)
 
 
+def _read(
+    args: tuple[tuple[str, Callable[[str, object], object]], ...],
+    run: Callable[..., object],
+    doc: str,
+) -> Op:
+    return Op(args, run, doc, read_only=True)
+
+
 def _pair(method: str, arg: str, doc: str) -> Op:
     def run(system: CommSystem, robot1: str, robot2: str, value: object) -> object:
         getattr(system, method)(robot1, robot2, value)
@@ -93,12 +102,14 @@ def pair_view(system: CommSystem, robot1: str, robot2: str) -> dict[str, object]
 OPS: dict[str, Op] = {
     "startup_all_links": _system("startup_all_links", "enable the system link"),
     "shutdown_all_links": _system("shutdown_all_links", "disable the system link"),
-    "set_range": _system("set_range", "system range (-1/null = unlimited)", ("range", _range)),
+    "set_range": _system(
+        "set_range", "system range (-1/null: not set; ranges add up)", ("range", _range)
+    ),
     "set_delay": _system("set_delay", "system delay in ticks", ("delay", _value)),
     "set_delivery_prob": _system(
-        "set_delivery_prob", "system delivery probability 0-100 (null unsets)", ("prob", _value)
+        "set_delivery_prob", "system delivery probability 0-100 (null: not set)", ("prob", _value)
     ),
-    "get_system": Op((), lambda s: s.get_system(), "system parameters and tick"),
+    "get_system": _read((), lambda s: s.get_system(), "system parameters and tick"),
     "startup_send_link": _robot("startup_send_link", "enable a robot's send link"),
     "shutdown_send_link": _robot("shutdown_send_link", "disable a robot's send link"),
     "startup_receive_link": _robot("startup_receive_link", "enable a robot's receive link"),
@@ -110,24 +121,35 @@ OPS: dict[str, Op] = {
     "enable_multicast": _robot("enable_multicast", "give a robot multicast"),
     "disable_multicast": _robot("disable_multicast", "take multicast away"),
     "set_robot_range": _robot(
-        "set_robot_range", "a robot's own range (-1/null = unlimited)", ("range", _range)
+        "set_robot_range",
+        "a robot's own range (-1/null: not set; ranges add up)",
+        ("range", _range),
     ),
-    "get_robot": Op(NAME, lambda s, name: s.get_robot(name), "a robot's full record"),
-    "is_robot_exist": Op(NAME, lambda s, name: s.is_robot_exist(name), "is it registered"),
-    "list_robots": Op((), lambda s: s.list_robots(), "every registered robot"),
+    "get_robot": _read(NAME, lambda s, name: s.get_robot(name), "a robot's full record"),
+    "is_robot_exist": _read(NAME, lambda s, name: s.is_robot_exist(name), "is it registered"),
+    "list_robots": _read((), lambda s: s.list_robots(), "every registered robot"),
     "remove_robot": Op(NAME, lambda s, name: s.remove_robot(name), "forget a robot"),
     "set_robot_delay": _pair("set_robot_delay", "delay", "pair delay (null unsets)"),
-    "get_robot_delay": Op(PAIR, lambda s, a, b: s.get_robot_delay(a, b), "pair delay"),
+    "get_robot_delay": _read(PAIR, lambda s, a, b: s.get_robot_delay(a, b), "pair delay"),
     "set_robot_delivery_prob": _pair(
         "set_robot_delivery_prob", "prob", "pair delivery probability (null unsets)"
     ),
-    "get_robot_delivery_prob": Op(
+    "get_robot_delivery_prob": _read(
         PAIR, lambda s, a, b: s.get_robot_delivery_prob(a, b), "pair delivery probability"
     ),
-    "list_groups": Op((), lambda s: s.list_groups(), "every group and its members"),
+    "list_groups": _read((), lambda s: s.list_groups(), "every group and its members"),
     "add_to_group": Op(GROUP, lambda s, g, n: s.add_to_group(g, n), "add a member"),
     "remove_from_group": Op(GROUP, lambda s, g, n: s.remove_from_group(g, n), "remove one"),
-    "stats": Op((), lambda s: s.snapshot_stats(), "accounting counters"),
+    "stats": _read((), lambda s: s.snapshot_stats(), "accounting counters"),
+    "list_pairs": _read((), lambda s: s.list_pairs(), "every pair with a parameter set"),
+    "reset": Op(
+        (("remove_robots", _bool),),
+        lambda s, remove: {"removed": s.reset(remove)},
+        "parameters, pairs, presets, groups and counters back to defaults; robots stay "
+        "unless remove_robots",
+        defaults={"remove_robots": False},
+    ),
+    "get_config": _read((), lambda s: s.get_config(), "the seed and every effective setting"),
 }
 # --- radio v2: every model's parameters at every scope (generated from the model table)
 LINK = (("sender", _string), ("receiver", _string))
@@ -155,7 +177,9 @@ def _radio(model: str, scope: str, names: tuple[tuple[str, Any], ...], setter: b
         "link": "a directed link's",
     }[scope]
     doc = f"{where} {model} parameters" + (" (null unsets one)" if setter else "")
-    return Op((*names, *PARAMS_ARG) if setter else names, run, doc)
+    if setter:
+        return Op((*names, *PARAMS_ARG), run, doc)
+    return _read(names, run, doc)
 
 
 def radio_ops() -> dict[str, Op]:
@@ -169,7 +193,7 @@ def radio_ops() -> dict[str, Op]:
                 continue
             ops[f"set_{prefix}{model}"] = _radio(model, scope, names, setter=True)
             ops[f"get_{prefix}{model}"] = _radio(model, scope, names, setter=False)
-    ops["get_link_radio"] = Op(
+    ops["get_link_radio"] = _read(
         LINK,
         lambda s, a, b: s.effective_radio(a, b),
         "a directed link's effective radio parameters, each with its source scope",
@@ -182,32 +206,36 @@ def radio_ops() -> dict[str, Op]:
     ops["link_stats"] = Op(
         (("query", _value),),
         lambda s, q: s.query_link_stats(q),
-        "per-link counters: {sender, receiver}, {robot} or {top}",
+        "per-link counters: {sender, receiver}, {robot} or {top} (default the top 20)",
+        read_only=True,
+        defaults={"query": {"top": 20}},
     )
     return ops
 
 
 OPS.update(radio_ops())
-OPS["list_ops"] = Op((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
+OPS["list_ops"] = _read((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
 
 
 def op_signature(name: str) -> str:
     """``name(arg, ...) - doc`` for one op."""
     op = OPS[name]
-    return f"{name}({', '.join(arg for arg, _ in op.args)}) - {op.doc}"
+    args = [arg if arg not in op.defaults else f"{arg}={op.defaults[arg]!r}" for arg, _ in op.args]
+    return f"{name}({', '.join(args)}) - {op.doc}"
 
 
 def run_op(system: CommSystem, op: str, args: Mapping[str, Any]) -> object:
     """Check the args of ``op`` and run it; raises UnknownOpError or a ModelError."""
     spec = OPS.get(op)
     if spec is None:
-        raise UnknownOpError(op)
+        raise UnknownOpError(op, OPS)
     expected = [arg for arg, _ in spec.args]
     unexpected = sorted(set(args) - set(expected))
     if unexpected:
-        raise InvalidArgumentError(unexpected[0], f"{op} takes no argument {unexpected[0]!r}")
-    missing = [arg for arg in expected if arg not in args]
+        hint = did_you_mean(unexpected[0], expected)
+        raise InvalidArgumentError(unexpected[0], f"{op} takes no argument {unexpected[0]!r}{hint}")
+    missing = [arg for arg in expected if arg not in args and arg not in spec.defaults]
     if missing:
         raise InvalidArgumentError(missing[0], f"{op} needs the argument {missing[0]!r}")
-    values = [convert(arg, args[arg]) for arg, convert in spec.args]
+    values = [convert(arg, args.get(arg, spec.defaults.get(arg))) for arg, convert in spec.args]
     return spec.run(system, *values)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import functools
 from collections import Counter
 from collections.abc import Iterable
@@ -19,6 +20,7 @@ import structlog
 
 from commserver.config import ServerConfig, load_radio_profile
 from commserver.core import CommSystem, Reason
+from commserver.exceptions import ListenError
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 from commserver.protocol.robot import encode_deliver
@@ -35,15 +37,6 @@ SESSIONS: dict[str, type[Session]] = {
 }
 ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are cancelled
 TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
-
-
-class ListenError(OSError):
-    """An endpoint could not listen (most often: its port is in use)."""
-
-    def __init__(self, endpoint: str, host: str, port: int, cause: OSError) -> None:
-        reason = cause.strerror or str(cause)
-        super().__init__(f"cannot listen on {host}:{port} for the {endpoint} endpoint: {reason}")
-        self.endpoint, self.port = endpoint, port
 
 
 class CommServer:
@@ -77,7 +70,7 @@ class CommServer:
     # --- start and accept --------------------------------------------------------
     async def start(self) -> None:
         """Listen on the three endpoints (port 0 picks a free one; see ``ports``)."""
-        self._warn_if_open()
+        self.warn_if_open()
         try:
             for endpoint, port in self.config.endpoint_ports().items():
                 try:
@@ -97,8 +90,9 @@ class CommServer:
         if self.config.clock:
             self._clock_task = asyncio.create_task(self._run_clock(self.config.clock))
 
-    def _warn_if_open(self) -> None:
-        # The control panel can cut every link: say so when anyone may reach it.
+    def warn_if_open(self) -> None:
+        """Warn for each endpoint on a non-loopback address without a token (the
+        control panel can cut every link: say so when anyone may reach it)."""
         if self.config.host in ("127.0.0.1", "localhost", "::1"):
             return
         tokens = {
@@ -139,7 +133,14 @@ class CommServer:
     def deliver(self, names: Iterable[str]) -> int:
         """Hand the due copies of these robots to their connections; return how many."""
         frames: dict[tuple[int, int], bytes] = {}  # one encoding per (message, received_tick)
-        return sum(self._deliver_one(self.robots[n], frames) for n in names if n in self.robots)
+        # The core says who is connected; a session whose robot it no longer holds (just
+        # removed, its connection not yet closed) gets nothing.
+        core, robots = self.core, self.robots
+        return sum(
+            self._deliver_one(robots[n], frames)
+            for n in names
+            if n in robots and core.is_robot_exist(n) and core.is_connected(n)
+        )
 
     def _deliver_one(self, session: RobotSession, frames: dict[tuple[int, int], bytes]) -> int:
         assert session.name is not None
@@ -219,10 +220,24 @@ class CommServer:
 
     # --- control-panel helpers ---------------------------------------------------
     def kick_robot(self, name: str, code: str, message: str) -> None:
-        """Close a robot's connection, if it has one."""
-        session = self.robots.get(name)
-        if session is not None:
-            session.kick(code, message)
+        """Close a robot's connection, if it has one; from now on it is no robot's
+        session (``robots`` holds only the sessions of robots the core has connected)."""
+        session = self.robots.pop(name, None)
+        if session is None:
+            return
+        if self.core.is_robot_exist(name):
+            self.core.disconnect(name)
+        session.kick(code, message)
+
+    def effective_config(self) -> dict[str, object]:
+        """Every setting the server runs with (get_config); a token shows only whether
+        it is set, never its value."""
+        out: dict[str, object] = dataclasses.asdict(self.config)
+        for name in out:
+            if name.endswith("_token"):
+                out[name] = "<set>" if out[name] is not None else None
+        out["ports"] = dict(self.ports)
+        return out
 
     def server_stats(self) -> dict[str, object]:
         """Counters of the server itself (errors, limits, connections)."""

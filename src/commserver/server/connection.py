@@ -1,8 +1,9 @@
 """One client connection: a reader loop feeding a handler, a writer task draining an outbox.
 
-Errors are split by fault.  The peer's (ProtocolError, ModelError): a warning, an
-error frame, and the connection closed if fatal.  Ours (anything else): the traceback
-in our log, ``internal_error`` with no detail to the peer, the connection closed.
+Errors are split by fault.  Deliberate ones (CommServerError): a warning, an error
+frame, and the connection closed if ``fatal`` or raised during the handshake.  Ours
+(anything else): the traceback in our log, ``internal_error`` with no detail to the
+peer, the connection closed.
 """
 
 from __future__ import annotations
@@ -54,11 +55,12 @@ class Session:
             writer, self.config.max_outbox_frames, self.config.max_outbox_bytes, self.on_space
         )
         self.closing = False
+        self._frame_deadline: float | None = None  # loop time the frame in progress must end by
         _keep_alive(writer)
 
     # --- to be provided by the endpoints -----------------------------------------
     async def on_hello(self, frame: Any) -> None:
-        """Handle the first frame (raise a fatal ProtocolError to refuse it)."""
+        """Handle the first frame; any CommServerError refuses it and closes."""
         raise NotImplementedError
 
     def on_frame(self, frame: Any) -> Awaitable[None] | None:
@@ -86,7 +88,7 @@ class Session:
             log.info("connected")
             try:
                 await self._serve()
-            except ProtocolError as exc:
+            except CommServerError as exc:  # fatal, or a refusal during the handshake
                 log.warning("protocol_error", code=exc.code, error=exc.message)
                 self.server.counters[f"errors.{exc.code}"] += 1
                 self.send_error(exc.code, exc.message)
@@ -130,13 +132,18 @@ class Session:
             self.after_batch()
 
     def _decode_hello(self, payload: bytes) -> Any:
-        frame = unpack(payload)
+        try:
+            frame = unpack(payload)
+        except ProtocolError as exc:
+            if exc.fatal:
+                raise
+            frame = {}  # a map without a string type: not a hello either
         if frame.get("type") != "hello":
             raise ProtocolError("the first frame must be hello", code="hello_required")
         try:
             return validate(self.client_frames, frame)
         except ProtocolError as exc:
-            raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
+            raise ProtocolError(exc.message, code="bad_hello") from exc
 
     def _handle(self, payload: bytes) -> Awaitable[None] | None:
         try:
@@ -146,11 +153,9 @@ class Session:
                     "hello was already received", code="invalid_message", fatal=False
                 )
             return self.on_frame(frame)
-        except ProtocolError as exc:
+        except CommServerError as exc:
             if exc.fatal:
                 raise
-            self.reject(exc)
-        except CommServerError as exc:
             self.reject(exc)
         return None
 
@@ -170,17 +175,24 @@ class Session:
                 return
             self.decoder.receive_data(data)
             if payloads := self.decoder.frames_received():
+                self._frame_deadline = None  # any bytes left over start a new frame
                 yield payloads
 
     async def _read(self) -> bytes:
         if not self.decoder.buffered:
+            self._frame_deadline = None
             return await self.reader.read(READ_CHUNK)
+        if self._frame_deadline is None:
+            # A deadline from the frame's first read, not an idle timer: a peer that
+            # trickles one byte at a time cannot hold a half frame open (slowloris).
+            loop = asyncio.get_running_loop()
+            self._frame_deadline = loop.time() + self.config.frame_timeout
         try:
-            async with asyncio.timeout(self.config.frame_timeout):
+            async with asyncio.timeout_at(self._frame_deadline):
                 return await self.reader.read(READ_CHUNK)
         except TimeoutError:
             raise ProtocolError(
-                "a frame stalled half-sent past the frame timeout", code="frame_timeout"
+                "a frame was not completed within the frame timeout", code="frame_timeout"
             ) from None
 
     # --- output ------------------------------------------------------------------

@@ -8,49 +8,59 @@ import structlog
 
 from commserver.exceptions import CommServerError
 from commserver.protocol import control as frames
-from commserver.protocol.ops import run_op
+from commserver.protocol.ops import OPS, run_op
 from commserver.server.connection import Session
 
 log = structlog.get_logger("commserver")
-READ_ONLY = ("get_", "list_", "is_", "stats")
 
 
 class ControlSession(Session):
     """One control panel's connection (several may be connected)."""
 
     endpoint = "control"
-    client_frames = frames.CLIENT_FRAMES
+    client_frames = frames.WIRE_FRAMES
 
     async def on_hello(self, frame: Any) -> None:
         """Accept the panel if its token is right."""
         self.check_token(self.config.control_token, frame.token)
-        self.send({"type": "welcome", "tick": self.server.core.tick})
+        self.send({"type": "welcome", "tick": self.server.core.tick, "endpoint": "control"})
 
     def on_frame(self, frame: Any) -> None:
-        """Run one op and answer with the same id."""
-        assert isinstance(frame, frames.Request)
+        """Run one op and answer with the same id; every request gets a response."""
+        assert isinstance(frame, frames.RawRequest)
         try:
-            result = self._run(frame.op, frame.args)
-        except CommServerError as exc:
-            log.warning("control_refused", op=frame.op, code=exc.code, error=exc.message)
-            self.send(
-                {
-                    "type": "response",
-                    "id": frame.id,
-                    "ok": False,
-                    "error": {"code": exc.code, "message": exc.message},
-                }
-            )
+            request = frames.check_request(frame)
+        except frames.BadRequest as exc:
+            self._refuse(exc.request_id, frame.op, exc)
             return
-        if not frame.op.startswith(READ_ONLY):
-            log.info("control_op", op=frame.op, args=frame.args)
-        self.send({"type": "response", "id": frame.id, "ok": True, "result": result})
+        try:
+            result = self._run(request.op, request.args)
+        except CommServerError as exc:
+            self._refuse(request.id, request.op, exc)
+            return
+        if not OPS[request.op].read_only:
+            log.info("control_op", op=request.op, args=request.args)
+        self.send({"type": "response", "id": request.id, "ok": True, "result": result})
+
+    def _refuse(self, request_id: int | str | None, op: object, exc: CommServerError) -> None:
+        shown = op if isinstance(op, str) and len(op) <= 64 else "?"  # the log stays bounded
+        log.warning("control_refused", op=shown, code=exc.code, error=exc.message)
+        self.server.counters[f"errors.{exc.code}"] += 1
+        error = {"code": exc.code, "message": exc.message}
+        self.send({"type": "response", "id": request_id, "ok": False, "error": error})
 
     def _run(self, op: str, args: dict[str, Any]) -> object:
         result = run_op(self.server.core, op, args)
         if op == "stats":
             assert isinstance(result, dict)
             result["server"] = self.server.server_stats()
+        elif op == "get_config":
+            assert isinstance(result, dict)
+            result.update(self.server.effective_config())
         elif op == "remove_robot":
             self.server.kick_robot(args["name"], "removed", "the control panel removed this robot")
+        elif op == "reset":
+            assert isinstance(result, dict)
+            for name in result["removed"]:
+                self.server.kick_robot(name, "removed", "the control panel reset the server")
         return result
