@@ -114,12 +114,13 @@ async def _measure(server: Target, relay: Target, sizes: Sizes) -> list[Row]:
     rows.append(
         Row(f"5 tick, {sizes.tick_positions} positions", "ms to ack (max)", ticks["max"], None)
     )
+    mem = await _both(idle_memory, server, relay, sizes)
+    rows.append(Row(f"6 {sizes.idle_robots} idle robots", "RSS MB", *mem, "<= 300 MB"))
+    # Last: the radio's per-link caches would stay in the RSS figure above otherwise.
     radio = await radio_broadcast(server, sizes)
     name = f"7 radio, {sizes.radio_robots} robots"
     rows.append(Row(name, "CPU us/copy", radio["cpu_us_per_copy"], None))
     rows.append(Row(name, "delivered share", radio["delivered_share"], None))
-    mem = await _both(idle_memory, server, relay, sizes)
-    rows.append(Row(f"6 {sizes.idle_robots} idle robots", "RSS MB", *mem, "<= 300 MB"))
     for row in rows:
         row.ratio = row.commserver / row.relay if row.relay else None
     return rows
