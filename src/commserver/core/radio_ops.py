@@ -16,6 +16,7 @@ from commserver.core.radio.obstruction import Row, check_row
 from commserver.core.radio.profile import apply_plan, check_profile
 from commserver.core.state import ModelState
 from commserver.exceptions import InvalidArgumentError
+from commserver.quoting import quote
 
 if TYPE_CHECKING:
     from commserver.core.linkstats import LinkStats
@@ -67,7 +68,7 @@ class RadioOps(ModelState):
     def _check_scope(self, model: str, scope: Scope, names: tuple[str, ...]) -> None:
         if model not in MODELS:
             raise InvalidArgumentError(
-                "model", f"must be one of {', '.join(MODELS)}, not {model!r}"
+                "model", f"must be one of {', '.join(MODELS)}, not {quote(model)}"
             )
         if scope == "robot" and model not in ROLE_MODELS:
             raise InvalidArgumentError("name", f"{model} has no per-robot parameters")
@@ -106,8 +107,10 @@ class RadioOps(ModelState):
 
     # --- obstruction (pushed by the environment) -----------------------------------
     def check_obstructions(self, rows: Iterable[object]) -> list[Row]:
-        """Check every obstruction row (all before any applies)."""
-        return [check_row(row, i, self.max_name_length) for i, row in enumerate(rows)]
+        """Check every obstruction row (all before any applies), and the store's bound."""
+        checked = [check_row(row, i, self.max_name_length) for i, row in enumerate(rows)]
+        self.radio.obstructions.check_room(checked)
+        return checked
 
     def set_obstructions(self, rows: Iterable[object]) -> None:
         """Apply obstruction rows ``{a, b, blocked, extra_loss_db, directed}``."""
@@ -122,7 +125,7 @@ class RadioOps(ModelState):
     def set_link_stats(self, enabled: bool) -> None:
         """Count per directed link (this puts every copy on the radio path)."""
         if not isinstance(enabled, bool):
-            raise InvalidArgumentError("enabled", f"must be true or false, not {enabled!r}")
+            raise InvalidArgumentError("enabled", f"must be true or false, not {quote(enabled)}")
         self.link_stats.enabled = enabled
         self._refresh_forced()
 
@@ -142,7 +145,7 @@ class RadioOps(ModelState):
             top = query["top"]
             if isinstance(top, bool) or not isinstance(top, int) or not 1 <= top <= MAX_TOP:
                 raise InvalidArgumentError(
-                    "query.top", f"must be an integer from 1 to {MAX_TOP}, not {top!r}"
+                    "query.top", f"must be an integer from 1 to {MAX_TOP}, not {quote(top)}"
                 )
             rows = stats.top(top)
         else:
@@ -152,7 +155,7 @@ class RadioOps(ModelState):
     def _query_name(self, query: Mapping[str, object], key: str) -> str:
         value = query[key]
         if not isinstance(value, str):
-            raise InvalidArgumentError(f"query.{key}", f"must be a robot name, not {value!r}")
+            raise InvalidArgumentError(f"query.{key}", f"must be a robot name, not {quote(value)}")
         return value
 
     def attach_sink(self, sink: Sink) -> None:
@@ -182,7 +185,7 @@ class RadioOps(ModelState):
         link_stats = profile.get("link_stats", self.link_stats.enabled)
         if not isinstance(link_stats, bool):
             raise InvalidArgumentError(
-                "radio.link_stats", f"must be true or false, not {link_stats!r}"
+                "radio.link_stats", f"must be true or false, not {quote(link_stats)}"
             )
         apply_plan(self.radio.params, plan)
         self.set_link_stats(link_stats)
