@@ -17,9 +17,19 @@ from tests.core.golden import SEED, run_scenario
 FIXTURE = Path(__file__).with_name("data") / "golden_v1.json"
 
 
+# Sections of ``stats`` added after the v1 record was made (issue 18's geometry bound):
+# new counters, not changed behaviour, so they are left out of the comparison.
+NEWER_STATS = {"geometry"}
+
+
 def as_json(data: object) -> object:
-    """What the fixture holds: the data after a JSON round trip (tuples become lists)."""
-    return json.loads(json.dumps(data))
+    """What the fixture holds: the data after a JSON round trip (tuples become lists),
+    without the stats sections the v1 core did not have."""
+    data = json.loads(json.dumps(data))
+    assert isinstance(data, dict)
+    stats = data["stats"]
+    data["stats"] = {key: value for key, value in stats.items() if key not in NEWER_STATS}
+    return data
 
 
 def test_v1_golden_run_replays_exactly() -> None:

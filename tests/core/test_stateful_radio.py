@@ -1,12 +1,7 @@
 """The stateful test with radio v2: every model set at random scopes (good values and
 bad), obstruction rows, link statistics on from the start.  After each step the OCL
 invariants and both identities hold (duplicates count as created copies), and the
-per-link counters sum exactly to the global ones.
-
-Link statistics put every copy on the per-stage path; until the first radio change is
-accepted, that path is also checked copy for copy against the v1 reference model (with
-no model on it must decide as v1 does).  The reference knows no radio model, so after
-that change only the invariants above are checked."""
+per-link counters sum exactly to the global ones."""
 
 from __future__ import annotations
 
@@ -14,8 +9,9 @@ from typing import Any
 
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
-from hypothesis.stateful import invariant, precondition, rule
+from hypothesis.stateful import invariant, rule
 
+from commserver.core import CommSystem
 from tests.core.test_stateful import NAMES, CommModel
 
 MODEL_PARAMS: dict[str, st.SearchStrategy[dict[str, Any]]] = {
@@ -47,24 +43,14 @@ SCOPES = st.sampled_from(["system", "pair", "link", "robot"])
 class RadioCommModel(CommModel):
     def __init__(self) -> None:
         super().__init__()
+        self.system = CommSystem(seed=7, queue_limit=6)
         self.system.set_link_stats(True)
-        self.radio_changed = False  # from then on the v1 reference no longer applies
+        self.radio_set = False  # a radio model or an obstruction was accepted
 
-    @invariant()
-    def every_queue_holds_what_the_reference_says(self) -> None:
-        if not self.radio_changed:
-            super().every_queue_holds_what_the_reference_says()
-
-    @precondition(CommModel.registered)
-    @rule(data=st.data())
-    def take_due(self, data: st.DataObject) -> None:
-        if not self.radio_changed:
-            super().take_due(data)
-            return
-        name = data.draw(st.sampled_from(self.system.list_robots()))
-        for copy in self.system.take_due(name):
-            assert copy.received_tick <= self.system.tick
-            assert copy.sender != name
+    def reference_applies(self) -> bool:
+        # The reference is the thesis's model: until a radio setting is accepted the
+        # radio path (forced by the link counters) must decide exactly as it does.
+        return not self.radio_set
 
     @rule(
         data=st.data(), model=st.sampled_from(sorted(MODEL_PARAMS)), scope=SCOPES, a=NAMES, b=NAMES
@@ -79,13 +65,13 @@ class RadioCommModel(CommModel):
                 if k in ("tx_power_dbm", "amount", "sensitivity_dbm")
             }
         if self.attempt(self.system.set_radio_params, model, params, scope, *names):
-            self.radio_changed = True
+            self.radio_set = True
 
     @rule(a=NAMES, b=NAMES, blocked=st.booleans(), loss=st.floats(-1, 20), directed=st.booleans())
     def obstruction(self, a: str, b: str, blocked: bool, loss: float, directed: bool) -> None:
         row = {"a": a, "b": b, "blocked": blocked, "extra_loss_db": loss, "directed": directed}
         if self.attempt(self.system.update_geometry, (), None, [row]):
-            self.radio_changed = True
+            self.radio_set = True
 
     @invariant()
     def link_counters_sum_to_the_global_ones(self) -> None:

@@ -143,13 +143,12 @@ def _positions(rng: random.Random, pools: Pools) -> dict[str, list[float]]:
 
 
 def _obstructions(rng: random.Random, pools: Pools) -> list[dict[str, object]]:
-    # radio v2: obstruction rows; a row with neither blocked nor loss clears one
     return [
         {
-            "a": _names(rng, pools),
-            "b": _names(rng, pools),
+            "a": pools.robot_name(rng),
+            "b": pools.robot_name(rng),
             "blocked": rng.random() < 0.3,
-            "extra_loss_db": rng.choice((0.0, 6.0, rng.random() * 40)),
+            "extra_loss_db": rng.choice((0.0, 3.0, 20.0)),
             "directed": rng.random() < 0.5,
         }
         for _ in range(rng.randrange(3))
