@@ -174,7 +174,8 @@ def _refuse(name: str, value: object, words: str) -> typing.NoReturn:
 
 
 def _check(config: ServerConfig) -> ServerConfig:
-    """Every setting against its type's choices and its field's bounds."""
+    """Every setting against its type's choices and its field's bounds, and the radio
+    profile against the radio models."""
     for name, spec in FIELDS.items():
         value = getattr(config, name)
         allowed = choices(name)
@@ -230,8 +231,10 @@ def load_radio_profile(path: str | Path) -> dict[str, Any]:
 
     try:
         data = tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"cannot read radio profile {path}: {exc}") from exc
+    except OSError as exc:
+        raise ConfigError(f"cannot read radio profile {path}: {exc.strerror or exc}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"radio profile {path} is not valid TOML: {exc}") from exc
     profile = data.get("radio")
     if not isinstance(profile, dict):
         raise ConfigError(f"{path}: no [radio] table")

@@ -238,9 +238,11 @@ class ControlClient(BaseClient):
         """Count attempts, deliveries and drops per directed link (or stop)."""
         return cast("dict[str, Any]", await self.request("set_link_stats", enabled=enabled))
 
-    async def link_stats(self, query: dict[str, Any]) -> dict[str, Any]:
-        """Per-link counters: ``{"sender", "receiver"}``, ``{"robot"}`` or ``{"top": N}``."""
-        return cast("dict[str, Any]", await self.request("link_stats", query=query))
+    async def link_stats(self, query: dict[str, Any] | None = None) -> dict[str, Any]:
+        """Per-link counters: ``{"sender", "receiver"}``, ``{"robot"}`` or ``{"top": N}``
+        (the server's default: the top 20 by drops)."""
+        args = {} if query is None else {"query": query}
+        return cast("dict[str, Any]", await self.request("link_stats", **args))
 
 
 RADIO_SCOPE_PREFIX = {

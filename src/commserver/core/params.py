@@ -16,7 +16,7 @@ from typing import Literal
 
 from commserver.core.records import pair_key
 from commserver.exceptions import InvalidArgumentError
-from commserver.quoting import quote
+from commserver.quoting import clip, quote
 
 Value = float | int | str | tuple[float, ...]
 Check = Callable[[object, str], Value]
@@ -141,7 +141,7 @@ class ParamStore:
         names = [p.name for p in self.table.values() if p.model == model]
         changes: Changes = {}
         for name, value in params.items():
-            argument = f"params.{name}"
+            argument = f"params.{clip(str(name))}"
             param = self.table.get(f"{model}.{name}")
             if param is None:
                 raise InvalidArgumentError(

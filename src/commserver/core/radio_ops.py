@@ -43,6 +43,7 @@ class RadioOps(ModelState):
     link_stats: LinkStats
     outcomes: OutcomeFeed
     metadata: bool
+    profile: Mapping[str, object] | None
 
     def set_radio_params(
         self, model: str, params: Mapping[str, object], scope: Scope = "system", *names: str
@@ -106,8 +107,10 @@ class RadioOps(ModelState):
 
     # --- obstruction (pushed by the environment) -----------------------------------
     def check_obstructions(self, rows: Iterable[object]) -> list[Row]:
-        """Check every obstruction row (all before any applies)."""
-        return [check_row(row, i, self.max_name_length) for i, row in enumerate(rows)]
+        """Check every obstruction row (all before any applies), and the store's bound."""
+        checked = [check_row(row, i, self.max_name_length) for i, row in enumerate(rows)]
+        self.radio.obstructions.check_room(checked)
+        return checked
 
     def set_obstructions(self, rows: Iterable[object]) -> None:
         """Apply obstruction rows ``{a, b, blocked, extra_loss_db, directed}``."""
@@ -186,3 +189,4 @@ class RadioOps(ModelState):
             )
         apply_plan(self.radio.params, plan)
         self.set_link_stats(link_stats)
+        self.profile = profile
