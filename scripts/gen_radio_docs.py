@@ -19,7 +19,8 @@ from commserver.core import CommSystem
 from commserver.core.radio import MODELS, ROLE_MODELS
 from commserver.protocol.ops import OPS, run_op
 
-DOC = Path(__file__).resolve().parent.parent / "protocol" / "control.md"
+ROOT = Path(__file__).resolve().parent.parent
+DOC = ROOT / "protocol" / "control.md"
 START, END = "<!-- radio-ops:start -->", "<!-- radio-ops:end -->"
 EXAMPLES: dict[str, dict[str, Any]] = {
     "ramp": {"full_range": 10, "zero_range": 30},

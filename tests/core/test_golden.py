@@ -37,7 +37,8 @@ def test_v1_golden_run_replays_exactly() -> None:
     actual = as_json(run_scenario())
     assert isinstance(actual, dict)
     assert len(expected["deliveries"]) > 1000  # the scenario is not trivially empty
-    assert expected["stats"] == actual["stats"]
+    # Counters that v1 had (later versions add keys, e.g. the geometry bounds' counts).
+    assert expected["stats"] == {k: actual["stats"][k] for k in expected["stats"]}
     assert expected["deliveries"] == actual["deliveries"]
 
 
@@ -66,5 +67,6 @@ def test_the_radio_path_with_no_model_on_replays_v1_exactly() -> None:
     expected = json.loads(FIXTURE.read_text())
     actual = as_json(run_scenario(system))
     assert isinstance(actual, dict)
-    assert expected == actual
+    assert expected["deliveries"] == actual["deliveries"]
+    assert expected["stats"] == {k: actual["stats"][k] for k in expected["stats"]}
     assert len(records) > len(expected["deliveries"])

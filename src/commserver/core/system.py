@@ -47,6 +47,7 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         self.link_stats = LinkStats()
         self.outcomes = OutcomeFeed()
         self.metadata = False  # fill Copy.meta (robots asked for delivery metadata)
+        self.profile: Mapping[str, object] | None = None  # the loaded radio profile
 
     # --- registration and connection -----------------------------------------------
     def register(self, name: str, comm_type: int) -> bool:
@@ -91,6 +92,19 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         super().update_geometry(distances, positions)
         self._apply_obstructions(checked)
 
+    def reset(self, remove_robots: bool = False) -> list[str]:
+        """As ``ControlOps.reset``, and the radio as it started: every model off again
+        but for the loaded radio profile, which applies anew; obstruction, link state
+        and link counters cleared.  Attached sinks and delivery metadata stay (they
+        belong to the server's faces and its robots)."""
+        removed = super().reset(remove_robots)
+        self.radio = Pipeline(self._key)
+        self.link_stats = LinkStats()
+        self._refresh_forced()
+        if self.profile is not None:
+            self.load_radio_profile(self.profile)
+        return removed
+
     def remove_robot(self, name: str) -> None:
         """Forget a robot (see ``ControlOps.remove_robot``), its radio settings too.
 
@@ -99,16 +113,6 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         """
         super().remove_robot(name)
         self.radio.forget(name)
-
-    def reset(self, remove_robots: bool = False) -> list[str]:
-        """``ControlOps.reset``, and every radio model's parameters, the obstructions
-        and the link counters back to their defaults too (the counters restart, so the
-        links' totals keep equalling the global ones)."""
-        removed = super().reset(remove_robots)
-        self.radio = Pipeline(self._key)
-        self.link_stats = LinkStats()
-        self._refresh_forced()
-        return removed
 
     # --- sending (SRS 3.2.3-3.2.16, OCL sendMessage) ---------------------------------
     def send(self, sender: str, kind: Kind, to: str, content: object) -> SendResult:
@@ -124,7 +128,7 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         message = Message(sender, kind, to, content, record.next_seq, self.tick)
         record.next_seq += 1
         self.stats.accepted += 1
-        result = SendResult(message.seq)
+        result = SendResult()
         reason = self._sender_check(record, kind, to)
         if reason is not None:
             self.stats.rejected[reason] += 1
@@ -160,14 +164,7 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         if message.kind is Kind.P2P:  # the common case, without a call
             candidates, skipped = (message.to,), None
         else:
-            candidates, skipped = fanout.candidates(
-                self._robots,
-                self._groups,
-                self.geometry,
-                self._unable[Kind.BROADCAST],
-                message,
-                range_limit,
-            )
+            candidates, skipped = self._candidates(record, message, range_limit)
         if skipped is not None:  # the index already applied the range
             range_limit = None
         if skipped:
@@ -183,6 +180,19 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
                     result.due_now.append(receiver)
             else:
                 self._count_drop(result, outcome)
+
+    def _candidates(
+        self, record: RobotRecord, message: Message, range_limit: float | None
+    ) -> tuple[Iterable[str], int | None]:
+        """Broadcast and multicast receivers to examine (``fanout.candidates``)."""
+        return fanout.candidates(
+            self._robots,
+            self._groups,
+            self.geometry,
+            self._unable[Kind.BROADCAST],
+            message,
+            range_limit,
+        )
 
     def _offer(
         self, message: Message, receiver: RobotRecord, range_limit: float | None
