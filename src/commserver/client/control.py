@@ -230,6 +230,7 @@ class ControlClient(BaseClient):
             self.events.put_nowait(None)  # every later call fails the same way
             raise ServerReplyError("connection_closed", "the server closed the connection")
         return event
+
     async def list_pairs(self) -> list[dict[str, Any]]:
         """Every pair with a parameter set."""
         return cast("list[dict[str, Any]]", await self.request("list_pairs"))

@@ -138,20 +138,16 @@ class EventHub:
         dropped = sum(result.dropped.values())
         if dropped:
             window.robot_drops[sender] += dropped
-        if (
-            kind is Kind.P2P and self.per_copy and not self.feed
-        ):  # the receiver of a p2p drop is known here
-            for reason, count in result.dropped.items():
-                for _ in range(count):
-                    self.copy_outcome(sender, to, result.seq, str(reason))
+        if dropped and kind is Kind.P2P and self.per_copy and not self.feed:
+            window.links[(sender, to, False)] += dropped  # a p2p drop's receiver is its address
 
     def delivered(self, copies: Iterable[Copy]) -> None:
         """Copies handed to their receivers' connections (unless the feed says so)."""
         if self.feed or not self.per_copy:
             return
+        links = self._window.links
         for copy in copies:
-            message = copy.message
-            self.copy_outcome(message.sender, copy.receiver, message.seq, "delivered")
+            links[(copy.message.sender, copy.receiver, True)] += 1
 
     def copy_outcome(
         self, sender: str, receiver: str, seq: int, outcome: str, **values: object
