@@ -79,7 +79,7 @@ async def run(out: Path, chromium: str) -> None:
             await page.wait_for_function("window.commserverPanel.ticksSeen > 40")
             await page.locator('[data-testid="recv-r07"]').uncheck()  # a receive link off
             await drive(8)
-            await page.screenshot(path=str(out), full_page=True)
+            await page.screenshot(path=str(out))  # the first screen: map, charts, table
             await browser.close()
     print(f"wrote {out}")
 
