@@ -23,7 +23,7 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     rows = json.loads(out.read_text())
     workloads = {row["workload"].split()[0] for row in rows}
-    assert workloads == {"1", "2", "3", "4", "5", "6"}
+    assert workloads == {"1", "2", "3", "4", "5", "6", "7"}
     for row in rows:
         assert math.isfinite(row["commserver"]), row
         assert row["commserver"] >= 0, row

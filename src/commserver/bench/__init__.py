@@ -13,11 +13,14 @@ import json
 import os
 import sys
 import time
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from commserver.bench.against import Build
+from commserver.bench.client import client_rows
+from commserver.bench.instructions import per_delivery, valgrind, workloads
 from commserver.bench.targets import Target, launch_commserver, launch_relay, wait_listening
 from commserver.bench.workloads import (
     QUICK,
@@ -33,7 +36,11 @@ from commserver.bench.workloads import (
 
 @dataclass
 class Row:
-    """One figure of the table: both targets, their ratio and the target it is held to."""
+    """One figure of the table: every target, the ratios and the target it is held to.
+
+    ``against`` is the other build's figure (``--against REV``); ``ratio`` is
+    commserver / relay and ``vs_against`` commserver / the other build.
+    """
 
     workload: str
     figure: str
@@ -41,97 +48,138 @@ class Row:
     relay: float | None
     target: str = ""
     ratio: float | None = field(default=None)
+    against: float | None = None
+    vs_against: float | None = None
 
 
-async def run(sizes: Sizes, loop_kind: str) -> list[Row]:
-    """Every workload on both targets; one row per figure."""
+@dataclass
+class Targets:
+    """This checkout's server, optionally another build's, and the relay."""
+
+    server: Target
+    relay: Target
+    other: Target | None = None
+
+    def servers(self) -> list[Target]:
+        """The commserver processes (this build first)."""
+        return [self.server] + ([self.other] if self.other else [])
+
+    def all(self) -> list[Target]:
+        """Every process, servers first, relay last."""
+        return [*self.servers(), self.relay]
+
+
+WORKLOADS = ("1", "2", "3", "4", "5", "6", "7")
+
+
+async def run(
+    sizes: Sizes, loop_kind: str, other_python: str | None = None, only: Iterable[str] = WORKLOADS
+) -> list[Row]:
+    """Every chosen workload on every target; one row per figure."""
     server = launch_commserver(loop_kind)
     relay = launch_relay(loop_kind)
+    other = (
+        launch_commserver(loop_kind, python=other_python, name="against")
+        if other_python
+        else None
+    )
+    targets = Targets(server, relay, other)
     try:
-        assert server.control_port is not None
-        await wait_listening(server.control_port)
+        for target in targets.servers():
+            assert target.control_port is not None
+            await wait_listening(target.control_port)
         await wait_listening(relay.robot_port)
-        return await _measure(server, relay, sizes)
+        return await _measure(targets, sizes, set(only))
     finally:
-        server.stop()
-        relay.stop()
+        for target in targets.all():
+            target.stop()
 
 
-async def _both(
-    call: Callable[[Target, Sizes], Awaitable[Any]], server: Target, relay: Target, sizes: Sizes
-) -> tuple[Any, Any]:
-    return await call(server, sizes), await call(relay, sizes)
+async def _each(
+    call: Callable[[Target, Sizes], Awaitable[Any]], targets: list[Target], sizes: Sizes
+) -> list[Any]:
+    return [await call(target, sizes) for target in targets]
 
 
-async def _best_of_both(
-    call: Callable[[Target, Sizes], Awaitable[float]], server: Target, relay: Target, sizes: Sizes
-) -> tuple[float, float]:
+async def _best_of_each(
+    call: Callable[[Target, Sizes], Awaitable[float]], targets: list[Target], sizes: Sizes
+) -> list[float]:
     # Throughput on a shared machine is noisy: alternate the targets and keep each
     # one's best run, so a neighbour's burst does not decide the ratio.
-    best = [0.0, 0.0]
+    best = [0.0] * len(targets)
     for _ in range(sizes.repeats):
-        for index, target in enumerate((server, relay)):
+        for index, target in enumerate(targets):
             best[index] = max(best[index], await call(target, sizes))
-    return best[0], best[1]
+    return best
 
 
-async def _measure(server: Target, relay: Target, sizes: Sizes) -> list[Row]:
+def _row(workload: str, figure: str, values: list[float], t: Targets, target: str = "") -> Row:
+    """A row from figures in the order of ``t.all()`` (or of ``t.servers()``)."""
+    server = values[0]
+    other = values[1] if t.other is not None and len(values) > 1 else None
+    relay = values[-1] if len(values) == len(t.all()) else None
+    return Row(workload, figure, server, relay, target, against=other)
+
+
+async def _measure(t: Targets, sizes: Sizes, only: set[str]) -> list[Row]:
     rows = []
-    p2p = await _best_of_both(p2p_throughput, server, relay, sizes)
-    rows.append(Row("1 p2p throughput", "deliveries/s", *p2p, ">= 0.6 x relay"))
-    rows.append(
-        Row(
-            "1 p2p throughput",
-            "CPU us/delivery",
-            server.notes["p2p_cpu_us"],
-            relay.notes["p2p_cpu_us"],
-        )
-    )
-    fan = await _best_of_both(broadcast_fanout, server, relay, sizes)
-    rows.append(Row(f"2 broadcast 1->{sizes.receivers}", "deliveries/s", *fan, ">= 0.8 x relay"))
-    lat_server, lat_relay = await _both(latency, server, relay, sizes)
-    for key in ("p50", "p99", "max"):
-        target = "<= relay + 1 ms" if key == "p99" else ""
-        rows.append(
-            Row(f"3 latency @{sizes.rate}/s", f"{key} ms", lat_server[key], lat_relay[key], target)
-        )
-    scale = await range_broadcast(server, sizes)
-    for n, (cpu, receivers) in scale.items():
-        target = f"<= 3 x {sizes.scale[0]} robots" if n == sizes.scale[-1] else ""
-        rows.append(Row("4 range broadcast", f"CPU ms/msg, {n} robots", cpu, None, target))
-        rows.append(Row("4 range broadcast", f"receivers/msg, {n} robots", receivers, None))
-    ticks = await tick_cost(server, sizes)
-    rows.append(
-        Row(
-            f"5 tick, {sizes.tick_positions} positions",
-            "ms to ack (median)",
-            ticks["median"],
-            None,
-            "<= 50 ms",
-        )
-    )
-    rows.append(
-        Row(f"5 tick, {sizes.tick_positions} positions", "ms to ack (max)", ticks["max"], None)
-    )
-    mem = await _both(idle_memory, server, relay, sizes)
-    rows.append(Row(f"6 {sizes.idle_robots} idle robots", "RSS MB", *mem, "<= 300 MB"))
+    if "1" in only:
+        p2p = await _best_of_each(p2p_throughput, t.all(), sizes)
+        rows.append(_row("1 p2p throughput", "deliveries/s", p2p, t, ">= 0.85 x relay"))
+        cpu = [target.notes["p2p_cpu_us"] for target in t.all()]
+        target = "<= 0.65 x before" if t.other else ""
+        rows.append(_row("1 p2p throughput", "CPU us/delivery", cpu, t, target))
+    if "2" in only:
+        fan = await _best_of_each(broadcast_fanout, t.all(), sizes)
+        workload = f"2 broadcast 1->{sizes.receivers}"
+        rows.append(_row(workload, "deliveries/s", fan, t, ">= 0.8 x relay"))
+    if "3" in only:
+        lat = await _each(latency, t.all(), sizes)
+        for key in ("p50", "p99", "max"):
+            target = "<= relay + 1 ms" if key == "p99" else ""
+            values = [figures[key] for figures in lat]
+            rows.append(_row(f"3 latency @{sizes.rate}/s", f"{key} ms", values, t, target))
+    if "4" in only:
+        scales = await _each(range_broadcast, t.servers(), sizes)
+        for n in sizes.scale:
+            target = f"<= 3 x {sizes.scale[0]} robots" if n == sizes.scale[-1] else ""
+            cpu = [scale[n][0] for scale in scales]
+            receivers = [scale[n][1] for scale in scales]
+            rows.append(_row("4 range broadcast", f"CPU ms/msg, {n} robots", cpu, t, target))
+            rows.append(_row("4 range broadcast", f"receivers/msg, {n} robots", receivers, t))
+    if "5" in only:
+        ticks = await _each(tick_cost, t.servers(), sizes)
+        workload = f"5 tick, {sizes.tick_positions} positions"
+        median = [figures["median"] for figures in ticks]
+        rows.append(_row(workload, "ms to ack (median)", median, t, "<= 15 ms"))
+        rows.append(_row(workload, "ms to ack (max)", [f["max"] for f in ticks], t))
+    if "6" in only:
+        mem = await _each(idle_memory, t.all(), sizes)
+        rows.append(_row(f"6 {sizes.idle_robots} idle robots", "RSS MB", mem, t, "<= 300 MB"))
+    if "7" in only:
+        rows.extend(await client_rows(t, sizes))
     for row in rows:
         row.ratio = row.commserver / row.relay if row.relay else None
+        row.vs_against = row.commserver / row.against if row.against else None
     return rows
 
 
-def table(rows: list[Row]) -> str:
-    """The rows as a fixed-width table."""
-    lines = [
-        f"{'workload':28s} {'figure':24s} {'commserver':>12s} {'relay':>12s} {'ratio':>7s}  target"
-    ]
+def table(rows: list[Row], against: str | None = None) -> str:
+    """The rows as a fixed-width table (with the other build's column under --against)."""
+    head = f"{'workload':28s} {'figure':24s} {'commserver':>12s}"
+    if against is not None:
+        head += f" {against[:12]:>12s} {'vs it':>7s}"
+    lines = [head + f" {'relay':>12s} {'ratio':>7s}  target"]
     for r in rows:
-        relay = f"{r.relay:12.3f}" if r.relay is not None else f"{'-':>12s}"
-        ratio = f"{r.ratio:7.2f}" if r.ratio is not None else f"{'-':>7s}"
-        lines.append(
-            f"{r.workload:28s} {r.figure:24s} {r.commserver:12.3f} {relay} {ratio}  {r.target}"
-        )
+        line = f"{r.workload:28s} {r.figure:24s} {r.commserver:12.3f}"
+        if against is not None:
+            line += f" {_cell(r.against, 12, 3)} {_cell(r.vs_against, 7, 2)}"
+        lines.append(line + f" {_cell(r.relay, 12, 3)} {_cell(r.ratio, 7, 2)}  {r.target}")
     return "\n".join(lines)
+
+
+def _cell(value: float | None, width: int, digits: int) -> str:
+    return f"{value:{width}.{digits}f}" if value is not None else f"{'-':>{width}s}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -142,15 +190,59 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--loop", choices=["asyncio", "uvloop"], default="asyncio", help="the server's event loop"
     )
+    parser.add_argument(
+        "--against",
+        metavar="REV",
+        help="also build this commit in a temporary venv and run it side by side",
+    )
+    parser.add_argument(
+        "--only",
+        default=",".join(WORKLOADS),
+        help="comma-separated workload numbers (default: all 7)",
+    )
+    parser.add_argument(
+        "--instructions",
+        action="store_true",
+        help="instructions per delivery under valgrind's cachegrind (p2p and broadcast)",
+    )
     args = parser.parse_args(argv)
     sizes = QUICK if args.quick else Sizes()
+    only = [part.strip() for part in args.only.split(",") if part.strip()]
     start = time.perf_counter()
-    rows = asyncio.run(run(sizes, args.loop))
-    print(table(rows))
+    build = Build(args.against) if args.against else None
+    try:
+        other_python = build.python if build else None
+        label = build.label if build else None
+        if args.instructions:
+            rows = asyncio.run(instruction_rows(sizes, args.loop, other_python, args.quick))
+        else:
+            rows = asyncio.run(run(sizes, args.loop, other_python, only))
+    finally:
+        if build is not None:
+            build.close()
+    print(table(rows, label))
     print(
         f"\n(whole run {time.perf_counter() - start:.1f} s; python {sys.version.split()[0]}, "
-        f"{os.cpu_count()} cores, server loop {args.loop})"
+        f"{os.cpu_count()} cores, server loop {args.loop}"
+        + (f"; against {build.commit}" if build else "")
+        + ")"
     )
     if args.json:
         args.json.write_text(json.dumps([r.__dict__ for r in rows], indent=2) + "\n")
     return 0
+
+
+async def instruction_rows(
+    sizes: Sizes, loop_kind: str, other_python: str | None, quick: bool
+) -> list[Row]:
+    """Instructions per delivery of each workload, this build (and the other one)."""
+    valgrind()  # fail at once, with the package to install, if it is missing
+    rows = []
+    for workload in workloads(sizes, 30 if quick else 1000):
+        this = await per_delivery(sys.executable, workload, loop_kind)
+        other = await per_delivery(other_python, workload, loop_kind) if other_python else None
+        target = "<= 45k" if workload.name.startswith("1") else ""
+        row = Row(workload.name, "instructions/delivery", this, None, target, against=other)
+        row.vs_against = this / other if other else None
+        rows.append(row)
+    return rows

@@ -44,11 +44,11 @@ class Target:
         pages = int(Path(f"/proc/{self.process.pid}/statm").read_text().split()[1])
         return pages * PAGE / 1e6
 
-    def stop(self) -> None:
-        """Terminate and reap."""
+    def stop(self, timeout: float = 10.0) -> None:
+        """Terminate and reap (``timeout`` seconds for a clean exit, then kill)."""
         self.process.terminate()
         try:
-            self.process.wait(10)
+            self.process.wait(timeout)
         except subprocess.TimeoutExpired:
             self.process.kill()
             self.process.wait()
@@ -68,15 +68,24 @@ async def wait_listening(port: int, deadline: float = 20.0) -> None:
             await asyncio.sleep(0.05)  # a child process start-up; nothing to await on
 
 
-def launch_commserver(loop_kind: str, python_args: tuple[str, ...] = ()) -> Target:
+def launch_commserver(
+    loop_kind: str,
+    python_args: tuple[str, ...] = (),
+    *,
+    python: str = sys.executable,
+    prefix: tuple[str, ...] = (),
+    name: str = "commserver",
+) -> Target:
     """commserver in its own process with room for every workload.
 
     ``python_args`` go to the interpreter first (``scripts/profile.py`` runs it under
-    cProfile that way).
+    cProfile that way); ``python`` is another build's interpreter (``--against``);
+    ``prefix`` runs the interpreter under a tool (``valgrind`` for ``--instructions``).
     """
     ports = [free_port() for _ in range(3)]
     cmd = [
-        sys.executable,
+        *prefix,
+        python,
         *python_args,
         "-m",
         "commserver",
@@ -94,9 +103,12 @@ def launch_commserver(loop_kind: str, python_args: tuple[str, ...] = ()) -> Targ
         "--max-frame-bytes",
         str(16 << 20),
     ]
-    env = dict(os.environ, COMMSERVER_LOOP=loop_kind)
+    # A fixed hash seed makes the instruction count of a run repeatable.
+    env = dict(os.environ, COMMSERVER_LOOP=loop_kind, PYTHONHASHSEED="0")
     robot, environment, control = ports
-    return Target("commserver", subprocess.Popen(cmd, env=env), robot, environment, control)
+    # Run from / so another build's interpreter never imports this checkout's sources.
+    process = subprocess.Popen(cmd, env=env, cwd="/")
+    return Target(name, process, robot, environment, control)
 
 
 def launch_relay(loop_kind: str) -> Target:

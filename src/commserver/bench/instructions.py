@@ -1,0 +1,100 @@
+"""``--instructions``: instructions the server executes per delivery, from cachegrind.
+
+Wall-clock and CPU figures on a shared machine move from run to run; the number of
+instructions a process executes barely does.  Each workload runs twice, at two sizes,
+each time in a fresh server under ``valgrind --tool=cachegrind --cache-sim=no``; the
+difference of the two totals over the difference of the deliveries is the cost of
+one delivery, with start-up, connection set-up and shutdown cancelled out.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import re
+import shutil
+import tempfile
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from commserver.bench.targets import Target, launch_commserver, wait_listening
+from commserver.bench.workloads import Sizes, broadcast_fanout, p2p_throughput
+
+VALGRIND_START = 300.0  # seconds: Python's start-up under valgrind on a loaded machine
+VALGRIND_STOP = 300.0
+SUMMARY = re.compile(rb"^summary:\s+(\d+)", re.MULTILINE)
+
+
+@dataclass(frozen=True)
+class Workload:
+    """A workload at two sizes; ``deliveries`` says how many one size makes."""
+
+    name: str
+    run: Callable[[Target, Sizes], Awaitable[float]]
+    small: Sizes
+    large: Sizes
+    deliveries: Callable[[Sizes], int]
+
+
+def workloads(sizes: Sizes, scale: int) -> list[Workload]:
+    """p2p and broadcast, each at ``scale`` and 3 x ``scale`` units of work."""
+    one = replace(sizes, repeats=1)
+    return [
+        Workload(
+            "1 p2p",
+            p2p_throughput,
+            replace(one, p2p_messages=scale),
+            replace(one, p2p_messages=3 * scale),
+            lambda s: 10 * s.p2p_messages,
+        ),
+        Workload(
+            f"2 broadcast 1->{sizes.receivers}",
+            broadcast_fanout,
+            replace(one, broadcasts=max(1, scale // 10)),
+            replace(one, broadcasts=max(3, 3 * scale // 10)),
+            lambda s: s.broadcasts * s.receivers,
+        ),
+    ]
+
+
+def valgrind() -> str:
+    """The valgrind executable, or a clear error naming the Debian package."""
+    path = shutil.which("valgrind")
+    if path is None:
+        raise SystemExit("--instructions needs valgrind (Debian: apt-get install -y valgrind)")
+    return path
+
+
+async def count(python: str, workload: Workload, sizes: Sizes, loop_kind: str) -> int:
+    """Instructions of one fresh server process that ran the workload once."""
+    with tempfile.TemporaryDirectory(prefix="commserver-cg-") as tmp:
+        out = Path(tmp) / "cachegrind.out"
+        prefix = (
+            valgrind(),
+            "--tool=cachegrind",
+            "--cache-sim=no",
+            "--quiet",
+            f"--cachegrind-out-file={out}",
+        )
+        target = launch_commserver(loop_kind, python=python, prefix=prefix)
+        try:
+            assert target.control_port is not None
+            await wait_listening(target.control_port, VALGRIND_START)
+            await wait_listening(target.robot_port, VALGRIND_START)
+            await workload.run(target, sizes)
+        finally:
+            target.stop(VALGRIND_STOP)
+        match = SUMMARY.search(out.read_bytes())
+        if match is None:
+            raise RuntimeError("cachegrind wrote no summary (did the server exit cleanly?)")
+        return int(match.group(1))
+
+
+async def per_delivery(python: str, workload: Workload, loop_kind: str) -> float:
+    """(instructions at the large size - at the small size) / the extra deliveries."""
+    small, large = await asyncio.gather(
+        count(python, workload, workload.small, loop_kind),
+        count(python, workload, workload.large, loop_kind),
+    )
+    extra = workload.deliveries(workload.large) - workload.deliveries(workload.small)
+    return (large - small) / extra
