@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Write protocol/schemas/*.json from the pydantic frame models.
+"""Write protocol/schemas/*.json from the frame models (pydantic; msgspec for robots).
 
 Run after changing src/commserver/protocol/; tests/protocol/test_schemas.py fails
 while the checked-in schemas are stale.  ``--check`` only compares.
@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from commserver.protocol import control, environment, robot
+from commserver.protocol.codec import StructDecoder
 
 SCHEMA_DIR = Path(__file__).resolve().parent.parent / "protocol" / "schemas"
 ENDPOINTS = {"robot": robot, "environment": environment, "control": control}
@@ -27,7 +28,11 @@ def schemas() -> dict[str, dict[str, Any]]:
             ("client", module.CLIENT_FRAMES),
             ("server", module.SERVER_FRAMES),
         ):
-            schema = _require_type(adapter.json_schema(by_alias=True, mode="validation"))
+            schema = _require_type(
+                adapter.json_schema()  # the robot endpoint's msgspec structs
+                if isinstance(adapter, StructDecoder)
+                else adapter.json_schema(by_alias=True, mode="validation")
+            )
             peer = "server" if direction == "client" else "client"
             schema["title"] = f"{name} endpoint: {direction} -> {peer} frames"
             out[f"{name}.{direction}.json"] = schema

@@ -5,31 +5,83 @@ from __future__ import annotations
 import math
 
 import msgpack
+import msgspec
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from commserver.core import Copy, Kind, Message
 from commserver.exceptions import ProtocolError
 from commserver.protocol import control, environment, robot
 from commserver.protocol.codec import decode, pack, unpack
+from commserver.protocol.framing import FrameDecoder
 
-CONTENT = st.recursive(
+SCALARS = (
     st.none()
     | st.booleans()
     | st.integers(-(2**63), 2**64 - 1)
     | st.text()
     | st.binary()
-    | st.floats(allow_nan=False),
+    | st.floats(allow_nan=False)
+)
+CONTENT = st.recursive(
+    SCALARS,
     lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(), inner, max_size=4),
+    max_leaves=20,
+)
+# Map keys of any kind at any depth: integers, and arrays (msgpack-python packs a
+# tuple key as an array), which C++, Rust and Lua users serialise all the time.
+INT64 = st.integers(-(2**63), 2**64 - 1)
+KEY = st.text() | INT64 | st.tuples(INT64, st.text())
+ANY_KEYS = st.recursive(
+    SCALARS,
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(KEY, inner, max_size=4),
     max_leaves=20,
 )
 
 
+def send_payload(content_bytes: bytes) -> bytes:
+    """A send frame whose content is exactly these msgpack bytes."""
+    return b"\x83\xa4type\xa4send\xa2to\xa1b\xa7content" + content_bytes
+
+
 @given(CONTENT)
 def test_send_content_round_trips(content: object) -> None:
-    frame = decode(robot.CLIENT_FRAMES, pack({"type": "send", "to": "b", "content": content}))
+    frame = robot.CLIENT_FRAMES(pack({"type": "send", "to": "b", "content": content}))
     assert isinstance(frame, robot.Send)
-    assert frame.content == content
+    assert msgpack.unpackb(bytes(frame.content), raw=False) == content
+
+
+@given(ANY_KEYS)
+def test_content_with_any_keys_at_any_depth_passes_through_byte_identical(
+    content: object,
+) -> None:
+    encoded = msgpack.packb(content, use_bin_type=True)
+    frame = robot.CLIENT_FRAMES(send_payload(encoded))
+    assert isinstance(frame, robot.Send)
+    copy = Copy(Message("a", Kind.P2P, "b", frame.content, 0, 3), "b", 4)
+    deliver = robot.encode_deliver(copy)
+    assert deliver.endswith(b"\xa7content" + encoded)
+    # msgspec decodes an array key to a tuple, as the content was built.
+    assert msgspec.msgpack.decode(deliver[4:])["content"] == content
+
+
+@pytest.mark.parametrize(
+    "encoded",
+    [
+        b"\x81\x01\xa1x",  # {1: "x"}: the report's own bytes
+        b"\x81\x92\x01\x02\xc0",  # {[1, 2]: nil}: an array key
+        b"\x91\x81\xd0\xff\x81\x00\xa0",  # [{-1: {0: ""}}]: int keys, nested
+        b"\xca\x3f\xc0\x00\x00",  # float32 1.5 stays float32 (4 bytes, not 8)
+        b"\xd9\x01a",  # str8 "a" stays str8, though fixstr would be shorter
+        b"\xd6\xff\x00\x00\x00\x00",  # the timestamp extension, not a datetime
+        b"\xc7\x01\x05\x00",  # an application extension type
+    ],
+)
+def test_content_bytes_come_back_untouched(encoded: bytes) -> None:
+    frame = robot.CLIENT_FRAMES(send_payload(encoded))
+    assert isinstance(frame, robot.Send)
+    assert bytes(frame.content) == encoded
 
 
 @given(
@@ -48,7 +100,7 @@ def test_tick_round_trips(tick: int, positions: dict[str, list[float]]) -> None:
 
 
 def test_unknown_keys_are_ignored() -> None:
-    frame = decode(robot.CLIENT_FRAMES, pack({"type": "bye", "extra": [1, 2]}))
+    frame = robot.CLIENT_FRAMES(pack({"type": "bye", "extra": [1, 2]}))
     assert frame == robot.Bye()
 
 
@@ -65,38 +117,83 @@ def test_unknown_keys_are_ignored() -> None:
     ],
 )
 def test_bad_payloads_raise_protocol_error(payload: bytes, code: str) -> None:
-    with pytest.raises(ProtocolError) as info:
-        unpack(payload)
-    assert info.value.code == code
+    for decoder in (unpack, robot.CLIENT_FRAMES):  # the generic path and the robots' one
+        with pytest.raises(ProtocolError) as info:
+            decoder(payload)
+        assert info.value.code == code
+        assert_for_a_person(info.value.message)
 
 
-def test_deep_nesting_is_refused_not_crashing() -> None:
-    payload = b"\x81\xa4type\xa4send" + b"\x91" * 5000 + b"\x00"
-    with pytest.raises(ProtocolError) as info:
-        unpack(payload)
-    assert info.value.code == "not_msgpack"
+def assert_for_a_person(message: str) -> None:
+    """One sentence, no library internals, never a bare prefix."""
+    for internal in ("strict_map_key", "Value error", "Input should", "msgspec", "$."):
+        assert internal not in message
+    assert not message.rstrip().endswith(":"), message
+    assert len(message) > 20, message
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        b"\x81\xa4type\xa4send" + b"\x91" * 5000 + b"\x00",  # trailing nesting
+        b"\x82\xa4type\xa4send\xa7content" + b"\x91" * 5000 + b"\x00",  # deep content
+    ],
+)
+def test_deep_nesting_is_refused_not_crashing(payload: bytes) -> None:
+    for decoder in (unpack, robot.CLIENT_FRAMES):
+        with pytest.raises(ProtocolError) as info:
+            decoder(payload)
+        assert info.value.code == "not_msgpack"
+        assert_for_a_person(info.value.message)
 
 
 def test_unknown_type_is_not_fatal() -> None:
     with pytest.raises(ProtocolError) as info:
-        decode(robot.CLIENT_FRAMES, pack({"type": "teleport"}))
+        robot.CLIENT_FRAMES(pack({"type": "teleport"}))
     assert (info.value.code, info.value.fatal) == ("unknown_type", False)
+    assert info.value.message == "unknown frame type 'teleport'"
+
+
+HELLO = {"type": "hello", "name": "a"}
+H = "invalid 'hello' frame: "
 
 
 @pytest.mark.parametrize(
-    ("frame", "field"),
+    ("frame", "message"),
     [
-        ({"type": "hello", "name": "a", "comm_type": "3"}, "comm_type"),
-        ({"type": "hello", "name": "a", "comm_type": 3.0}, "comm_type"),
-        ({"type": "hello", "comm_type": 3}, "name"),
-        ({"type": "send", "content": 1}, "exactly one of 'to'"),
-        ({"type": "join", "group": 5}, "group"),
+        ({**HELLO, "comm_type": "3"}, H + "'comm_type' must be an integer, not a string"),
+        ({**HELLO, "comm_type": 3.0}, H + "'comm_type' must be an integer, not a float"),
+        ({**HELLO, "comm_type": True}, H + "'comm_type' must be an integer, not true or false"),
+        ({"type": "hello", "comm_type": 3}, H + "'name' is required"),
+        (
+            {**HELLO, "name": "a" * 5000, "comm_type": 3},
+            H + "'name' must be a string of at most 4096 characters",
+        ),
+        (
+            {"type": "join", "group": 5},
+            "invalid 'join' frame: 'group' must be a string, not an integer",
+        ),
+        (
+            {"type": "ping", "id": 1.5},
+            "invalid 'ping' frame: 'id' must be an integer, a string or null, not a float",
+        ),
+        (
+            {"type": "send", "to": "b", "group": ["g"]},
+            "invalid 'send' frame: 'group' must be a string or null, not an array",
+        ),
+        ({"no": "type"}, "a frame must have a string 'type'"),
+        ({"type": 5}, "a frame must have a string 'type'"),
     ],
 )
-def test_invalid_robot_frames_name_the_field(frame: dict[str, object], field: str) -> None:
-    with pytest.raises(ProtocolError, match=field) as info:
-        decode(robot.CLIENT_FRAMES, pack(frame))
-    assert info.value.code == "invalid_message"
+def test_invalid_robot_frames_name_the_field(frame: dict[str, object], message: str) -> None:
+    with pytest.raises(ProtocolError) as info:
+        robot.CLIENT_FRAMES(pack(frame))
+    assert (info.value.code, info.value.fatal, info.value.message) == (
+        "invalid_message",
+        False,
+        message,
+    )
+    assert_for_a_person(info.value.message)
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, "1"])
@@ -113,23 +210,30 @@ def test_request_args_default_to_empty() -> None:
     assert frame == control.Request(id=1, op="stats", args={})
 
 
-def test_hand_built_deliver_frame_matches_the_model() -> None:
-    import msgpack as _msgpack
-
-    from commserver.core import Copy, Kind, Message
-    from commserver.protocol.framing import FrameDecoder
-
-    copy = Copy(Message("a", Kind.MULTICAST, "team", {"x": 1}, 4, 7), "b", 9)
+def test_deliver_frame_decodes_to_the_model() -> None:
+    content = msgspec.Raw(pack({"x": 1}))
+    copy = Copy(Message("a", Kind.MULTICAST, "team", content, 4, 7), "b", 9)
     decoder = FrameDecoder()
-    decoder.receive_data(robot.encode_deliver(copy, _msgpack.Packer(use_bin_type=True)))
-    frame = decode(robot.SERVER_FRAMES, decoder.frames_received()[0])
-    assert frame == robot.Deliver.model_validate(
-        {
-            "kind": "multicast",
-            "from": "a",
-            "to": "team",
-            "content": {"x": 1},
-            "sent_tick": 7,
-            "received_tick": 9,
-        }
-    )
+    decoder.receive_data(robot.encode_deliver(copy))
+    payload = decoder.frames_received()[0]
+    assert robot.SERVER_FRAMES(payload) == robot.Deliver("multicast", "a", "team", 7, 9, {"x": 1})
+    assert msgpack.unpackb(payload) == {
+        "type": "deliver",
+        "kind": "multicast",
+        "from": "a",
+        "to": "team",
+        "content": {"x": 1},
+        "sent_tick": 7,
+        "received_tick": 9,
+    }
+
+
+@pytest.mark.parametrize("name_limit", [1, 64, 255, 256, 4096])
+def test_the_largest_content_fills_a_deliver_frame_exactly(name_limit: int) -> None:
+    # The widest envelope: the longest kind, names at the limit, the largest ticks.
+    cap, name = robot.max_content_bytes(name_limit), "n" * name_limit
+    content = msgspec.Raw(b"\xc6" + cap.to_bytes(4, "big") + b"x" * (cap - 5))  # bin32
+    copy = Copy(Message(name, Kind.BROADCAST, name, content, 0, 2**64 - 1), name, 2**64 - 1)
+    frame = robot.encode_deliver(copy)
+    assert len(frame) - 4 == robot.MAX_SERVER_FRAME_BYTES == 1 << 20
+    assert len(content) == cap

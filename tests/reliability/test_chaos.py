@@ -41,8 +41,8 @@ class Chaos:
         if client.welcome.resumed:
             self.resumes += 1
             self.resumed_with_due += bool(due)
-            if client._events.qsize() != due:
-                self.resumed_short.append((name, due, client._events.qsize()))
+            if client.pending() != due:
+                self.resumed_short.append((name, due, client.pending()))
         self.live[name] = client
 
     async def drop(self, name: str, abrupt: bool) -> None:

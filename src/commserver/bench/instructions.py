@@ -68,12 +68,12 @@ def valgrind() -> str:
 async def count(python: str, workload: Workload, sizes: Sizes, loop_kind: str) -> int:
     """Instructions of one fresh server process that ran the workload once."""
     with tempfile.TemporaryDirectory(prefix="commserver-cg-") as tmp:
-        out = Path(tmp) / "cachegrind.out"
+        out, log = Path(tmp) / "cachegrind.out", Path(tmp) / "valgrind.log"
         prefix = (
             valgrind(),
             "--tool=cachegrind",
             "--cache-sim=no",
-            "--quiet",
+            f"--log-file={log}",  # its cache-geometry warnings would drown the table
             f"--cachegrind-out-file={out}",
         )
         target = launch_commserver(loop_kind, python=python, prefix=prefix)
@@ -84,9 +84,10 @@ async def count(python: str, workload: Workload, sizes: Sizes, loop_kind: str) -
             await workload.run(target, sizes)
         finally:
             target.stop(VALGRIND_STOP)
-        match = SUMMARY.search(out.read_bytes())
+        match = SUMMARY.search(out.read_bytes()) if out.exists() else None
         if match is None:
-            raise RuntimeError("cachegrind wrote no summary (did the server exit cleanly?)")
+            detail = log.read_text(errors="replace")[-2000:] if log.exists() else ""
+            raise RuntimeError(f"cachegrind wrote no summary (a clean server exit?)\n{detail}")
         return int(match.group(1))
 
 

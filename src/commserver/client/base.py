@@ -24,6 +24,7 @@ class BaseClient:
     """An async context manager around one connection to one endpoint."""
 
     server_frames: TypeAdapter[Any]
+    error_types: tuple[type, ...] = (Error,)  # the frame classes raised as ServerReplyError
     default_port: int
 
     def __init__(
@@ -88,9 +89,13 @@ class BaseClient:
         frame = await self._replies.get()
         if isinstance(frame, ServerReplyError):
             raise frame
-        if isinstance(frame, Error):
-            raise ServerReplyError(frame.code, frame.message)
+        if isinstance(frame, self.error_types):
+            raise ServerReplyError(frame.code, frame.message)  # type: ignore[attr-defined]
         return frame
+
+    def decode(self, payload: bytes) -> Any:
+        """One server frame, decoded and validated (raises ProtocolError)."""
+        return validate(self.server_frames, unpack(payload))
 
     def route(self, frame: Any) -> None:
         """Where a decoded server frame goes; replies by default."""
@@ -105,7 +110,7 @@ class BaseClient:
             while data := await reader.read(65536):
                 self._decoder.receive_data(data)
                 for payload in self._decoder.frames_received():
-                    self.route(validate(self.server_frames, unpack(payload)))
+                    self.route(self.decode(payload))
         except (ConnectionError, OSError, ProtocolError):
             pass
         finally:

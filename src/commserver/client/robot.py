@@ -1,17 +1,26 @@
-"""RobotClient: register, send, join groups and iterate over deliveries."""
+"""RobotClient: register, send, join groups and iterate over deliveries.
+
+The receive path is as lean as the server's: each read's frames are decoded by msgspec
+in one pass (into ``Deliver`` structs, content decoded to Python values), deliveries
+and markers go straight onto a deque, and ``receive()`` returns without suspending
+while one is waiting.
+"""
 
 from __future__ import annotations
 
 import asyncio
+from collections import deque
 from collections.abc import AsyncIterator
 from typing import Any
 
+import msgspec
+
 from commserver.core.types import ALL_CAPABILITIES, BROADCAST_ADDRESS
-from commserver.exceptions import ServerReplyError
+from commserver.exceptions import ProtocolError, ServerReplyError
 from commserver.protocol import robot as frames
 from commserver.protocol.common import Error
 
-from .base import BaseClient
+from .base import BaseClient, connection_closed
 
 Event = frames.Deliver | frames.Tick
 
@@ -19,7 +28,7 @@ Event = frames.Deliver | frames.Tick
 class RobotClient(BaseClient):
     """A robot: ``async with RobotClient("r1") as r: await r.broadcast(...)``."""
 
-    server_frames = frames.SERVER_FRAMES
+    error_types = (frames.Error, Error)
     default_port = 7100
 
     def __init__(
@@ -36,7 +45,8 @@ class RobotClient(BaseClient):
         self.name = name
         self.comm_type = comm_type
         self.step_markers = step_markers
-        self._events: asyncio.Queue[Any] = asyncio.Queue()
+        self._events: deque[Any] = deque()  # Deliver, Tick, Error or the closing error
+        self._ready = asyncio.Event()  # set while _events holds something
         self._awaiting_reply = 0
 
     def hello(self) -> dict[str, Any]:
@@ -88,13 +98,21 @@ class RobotClient(BaseClient):
 
     async def receive(self) -> Event:
         """The next delivery or step marker; a server error is raised."""
-        event = await self._events.get()
+        events = self._events
+        while not events:
+            self._ready.clear()
+            await self._ready.wait()
+        event = events.popleft()
+        if type(event) is frames.Deliver or type(event) is frames.Tick:
+            return event
         if isinstance(event, ServerReplyError):
-            self._events.put_nowait(event)  # stays closed for every later call
+            events.appendleft(event)  # stays closed for every later call
             raise event
-        if isinstance(event, Error):
-            raise ServerReplyError(event.code, event.message)
-        return event  # type: ignore[no-any-return]
+        raise ServerReplyError(event.code, event.message)
+
+    def pending(self) -> int:
+        """Deliveries and markers received but not yet taken by ``receive()``."""
+        return sum(1 for e in self._events if type(e) is frames.Deliver or type(e) is frames.Tick)
 
     async def until_tick(self, tick: int) -> list[frames.Deliver]:
         """The deliveries before the step marker of ``tick`` (needs ``step_markers``).
@@ -127,15 +145,41 @@ class RobotClient(BaseClient):
         finally:
             self._awaiting_reply -= 1
 
+    def decode(self, payload: bytes) -> Any:
+        """One server frame in one msgspec pass."""
+        return frames.SERVER_FRAMES(payload)
+
     def route(self, frame: Any) -> None:
         """Replies go to whoever awaits one; deliveries, markers and errors to events."""
         is_reply = isinstance(frame, frames.Welcome | frames.Joined | frames.Left | frames.Pong)
-        if is_reply or (isinstance(frame, Error) and self._awaiting_reply):
+        if is_reply or (isinstance(frame, frames.Error) and self._awaiting_reply):
             super().route(frame)
         else:
-            self._events.put_nowait(frame)
+            self._events.append(frame)
+            self._ready.set()
 
     def closed(self, error: ServerReplyError) -> None:
         """Both queues learn that the connection ended."""
         super().closed(error)
-        self._events.put_nowait(error)
+        self._events.append(error)
+        self._ready.set()
+
+    async def _read_loop(self, reader: asyncio.StreamReader) -> None:
+        # The hot loop of a receiving robot: a read's deliveries go straight onto the
+        # deque, with one wake-up for the whole read.
+        receive_data, frames_received = self._decoder.receive_data, self._decoder.frames_received
+        decode, events, deliver = frames.SERVER_FRAMES.decode_raw, self._events, frames.Deliver
+        try:
+            while data := await reader.read(1 << 18):
+                receive_data(data)
+                for payload in frames_received():
+                    frame = decode(payload)
+                    if type(frame) is deliver:
+                        events.append(frame)
+                    else:
+                        self.route(frame)
+                self._ready.set()
+        except (msgspec.MsgspecError, RecursionError, ConnectionError, OSError, ProtocolError):
+            pass  # a broken stream ends the connection, as in BaseClient
+        finally:
+            self.closed(connection_closed())

@@ -7,9 +7,11 @@ fatal (``not_msgpack``); a well-formed map that is not a valid frame is not
 
 from __future__ import annotations
 
-from typing import Any, TypeVar
+import re
+from typing import Any, Generic, TypeVar
 
 import msgpack
+import msgspec
 from pydantic import TypeAdapter, ValidationError
 
 from commserver.exceptions import ProtocolError
@@ -27,8 +29,10 @@ def unpack(payload: bytes) -> dict[str, Any]:
     """Decode one payload into a map with a string ``type``."""
     try:
         obj = msgpack.unpackb(payload, raw=False, strict_map_key=True)
+    except msgpack.ExtraData as exc:
+        raise not_msgpack("bytes follow the end of its map") from exc
     except (ValueError, TypeError, msgpack.UnpackException) as exc:
-        raise ProtocolError(f"frame is not valid msgpack: {exc}", code="not_msgpack") from exc
+        raise not_msgpack(_msgpack_reason(exc)) from exc
     if not isinstance(obj, dict):
         raise ProtocolError(
             f"a frame must be a msgpack map, not {type(obj).__name__}", code="not_msgpack"
@@ -72,3 +76,132 @@ def _describe(error: Any) -> str:
     # The first loc item is the union tag (the frame type); the rest is the field path.
     path = ".".join(str(part) for part in error["loc"][1:]) or "frame"
     return f"{path}: {error['msg']}"
+
+
+def not_msgpack(reason: str) -> ProtocolError:
+    """The fatal error of bytes that are not one msgpack map."""
+    return ProtocolError(f"the frame is not valid msgpack: {reason}", code="not_msgpack")
+
+
+def _msgpack_reason(exc: Exception) -> str:
+    text = str(exc)
+    if "map key" in text:
+        return "a frame's own keys must be strings (content may use any keys)"
+    if "utf-8" in text.lower() or isinstance(exc, UnicodeDecodeError):
+        return "a string is not valid UTF-8"
+    if "depth" in text or "recursion" in text.lower() or not text:
+        return "it nests deeper than the server decodes, or is cut short"
+    return "it is not one complete msgpack value"
+
+
+# --- msgspec: the robot endpoint's one-pass decode -----------------------------------
+_AT = re.compile(r"^(?P<what>.*?)(?: - at `(?P<path>[^`]*)`)?$", re.DOTALL)
+_EXPECTED = re.compile(r"^Expected `(?P<want>[^`]*)`(?P<rest>.*?)(?:, got `(?P<got>[^`]*)`)?$")
+_MISSING = re.compile(r"^Object missing required field `(?P<field>[^`]*)`$")
+_LENGTH = re.compile(r"of length <= (?P<n>\d+)")
+_WORDS = {
+    "int": "an integer",
+    "str": "a string",
+    "bool": "true or false",
+    "null": "null",
+    "float": "a float",
+    "array": "an array",
+    "object": "a map",
+    "bytes": "binary",
+    "ext": "an extension value",
+}
+
+
+class StructDecoder(Generic[T]):
+    """Decode and validate one payload into a msgspec struct of a tagged union.
+
+    ``decode_raw`` is msgspec's own decoder (the session's loop calls it directly and
+    sends what it raises through ``error``); ``__call__`` does both.
+    """
+
+    def __init__(self, union: type[T]) -> None:
+        self.union = union
+        self.decode_raw = msgspec.msgpack.Decoder(union).decode
+
+    def __call__(self, payload: bytes) -> T:
+        try:
+            return self.decode_raw(payload)
+        except (msgspec.MsgspecError, RecursionError) as exc:
+            raise self.error(exc, payload) from None
+
+    def json_schema(self) -> dict[str, Any]:
+        """The JSON Schema of the union (for protocol/schemas/)."""
+        schema: dict[str, Any] = msgspec.json.schema(self.union)
+        return schema
+
+    @staticmethod
+    def error(exc: Exception, payload: bytes) -> ProtocolError:
+        """One ProtocolError, a sentence for a person naming the field, for what
+        msgspec raised on ``payload``."""
+        if isinstance(exc, RecursionError):
+            return not_msgpack("it nests deeper than the server decodes")
+        if not isinstance(exc, msgspec.ValidationError):
+            return not_msgpack(_decode_reason(str(exc)))
+        text = str(exc)
+        if " - at `key` in `" in text:
+            return not_msgpack("a frame's own keys must be strings (content may use any keys)")
+        match = _AT.match(text)
+        assert match is not None  # the pattern matches any text
+        what, path = match["what"], match["path"] or "$"
+        if path == "$" and what.startswith("Expected `object`"):
+            got = _EXPECTED.match(what)
+            kind = _WORDS.get(got["got"], got["got"]) if got and got["got"] else "another value"
+            return ProtocolError(f"a frame must be a msgpack map, not {kind}", code="not_msgpack")
+        if path == "$.type" or what == "Object missing required field `type`":
+            if what.startswith("Invalid value"):
+                name = what.removeprefix("Invalid value ").strip()
+                return ProtocolError(
+                    f"unknown frame type {name}", code="unknown_type", fatal=False
+                )
+            return invalid("a frame must have a string 'type'")
+        return invalid(f"invalid {frame_type(payload)!r} frame: {_field_reason(what, path)}")
+
+
+class _Typed(msgspec.Struct):
+    type: Any = None
+
+
+def frame_type(payload: bytes) -> Any:
+    """The ``type`` key of a well-formed frame map (None without one); for errors."""
+    try:
+        return msgspec.msgpack.decode(payload, type=_Typed).type
+    except (msgspec.MsgspecError, RecursionError):
+        return None
+
+
+def invalid(message: str) -> ProtocolError:
+    """The non-fatal error of a well-formed map that is not a valid frame."""
+    return ProtocolError(message, code="invalid_message", fatal=False)
+
+
+def _field_reason(what: str, path: str) -> str:
+    field = path.removeprefix("$.").replace("$", "frame") or "frame"
+    if missing := _MISSING.match(what):
+        where = "" if path == "$" else f" in '{field}'"
+        return f"'{missing['field']}' is required{where}"
+    expected = _EXPECTED.match(what)
+    if expected is None:
+        return f"'{field}' is not valid: {what}"
+    wants = [_WORDS.get(w.strip(), w.strip()) for w in expected["want"].split("|")]
+    want = wants[0] if len(wants) == 1 else f"{', '.join(wants[:-1])} or {wants[-1]}"
+    if limit := _LENGTH.search(expected["rest"] or ""):
+        return f"'{field}' must be a string of at most {limit['n']} characters"
+    got = _WORDS.get(expected["got"] or "", expected["got"] or "another value")
+    return f"'{field}' must be {want}, not {got}"
+
+
+def _decode_reason(text: str) -> str:
+    if "trailing characters" in text:
+        return "bytes follow the end of its map"
+    if "truncated" in text:
+        return "it ends in the middle of a value"
+    if "UTF-8" in text:
+        return "a string is not valid UTF-8"
+    if "opcode" in text:
+        return "it holds a byte that starts no msgpack value"
+    return "it is not one complete msgpack value"

@@ -1,140 +1,163 @@
-"""Frames of the robot endpoint (default port 7100)."""
+"""Frames of the robot endpoint (default port 7100), as msgspec structs.
+
+The robot endpoint is the hot path: every message crosses it twice.  Its frames are
+decoded and validated in one pass by msgspec (typed structs, a union tagged by
+``type``) and ``deliver`` frames are encoded by the same library.  ``content`` is
+kept as the sender's msgpack bytes (``msgspec.Raw``) from ``send`` to ``deliver``:
+it is never decoded, so any msgpack value (integer or array map keys, float32, str8,
+extension types) comes back byte for byte, and nothing is re-encoded.
+"""
 
 from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-import msgpack
-from pydantic import Field, StrictBool, StrictInt, TypeAdapter, model_validator
+import msgspec
 
 from commserver.core.types import Copy
-from commserver.protocol.common import Error, Frame, Text
-from commserver.protocol.framing import encode_frame
+from commserver.protocol.codec import StructDecoder
+from commserver.protocol.common import MAX_TEXT
+from commserver.protocol.framing import DEFAULT_MAX_FRAME_BYTES, HEADER
+
+Text = Annotated[str, msgspec.Meta(max_length=MAX_TEXT)]
+NIL = msgspec.Raw(b"\xc0")  # the msgpack encoding of nil: content left out
 
 
-class Hello(Frame):
+class Frame(msgspec.Struct, frozen=True, tag_field="type"):
+    """Base of every robot frame: strict types, unknown keys ignored."""
+
+    @property
+    def type(self) -> str:
+        """The frame's ``type`` on the wire (its tag)."""
+        tag: str = self.__struct_config__.tag  # type: ignore[assignment]
+        return tag
+
+
+# --- robot -> server ----------------------------------------------------------------
+class Hello(Frame, frozen=True, tag="hello"):
     """Robot -> server, first frame: register (or resume) ``name``."""
 
-    type: Literal["hello"] = "hello"
     name: Text
-    comm_type: StrictInt
+    comm_type: int
     token: Text | None = None
-    step_markers: StrictBool = False
+    step_markers: bool = False
 
 
-class Send(Frame):
-    """Robot -> server: a message to ``to`` (a robot or ``broadcast``) or to ``group``."""
+class Send(Frame, frozen=True, tag="send"):
+    """Robot -> server: a message to ``to`` (a robot or ``broadcast``) or to ``group``.
 
-    type: Literal["send"] = "send"
+    ``content`` is the sender's encoded msgpack value, passed through untouched.
+    """
+
     to: Text | None = None
     group: Text | None = None
-    content: Any = None
-
-    @model_validator(mode="after")
-    def _one_address(self) -> Send:
-        if (self.to is None) == (self.group is None):
-            raise ValueError("give exactly one of 'to' (a robot or 'broadcast') and 'group'")
-        return self
+    content: msgspec.Raw = msgspec.field(default_factory=lambda: NIL)
 
 
-class Join(Frame):
+class Join(Frame, frozen=True, tag="join"):
     """Robot -> server: join a multicast group."""
 
-    type: Literal["join"] = "join"
     group: Text
 
 
-class Leave(Frame):
+class Leave(Frame, frozen=True, tag="leave"):
     """Robot -> server: leave a multicast group."""
 
-    type: Literal["leave"] = "leave"
     group: Text
 
 
-class Ping(Frame):
+class Ping(Frame, frozen=True, tag="ping"):
     """Robot -> server: answered by a pong once every earlier frame was handled."""
 
-    type: Literal["ping"] = "ping"
-    id: StrictInt | Text | None = None
+    id: int | Text | None = None
 
 
-class Pong(Frame):
-    """Server -> robot: the answer to a ping, with its id."""
-
-    type: Literal["pong"] = "pong"
-    id: StrictInt | str | None = None
-
-
-class Bye(Frame):
+class Bye(Frame, frozen=True, tag="bye"):
     """Robot -> server: close the connection cleanly."""
 
-    type: Literal["bye"] = "bye"
 
-
-class Welcome(Frame):
+# --- server -> robot ----------------------------------------------------------------
+class Welcome(Frame, frozen=True, tag="welcome"):
     """Server -> robot: registered; ``tick`` is the current tick."""
 
-    type: Literal["welcome"] = "welcome"
     name: str
-    comm_type: StrictInt
-    tick: StrictInt
-    resumed: StrictBool = False
+    comm_type: int
+    tick: int
+    resumed: bool = False
 
 
-class Deliver(Frame):
-    """Server -> robot: one delivered copy."""
+class Deliver(Frame, frozen=True, tag="deliver"):
+    """Server -> robot: one delivered copy (``from`` on the wire is ``from_`` here)."""
 
-    type: Literal["deliver"] = "deliver"
     kind: Literal["p2p", "broadcast", "multicast"]
-    from_: str = Field(alias="from")
+    from_: str = msgspec.field(name="from")
     to: str
+    sent_tick: int
+    received_tick: int
     content: Any = None
-    sent_tick: StrictInt
-    received_tick: StrictInt
 
 
-class Tick(Frame):
+class Tick(Frame, frozen=True, tag="tick"):
     """Server -> robot (with step_markers): every delivery due at ``tick`` came before."""
 
-    type: Literal["tick"] = "tick"
-    tick: StrictInt
+    tick: int
 
 
-class Joined(Frame):
+class Joined(Frame, frozen=True, tag="joined"):
     """Server -> robot: the join took effect."""
 
-    type: Literal["joined"] = "joined"
     group: str
 
 
-class Left(Frame):
+class Left(Frame, frozen=True, tag="left"):
     """Server -> robot: the leave took effect."""
 
-    type: Literal["left"] = "left"
     group: str
 
 
-ClientFrame = Annotated[Hello | Send | Join | Leave | Ping | Bye, Field(discriminator="type")]
-ServerFrame = Annotated[
-    Welcome | Deliver | Tick | Joined | Left | Pong | Error, Field(discriminator="type")
-]
-CLIENT_FRAMES: TypeAdapter[Hello | Send | Join | Leave | Ping | Bye] = TypeAdapter(ClientFrame)
-SERVER_FRAMES: TypeAdapter[Welcome | Deliver | Tick | Joined | Left | Pong | Error] = TypeAdapter(
-    ServerFrame
-)
+class Pong(Frame, frozen=True, tag="pong"):
+    """Server -> robot: the answer to a ping, with its id."""
+
+    id: int | str | None = None
 
 
-def encode_deliver(copy: Copy, packer: msgpack.Packer) -> bytes:
-    """The whole ``deliver`` frame of a copy (built by hand: it is the hot path)."""
+class Error(Frame, frozen=True, tag="error"):
+    """Server -> robot: a request or the connection failed."""
+
+    code: str
+    message: str
+
+
+ClientFrame = Hello | Send | Join | Leave | Ping | Bye
+ServerFrame = Welcome | Deliver | Tick | Joined | Left | Pong | Error
+CLIENT_FRAMES: StructDecoder[ClientFrame] = StructDecoder(ClientFrame)  # type: ignore[arg-type]
+SERVER_FRAMES: StructDecoder[ServerFrame] = StructDecoder(ServerFrame)  # type: ignore[arg-type]
+
+# --- deliver: the server -> robot size limit -----------------------------------------
+MAX_SERVER_FRAME_BYTES = DEFAULT_MAX_FRAME_BYTES  # what every client is held to accept
+_encoder = msgspec.msgpack.Encoder()
+
+
+def envelope_bytes(max_name_length: int) -> int:
+    """The largest ``deliver`` frame without its content, for names up to this length.
+
+    Measured on the encoder itself (longest kind, longest names, largest ticks), so it
+    cannot drift from the frame's real layout.
+    """
+    name = "n" * max_name_length
+    widest = Deliver("broadcast", name, name, 2**64 - 1, 2**64 - 1, NIL)
+    return len(_encoder.encode(widest)) - len(NIL)
+
+
+def max_content_bytes(max_name_length: int) -> int:
+    """The largest ``content`` whose ``deliver`` frame fits the server -> client limit."""
+    return MAX_SERVER_FRAME_BYTES - envelope_bytes(max_name_length)
+
+
+def encode_deliver(copy: Copy) -> bytes:
+    """The whole ``deliver`` frame of a copy, length prefix included (the hot path)."""
     m = copy.message
-    frame = {
-        "type": "deliver",
-        "kind": m.kind,  # a StrEnum: msgpack packs it as the plain string
-        "from": m.sender,
-        "to": m.to,
-        "content": m.content,
-        "sent_tick": m.sent_tick,
-        "received_tick": copy.received_tick,
-    }
-    payload: bytes = packer.pack(frame)
-    return encode_frame(payload)
+    payload = _encoder.encode(
+        Deliver(m.kind, m.sender, m.to, m.sent_tick, copy.received_tick, m.content)  # type: ignore[arg-type]
+    )
+    return HEADER.pack(len(payload)) + payload

@@ -14,7 +14,6 @@ from collections import Counter
 from collections.abc import Iterable
 from typing import Any
 
-import msgpack
 import structlog
 
 from commserver.config import ServerConfig
@@ -63,8 +62,6 @@ class CommServer:
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
         self._open: Counter[str] = Counter()  # open connections per endpoint
-        # One reusable packer for delivery frames (the hot path); used on this loop only.
-        self._packer = msgpack.Packer(use_bin_type=True)
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
         self._tasks: set[asyncio.Task[Any]] = set()
@@ -148,9 +145,7 @@ class CommServer:
             handed = 0
             for copy in batch:
                 key = (id(copy.message), copy.received_tick)
-                frame = frames.get(key) or frames.setdefault(
-                    key, encode_deliver(copy, self._packer)
-                )
+                frame = frames.get(key) or frames.setdefault(key, encode_deliver(copy))
                 if not outbox.put(frame):
                     break
                 handed += 1

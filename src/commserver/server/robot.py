@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+import msgspec
 import structlog
 
 from commserver.core import BROADCAST_ADDRESS, Kind
@@ -21,6 +22,7 @@ from commserver.exceptions import (
     ProtocolError,
 )
 from commserver.protocol import robot as frames
+from commserver.protocol.codec import frame_type, invalid
 from commserver.server.connection import Session
 
 log = structlog.get_logger("commserver")
@@ -47,10 +49,14 @@ class TokenBucket:
 
 
 class RobotSession(Session):
-    """One robot's connection."""
+    """One robot's connection.
+
+    A ``send`` is one pass: msgspec decodes and validates the frame (``content``
+    stays the sender's bytes), ``_on_send`` calls the core, and the copies it made due
+    are delivered once per read.
+    """
 
     endpoint = "robot"
-    client_frames = frames.CLIENT_FRAMES
 
     name: str | None = None
     step_markers = False
@@ -60,6 +66,22 @@ class RobotSession(Session):
     def __init__(self, *args: Any) -> None:
         super().__init__(*args)
         self._due: set[str] = set()  # receivers to deliver to once this read is handled
+        # The largest content whose deliver frame fits what clients are held to accept.
+        self.max_content = frames.max_content_bytes(self.config.max_name_length)
+
+    def _decode_hello(self, payload: bytes) -> frames.Hello:
+        try:
+            frame = frames.CLIENT_FRAMES(payload)
+        except ProtocolError as exc:
+            if exc.fatal:
+                raise
+            if frame_type(payload) == "hello":
+                reason = exc.message.removeprefix("invalid 'hello' frame: ")
+                raise ProtocolError(f"bad hello: {reason}", code="bad_hello") from None
+            frame = None
+        if not isinstance(frame, frames.Hello):
+            raise ProtocolError("the first frame must be hello", code="hello_required")
+        return frame
 
     async def on_hello(self, frame: Any) -> None:
         """Register or resume the robot named in hello (a fatal error refuses it)."""
@@ -90,12 +112,69 @@ class RobotSession(Session):
         )
         self.server.deliver([frame.name])
 
-    def on_frame(self, frame: Any) -> None:
-        """Dispatch send, join, leave, ping and bye."""
+    async def _handle_batch(self, payloads: list[bytes]) -> None:
+        """The frames of one read, then the deliveries they made due, in one go.
+
+        The loop is the whole dispatch of a ``send`` (decode, then ``_on_send``); a
+        fatal ProtocolError ends the session, any other refusal only this frame.
+        """
+        decode, on_send, send_type = frames.CLIENT_FRAMES.decode_raw, self._on_send, frames.Send
+        try:
+            for payload in payloads:
+                try:
+                    frame = decode(payload)
+                    if type(frame) is send_type:
+                        on_send(frame)
+                    else:
+                        self._on_other(frame)
+                except (msgspec.MsgspecError, RecursionError) as exc:
+                    error = frames.CLIENT_FRAMES.error(exc, payload)
+                    if error.fatal:
+                        raise error from None
+                    self.reject(error)
+                except ProtocolError as exc:
+                    if exc.fatal:
+                        raise
+                    self.reject(exc)
+                except CommServerError as exc:
+                    self.reject(exc)
+                if self.closing:
+                    break
+        finally:
+            if self._due:
+                due, self._due = self._due, set()
+                self.server.deliver(due)
+
+    def _on_send(self, frame: frames.Send) -> None:
+        # The sender is always this connection's name: any 'from' key was ignored.
+        if self.bucket is not None and not self.bucket.take():
+            self.server.counters["messages.rate_limited"] += 1
+            raise CommServerError(
+                f"more than {self.config.rate_limit} messages per second", code="rate_limited"
+            )
+        to, group = frame.to, frame.group
+        if group is not None and to is None:
+            kind, to = Kind.MULTICAST, check_name(group, "group", self.config.max_name_length)
+        elif to is None or group is not None:
+            raise invalid("a send needs exactly one of 'to' (a robot or 'broadcast') and 'group'")
+        elif to == BROADCAST_ADDRESS:
+            kind = Kind.BROADCAST
+        else:
+            kind = Kind.P2P
+        if len(frame.content) > self.max_content:
+            raise invalid(
+                f"'content' is {len(frame.content)} bytes; at most {self.max_content} fit"
+                f" in a deliver frame"
+            )
         assert self.name is not None
-        if isinstance(frame, frames.Send):
-            self._send(self.name, frame)
-        elif isinstance(frame, frames.Join):
+        due_now = self.server.core.send(self.name, kind, to, frame.content).due_now
+        if due_now:
+            self._due.update(due_now)
+
+    def _on_other(self, frame: frames.ClientFrame) -> None:
+        """join, leave, ping and bye (a second hello is refused)."""
+        assert self.name is not None
+        if isinstance(frame, frames.Join):
             self.server.core.add_to_group(frame.group, self.name)
             self.send({"type": "joined", "group": frame.group})
         elif isinstance(frame, frames.Leave):
@@ -105,30 +184,8 @@ class RobotSession(Session):
             self.send({"type": "pong", "id": frame.id})
         elif isinstance(frame, frames.Bye):
             self.closing = True
-
-    def _send(self, name: str, frame: frames.Send) -> None:
-        # The sender is always this connection's name: any 'from' key was ignored.
-        if self.bucket is not None and not self.bucket.take():
-            self.server.counters["messages.rate_limited"] += 1
-            raise CommServerError(
-                f"more than {self.config.rate_limit} messages per second", code="rate_limited"
-            )
-        if frame.group is not None:
-            kind, to = Kind.MULTICAST, check_name(frame.group, "group", self.config.max_name_length)
-        elif frame.to == BROADCAST_ADDRESS:
-            kind, to = Kind.BROADCAST, BROADCAST_ADDRESS
-        else:
-            assert frame.to is not None
-            kind, to = Kind.P2P, frame.to
-        result = self.server.core.send(name, kind, to, frame.content)
-        if result.due_now:
-            self._due.update(result.due_now)
-
-    def after_batch(self) -> None:
-        """Deliver, in one go, the copies this read's messages made due at once."""
-        if self._due:
-            due, self._due = self._due, set()
-            self.server.deliver(due)
+        elif isinstance(frame, frames.Hello):
+            raise invalid("hello was already received")
 
     def on_space(self) -> None:
         """The outbox drained: hand out copies that were waiting for room."""
