@@ -214,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
         other_python = build.python if build else None
         label = build.label if build else None
         if args.instructions:
-            rows = asyncio.run(instruction_rows(sizes, args.loop, other_python, args.quick))
+            rows = asyncio.run(instruction_rows(sizes, args.loop, other_python, args.quick, only))
         else:
             rows = asyncio.run(run(sizes, args.loop, other_python, only))
     finally:
@@ -233,12 +233,18 @@ def main(argv: list[str] | None = None) -> int:
 
 
 async def instruction_rows(
-    sizes: Sizes, loop_kind: str, other_python: str | None, quick: bool
+    sizes: Sizes,
+    loop_kind: str,
+    other_python: str | None,
+    quick: bool,
+    only: Iterable[str] = WORKLOADS,
 ) -> list[Row]:
     """Instructions per delivery of each workload, this build (and the other one)."""
     valgrind()  # fail at once, with the package to install, if it is missing
     rows = []
     for workload in workloads(sizes, 30 if quick else 1000):
+        if workload.name.split()[0] not in only:
+            continue
         this = await per_delivery(sys.executable, workload, loop_kind)
         other = await per_delivery(other_python, workload, loop_kind) if other_python else None
         target = "<= 45k" if workload.name.startswith("1") else ""

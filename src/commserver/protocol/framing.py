@@ -59,21 +59,30 @@ class FrameDecoder:
 
     def _parse(self, buffer: bytes | bytearray) -> int:
         """Emit the complete frames in ``buffer``; return how many bytes were used."""
-        offset, size, frames = 0, len(buffer), self._frames
-        while True:
-            need = self._need
-            if need is None:
-                if size - offset < HEADER.size:
+        # The hot loop of every endpoint: locals only, one length check per frame, and
+        # a slice of a bytes chunk is already the frame (no second copy).
+        offset, size, append = 0, len(buffer), self._frames.append
+        unpack_from, limit = HEADER.unpack_from, self.max_frame_bytes
+        copy = type(buffer) is not bytes
+        need = self._need
+        try:
+            while True:
+                if need is None:
+                    if size - offset < 4:
+                        return offset
+                    (length,) = unpack_from(buffer, offset)
+                    if length == 0 or length > limit:
+                        self._check_length(length)
+                    offset += 4
+                    need = length
+                if size - offset < need:
                     return offset
-                (need,) = HEADER.unpack_from(buffer, offset)
-                self._check_length(need)
-                offset += HEADER.size
-                self._need = need
-            if size - offset < need:
-                return offset
-            frames.append(bytes(buffer[offset : offset + need]))
-            offset += need
-            self._need = None
+                frame = buffer[offset : offset + need]
+                append(bytes(frame) if copy else frame)  # type: ignore[arg-type]
+                offset += need
+                need = None
+        finally:
+            self._need = need
 
     def _check_length(self, length: int) -> None:
         if length == 0:

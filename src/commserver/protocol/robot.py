@@ -23,8 +23,12 @@ Text = Annotated[str, msgspec.Meta(max_length=MAX_TEXT)]
 NIL = msgspec.Raw(b"\xc0")  # the msgpack encoding of nil: content left out
 
 
-class Frame(msgspec.Struct, frozen=True, tag_field="type"):
-    """Base of every robot frame: strict types, unknown keys ignored."""
+class Frame(msgspec.Struct, frozen=True, tag_field="type", gc=False):
+    """Base of every robot frame: strict types, unknown keys ignored.
+
+    ``gc=False``: a frame holds strings, numbers and decoded content, never itself,
+    so it can be in no reference cycle; untracked, it costs the collector nothing.
+    """
 
     @property
     def type(self) -> str:

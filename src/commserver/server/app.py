@@ -17,7 +17,7 @@ from typing import Any
 import structlog
 
 from commserver.config import ServerConfig
-from commserver.core import CommSystem, Reason
+from commserver.core import CommSystem, Kind, Reason
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 from commserver.protocol.robot import encode_deliver
@@ -27,6 +27,7 @@ from commserver.server.environment import EnvironmentSession
 from commserver.server.robot import RobotSession
 
 log = structlog.get_logger("commserver")
+P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
 SESSIONS: dict[str, type[Session]] = {
     "robot": RobotSession,
     "environment": EnvironmentSession,
@@ -144,8 +145,11 @@ class CommServer:
             batch = self.core.peek_due(name, limit)
             handed = 0
             for copy in batch:
-                key = (id(copy.message), copy.received_tick)
-                frame = frames.get(key) or frames.setdefault(key, encode_deliver(copy))
+                if copy.message.kind is P2P:  # one copy per message: nothing to share
+                    frame = encode_deliver(copy)
+                else:
+                    key = (id(copy.message), copy.received_tick)
+                    frame = frames.get(key) or frames.setdefault(key, encode_deliver(copy))
                 if not outbox.put(frame):
                     break
                 handed += 1

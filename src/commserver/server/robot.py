@@ -26,6 +26,8 @@ from commserver.protocol.codec import frame_type, invalid
 from commserver.server.connection import Session
 
 log = structlog.get_logger("commserver")
+# Module constants: on Python 3.11 reading an Enum member off its class costs ~100 ns.
+P2P, BROADCAST, MULTICAST = Kind.P2P, Kind.BROADCAST, Kind.MULTICAST
 
 
 class TokenBucket:
@@ -94,6 +96,7 @@ class RobotSession(Session):
         except InvalidArgumentError as exc:
             raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
         self.name, self.step_markers = frame.name, frame.step_markers
+        self._name: str = frame.name  # for the send path, without an Optional check
         self.bucket = (
             TokenBucket(self.config.rate_limit, self.config.rate_burst)
             if self.config.rate_limit
@@ -152,22 +155,19 @@ class RobotSession(Session):
             raise CommServerError(
                 f"more than {self.config.rate_limit} messages per second", code="rate_limited"
             )
-        to, group = frame.to, frame.group
+        to, group, content = frame.to, frame.group, frame.content
         if group is not None and to is None:
-            kind, to = Kind.MULTICAST, check_name(group, "group", self.config.max_name_length)
+            kind, to = MULTICAST, check_name(group, "group", self.config.max_name_length)
         elif to is None or group is not None:
             raise invalid("a send needs exactly one of 'to' (a robot or 'broadcast') and 'group'")
-        elif to == BROADCAST_ADDRESS:
-            kind = Kind.BROADCAST
         else:
-            kind = Kind.P2P
-        if len(frame.content) > self.max_content:
+            kind = BROADCAST if to == BROADCAST_ADDRESS else P2P
+        if len(content) > self.max_content:
             raise invalid(
-                f"'content' is {len(frame.content)} bytes; at most {self.max_content} fit"
-                f" in a deliver frame"
+                f"'content' is {len(content)} bytes; at most {self.max_content} fit"
+                " in a deliver frame"
             )
-        assert self.name is not None
-        due_now = self.server.core.send(self.name, kind, to, frame.content).due_now
+        due_now = self.server.core.send(self._name, kind, to, content).due_now
         if due_now:
             self._due.update(due_now)
 
