@@ -32,3 +32,40 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
         if row["relay"]:  # CPU time in a quick run may be below the clock's resolution: 0
             assert row["ratio"] == row["commserver"] / row["relay"], row
     assert "p2p throughput" in result.stdout
+
+
+def run_bench(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "bench.py"), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
+
+
+def test_quick_instruction_count_is_a_plausible_per_delivery_figure(tmp_path: Path) -> None:
+    # A tiny cachegrind run (300 and 900 p2p deliveries, 30 and 90 broadcast ones) so
+    # --instructions never rots; valgrind makes Python ~50x slower, hence the bound.
+    out = tmp_path / "instructions.json"
+    result = run_bench("--instructions", "--quick", "--json", str(out), timeout=600)
+    assert result.returncode == 0, result.stderr
+    rows = {row["workload"].split()[0]: row for row in json.loads(out.read_text())}
+    assert sorted(rows) == ["1", "2"]
+    for row in rows.values():
+        assert row["figure"] == "instructions/delivery"
+        # Python needs thousands of instructions to move one frame; a count outside
+        # 1k..1M per delivery would mean the difference of the two runs went wrong.
+        assert 1_000 < row["commserver"] < 1_000_000, row
+    assert "instructions/delivery" in result.stdout
+
+
+def test_against_builds_another_commit_and_runs_it_side_by_side(tmp_path: Path) -> None:
+    out = tmp_path / "against.json"
+    result = run_bench("--quick", "--only", "6", "--against", "HEAD", "--json", str(out),
+                       timeout=600)  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    (row,) = json.loads(out.read_text())
+    assert row["against"] > 0, row  # the other build's own server answered
+    assert row["vs_against"] == row["commserver"] / row["against"], row
+    assert "against " in result.stdout
