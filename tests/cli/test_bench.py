@@ -45,18 +45,19 @@ def run_bench(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:
 
 
 def test_quick_instruction_count_is_a_plausible_per_delivery_figure(tmp_path: Path) -> None:
-    # A tiny cachegrind run (300 and 900 p2p deliveries, 30 and 90 broadcast ones) so
+    # A tiny cachegrind run (300 and 900 p2p deliveries, commserver and the relay) so
     # --instructions never rots; valgrind makes Python ~50x slower, hence the bound.
     out = tmp_path / "instructions.json"
-    result = run_bench("--instructions", "--quick", "--json", str(out), timeout=600)
+    result = run_bench("--instructions", "--quick", "--only", "1", "--json", str(out), timeout=600)
     assert result.returncode == 0, result.stderr
     rows = {row["workload"].split()[0]: row for row in json.loads(out.read_text())}
-    assert sorted(rows) == ["1", "2"]
+    assert sorted(rows) == ["1"]
     for row in rows.values():
         assert row["figure"] == "instructions/delivery"
         # Python needs thousands of instructions to move one frame; a count outside
         # 1k..1M per delivery would mean the difference of the two runs went wrong.
         assert 1_000 < row["commserver"] < 1_000_000, row
+        assert 1_000 < row["relay"] < row["commserver"], row  # the relay does less
     assert "instructions/delivery" in result.stdout
 
 

@@ -79,9 +79,7 @@ async def run(
     server = launch_commserver(loop_kind)
     relay = launch_relay(loop_kind)
     other = (
-        launch_commserver(loop_kind, python=other_python, name="against")
-        if other_python
-        else None
+        launch_commserver(loop_kind, python=other_python, name="against") if other_python else None
     )
     targets = Targets(server, relay, other)
     try:
@@ -247,8 +245,10 @@ async def instruction_rows(
             continue
         this = await per_delivery(sys.executable, workload, loop_kind)
         other = await per_delivery(other_python, workload, loop_kind) if other_python else None
+        relay = await per_delivery(None, workload, loop_kind)
         target = "<= 45k" if workload.name.startswith("1") else ""
-        row = Row(workload.name, "instructions/delivery", this, None, target, against=other)
+        row = Row(workload.name, "instructions/delivery", this, relay, target, against=other)
+        row.ratio = this / relay
         row.vs_against = this / other if other else None
         rows.append(row)
     return rows

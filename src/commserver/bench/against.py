@@ -36,8 +36,15 @@ class Build:
         subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
         self.python = str(venv / "bin" / "python")
         subprocess.run(
-            [self.python, "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
-             str(source)],
+            [
+                self.python,
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--disable-pip-version-check",
+                str(source),
+            ],
             check=True,
         )
 

@@ -1,7 +1,8 @@
 """``--instructions``: instructions the server executes per delivery, from cachegrind.
 
 Wall-clock and CPU figures on a shared machine move from run to run; the number of
-instructions a process executes barely does.  Each workload runs twice, at two sizes,
+instructions a process executes barely does.  The bare relay is counted the same way,
+so the ratio to plain message passing is noise-free too.  Each workload runs twice, at two sizes,
 each time in a fresh server under ``valgrind --tool=cachegrind --cache-sim=no``; the
 difference of the two totals over the difference of the deliveries is the cost of
 one delivery, with start-up, connection set-up and shutdown cancelled out.
@@ -17,7 +18,7 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from commserver.bench.targets import Target, launch_commserver, wait_listening
+from commserver.bench.targets import Target, launch_commserver, launch_relay, wait_listening
 from commserver.bench.workloads import Sizes, broadcast_fanout, p2p_throughput
 
 VALGRIND_START = 300.0  # seconds: Python's start-up under valgrind on a loaded machine
@@ -65,8 +66,11 @@ def valgrind() -> str:
     return path
 
 
-async def count(python: str, workload: Workload, sizes: Sizes, loop_kind: str) -> int:
-    """Instructions of one fresh server process that ran the workload once."""
+async def count(python: str | None, workload: Workload, sizes: Sizes, loop_kind: str) -> int:
+    """Instructions of one fresh server process that ran the workload once.
+
+    ``python`` is the interpreter of the commserver build to run; None runs the relay.
+    """
     with tempfile.TemporaryDirectory(prefix="commserver-cg-") as tmp:
         out, log = Path(tmp) / "cachegrind.out", Path(tmp) / "valgrind.log"
         prefix = (
@@ -76,10 +80,13 @@ async def count(python: str, workload: Workload, sizes: Sizes, loop_kind: str) -
             f"--log-file={log}",  # its cache-geometry warnings would drown the table
             f"--cachegrind-out-file={out}",
         )
-        target = launch_commserver(loop_kind, python=python, prefix=prefix)
+        if python is None:
+            target = launch_relay(loop_kind, prefix)
+        else:
+            target = launch_commserver(loop_kind, python=python, prefix=prefix)
         try:
-            assert target.control_port is not None
-            await wait_listening(target.control_port, VALGRIND_START)
+            if target.control_port is not None:
+                await wait_listening(target.control_port, VALGRIND_START)
             await wait_listening(target.robot_port, VALGRIND_START)
             await workload.run(target, sizes)
         finally:
@@ -91,7 +98,7 @@ async def count(python: str, workload: Workload, sizes: Sizes, loop_kind: str) -
         return int(match.group(1))
 
 
-async def per_delivery(python: str, workload: Workload, loop_kind: str) -> float:
+async def per_delivery(python: str | None, workload: Workload, loop_kind: str) -> float:
     """(instructions at the large size - at the small size) / the extra deliveries."""
     small, large = await asyncio.gather(
         count(python, workload, workload.small, loop_kind),

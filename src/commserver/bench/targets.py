@@ -111,14 +111,12 @@ def launch_commserver(
     return Target(name, process, robot, environment, control)
 
 
-def launch_relay(loop_kind: str) -> Target:
+def launch_relay(loop_kind: str, prefix: tuple[str, ...] = ()) -> Target:
     """The bare relay in its own process, on the same kind of event loop."""
     port = free_port()
     process = subprocess.Popen(
-        [sys.executable, "-m", "commserver.relay", str(port), loop_kind],
+        [*prefix, sys.executable, "-m", "commserver.relay", str(port), loop_kind],
         stdout=subprocess.DEVNULL,
+        env=dict(os.environ, PYTHONHASHSEED="0"),
     )
     return Target("relay", process, port)
-
-
-# --- lean clients -----------------------------------------------------------------

@@ -128,8 +128,8 @@ class RobotSession(Session):
                     frame = decode(payload)
                     if type(frame) is send_type:
                         on_send(frame)
-                    else:
-                        self._on_other(frame)
+                        continue  # a send never closes the session: no check below
+                    self._on_other(frame)
                 except (msgspec.MsgspecError, RecursionError) as exc:
                     error = frames.CLIENT_FRAMES.error(exc, payload)
                     if error.fatal:
