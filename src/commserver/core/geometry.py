@@ -14,6 +14,7 @@ from collections.abc import Iterable
 
 Position = tuple[float, ...]
 _Cell = tuple[int, int]
+REBUILD_SHARE = 8  # an update moving more than 1/8 of the held robots rebuilds the grid
 
 
 class Geometry:
@@ -25,6 +26,7 @@ class Geometry:
         self._position: dict[str, Position] = {}
         self._cell_of: dict[str, _Cell] = {}
         self._cells: dict[_Cell, set[str]] = defaultdict(set)
+        self._stale = False  # positions moved since the cells were built (see _grid)
 
     def set_distance(self, a: str, b: str, distance: float | None) -> None:
         """Set (or, with None, clear) the symmetric distance between a and b."""
@@ -36,10 +38,24 @@ class Geometry:
             self._pair[b][a] = distance
 
     def set_positions(self, positions: Iterable[tuple[str, Position]]) -> None:
-        """Place many robots (the body of ``set_position``, inlined for big ticks)."""
-        size, where, cell_of, cells = self.cell_size, self._position, self._cell_of, self._cells
+        """Place many robots.
+
+        An update that moves more than 1/``REBUILD_SHARE`` of the held robots (a tick
+        of the whole fleet) only stores the positions and marks the grid stale; the
+        next range query rebuilds it in one pass, which costs less than moving each
+        robot between cells, and no tick waits for it.  A small update (or one while
+        the grid is stale anyway) keeps the grid as it is, moving its robots.
+        """
+        positions = list(positions)
+        where = self._position
+        if self._stale or len(positions) * REBUILD_SHARE > len(where):
+            for name, position in positions:  # held in 3-D: distances need no conversion
+                where[name] = position if len(position) == 3 else (*position[:2], 0.0)
+            self._stale = True
+            return
+        size, cell_of, cells = self.cell_size, self._cell_of, self._cells
         for name, position in positions:
-            if len(position) == 2:  # held in 3-D: distances need no conversion
+            if len(position) == 2:
                 position = (position[0], position[1], 0.0)
             where[name] = position
             cell = (int(position[0] // size), int(position[1] // size))
@@ -52,6 +68,24 @@ class Geometry:
                         del cells[old]
                 cells[cell].add(name)
                 cell_of[name] = cell
+
+    @property
+    def grid_stale(self) -> bool:
+        """True while the grid waits to be rebuilt at the next range query."""
+        return self._stale
+
+    def _grid(self) -> dict[_Cell, set[str]]:
+        """The cells, rebuilt from the positions first if an update left them stale."""
+        if self._stale:
+            size = self.cell_size
+            self._cell_of = {
+                name: (int(p[0] // size), int(p[1] // size)) for name, p in self._position.items()
+            }
+            self._cells = defaultdict(set)
+            for name, cell in self._cell_of.items():
+                self._cells[cell].add(name)
+            self._stale = False
+        return self._cells
 
     def knows(self, name: str) -> bool:
         """True when a position is held for this name."""
@@ -96,9 +130,9 @@ class Geometry:
         reach = radius + (radius + abs(x) + abs(y)) * 1e-9
         low_x, low_y = self._cell((x - reach, y - reach))
         high_x, high_y = self._cell((x + reach, y + reach))
-        if (high_x - low_x + 1) * (high_y - low_y + 1) > len(self._cells):
-            return [n for members in self._cells.values() for n in members]
-        cells = self._cells
+        cells = self._grid()
+        if (high_x - low_x + 1) * (high_y - low_y + 1) > len(cells):
+            return [n for members in cells.values() for n in members]
         return [
             n
             for x in range(low_x, high_x + 1)
