@@ -155,31 +155,39 @@ def test_unknown_type_is_not_fatal() -> None:
 
 
 HELLO = {"type": "hello", "name": "a"}
-H = "invalid 'hello' frame: "
 
 
 @pytest.mark.parametrize(
     ("frame", "message"),
     [
-        ({**HELLO, "comm_type": "3"}, H + "'comm_type' must be an integer, not a string"),
-        ({**HELLO, "comm_type": 3.0}, H + "'comm_type' must be an integer, not a float"),
-        ({**HELLO, "comm_type": True}, H + "'comm_type' must be an integer, not true or false"),
-        ({"type": "hello", "comm_type": 3}, H + "'name' is required"),
+        (
+            {**HELLO, "comm_type": "3"},
+            "'comm_type' in the 'hello' frame must be an integer, not a string",
+        ),
+        (
+            {**HELLO, "comm_type": 3.0},
+            "'comm_type' in the 'hello' frame must be an integer, not a float",
+        ),
+        (
+            {**HELLO, "comm_type": True},
+            "'comm_type' in the 'hello' frame must be an integer, not a boolean",
+        ),
+        ({"type": "hello", "comm_type": 3}, "the 'hello' frame needs the field 'name'"),
         (
             {**HELLO, "name": "a" * 5000, "comm_type": 3},
-            H + "'name' must be a string of at most 4096 characters",
+            "'name' in the 'hello' frame must be a string of at most 4096 characters",
         ),
         (
             {"type": "join", "group": 5},
-            "invalid 'join' frame: 'group' must be a string, not an integer",
+            "'group' in the 'join' frame must be a string, not an integer",
         ),
         (
             {"type": "ping", "id": 1.5},
-            "invalid 'ping' frame: 'id' must be an integer, a string or null, not a float",
+            "'id' in the 'ping' frame must be an integer or a string or null, not a float",
         ),
         (
             {"type": "send", "to": "b", "group": ["g"]},
-            "invalid 'send' frame: 'group' must be a string or null, not an array",
+            "'group' in the 'send' frame must be a string or null, not an array",
         ),
         ({"no": "type"}, "a frame must have a string 'type'"),
         ({"type": 5}, "a frame must have a string 'type'"),

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import inspect
+
 import pytest
 
-from commserver.core import CommSystem
-from commserver.exceptions import InvalidArgumentError, UnknownRobotError
-from commserver.protocol.ops import OPS, UnknownOpError, run_op
+from commserver.client import ControlClient
+from commserver.core import CommSystem, Kind
+from commserver.exceptions import InvalidArgumentError, UnknownOpError, UnknownRobotError
+from commserver.protocol.ops import OPS, op_signature, run_op
 
 
 @pytest.fixture
@@ -17,7 +20,18 @@ def system() -> CommSystem:
     return s
 
 
-def test_minus_one_range_means_unlimited(system: CommSystem) -> None:
+def test_minus_one_range_means_not_set_so_the_robots_own_range_applies(
+    system: CommSystem,
+) -> None:
+    # The words match the rule: -1 is "not set", and ranges add up (User Manual 4.2).
+    run_op(system, "set_robot_range", {"name": "a", "range": 5})
+    run_op(system, "set_range", {"range": -1})
+    system.update_geometry([["a", "b", 6.0]])
+    assert system.send("a", Kind.P2P, "b", "x").queued == []  # 6 > 5: out of range
+    assert "not set" in op_signature("set_range")
+
+
+def test_minus_one_range_is_stored_as_not_set(system: CommSystem) -> None:
     run_op(system, "set_range", {"range": 20})
     assert run_op(system, "set_range", {"range": -1}) == system.get_system()
     assert system.get_system()["range"] is None
@@ -72,3 +86,117 @@ def test_every_op_is_listed_with_its_arguments(system: CommSystem) -> None:
         sorted(OPS),
         "set_robot_delay(robot1, robot2, delay)",
     )
+
+
+def _state(system: CommSystem) -> object:
+    """Everything a control panel can read, as one comparable value."""
+    return (
+        system.get_system(),
+        system.list_pairs(),
+        system.list_groups(),
+        [system.get_robot(n) for n in system.list_robots()],
+        system.snapshot_stats(),
+    )
+
+
+# A sample value for each argument name an op may take (robots a and b are registered).
+SAMPLE = {"name": "a", "robot1": "a", "robot2": "b", "sender": "a", "receiver": "b", "group": "g"}
+READ_PREFIXES = ("get_", "list_", "is_")
+
+
+def sample_args(op: str) -> dict[str, object]:
+    missing = [arg for arg, _ in OPS[op].args if arg not in SAMPLE and arg not in OPS[op].defaults]
+    assert not missing, f"add a sample value for {missing} to SAMPLE"
+    return {arg: SAMPLE[arg] for arg, _ in OPS[op].args if arg in SAMPLE}
+
+
+@pytest.mark.parametrize("op", sorted(name for name, spec in OPS.items() if spec.read_only))
+def test_a_read_only_op_changes_nothing(system: CommSystem, op: str) -> None:
+    # Item 9.5: get_robot_delay and get_robot_delivery_prob used to store an empty
+    # pair record, which list_pairs then showed and which took sends off their fast path.
+    before = _state(system)
+    run_op(system, op, sample_args(op))
+    assert _state(system) == before
+
+
+def test_reading_an_unset_pair_stores_nothing(system: CommSystem) -> None:
+    assert run_op(system, "get_robot_delay", {"robot1": "a", "robot2": "b"}) is None
+    assert run_op(system, "get_robot_delivery_prob", {"robot1": "b", "robot2": "a"}) is None
+    assert system.list_pairs() == []
+
+
+def test_a_pair_unset_again_is_gone_from_list_pairs(system: CommSystem) -> None:
+    run_op(system, "set_robot_delay", {"robot1": "b", "robot2": "a", "delay": 2})
+    assert system.list_pairs() == [
+        {"robot1": "a", "robot2": "b", "delay": 2, "delivery_prob": None}
+    ]
+    run_op(system, "set_robot_delay", {"robot1": "a", "robot2": "b", "delay": None})
+    assert system.list_pairs() == []
+
+
+def test_an_op_is_read_only_exactly_when_its_name_says_it_reads() -> None:
+    read_only = {name for name, spec in OPS.items() if spec.read_only}
+    reads = {name for name in OPS if name.startswith(READ_PREFIXES) or name == "stats"}
+    assert read_only == reads
+    assert {"get_robot_delay", "get_robot_delivery_prob", "list_pairs", "get_config"} <= reads
+
+
+def test_every_op_is_a_control_client_method_with_the_same_arguments() -> None:
+    # One table: the ControlClient's methods are checked against it, both ways.
+    methods = {
+        name
+        for name, member in inspect.getmembers(ControlClient, inspect.iscoroutinefunction)
+        if not name.startswith("_")
+        and name not in {"connect", "close", "request", "send_frame", "reply"}
+    }
+    assert methods == set(OPS)
+    for name, spec in OPS.items():
+        parameters = list(inspect.signature(getattr(ControlClient, name)).parameters)[1:]
+        assert parameters == [arg for arg, _ in spec.args], name
+
+
+def test_reset_restores_defaults_and_keeps_robots(system: CommSystem) -> None:
+    fresh = CommSystem()
+    fresh.register("a", 3)
+    fresh.register("b", 3)
+    system.set_delay(3)
+    system.set_delivery_prob(50)
+    system.set_robot_range("a", 4)
+    system.set_robot_delay("a", "b", 2)
+    system.set_robot_range("later", 1)
+    system.add_to_group("g", "a")
+    system.send("a", Kind.P2P, "b", "x")
+    assert run_op(system, "reset", {}) == {"removed": []}
+    assert _state(system) == _state(fresh)
+    with pytest.raises(UnknownRobotError):
+        system.get_robot("later")  # the preset went too
+
+
+def test_reset_restarts_the_draws_of_a_fresh_server() -> None:
+    # Message numbers restart, so the same sends after a reset meet the same draws.
+    def losses(system: CommSystem) -> list[list[str]]:
+        system.set_delivery_prob(50)
+        return [system.send("a", Kind.BROADCAST, "broadcast", i).queued for i in range(20)]
+
+    system = CommSystem(seed=3)
+    for name in ("a", "b", "c"):
+        system.register(name, 1)
+    first = losses(system)
+    run_op(system, "reset", {})
+    assert losses(system) == first
+
+
+def test_reset_may_remove_every_robot(system: CommSystem) -> None:
+    assert run_op(system, "reset", {"remove_robots": True}) == {"removed": ["a", "b"]}
+    assert system.list_robots() == []
+
+
+def test_reset_refuses_a_non_boolean(system: CommSystem) -> None:
+    with pytest.raises(InvalidArgumentError, match="remove_robots"):
+        run_op(system, "reset", {"remove_robots": "yes"})
+
+
+def test_get_config_reports_the_seed() -> None:
+    config = run_op(CommSystem(seed=42, queue_limit=7), "get_config", {})
+    assert isinstance(config, dict)
+    assert (config["seed"], config["queue_limit"]) == (42, 7)

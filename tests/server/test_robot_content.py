@@ -128,7 +128,7 @@ async def test_content_too_large_for_a_deliver_frame_is_refused_not_fatal(raw: C
         (
             {"type": "hello", "name": "a", "comm_type": "7"},
             "bad_hello",
-            "bad hello: 'comm_type' must be an integer, not a string",
+            "'comm_type' in the 'hello' frame must be an integer, not a string",
         ),
     ],
 )
@@ -154,6 +154,6 @@ async def test_bad_frame_after_hello_names_the_field_and_keeps_the_session(sim: 
         await asyncio.wait_for(a.receive(), WAIT)
     assert (info.value.code, info.value.server_message) == (
         "invalid_message",
-        "invalid 'join' frame: 'group' must be a string, not an integer",
+        "'group' in the 'join' frame must be a string, not an integer",
     )
     await asyncio.wait_for(a.ping(), WAIT)

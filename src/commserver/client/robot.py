@@ -29,13 +29,14 @@ class RobotClient(BaseClient):
     """A robot: ``async with RobotClient("r1") as r: await r.broadcast(...)``."""
 
     error_types = (frames.Error, Error)
+    endpoint = "robot"
     default_port = 7100
 
     def __init__(
         self,
         name: str,
         comm_type: int = int(ALL_CAPABILITIES),
-        host: str = "127.0.0.1",
+        host: str | None = None,
         port: int | None = None,
         *,
         token: str | None = None,
@@ -96,6 +97,10 @@ class RobotClient(BaseClient):
         await self.send_frame({"type": "bye"})
         await self.close()
 
+    def waiting(self) -> int:
+        """How many deliveries and markers have arrived and wait to be received."""
+        return sum(1 for e in self._events if type(e) is frames.Deliver or type(e) is frames.Tick)
+
     async def receive(self) -> Event:
         """The next delivery or step marker; a server error is raised."""
         events = self._events
@@ -110,22 +115,19 @@ class RobotClient(BaseClient):
             raise event
         raise ServerReplyError(event.code, event.message)
 
-    def pending(self) -> int:
-        """Deliveries and markers received but not yet taken by ``receive()``."""
-        return sum(1 for e in self._events if type(e) is frames.Deliver or type(e) is frames.Tick)
-
     async def until_tick(self, tick: int) -> list[frames.Deliver]:
         """The deliveries before the step marker of ``tick`` (needs ``step_markers``).
 
-        Markers of earlier ticks are skipped.  This is the seed's end-of-step
-        NULL_MESSAGE: everything due at ``tick`` has arrived when it returns.
+        Markers of earlier ticks are skipped; a later one also ends the wait (the server
+        skips a marker its outbox cannot take, and the next one implies it).  This is the
+        seed's end-of-step NULL_MESSAGE: see protocol/robot.md for what it promises.
         """
         got: list[frames.Deliver] = []
         while True:
             event = await self.receive()
             if isinstance(event, frames.Deliver):
                 got.append(event)
-            elif event.tick == tick:
+            elif event.tick >= tick:
                 return got
 
     async def __aiter__(self) -> AsyncIterator[Event]:

@@ -15,6 +15,8 @@ import msgspec
 from pydantic import TypeAdapter, ValidationError
 
 from commserver.exceptions import ProtocolError
+from commserver.protocol.messages import describe
+from commserver.quoting import quote
 
 T = TypeVar("T")
 
@@ -64,21 +66,12 @@ def decode(adapter: TypeAdapter[T], payload: bytes) -> T:
 
 
 def _as_protocol_error(exc: ValidationError, frame: dict[str, Any]) -> ProtocolError:
-    errors = exc.errors(include_url=False, include_input=False)
+    errors = exc.errors(include_url=False, include_context=True)
     if errors and errors[0]["type"] == "union_tag_invalid":
         return ProtocolError(
-            f"unknown frame type {frame.get('type')!r}", code="unknown_type", fatal=False
+            f"unknown frame type {quote(frame.get('type'))}", code="unknown_type", fatal=False
         )
-    described = "; ".join(_describe(e) for e in errors[:3])
-    return ProtocolError(
-        f"invalid {frame.get('type')!r} frame: {described}", code="invalid_message", fatal=False
-    )
-
-
-def _describe(error: Any) -> str:
-    # The first loc item is the union tag (the frame type); the rest is the field path.
-    path = ".".join(str(part) for part in error["loc"][1:]) or "frame"
-    return f"{path}: {error['msg']}"
+    return ProtocolError(describe(frame.get("type"), errors), code="invalid_message", fatal=False)
 
 
 def not_msgpack(reason: str) -> ProtocolError:
@@ -104,6 +97,8 @@ _WORDS = {
 }
 
 
+_WANTS = {"float": "a number"}  # what a field expects, where it differs from _WORDS
+_GOT = {"bool": "a boolean", "bytes": "binary data"}  # what it was given, likewise
 _decode_any = msgspec.msgpack.Decoder().decode
 _TYPE_WORDS = {
     int: "int",
@@ -158,10 +153,10 @@ class StructDecoder(Generic[T]):
             return ProtocolError(f"a frame must be a msgpack map, not {kind}", code="not_msgpack")
         if path == "$.type" or what == "Object missing required field `type`":
             if what.startswith("Invalid value"):
-                name = what.removeprefix("Invalid value ").strip()
+                name = quote(frame_type(payload))
                 return ProtocolError(f"unknown frame type {name}", code="unknown_type", fatal=False)
             return invalid("a frame must have a string 'type'")
-        return invalid(f"invalid {frame_type(payload)!r} frame: {_field_reason(what, path)}")
+        return invalid(_field_reason(what, path, quote(frame_type(payload))))
 
 
 class _Typed(msgspec.Struct):
@@ -181,20 +176,23 @@ def invalid(message: str) -> ProtocolError:
     return ProtocolError(message, code="invalid_message", fatal=False)
 
 
-def _field_reason(what: str, path: str) -> str:
-    field = path.removeprefix("$.").replace("$", "frame") or "frame"
+def _field_reason(what: str, path: str, frame: str) -> str:
+    # The words of protocol.messages.describe, so every endpoint reads the same.
+    field = path.removeprefix("$.")
     if missing := _MISSING.match(what):
-        where = "" if path == "$" else f" in '{field}'"
-        return f"'{missing['field']}' is required{where}"
+        where = "" if path == "$" else f" {field!r} of"
+        return f"the{where} {frame} frame needs the field {missing['field']!r}"
+    where = f"the {frame} frame" if path == "$" else f"{field!r} in the {frame} frame"
     expected = _EXPECTED.match(what)
     if expected is None:
-        return f"'{field}' is not valid: {what}"
-    wants = [_WORDS.get(w.strip(), w.strip()) for w in expected["want"].split("|")]
-    want = wants[0] if len(wants) == 1 else f"{', '.join(wants[:-1])} or {wants[-1]}"
+        return f"{where} is not valid"
     if limit := _LENGTH.search(expected["rest"] or ""):
-        return f"'{field}' must be a string of at most {limit['n']} characters"
-    got = _WORDS.get(expected["got"] or "", expected["got"] or "another value")
-    return f"'{field}' must be {want}, not {got}"
+        return f"{where} must be a string of at most {limit['n']} characters"
+    want = " or ".join(_WANTS.get(w.strip(), _WORDS.get(w.strip(), w.strip()))
+                       for w in expected["want"].split("|"))  # fmt: skip
+    given = expected["got"] or ""
+    got = _GOT.get(given, _WORDS.get(given, "another type"))
+    return f"{where} must be {want}, not {got}"
 
 
 def _decode_reason(text: str) -> str:

@@ -6,6 +6,7 @@ ReceiveHandler (the writer task) drains this robot's outbox.
 
 from __future__ import annotations
 
+import asyncio
 import time
 from typing import Any
 
@@ -17,9 +18,8 @@ from commserver.core.validate import check_name
 from commserver.exceptions import (
     CommServerError,
     InvalidArgumentError,
-    LimitExceededError,
-    NameInUseError,
     ProtocolError,
+    RateLimitedError,
 )
 from commserver.protocol import robot as frames
 from commserver.protocol.codec import frame_type, invalid
@@ -63,7 +63,9 @@ class RobotSession(Session):
     name: str | None = None
     step_markers = False
     bucket: TokenBucket | None = None
-    full_since: float | None = None  # when the outbox first refused a copy (slow consumer)
+    # The slow-consumer grace of the current episode (armed when the outbox first
+    # refuses a copy); cancelled when it drains, so no earlier episode's timer fires.
+    slow_timer: asyncio.TimerHandle | None = None
 
     def __init__(self, *args: Any) -> None:
         super().__init__(*args)
@@ -78,9 +80,8 @@ class RobotSession(Session):
             if exc.fatal:
                 raise
             if frame_type(payload) == "hello":
-                reason = exc.message.removeprefix("invalid 'hello' frame: ")
-                raise ProtocolError(f"bad hello: {reason}", code="bad_hello") from None
-            frame = None
+                raise ProtocolError(exc.message, code="bad_hello") from None
+            frame = None  # a map without a string type, or another frame: not a hello
         if not isinstance(frame, frames.Hello):
             raise ProtocolError("the first frame must be hello", code="hello_required")
         return frame
@@ -91,9 +92,7 @@ class RobotSession(Session):
         core = self.server.core
         try:
             resumed = core.register(frame.name, frame.comm_type)
-        except (NameInUseError, LimitExceededError) as exc:
-            raise ProtocolError(exc.message, code=exc.code) from exc
-        except InvalidArgumentError as exc:
+        except InvalidArgumentError as exc:  # the hello's own fields: reported as its code
             raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
         self.name, self.step_markers = frame.name, frame.step_markers
         self._name: str = frame.name  # for the send path, without an Optional check
@@ -119,7 +118,7 @@ class RobotSession(Session):
         """The frames of one read, then the deliveries they made due, in one go.
 
         The loop is the whole dispatch of a ``send`` (decode, then ``_on_send``); a
-        fatal ProtocolError ends the session, any other refusal only this frame.
+        fatal error ends the session, any other refusal only this frame.
         """
         decode, on_send, send_type = frames.CLIENT_FRAMES.decode_raw, self._on_send, frames.Send
         try:
@@ -135,11 +134,9 @@ class RobotSession(Session):
                     if error.fatal:
                         raise error from None
                     self.reject(error)
-                except ProtocolError as exc:
+                except CommServerError as exc:
                     if exc.fatal:
                         raise
-                    self.reject(exc)
-                except CommServerError as exc:
                     self.reject(exc)
                 if self.closing:
                     break
@@ -152,9 +149,7 @@ class RobotSession(Session):
         # The sender is always this connection's name: any 'from' key was ignored.
         if self.bucket is not None and not self.bucket.take():
             self.server.counters["messages.rate_limited"] += 1
-            raise CommServerError(
-                f"more than {self.config.rate_limit} messages per second", code="rate_limited"
-            )
+            raise RateLimitedError(f"more than {self.config.rate_limit} messages per second")
         to, group, content = frame.to, frame.group, frame.content
         if group is not None and to is None:
             kind, to = MULTICAST, check_name(group, "group", self.config.max_name_length)
@@ -189,12 +184,18 @@ class RobotSession(Session):
 
     def on_space(self) -> None:
         """The outbox drained: hand out copies that were waiting for room."""
+        self._end_slow_episode()
         if self.name is not None and not self.closing and self.server.robots.get(self.name) is self:
-            self.full_since = None
             self.server.deliver([self.name])
+
+    def _end_slow_episode(self) -> None:
+        if self.slow_timer is not None:
+            self.slow_timer.cancel()
+            self.slow_timer = None
 
     def on_close(self) -> None:
         """Mark the robot disconnected; its record and queue stay for a resume."""
+        self._end_slow_episode()
         if self.name is not None and self.server.robots.get(self.name) is self:
             del self.server.robots[self.name]
             if self.server.core.is_robot_exist(self.name):
