@@ -20,6 +20,8 @@ from commserver.tools.fuzz.generate import (
     Generator,
     Pools,
     client_models,
+    frame_fields,
+    type_of,
 )
 from commserver.tools.fuzz.health import identities_hold
 from commserver.tools.fuzz.msgpack_raw import Raw, encode, nested
@@ -42,7 +44,9 @@ def inputs(endpoint: str, count: int, seed: int = 1) -> list[FuzzInput]:
 @pytest.mark.parametrize("endpoint", sorted(ENDPOINT_MODULES))
 def test_every_field_of_every_client_frame_has_a_valid_value_maker(endpoint: str) -> None:
     fields = {
-        name for model in client_models(ENDPOINT_MODULES[endpoint]) for name in model.model_fields
+        name
+        for model in client_models(ENDPOINT_MODULES[endpoint])
+        for name, _required in frame_fields(model)
     }
     assert fields - {"type"} - set(FIELDS) == set(), "add the new field to generate.FIELDS"
 
@@ -50,9 +54,7 @@ def test_every_field_of_every_client_frame_has_a_valid_value_maker(endpoint: str
 @pytest.mark.parametrize("endpoint", sorted(ENDPOINT_MODULES))
 def test_inputs_cover_every_frame_type_every_kind_and_are_whole_frames(endpoint: str) -> None:
     made = inputs(endpoint, 2000)
-    types = {
-        model.model_fields["type"].default for model in client_models(ENDPOINT_MODULES[endpoint])
-    }
+    types = {type_of(model) for model in client_models(ENDPOINT_MODULES[endpoint])}
     labelled = {i.label.split()[0] for i in made if i.kind == "frame"}
     assert types <= labelled
     assert {i.kind for i in made} == {"frame", "first", "raw"}

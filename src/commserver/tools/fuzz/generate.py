@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+import msgspec
 from pydantic import BaseModel
 
 from commserver.protocol import control, environment, robot
@@ -176,10 +177,20 @@ ARGS: dict[str, Values] = {
 }
 
 
-def client_models(module: Any) -> list[type[BaseModel]]:
-    """The frame models a client may send to an endpoint, from its ``ClientFrame``."""
-    union = typing.get_args(module.ClientFrame)[0]
+def client_models(module: Any) -> list[Any]:
+    """The frame models a client may send to an endpoint, from its ``ClientFrame``
+    (pydantic models in an ``Annotated`` union, or the robot endpoint's msgspec structs)."""
+    union = module.ClientFrame
+    if typing.get_origin(union) is typing.Annotated:
+        union = typing.get_args(union)[0]
     return list(typing.get_args(union))
+
+
+def frame_fields(model: Any) -> list[tuple[str, bool]]:
+    """(wire name, required) of each field but ``type``."""
+    if isinstance(model, type) and issubclass(model, msgspec.Struct):
+        return [(f.encode_name, f.required) for f in msgspec.structs.fields(model)]
+    return [(n, i.is_required()) for n, i in model.model_fields.items() if n != "type"]
 
 
 ENDPOINT_MODULES: dict[str, Any] = {
@@ -200,7 +211,7 @@ class Generator:
         self.pools = pools
         self.max_frame_bytes = max_frame_bytes
         self.models = client_models(ENDPOINT_MODULES[endpoint])
-        self.hello_model = next(m for m in self.models if _type_of(m) == "hello")
+        self.hello_model = next(m for m in self.models if type_of(m) == "hello")
 
     def next(self) -> FuzzInput:
         """One input: 80% a frame on an open session, 10% a first frame, 10% raw bytes."""
@@ -218,21 +229,21 @@ class Generator:
     def valid(self, model: type[BaseModel]) -> dict[object, object]:
         """A valid frame of ``model`` (as a plain map)."""
         rng, pools = self.rng, self.pools
-        frame: dict[object, object] = {"type": _type_of(model)}
-        for name, info in model.model_fields.items():
-            if name != "type" and (info.is_required() or rng.random() < 0.7):
+        frame: dict[object, object] = {"type": type_of(model)}
+        for name, required in frame_fields(model):
+            if required or rng.random() < 0.7:
                 frame[name] = FIELDS[name](rng, pools)
-        if _type_of(model) == "send":  # exactly one address
+        if type_of(model) == "send":  # exactly one address
             if rng.random() < 0.8:
                 frame.pop("group", None)
                 frame["to"] = FIELDS["to"](rng, pools)
             else:
                 frame.pop("to", None)
                 frame["group"] = FIELDS["group"](rng, pools)
-        if _type_of(model) == "request":
+        if type_of(model) == "request":
             frame.setdefault("id", rng.randrange(1 << 31))
             frame["args"] = self.op_args(str(frame["op"]))
-        if _type_of(model) == "tick":
+        if type_of(model) == "tick":
             frame["tick"] = pools.next_tick()
         return frame
 
@@ -342,7 +353,12 @@ def _noise_frame(rng: random.Random) -> bytes:
     return encode_frame(payload)
 
 
-def _type_of(model: type[BaseModel]) -> str:
+def type_of(model: Any) -> str:
+    """The ``type`` a frame model stands for."""
+    if isinstance(model, type) and issubclass(model, msgspec.Struct):
+        tag = model.__struct_config__.tag
+        assert isinstance(tag, str)
+        return tag
     default = model.model_fields["type"].default
     assert isinstance(default, str)
     return default
