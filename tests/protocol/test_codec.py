@@ -11,6 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from commserver.core import Copy, Kind, Message
+from commserver.core.types import CopyMeta
 from commserver.exceptions import ProtocolError
 from commserver.protocol import control, environment, robot
 from commserver.protocol.codec import decode, pack, unpack
@@ -238,10 +239,13 @@ def test_deliver_frame_decodes_to_the_model() -> None:
 
 @pytest.mark.parametrize("name_limit", [1, 64, 255, 256, 4096])
 def test_the_largest_content_fills_a_deliver_frame_exactly(name_limit: int) -> None:
-    # The widest envelope: the longest kind, names at the limit, the largest ticks.
-    cap, name = robot.max_content_bytes(name_limit), "n" * name_limit
+    # The widest envelope: the longest kind, names at the limit, the largest ticks,
+    # and radio metadata with every value at its widest.
+    cap, name, wide = robot.max_content_bytes(name_limit), "n" * name_limit, 2**64 - 1
     content = msgspec.Raw(b"\xc6" + cap.to_bytes(4, "big") + b"x" * (cap - 5))  # bin32
-    copy = Copy(Message(name, Kind.BROADCAST, name, content, 0, 2**64 - 1), name, 2**64 - 1)
-    frame = robot.encode_deliver(copy)
+    meta = CopyMeta(-1e300, -1e300, -1e300, -1e300, True, wide, wide, wide)
+    copy = Copy(Message(name, Kind.BROADCAST, name, content, 0, wide), name, wide, meta)
+    frame = robot.encode_deliver(copy, metadata=True)
     assert len(frame) - 4 == robot.MAX_SERVER_FRAME_BYTES == 1 << 20
+    assert len(robot.encode_deliver(copy)) < len(frame)  # without metadata: smaller
     assert len(content) == cap

@@ -29,6 +29,7 @@ from commserver.bench.workloads import (
     idle_memory,
     latency,
     p2p_throughput,
+    radio_broadcast,
     range_broadcast,
     tick_cost,
 )
@@ -69,7 +70,7 @@ class Targets:
         return [*self.servers(), self.relay]
 
 
-WORKLOADS = ("1", "2", "3", "4", "5", "6", "7")
+WORKLOADS = ("1", "2", "3", "4", "5", "6", "7", "8")
 
 
 async def run(
@@ -154,7 +155,12 @@ async def _measure(t: Targets, sizes: Sizes, only: set[str]) -> list[Row]:
     if "6" in only:
         mem = await _each(idle_memory, t.all(), sizes)
         rows.append(_row(f"6 {sizes.idle_robots} idle robots", "RSS MB", mem, t, "<= 300 MB"))
-    if "7" in only:
+    if "7" in only:  # this build only: an earlier one may not have the radio ops
+        radio = await radio_broadcast(t.server, sizes)
+        name = f"7 radio, {sizes.radio_robots} robots"
+        rows.append(Row(name, "CPU us/copy", radio["cpu_us_per_copy"], None))
+        rows.append(Row(name, "delivered share", radio["delivered_share"], None))
+    if "8" in only:
         rows.extend(await client_rows(t, sizes))
     for row in rows:
         row.ratio = row.commserver / row.relay if row.relay else None
@@ -196,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--only",
         default=",".join(WORKLOADS),
-        help="comma-separated workload numbers (default: all 7)",
+        help="comma-separated workload numbers (default: all 8)",
     )
     parser.add_argument(
         "--instructions",

@@ -1,4 +1,4 @@
-"""Workload 7: how fast the Python ``RobotClient`` receives, against the lean peer.
+"""Workload 8: how fast the Python ``RobotClient`` receives, against the lean peer.
 
 Users' robots are Python processes too.  One lean sender streams p2p messages (the
 same window as workload 1) to one receiver, which is either the benchmark's lean peer
@@ -84,7 +84,7 @@ async def client_rows(t: Targets, sizes: Sizes) -> list[Row]:
         for python_client in (False, True):
             rate = await stream(t.server, sizes, python_client)
             best[python_client] = max(best[python_client], rate)
-    workload = "7 client, 1 p2p stream"
+    workload = "8 client, 1 p2p stream"
     return [
         Row(workload, "lean peer deliveries/s", best[False], None),
         Row(workload, "RobotClient deliveries/s", best[True], None),

@@ -41,11 +41,13 @@ class RobotClient(BaseClient):
         *,
         token: str | None = None,
         step_markers: bool = False,
+        radio_metadata: bool = False,
     ) -> None:
         super().__init__(host, port, token=token)
         self.name = name
         self.comm_type = comm_type
         self.step_markers = step_markers
+        self.radio_metadata = radio_metadata
         self._events: deque[Any] = deque()  # Deliver, Tick, Error or the closing error
         self._ready = asyncio.Event()  # set while _events holds something
         self._awaiting_reply = 0
@@ -57,6 +59,7 @@ class RobotClient(BaseClient):
             "name": self.name,
             "comm_type": self.comm_type,
             "step_markers": self.step_markers,
+            **({"radio_metadata": True} if self.radio_metadata else {}),
         }
 
     async def connect(self) -> RobotClient:

@@ -3,15 +3,25 @@
 Calls in, outcomes out: register robots, send messages, advance the clock, take the
 copies that are due.  The rules are the thesis's (SRS 3.2, OCL Chapter 6, User Manual
 4.2): see ``send`` for the order of the checks and the parameter combination rules.
+Radio v2 (``radio/``, ``pipeline.py``) adds channel models, all off by default: with
+none on, a copy takes the v1 path (``_offer``) exactly; with any on, ``_offer_radio``
+runs the stages in the issue's order.  Control and world operations live in the
+``ControlOps``, ``WorldOps`` and ``RadioOps`` parts.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
+from commserver.core import fanout
 from commserver.core.control import ControlOps
 from commserver.core.draw import loss_draw
-from commserver.core.records import PairParams, RobotRecord, pair_key
+from commserver.core.linkstats import LinkStats
+from commserver.core.outcomes import OutcomeFeed, Rejected
+from commserver.core.pipeline import Pipeline
+from commserver.core.radio_path import RadioPath
+from commserver.core.records import RobotRecord, pair_key
 from commserver.core.types import (
     CAPABILITY_BIT,
     Copy,
@@ -27,12 +37,16 @@ from commserver.core.validate import (
 from commserver.core.world import WorldOps
 from commserver.exceptions import CapacityError, NameInUseError
 
-# Below this many robots a range-limited broadcast scans everyone: the index costs more.
-INDEX_THRESHOLD = 64
 
-
-class CommSystem(ControlOps, WorldOps):
+class CommSystem(RadioPath, ControlOps, WorldOps):
     """The whole communication model; see the module docstring."""
+
+    def __init__(self, seed: int = 0, **limits: Any) -> None:
+        super().__init__(seed, **limits)
+        self.radio = Pipeline(self._key)
+        self.link_stats = LinkStats()
+        self.outcomes = OutcomeFeed()
+        self.metadata = False  # fill Copy.meta (robots asked for delivery metadata)
 
     # --- registration and connection -----------------------------------------------
     def register(self, name: str, comm_type: int) -> bool:
@@ -66,6 +80,36 @@ class CommSystem(ControlOps, WorldOps):
         """True while a registered robot's connection is live: the one place this is kept."""
         return name in self._connected
 
+    def update_geometry(
+        self,
+        distances: Iterable[Sequence[object]] = (),
+        positions: Mapping[str, object] | None = None,
+        obstructions: Iterable[object] | None = None,
+    ) -> None:
+        """Apply pair distances, positions and obstruction rows; all or nothing."""
+        checked = self.check_obstructions(obstructions or ())
+        super().update_geometry(distances, positions)
+        self._apply_obstructions(checked)
+
+    def remove_robot(self, name: str) -> None:
+        """Forget a robot (see ``ControlOps.remove_robot``), its radio settings too.
+
+        Its link counters stay: they account for copies that were created, so that the
+        links' totals keep equalling the global counters.
+        """
+        super().remove_robot(name)
+        self.radio.forget(name)
+
+    def reset(self, remove_robots: bool = False) -> list[str]:
+        """``ControlOps.reset``, and every radio model's parameters, the obstructions
+        and the link counters back to their defaults too (the counters restart, so the
+        links' totals keep equalling the global ones)."""
+        removed = super().reset(remove_robots)
+        self.radio = Pipeline(self._key)
+        self.link_stats = LinkStats()
+        self._refresh_forced()
+        return removed
+
     # --- sending (SRS 3.2.3-3.2.16, OCL sendMessage) ---------------------------------
     def send(self, sender: str, kind: Kind, to: str, content: object) -> SendResult:
         """Send one message and fan it out into the receivers' queues.
@@ -85,10 +129,15 @@ class CommSystem(ControlOps, WorldOps):
         if reason is not None:
             self.stats.rejected[reason] += 1
             result.rejected = reason
+            if self.outcomes.active:
+                self.outcomes.emit(Rejected(self.tick, sender, message.seq, reason))
             return result
         self.stats.fanned_out += 1
         record.sent += 1
-        self._fan_out(record, message, result)
+        if self.radio.active:
+            self._fan_out_radio(record, message, result)
+        else:
+            self._fan_out(record, message, result)
         return result
 
     def _sender_check(self, record: RobotRecord, kind: Kind, to: str) -> Reason | None:
@@ -104,38 +153,21 @@ class CommSystem(ControlOps, WorldOps):
             return Reason.SELF_ADDRESS
         return None
 
-    def effective_range(self, sender: RobotRecord) -> float | None:
-        """Sum of the set ones of system range and the sender's range; None if neither."""
-        system_range, robot_range = self.system.range, sender.range
-        if system_range is None:
-            return robot_range
-        return system_range if robot_range is None else system_range + robot_range
-
-    def effective_delay(self, sender: str, receiver: str) -> int:
-        """System delay plus the pair's delay (unset = 0)."""
-        return self._delay(self._pairs.get(pair_key(sender, receiver)))
-
-    def _delay(self, pair: PairParams | None) -> int:
-        return self.system.delay + (pair.delay or 0 if pair is not None else 0)
-
-    def effective_probability(self, sender: str, receiver: str) -> float:
-        """Average of the set ones of system and pair probability; 100 when neither."""
-        pair = self._pairs.get(pair_key(sender, receiver))
-        return self._probability(pair.delivery_prob if pair is not None else None)
-
-    def _probability(self, pair_prob: float | None) -> float:
-        system_prob = self.system.delivery_prob
-        if system_prob is None:
-            return 100.0 if pair_prob is None else pair_prob
-        return system_prob if pair_prob is None else (system_prob + pair_prob) / 2
-
+    # --- the v1 fast path: no radio model on -----------------------------------------
     def _fan_out(self, record: RobotRecord, message: Message, result: SendResult) -> None:
         range_limit = self.effective_range(record)
         candidates: Iterable[str]
         if message.kind is Kind.P2P:  # the common case, without a call
             candidates, skipped = (message.to,), None
         else:
-            candidates, skipped = self._candidates(record, message, range_limit)
+            candidates, skipped = fanout.candidates(
+                self._robots,
+                self._groups,
+                self.geometry,
+                self._unable[Kind.BROADCAST],
+                message,
+                range_limit,
+            )
         if skipped is not None:  # the index already applied the range
             range_limit = None
         if skipped:
@@ -151,26 +183,6 @@ class CommSystem(ControlOps, WorldOps):
                     result.due_now.append(receiver)
             else:
                 self._count_drop(result, outcome)
-
-    def _candidates(
-        self, record: RobotRecord, message: Message, range_limit: float | None
-    ) -> tuple[Iterable[str], int | None]:
-        """Broadcast and multicast receivers to examine; with the index, also how many
-        others are out of range.
-
-        The count is None for a full scan.  With the index, the able receivers it
-        returns are all in range; everyone unable to receive is examined too, so their
-        reason is the same as a full scan's (receive link and capability come first).
-        """
-        if message.kind is Kind.MULTICAST:
-            return [n for n in sorted(self._groups.get(message.to, ())) if n != record.name], None
-        others = len(self._robots) - 1
-        if range_limit is None or others < INDEX_THRESHOLD:
-            return [n for n in self._robots if n != record.name], None
-        robots = self._robots
-        in_range = {n for n in self.geometry.within(record.name, range_limit) if n in robots}
-        examined = (in_range | self._unable[Kind.BROADCAST]) - {record.name}
-        return examined, others - len(examined)
 
     def _offer(
         self, message: Message, receiver: RobotRecord, range_limit: float | None
@@ -203,11 +215,6 @@ class CommSystem(ControlOps, WorldOps):
         self.stats.pending += 1
         return received_tick
 
-    def _count_drop(self, result: SendResult, reason: Reason, count: int = 1) -> None:
-        if count:
-            self.stats.drop(reason, count)
-            result.dropped[reason] = result.dropped.get(reason, 0) + count
-
     # --- delivery (OCL getMessage) -------------------------------------------------
     def take_due(self, name: str, limit: int | None = None) -> list[Copy]:
         """Hand out a connected robot's copies with received_tick <= the current tick."""
@@ -218,6 +225,8 @@ class CommSystem(ControlOps, WorldOps):
         self.stats.delivered += len(copies)
         self.stats.pending -= len(copies)
         record.received += len(copies)
+        if self.link_stats.enabled or self.outcomes.active:
+            self._delivered(copies)
         return copies
 
     def peek_due(self, name: str, limit: int | None = None) -> list[Copy]:
@@ -236,6 +245,10 @@ class CommSystem(ControlOps, WorldOps):
     def drop_due(self, name: str, reason: Reason) -> int:
         """Drop a robot's copies that are due now (e.g. ``slow_consumer``); return how many."""
         record = self._record(name)
+        if self.link_stats.enabled or self.outcomes.active:
+            removed = record.queue.pop_due(self.tick)
+            self._purged(removed, reason)
+            return len(removed)
         dropped = len(record.queue.pop_due(self.tick))
         self.stats.drop(reason, dropped, was_pending=True)
         return dropped

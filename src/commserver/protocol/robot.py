@@ -14,7 +14,7 @@ from typing import Annotated, Any, Literal
 
 import msgspec
 
-from commserver.core.types import Copy
+from commserver.core.types import Copy, CopyMeta
 from commserver.protocol.codec import StructDecoder
 from commserver.protocol.common import MAX_TEXT
 from commserver.protocol.framing import DEFAULT_MAX_FRAME_BYTES, HEADER
@@ -45,6 +45,7 @@ class Hello(Frame, frozen=True, tag="hello"):
     comm_type: int
     token: Text | None = None
     step_markers: bool = False
+    radio_metadata: bool = False  # radio v2: a ``radio`` field in each deliver
 
 
 class Send(Frame, frozen=True, tag="send"):
@@ -99,6 +100,18 @@ class Deliver(Frame, frozen=True, tag="deliver"):
     sent_tick: int
     received_tick: int
     content: Any = None
+    radio: dict[str, Any] | None = None  # only with radio_metadata in hello
+
+
+class _PlainDeliver(Frame, frozen=True, tag="deliver"):
+    """The wire layout of a ``deliver`` without ``radio`` (encoding only)."""
+
+    kind: str
+    from_: str = msgspec.field(name="from")
+    to: str
+    sent_tick: int
+    received_tick: int
+    content: Any = None
 
 
 class Tick(Frame, frozen=True, tag="tick"):
@@ -145,11 +158,13 @@ _encoder = msgspec.msgpack.Encoder()
 def envelope_bytes(max_name_length: int) -> int:
     """The largest ``deliver`` frame without its content, for names up to this length.
 
-    Measured on the encoder itself (longest kind, longest names, largest ticks), so it
-    cannot drift from the frame's real layout.
+    Measured on the encoder itself (longest kind, longest names, largest ticks, and
+    the ``radio`` metadata with every value at its widest), so it cannot drift from the
+    frame's real layout.
     """
-    name = "n" * max_name_length
-    widest = Deliver("broadcast", name, name, 2**64 - 1, 2**64 - 1, NIL)
+    name, wide = "n" * max_name_length, 2**64 - 1
+    radio = CopyMeta(-1.5e308, -1.5e308, -1.5e308, -1.5e308, False, wide, wide, wide)
+    widest = Deliver("broadcast", name, name, wide, wide, NIL, radio.as_dict())
     return len(_encoder.encode(widest)) - len(NIL)
 
 
@@ -158,10 +173,25 @@ def max_content_bytes(max_name_length: int) -> int:
     return MAX_SERVER_FRAME_BYTES - envelope_bytes(max_name_length)
 
 
-def encode_deliver(copy: Copy) -> bytes:
-    """The whole ``deliver`` frame of a copy, length prefix included (the hot path)."""
+def encode_deliver(copy: Copy, *, metadata: bool = False) -> bytes:
+    """The whole ``deliver`` frame of a copy, length prefix included (the hot path).
+
+    With ``metadata`` (the robot asked in hello) the frame carries ``radio``: distance,
+    path loss, rx power, SNR, duplicate, and the delay's parts (radio v2).
+    """
     m = copy.message
-    payload = _encoder.encode(
-        Deliver(m.kind, m.sender, m.to, m.sent_tick, copy.received_tick, m.content)  # type: ignore[arg-type]
-    )
+    if metadata:
+        radio = None if copy.meta is None else copy.meta.as_dict()
+        frame: Frame = Deliver(
+            m.kind,  # type: ignore[arg-type]
+            m.sender,
+            m.to,
+            m.sent_tick,
+            copy.received_tick,
+            m.content,
+            radio,
+        )
+    else:
+        frame = _PlainDeliver(m.kind, m.sender, m.to, m.sent_tick, copy.received_tick, m.content)
+    payload = _encoder.encode(frame)
     return HEADER.pack(len(payload)) + payload

@@ -17,7 +17,7 @@ from typing import Any
 
 import structlog
 
-from commserver.config import ServerConfig
+from commserver.config import ServerConfig, load_radio_profile
 from commserver.core import CommSystem, Kind, Reason
 from commserver.exceptions import ListenError
 from commserver.protocol.codec import pack
@@ -51,6 +51,8 @@ class CommServer:
             max_groups_per_robot=config.max_groups_per_robot,
             max_name_length=config.max_name_length,
         )
+        if config.radio is not None:
+            self.core.load_radio_profile(load_radio_profile(config.radio))
         self.robots: dict[str, RobotSession] = {}
         self.environment: EnvironmentSession | None = None
         self.sessions: set[Session] = set()
@@ -146,8 +148,11 @@ class CommServer:
         while True:
             batch = self.core.peek_due(name, limit)
             handed = 0
+            metadata = session.radio_metadata
             for copy in batch:
-                if copy.message.kind is P2P:  # one copy per message: nothing to share
+                if metadata:  # encoded per copy: the metadata is the receiver's own
+                    frame = encode_deliver(copy, metadata=True)
+                elif copy.message.kind is P2P:  # one copy per message: nothing to share
                     frame = encode_deliver(copy)
                 else:
                     key = (id(copy.message), copy.received_tick)

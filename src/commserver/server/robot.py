@@ -62,6 +62,7 @@ class RobotSession(Session):
 
     name: str | None = None
     step_markers = False
+    radio_metadata = False
     bucket: TokenBucket | None = None
     # The slow-consumer grace of the current episode (armed when the outbox first
     # refuses a copy); cancelled when it drains, so no earlier episode's timer fires.
@@ -96,6 +97,9 @@ class RobotSession(Session):
             raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
         self.name, self.step_markers = frame.name, frame.step_markers
         self._name: str = frame.name  # for the send path, without an Optional check
+        if frame.radio_metadata:
+            self.radio_metadata = True
+            core.enable_metadata()
         self.bucket = (
             TokenBucket(self.config.rate_limit, self.config.rate_burst)
             if self.config.rate_limit
