@@ -37,6 +37,10 @@ from commserver.core.validate import (
 from commserver.core.world import WorldOps
 from commserver.exceptions import CapacityError, NameInUseError
 
+# Read once: on Python 3.11 ``Kind.P2P`` goes through the enum metaclass's __getattr__
+# (~130 ns, against ~10 ns for a module constant), three times per p2p message here.
+_P2P = Kind.P2P
+
 
 class CommSystem(RadioPath, ControlOps, WorldOps):
     """The whole communication model; see the module docstring."""
@@ -147,9 +151,9 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
             return Reason.SEND_LINK_DOWN
         if not record.comm_type & CAPABILITY_BIT[kind]:
             return Reason.NO_CAPABILITY
-        if kind is Kind.P2P and to not in self._robots:
+        if kind is _P2P and to not in self._robots:
             return Reason.UNKNOWN_RECEIVER
-        if kind is Kind.P2P and to == record.name:
+        if kind is _P2P and to == record.name:
             return Reason.SELF_ADDRESS
         return None
 
@@ -157,7 +161,7 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
     def _fan_out(self, record: RobotRecord, message: Message, result: SendResult) -> None:
         range_limit = self.effective_range(record)
         candidates: Iterable[str]
-        if message.kind is Kind.P2P:  # the common case, without a call
+        if message.kind is _P2P:  # the common case, without a call
             candidates, skipped = (message.to,), None
         else:
             candidates, skipped = fanout.candidates(
