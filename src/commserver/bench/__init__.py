@@ -21,6 +21,7 @@ from typing import Any
 from commserver.bench.against import Build
 from commserver.bench.client import client_rows
 from commserver.bench.instructions import per_delivery, valgrind, workloads
+from commserver.bench.peers import control
 from commserver.bench.targets import Target, launch_commserver, launch_relay, wait_listening
 from commserver.bench.workloads import (
     QUICK,
@@ -112,6 +113,12 @@ async def _best_of_each(
     return best
 
 
+async def _radio_or_none(target: Target, sizes: Sizes) -> dict[str, float] | None:
+    """Workload 7 on a build whose op table has the radio models, else None."""
+    ops = await control(target, "list_ops")
+    return await radio_broadcast(target, sizes) if "set_path_loss" in (ops or {}) else None
+
+
 def _row(workload: str, figure: str, values: list[float], t: Targets, target: str = "") -> Row:
     """A row from figures in the order of ``t.all()`` (or of ``t.servers()``)."""
     server = values[0]
@@ -155,11 +162,16 @@ async def _measure(t: Targets, sizes: Sizes, only: set[str]) -> list[Row]:
     if "6" in only:
         mem = await _each(idle_memory, t.all(), sizes)
         rows.append(_row(f"6 {sizes.idle_robots} idle robots", "RSS MB", mem, t, "<= 300 MB"))
-    if "7" in only:  # this build only: an earlier one may not have the radio ops
-        radio = await radio_broadcast(t.server, sizes)
+    if "7" in only:  # on the builds that have the radio models (an earlier one may not)
+        radios = [await _radio_or_none(target, sizes) for target in t.servers()]
         name = f"7 radio, {sizes.radio_robots} robots"
-        rows.append(Row(name, "CPU us/copy", radio["cpu_us_per_copy"], None))
-        rows.append(Row(name, "delivered share", radio["delivered_share"], None))
+        for key, figure in (
+            ("cpu_us_per_copy", "CPU us/copy"),
+            ("delivered_share", "delivered share"),
+        ):
+            values = [r[key] if r else None for r in radios]
+            assert values[0] is not None  # this build has them
+            rows.append(Row(name, figure, values[0], None, against=values[1] if t.other else None))
     if "8" in only:
         rows.extend(await client_rows(t, sizes))
     for row in rows:
