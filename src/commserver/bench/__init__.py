@@ -162,6 +162,7 @@ async def _measure(t: Targets, sizes: Sizes, only: set[str]) -> list[Row]:
     if "6" in only:
         mem = await _each(idle_memory, t.all(), sizes)
         rows.append(_row(f"6 {sizes.idle_robots} idle robots", "RSS MB", mem, t, "<= 300 MB"))
+    # After the memory figure: the radio's per-link caches would stay in that RSS.
     if "7" in only:  # on the builds that have the radio models (an earlier one may not)
         radios = [await _radio_or_none(target, sizes) for target in t.servers()]
         name = f"7 radio, {sizes.radio_robots} robots"

@@ -187,3 +187,18 @@ def test_the_queue_bound_comes_before_duplication_and_holds_duplicates_too() -> 
         "pending": 5,
         "dropped": {"queue_full": 2},
     }
+
+
+def test_obstruction_rows_are_bounded_and_refused_whole(monkeypatch: pytest.MonkeyPatch) -> None:
+    from commserver.core.radio import obstruction
+    from commserver.exceptions import InvalidArgumentError
+
+    monkeypatch.setattr(obstruction, "MAX_LINKS", 4)
+    system = pair_system(1.0, metadata=False)
+    system.update_geometry(obstructions=[{"a": "a", "b": "b", "blocked": True}])  # 2 links
+    rows = [{"a": "x", "b": "y", "blocked": True}, {"a": "x", "b": "z", "extra_loss_db": 1.0}]
+    with pytest.raises(InvalidArgumentError, match="at most 4") as info:
+        system.update_geometry(obstructions=rows)
+    assert info.value.argument == "obstructions"
+    assert len(system.radio.obstructions.links) == 2  # nothing of the refused rows applied
+    system.update_geometry(obstructions=rows[:1])  # 4 links: still within the bound
