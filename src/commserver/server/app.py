@@ -15,11 +15,10 @@ from collections import Counter
 from collections.abc import Iterable
 from typing import Any
 
-import msgpack
 import structlog
 
 from commserver.config import ServerConfig, load_radio_profile
-from commserver.core import CommSystem, Reason
+from commserver.core import CommSystem, Kind, Reason
 from commserver.exceptions import ListenError
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
@@ -31,6 +30,7 @@ from commserver.server.events import EventHub
 from commserver.server.robot import RobotSession
 
 log = structlog.get_logger("commserver")
+P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
 SESSIONS: dict[str, type[Session]] = {
     "robot": RobotSession,
     "environment": EnvironmentSession,
@@ -69,8 +69,6 @@ class CommServer:
         # Delivery latency in ticks -> copies, counted only while metrics are on.
         self.latency: Counter[int] | None = Counter() if config.metrics_port is not None else None
         self._open: Counter[str] = Counter()  # open connections per endpoint
-        # One reusable packer for delivery frames (the hot path); used on this loop only.
-        self._packer = msgpack.Packer(use_bin_type=True)
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
         self._runners: list[Any] = []  # aiohttp AppRunners of the HTTP and metrics ports
@@ -204,12 +202,12 @@ class CommServer:
             metadata = session.radio_metadata
             for copy in batch:
                 if metadata:  # encoded per copy: the metadata is the receiver's own
-                    frame = encode_deliver(copy, self._packer, metadata=True)
+                    frame = encode_deliver(copy, metadata=True)
+                elif copy.message.kind is P2P:  # one copy per message: nothing to share
+                    frame = encode_deliver(copy)
                 else:
                     key = (id(copy.message), copy.received_tick)
-                    frame = frames.get(key) or frames.setdefault(
-                        key, encode_deliver(copy, self._packer)
-                    )
+                    frame = frames.get(key) or frames.setdefault(key, encode_deliver(copy))
                 if not outbox.put(frame):
                     break
                 handed += 1
