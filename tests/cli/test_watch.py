@@ -73,9 +73,11 @@ async def test_the_watch_command_runs_headless_and_exits_0() -> None:
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
         )
+        # Tick only once it listens: a cold interpreter on a loaded machine starts slowly.
+        await until_subscribed(sim)
         waiting = asyncio.ensure_future(process.wait())
         await busy_ticks(sim, waiting)
-        out, err = await asyncio.wait_for(process.communicate(), WAIT)
+        out, err = await asyncio.wait_for(process.communicate(), WAIT * 4)
     assert (process.returncode, err.decode()) == (0, "")
     assert b"tick" in out
     assert b"a" in out
