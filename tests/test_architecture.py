@@ -24,7 +24,7 @@ def imported_modules(path: Path) -> set[str]:
 
 @pytest.mark.parametrize(
     "path",
-    sorted((SRC / "core").glob("*.py")) + sorted((SRC / "protocol").glob("*.py")),
+    sorted((SRC / "core").rglob("*.py")) + sorted((SRC / "protocol").rglob("*.py")),
     ids=lambda p: f"{p.parent.name}/{p.name}",
 )
 def test_sans_io_tiers_import_no_io(path: Path) -> None:
@@ -32,7 +32,7 @@ def test_sans_io_tiers_import_no_io(path: Path) -> None:
 
 
 def test_core_does_not_depend_on_the_protocol_or_server() -> None:
-    for path in (SRC / "core").glob("*.py"):
+    for path in (SRC / "core").rglob("*.py"):
         text = path.read_text()
         assert "commserver.protocol" not in text, path
         assert "commserver.server" not in text, path
