@@ -150,6 +150,17 @@ def _tune_gc() -> None:
     gc.set_threshold(100_000, 50, 100)
 
 
+def _announce_panel(config: ServerConfig, url: str) -> None:
+    # A person reads the console: one plain line.  JSON logs (the container) must stay
+    # one JSON event per line, so there it is a log event with the URL as a field.
+    if config.log_format == "json":
+        import structlog
+
+        structlog.get_logger("commserver").info("panel", url=url)
+    else:
+        print(f"commserver panel: {url}", flush=True)
+
+
 async def serve(config: ServerConfig) -> None:
     """Run until SIGINT or SIGTERM, then shut down in order."""
     from commserver.server import CommServer
@@ -163,7 +174,7 @@ async def serve(config: ServerConfig) -> None:
         loop.add_signal_handler(signum, stop.set)
     await server.start()
     if "http" in server.ports:
-        print(f"commserver panel: {server.panel_url()}", flush=True)
+        _announce_panel(config, server.panel_url())
     _tune_gc()
     await stop.wait()
     await server.close()

@@ -238,3 +238,26 @@ def test_serve_prints_the_panel_url() -> None:
         process.wait(WAIT)
         assert process.stdout is not None
         process.stdout.close()
+
+
+def test_serve_with_json_logs_announces_the_panel_as_a_json_event() -> None:
+    # The container's log (stderr) must stay one JSON event per line, the panel's URL
+    # included, and nothing else is printed.
+    flags = ["--robot-port", "0", "--environment-port", "0", "--control-port", "0"]
+    process = subprocess.Popen(
+        [*PYTHON, "serve", *flags, "--http-port", "0", "--log-format", "json"],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert process.stderr is not None
+        events: list[dict[str, str]] = []
+        while not events or events[-1]["event"] != "panel":  # 4 "listening" lines first
+            events.append(json.loads(process.stderr.readline()))
+            assert len(events) <= 8, events
+        assert events[-1]["url"].startswith("http://127.0.0.1:")
+    finally:
+        process.send_signal(signal.SIGTERM)
+        out, _ = process.communicate(timeout=WAIT)
+    assert out == ""
