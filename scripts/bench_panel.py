@@ -182,12 +182,14 @@ async def real_panel(http: int, counts: dict[str, int], stop: asyncio.Event, chr
 async def scraper(port: int, counts: dict[str, int], stop: asyncio.Event) -> None:
     """Prometheus, once a second."""
     async with aiohttp.ClientSession() as session:
-        while not stop.is_set():
+        while True:  # at least one scrape, however short the run (or slow our start)
             async with session.get(f"http://127.0.0.1:{port}/metrics") as response:
                 await response.read()
             counts["scrapes"] = counts.get("scrapes", 0) + 1
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(stop.wait(), 1.0)
+            if stop.is_set():
+                return
 
 
 async def summary_subscriber(port: int, counts: dict[str, int], stop: asyncio.Event) -> None:
@@ -214,14 +216,18 @@ async def watch(
         tasks.append(asyncio.create_task(real_panel(http, counts, stop, chromium)))
     elif scenario == "panel":
         tasks.append(asyncio.create_task(panel_like(http, counts, stop)))
+    scraping = None
     if metrics is not None:
-        tasks.append(asyncio.create_task(scraper(metrics, counts, stop)))
+        scraping = asyncio.create_task(scraper(metrics, counts, stop))
+        tasks.append(scraping)
     if scenario == "metrics+summary":
         tasks.append(asyncio.create_task(summary_subscriber(control_port, counts, stop)))
     await asyncio.get_running_loop().run_in_executor(None, sys.stdin.read)  # until closed
     stop.set()
     if scenario == "panel in chromium":
         await asyncio.wait_for(asyncio.gather(*tasks), 60)  # it reports as it closes
+    if scraping is not None:
+        await asyncio.wait_for(scraping, 60)  # its scrape under way ends, then it stops
     for task in tasks:
         task.cancel()
     await asyncio.gather(*tasks, return_exceptions=True)
