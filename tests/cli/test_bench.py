@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -46,6 +48,7 @@ def run_bench(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:
     )
 
 
+@pytest.mark.timeout(600)  # valgrind: a minute alone, several on a loaded machine
 def test_quick_instruction_count_is_a_plausible_per_delivery_figure(tmp_path: Path) -> None:
     # A tiny cachegrind run (300 and 900 p2p deliveries, commserver and the relay) so
     # --instructions never rots; valgrind makes Python ~50x slower, hence the bound.
@@ -63,6 +66,7 @@ def test_quick_instruction_count_is_a_plausible_per_delivery_figure(tmp_path: Pa
     assert "instructions/delivery" in result.stdout
 
 
+@pytest.mark.timeout(600)  # builds a venv for the other commit first
 def test_against_builds_another_commit_and_runs_it_side_by_side(tmp_path: Path) -> None:
     out = tmp_path / "against.json"
     result = run_bench("--quick", "--only", "6", "--against", "HEAD", "--json", str(out),
