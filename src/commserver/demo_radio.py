@@ -126,6 +126,7 @@ async def run_radio_demo(ticks: int = 10, seed: int = 2004) -> int:
         robot_port=0,
         environment_port=0,
         control_port=0,
+        http_port=None,  # a demo needs no panel, and must not hold the fixed port 7180
         seed=seed,
         log_level="warning",
     )

@@ -75,6 +75,11 @@ class Reference:
         for table in (self.pair_delay, self.pair_prob):
             for key in [k for k in table if name in k]:
                 del table[key]
+        # Where a removed robot was is forgotten too (issue 18: geometry is kept for
+        # robots only): its position and every distance it is part of.
+        self.positions.pop(name, None)
+        for key in [k for k in self.distances if name in k]:
+            del self.distances[key]
 
     def settable(self, name: str) -> Robot:
         return self.robots.get(name) or self.presets.setdefault(name, Robot())

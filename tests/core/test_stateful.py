@@ -206,3 +206,19 @@ CommModel.TestCase.settings = settings(
     suppress_health_check=[HealthCheck.too_slow],
 )
 TestCommModel = CommModel.TestCase
+
+
+def test_the_reference_forgets_a_removed_robots_geometry_too() -> None:
+    # Found by the stateful test: remove r2, preset its range, register it again and
+    # broadcast.  The model had forgotten the r1-r2 distance with r2; the reference
+    # had not, and expected the copy delivered.
+    machine = CommModel()
+    machine.register_everyone([7, 7, 7, 7, 7])
+    machine.geometry("r1", "r2", 5.0, 0.0, 0.0)
+    machine.remove("r2")
+    machine.pair_params("r2", "r3", None, None, 10.0)  # r2's range, set before it registers
+    machine.register("r2", 7)
+    machine.send_broadcast("r2", 1)
+    machine.advance(1)
+    machine.every_queue_holds_what_the_reference_says()
+    machine.accounting_identities_hold()
