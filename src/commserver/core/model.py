@@ -6,7 +6,8 @@ copies that are due.  The rules are the thesis's (SRS 3.2, OCL Chapter 6, User M
 Radio v2 (``radio/``, ``pipeline.py``) adds channel models, all off by default: with
 none on, a copy takes the v1 path (``_offer``) exactly; with any on, ``_offer_radio``
 runs the stages in the issue's order.  Control and world operations live in the
-``ControlOps``, ``WorldOps`` and ``RadioOps`` parts.
+``ControlOps``, ``WorldOps``, ``RadioOps`` and ``MediumOps`` parts; the shared medium
+(part 2: transmit queues, the tick boundary) in ``medium_path.py``.
 """
 
 from __future__ import annotations
@@ -18,9 +19,10 @@ from commserver.core import fanout
 from commserver.core.control import ControlOps
 from commserver.core.draw import loss_draw
 from commserver.core.linkstats import LinkStats
+from commserver.core.medium import Medium
+from commserver.core.medium_ops import MediumOps
 from commserver.core.outcomes import OutcomeFeed, Rejected
 from commserver.core.pipeline import Pipeline
-from commserver.core.radio_path import RadioPath
 from commserver.core.records import RobotRecord, pair_key
 from commserver.core.types import (
     CAPABILITY_BIT,
@@ -35,7 +37,7 @@ from commserver.core.world import WorldOps
 from commserver.exceptions import LimitExceededError, NameInUseError
 
 
-class CommSystem(RadioPath, ControlOps, WorldOps):
+class CommSystem(MediumOps, ControlOps, WorldOps):
     """The whole communication model; see the module docstring."""
 
     def __init__(self, seed: int = 0, **limits: Any) -> None:
@@ -44,6 +46,7 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         self.link_stats = LinkStats()
         self.outcomes = OutcomeFeed()
         self.metadata = False  # fill Copy.meta (robots asked for delivery metadata)
+        self.medium = Medium()  # part 2: bandwidth, rx capacity, contention, expiry
 
     # --- registration and connection -----------------------------------------------
     def register(self, name: str, comm_type: int) -> bool:
@@ -91,8 +94,12 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         Its link counters stay: they account for copies that were created, so that the
         links' totals keep equalling the global counters.
         """
+        robot = self.medium.robots.get(name)
+        while robot is not None and robot.queue.entries:
+            self._drop_message(name, robot.queue.pop().message, Reason.REMOVED)
         super().remove_robot(name)
         self.radio.forget(name)
+        self.medium.forget(name)
 
     # --- sending (SRS 3.2.3-3.2.16, OCL sendMessage) ---------------------------------
     def send(self, sender: str, kind: Kind, to: str, content: object) -> SendResult:
@@ -110,6 +117,10 @@ class CommSystem(RadioPath, ControlOps, WorldOps):
         self.stats.accepted += 1
         result = SendResult(message.seq)
         reason = self._sender_check(record, kind, to)
+        if reason is None and self.medium.boundary:  # the medium: into the transmit queue
+            reason = self._transmit(record, message)
+            if reason is None:
+                return result
         if reason is not None:
             self.stats.rejected[reason] += 1
             result.rejected = reason

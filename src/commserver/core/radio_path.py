@@ -7,6 +7,7 @@ the per-link counters and the outcome records, copy by copy.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
 
 from commserver.core import fanout
 from commserver.core.draws import loss_draw
@@ -19,9 +20,14 @@ from commserver.core.records import RobotRecord, pair_key
 from commserver.core.rules import ThesisRules
 from commserver.core.types import CAPABILITY_BIT, Copy, CopyMeta, Kind, Message, Reason, SendResult
 
+if TYPE_CHECKING:
+    from commserver.core.medium_path import Slot
+
 
 class RadioPath(ThesisRules, RadioOps):
     """Fan-out through the stages, and the observed purges and deliveries."""
+
+    _slot: Slot | None = None  # the medium's tick being resolved (``medium_path.py``)
 
     def _fan_out_radio(self, record: RobotRecord, message: Message, result: SendResult) -> None:
         """Every candidate through the stages.  The range index may skip the out-of-range
@@ -60,10 +66,16 @@ class RadioPath(ThesisRules, RadioOps):
         """One candidate through the stages, in the issue's order; queue or drop."""
         name, sender = receiver.name, message.sender
         link = self.radio.link(sender, name)
-        ctx = self.radio.context(link, sender, message.seq, name, message.sent_tick)
+        slot = self._slot
+        sent = message.sent_tick if slot is None else slot.tick  # the medium: on air at
+        ctx = self.radio.context(link, sender, message.seq, name, sent)
         ctx.content = message.content
         self._created(sender, name)
         reason = self._decide(message, receiver, range_limit, link, ctx)
+        if reason is None and slot is not None:
+            reason = slot.reason(sender, name)  # half-duplex, collision
+            if reason is not None:
+                self._lost_on_air(name, reason)
         if reason is not None:
             self._drop_copy(result, ctx, reason)
             return
@@ -122,6 +134,11 @@ class RadioPath(ThesisRules, RadioOps):
         copy: int,
         placement: Placement,
     ) -> None:
+        slot = self._slot
+        if slot is not None and not slot.admit(receiver.name, message.sender, message.seq):
+            self._lost_on_air(receiver.name, Reason.RX_OVERLOAD)
+            self._drop_copy(result, ctx, Reason.RX_OVERLOAD, copy)
+            return
         if len(receiver.queue) >= self.queue_limit:
             self._drop_copy(result, ctx, Reason.QUEUE_FULL, copy)
             return
@@ -136,10 +153,12 @@ class RadioPath(ThesisRules, RadioOps):
                 placement.base,
                 placement.propagation,
                 placement.jitter,
+                None if slot is None else slot.tick - message.sent_tick,
             )
         tick = placement.received_tick
         self._arrival += 1
-        receiver.queue.push(Copy(message, receiver.name, tick, meta), self._arrival)
+        copy_ = Copy(message, receiver.name, tick, meta, self._expires(message))
+        receiver.queue.push(copy_, self._arrival)
         self.stats.pending += 1
         result.queued.append(receiver.name)
         if tick <= self.tick and receiver.name in self._connected:
@@ -148,6 +167,12 @@ class RadioPath(ThesisRules, RadioOps):
             self.outcomes.emit(
                 Queued(self.tick, message.sender, message.seq, receiver.name, copy, tick)
             )
+
+    def _expires(self, message: Message) -> int | None:
+        return None  # the medium's expiry sets it (``MediumPath``)
+
+    def _lost_on_air(self, receiver: str, reason: Reason) -> None:
+        """Count a copy the medium lost at its receiver (``MediumPath``)."""
 
     def _created(self, sender: str, receiver: str) -> None:
         self.stats.created += 1

@@ -50,6 +50,7 @@ class Reason(StrEnum):
     NO_CAPABILITY = "no_capability"
     UNKNOWN_RECEIVER = "unknown_receiver"
     SELF_ADDRESS = "self_address"
+    TX_QUEUE_FULL = "tx_queue_full"  # radio v2 medium: the sender's transmit queue is full
     # copy side
     RECEIVE_LINK_DOWN = "receive_link_down"
     BLOCKED = "blocked"  # radio v2: the environment says a wall is in the way
@@ -59,9 +60,13 @@ class Reason(StrEnum):
     RADIO_LOSS = "radio_loss"  # logistic or BER reception
     LOST = "lost"
     BURST_LOSS = "burst_loss"
+    HALF_DUPLEX = "half_duplex"  # medium: the receiver was transmitting in that tick
+    COLLISION = "collision"  # medium: two or more senders heard in the same tick
+    RX_OVERLOAD = "rx_overload"  # medium: past the receiver's bits per tick
     QUEUE_FULL = "queue_full"
     REMOVED = "removed"
     SLOW_CONSUMER = "slow_consumer"
+    EXPIRED = "expired"  # medium: older than the sender's TTL (a message or a copy)
 
 
 class Message(NamedTuple):
@@ -79,7 +84,8 @@ class CopyMeta(NamedTuple):
     """How the radio made a copy (radio v2, when delivery metadata is on).
 
     Values a stage did not compute are None (no path loss: no rx power).  The delay is
-    received_tick - sent_tick = base + propagation + jitter.
+    received_tick - sent_tick = base + propagation + jitter (+ transmit with the medium
+    on: the ticks from sending to leaving the sender's transmit queue).
     """
 
     distance: float | None
@@ -90,16 +96,20 @@ class CopyMeta(NamedTuple):
     base: int
     propagation: int
     jitter: int
+    transmit: int | None = None
 
     def as_dict(self) -> dict[str, object]:
         """The ``radio`` field of a deliver frame."""
+        delay = {"base": self.base, "propagation": self.propagation, "jitter": self.jitter}
+        if self.transmit is not None:
+            delay["transmit"] = self.transmit
         return {
             "distance": self.distance,
             "path_loss_db": self.path_loss_db,
             "rx_power_dbm": self.rx_power_dbm,
             "snr_db": self.snr_db,
             "duplicate": self.duplicate,
-            "delay": {"base": self.base, "propagation": self.propagation, "jitter": self.jitter},
+            "delay": delay,
         }
 
 
@@ -114,6 +124,7 @@ class Copy(NamedTuple):
     receiver: str
     received_tick: int
     meta: CopyMeta | None = None
+    expires: int | None = None  # medium: the last tick it may be delivered (the TTL)
 
     @property
     def sender(self) -> str:

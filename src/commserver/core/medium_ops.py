@@ -1,0 +1,107 @@
+"""The shared medium's operations: each model's parameters at system and robot scope,
+a robot's transmit queue, and the medium part of a ``[radio]`` profile.
+
+Every setter checks all its values first and changes nothing on an error, which names
+the argument (``params.tx_bits_per_tick``).  A value of None unsets it at that scope.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from commserver.core.medium import MODELS, ROBOT_MODELS
+from commserver.core.medium_path import MediumPath
+from commserver.core.params import Changes, Scope, Value
+from commserver.exceptions import InvalidArgumentError
+
+
+class MediumOps(MediumPath):
+    """set_/get_ medium parameters, get_tx_queue, and the medium in get_robot."""
+
+    def set_medium_params(
+        self, model: str, params: Mapping[str, object], scope: Scope = "system", *names: str
+    ) -> dict[str, Value]:
+        """Set some of a medium model's parameters at system or robot scope."""
+        self._check_medium_scope(model, scope, names)
+        store = self.medium.params
+        store.apply(store.scope_values(scope, *names), store.check(model, params, scope))
+        self._medium_changed()
+        return self.get_medium_params(model, scope, *names)
+
+    def get_medium_params(
+        self, model: str, scope: Scope = "system", *names: str
+    ) -> dict[str, Value]:
+        """The parameters of a medium model set at one scope (unset ones are absent)."""
+        self._check_medium_scope(model, scope, names)
+        values = self.medium.params.peek(scope, *names)
+        prefix = f"{model}."
+        return {k[len(prefix) :]: v for k, v in sorted(values.items()) if k.startswith(prefix)}
+
+    def _check_medium_scope(self, model: str, scope: Scope, names: tuple[str, ...]) -> None:
+        if model not in MODELS:
+            raise InvalidArgumentError(
+                "model", f"must be one of {', '.join(MODELS)}, not {model!r}"
+            )
+        if scope not in ("system", "robot"):
+            raise InvalidArgumentError("scope", f"{model} is set system-wide or per robot")
+        if scope == "robot" and model not in ROBOT_MODELS:
+            raise InvalidArgumentError("name", f"{model} has no per-robot parameters")
+        if len(names) != (scope == "robot"):
+            raise InvalidArgumentError(
+                "scope", f"{scope} scope takes {int(scope == 'robot')} names"
+            )
+        for name in names:
+            self._record(name)
+
+    def _medium_changed(self) -> None:
+        self.medium.refresh()
+        self.stats.show_transmitting = self.medium.seen
+        self._refresh_forced()
+
+    def _refresh_forced(self) -> None:
+        """The medium needs the per-copy path too (contention, capacity, TTL per copy)."""
+        super()._refresh_forced()
+        if self.medium.boundary or self.medium.expiring:
+            self.radio.forced = True
+            self.radio.refresh()
+
+    def get_tx_queue(self, name: str) -> dict[str, object]:
+        """A robot's transmit queue: depth in messages and bytes, and its bounds."""
+        self._record(name)
+        values = self.medium.of(name)
+        robot = self.medium.robots.get(name)
+        return {
+            "name": name,
+            "tick": self.tick,
+            "messages": len(robot.queue) if robot else 0,
+            "bytes": robot.queue.bytes if robot else 0,
+            "tx_bits_per_tick": values["bandwidth.tx_bits_per_tick"],
+            "queue_messages": values["bandwidth.queue_messages"],
+            "queue_bytes": values["bandwidth.queue_bytes"],
+        }
+
+    def get_robot(self, name: str) -> dict[str, object]:
+        """One robot's full record; with the medium ever on, its ``medium`` part too."""
+        view = super().get_robot(name)  # type: ignore[misc]
+        assert isinstance(view, dict)
+        if self.medium.seen:
+            view["medium"] = self.medium.robot(name).snapshot()
+        return view
+
+    def load_radio_profile(self, profile: Mapping[str, object]) -> None:
+        """As ``RadioOps.load_radio_profile``, with the medium's models too."""
+        if not isinstance(profile, Mapping):
+            raise InvalidArgumentError("radio", "must be a table of models")
+        checked: list[Changes] = []
+        for model in (m for m in profile if m in MODELS):
+            try:
+                checked.append(self.medium.params.check(model, profile[model], "system"))
+            except InvalidArgumentError as exc:
+                name = exc.argument.removeprefix("params")
+                raise InvalidArgumentError(
+                    f"radio.{model}{name}", exc.message.partition(": ")[2]
+                ) from None
+        super().load_radio_profile({k: v for k, v in profile.items() if k not in MODELS})
+        for changes in checked:
+            self.medium.params.apply(self.medium.params.system, changes)
+        self._medium_changed()

@@ -1,0 +1,235 @@
+"""The shared medium at work: transmit queues, the tick boundary, and its ops.
+
+With bandwidth, receive capacity or contention on (``Medium.boundary``), ``send`` puts
+an accepted message in its sender's transmit queue instead of fanning it out.  When the
+clock moves to ``new``, every transmission leaving at a tick d <= new is resolved, tick
+by tick, in the canonical order (tick, sender, sender seq, receiver): the copies go
+through part 1's stages, then contention (half-duplex, collision) and receive capacity,
+and are queued due at d + their delay.  Nothing depends on the order frames arrived in.
+With a TTL set, copies older than it are dropped when the clock moves past it.
+"""
+
+from __future__ import annotations
+
+from commserver.core.medium import Medium
+from commserver.core.outcomes import Rejected
+from commserver.core.radio import contention, expiry, pathloss, rxcap
+from commserver.core.radio.bandwidth import Entry
+from commserver.core.radio.reception import content_bytes
+from commserver.core.radio_path import RadioPath
+from commserver.core.records import RobotRecord
+from commserver.core.types import Message, Reason, SendResult
+from commserver.core.validate import check_tick
+from commserver.exceptions import TickNotIncreasingError
+
+
+class Slot:
+    """One tick's transmissions on the air: who transmits, who collides, rx budgets."""
+
+    __slots__ = ("budgets", "colliding", "deaf", "sizes", "tick")
+
+    def __init__(self, tick: int, sizes: dict[tuple[str, int], int]) -> None:
+        self.tick = tick
+        self.sizes = sizes  # (sender, seq) -> L + O bytes of each transmission
+        self.deaf: set[str] = set()  # half-duplex receivers that transmit in this tick
+        self.colliding: dict[str, set[str]] = {}  # receiver -> senders that collide there
+        self.budgets = rxcap.Budgets({})
+
+    def reason(self, sender: str, receiver: str) -> Reason | None:
+        """half_duplex or collision for the copy sender -> receiver, else None."""
+        if receiver in self.deaf:
+            return Reason.HALF_DUPLEX
+        if sender in self.colliding.get(receiver, ()):
+            return Reason.COLLISION
+        return None
+
+    def admit(self, receiver: str, sender: str, seq: int) -> bool:
+        """Receive capacity: does this copy's 8(L + O) bits fit at the receiver?"""
+        return self.budgets.admit(receiver, 8 * self.sizes[(sender, seq)])
+
+
+class MediumPath(RadioPath):
+    """Transmit queues, the boundary resolution, expiry, and the medium's ops."""
+
+    medium: Medium
+    _slot: Slot | None = None
+
+    # --- sending: into the transmit queue ------------------------------------------
+    def _transmit(self, record: RobotRecord, message: Message) -> Reason | None:
+        """Queue an accepted message; ``tx_queue_full`` when the queue refuses it."""
+        values = self.medium.of(record.name)
+        size = content_bytes(message.content) + int(values["bandwidth.overhead_bytes"])  # type: ignore[call-overload]
+        robot = self.medium.robot(record.name)
+        queue = robot.queue
+        if values["bandwidth.tx_bits_per_tick"]:  # bounds hold only for a limited sender
+            bounds = (int(values["bandwidth.queue_messages"]), int(values["bandwidth.queue_bytes"]))  # type: ignore[call-overload]
+            if queue.full(size, *bounds):
+                if values["bandwidth.overflow"] == "reject_new":
+                    robot.dropped[Reason.TX_QUEUE_FULL] += 1
+                    return Reason.TX_QUEUE_FULL
+                while queue.entries and queue.full(size, *bounds):
+                    self._drop_message(record.name, queue.pop().message, Reason.TX_QUEUE_FULL)
+                if queue.full(size, *bounds):  # alone bigger than the byte bound
+                    robot.dropped[Reason.TX_QUEUE_FULL] += 1
+                    return Reason.TX_QUEUE_FULL
+        queue.push(Entry(message, size))
+        self.stats.transmitting += 1
+        return None
+
+    def _drop_message(self, sender: str, message: Message, reason: Reason) -> None:
+        """A queued message that never goes on the air (counted as rejected)."""
+        self.stats.transmitting -= 1
+        self.stats.rejected[reason] += 1
+        self.medium.robot(sender).dropped[reason] += 1
+        if self.outcomes.active:
+            self.outcomes.emit(Rejected(self.tick, sender, message.seq, reason))
+
+    # --- the tick boundary ----------------------------------------------------------
+    def advance(self, tick: int) -> list[str]:
+        """Move the clock; first resolve every transmission leaving by ``tick``, and
+        after it drop copies past their TTL."""
+        check_tick(tick)
+        if tick <= self.tick:
+            raise TickNotIncreasingError(tick, self.tick)
+        if self.stats.transmitting:
+            old = self.tick
+            self._resolve_until(tick)
+            self.tick = old  # the clock itself moves in WorldOps.advance
+        due = super().advance(tick)  # type: ignore[safe-super]
+        if not self.medium.expiring:
+            return due
+        self._expire_copies()
+        return self.due_robots()
+
+    def _resolve_until(self, new: int) -> None:
+        floor = self.tick + 1
+        while True:
+            heads = [(q.departure(self._rate(n), floor), n) for n, q in self.medium.waiting()]
+            if not heads or min(heads)[0] > new:
+                return
+            tick = min(heads)[0]
+            departing = [
+                entry for d, name in heads if d == tick for entry in self._departing(name, tick)
+            ]
+            self.tick = tick
+            self._air(tick, departing)
+            floor = tick + 1
+
+    def _rate(self, name: str) -> int:
+        return int(self.medium.of(name)["bandwidth.tx_bits_per_tick"])  # type: ignore[call-overload]
+
+    def _departing(self, name: str, tick: int) -> list[tuple[str, Entry]]:
+        """The messages of one sender that leave at ``tick``; expired ones are dropped."""
+        queue, rate = self.medium.robot(name).queue, self._rate(name)
+        ttl = self.medium.of(name)["expiry.ttl_ticks"]
+        out: list[tuple[str, Entry]] = []
+        while queue.entries and queue.departure(rate, tick) == tick:
+            finish, entry = queue.finish(rate), queue.pop()
+            last = expiry.expires(ttl, entry.message.sent_tick)
+            if last is not None and tick > last:
+                self.tick = tick
+                self._drop_message(name, entry.message, Reason.EXPIRED)
+                continue  # no air time used
+            queue.busy = finish
+            out.append((name, entry))
+        return out
+
+    def _air(self, tick: int, departing: list[tuple[str, Entry]]) -> None:
+        """Resolve one tick's transmissions together, in (sender, seq) order."""
+        slot = Slot(tick, {(e.message.sender, e.message.seq): e.size for _, e in departing})
+        self._contend(slot, sorted({name for name, _ in departing}))
+        slot.budgets = rxcap.Budgets(
+            {
+                name: int(v)  # type: ignore[call-overload]
+                for name in self._robots
+                if (v := self.medium.of(name)["rx_capacity.rx_bits_per_tick"])
+            }
+        )
+        self._slot = slot
+        try:
+            for name, entry in departing:
+                self._go(name, entry.message)
+        finally:
+            self._slot = None
+
+    def _go(self, name: str, message: Message) -> None:
+        record = self._robots[name]
+        reason = self._sender_check(record, message.kind, message.to)
+        if reason is not None:  # a link or capability went off while it waited
+            self._drop_message(name, message, reason)
+            return
+        self.stats.transmitting -= 1
+        self.stats.fanned_out += 1
+        record.sent += 1
+        self.medium.robot(name).transmitted += 1
+        self._fan_out_radio(record, message, SendResult(message.seq))
+
+    # --- contention -------------------------------------------------------------------
+    def _contend(self, slot: Slot, senders: list[str]) -> None:
+        """Fill in the slot's deaf receivers and, per receiver, the colliding senders."""
+        collision = self.medium.params.system.get("contention.model") == "collision"
+        transmitting = set(senders)
+        for receiver in self._robots:
+            values = self.medium.of(receiver)
+            if values["contention.half_duplex"] and receiver in transmitting:
+                slot.deaf.add(receiver)
+                continue
+            if not collision:
+                continue
+            heard = [s for s in senders if s != receiver and self._hears(s, receiver)]
+            margin = values["contention.capture_margin_db"]
+            capture = None if margin == "none" else float(margin)  # type: ignore[arg-type]
+            first = {s: self._first_seq(slot, s) for s in heard}
+            losers, _ = contention.losers(
+                heard, lambda s, r: self._power(s, first[s], r, slot.tick), receiver, capture
+            )
+            if losers:
+                slot.colliding[receiver] = losers
+
+    @staticmethod
+    def _first_seq(slot: Slot, sender: str) -> int:
+        return min(seq for s, seq in slot.sizes if s == sender)
+
+    def _hears(self, sender: str, receiver: str) -> bool:
+        """Within the sender's interference range of the receiver (never below its range)."""
+        obstruction = self.radio.obstructions.get(sender, receiver)
+        if obstruction is not None and obstruction.blocked:
+            return False
+        reach = self.effective_range(self._robots[sender])
+        if reach is None:
+            return True
+        set_range = float(self.medium.of(sender)["contention.interference_range"])  # type: ignore[arg-type]
+        reach = max(set_range or 2.0 * reach, reach)
+        distance = self.geometry.distance(sender, receiver)
+        return distance is not None and distance <= reach
+
+    def _power(self, sender: str, seq: int, receiver: str, tick: int) -> float | None:
+        """The received power of sender's transmission at receiver (None without path
+        loss or a distance): the same keyed draws the copy itself would get."""
+        link = self.radio.link(sender, receiver)
+        distance = self.geometry.distance(sender, receiver)
+        if not link.path_loss or distance is None:
+            return None
+        ctx = self.radio.context(link, sender, seq, receiver, tick)
+        ctx.distance = distance
+        obstruction = self.radio.obstructions.get(sender, receiver)
+        ctx.extra_loss_db = obstruction.extra_loss_db if obstruction else 0.0
+        pathloss.receive_power(ctx)
+        return ctx.rx_power_dbm
+
+    def _lost_on_air(self, receiver: str, reason: Reason) -> None:
+        self.medium.robot(receiver).lost[reason] += 1
+
+    # --- expiry at the receivers ----------------------------------------------------
+    def _expire_copies(self) -> None:
+        tick = self.tick
+        for record in self._robots.values():
+            removed = record.queue.take_if(lambda c: c.expires is not None and c.expires < tick)
+            if removed:
+                self.medium.robot(record.name).lost[Reason.EXPIRED] += len(removed)
+                self._purged(removed, Reason.EXPIRED)
+
+    def _expires(self, message: Message) -> int | None:
+        if not self.medium.expiring:
+            return None
+        return expiry.expires(self.medium.of(message.sender)["expiry.ttl_ticks"], message.sent_tick)

@@ -1,0 +1,78 @@
+"""Contention: transmissions that overlap at a receiver in the same tick collide.
+
+``collision`` (Cooja's UDGM, slotted ALOHA): a receiver hears every transmission whose
+sender is within the sender's interference_range of it (0 = twice the sender's range;
+unlimited range = heard everywhere; a blocked pair is not heard).  When it hears two or
+more senders in one tick, every copy it would get in that tick is lost (``collision``),
+unless capture is on (capture_margin_db a number, the receiver's) and the strongest
+sender's received power beats the next by at least the margin: that one gets through.
+Powers come from path loss (a sender's power in a tick is that of its first
+transmission in it); without path loss there is nothing to compare and no capture.
+Several messages of one sender in one tick are one transmitter: they never collide with
+each other.  ``half_duplex`` (gz-sim's busy receiver): a robot that transmits in a tick
+hears nothing in it (``half_duplex``), with or without the collision model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+from commserver.core.params import Param, Value, at_least, choice
+from commserver.core.types import Reason
+from commserver.exceptions import InvalidArgumentError
+
+
+def margin(value: object, argument: str) -> Value:
+    """``none`` (no capture) or a margin in dB >= 0."""
+    if value == "none":
+        return "none"
+    return at_least(0)(value, argument)
+
+
+def boolean(value: object, argument: str) -> Value:
+    """true or false."""
+    if not isinstance(value, bool):
+        raise InvalidArgumentError(argument, f"must be true or false, not {value!r}")
+    return value
+
+
+PARAMS = (
+    Param("contention", "model", "none", choice("none", "collision"), doc="none or collision"),
+    Param("contention", "interference_range", 0.0, at_least(0), role="sender", doc="0 = 2x range"),
+    Param("contention", "capture_margin_db", "none", margin, role="receiver", doc="'none' = off"),
+    Param("contention", "half_duplex", False, boolean, role="receiver", doc="deaf while sending"),
+)
+
+Power = Callable[[str, str], float | None]  # (sender, receiver) -> rx power, None = unknown
+
+
+def losers(
+    heard: Iterable[str], power: Power, receiver: str, capture_db: float | None
+) -> tuple[set[str], str | None]:
+    """The senders a receiver hears in one tick -> (colliding senders, captured winner).
+
+    Fewer than two heard: nobody collides.  Otherwise all collide, except the strongest
+    when capture is on and it beats the runner-up by ``capture_db``.
+    """
+    senders = sorted(set(heard))
+    if len(senders) < 2:
+        return set(), None
+    if capture_db is not None:
+        powers = [(power(s, receiver), s) for s in senders]
+        if all(p is not None for p, _ in powers):
+            ranked = sorted(powers, key=lambda ps: (-ps[0], ps[1]))  # type: ignore[operator]
+            (best, winner), (second, _) = ranked[0], ranked[1]
+            if best - second >= capture_db:  # type: ignore[operator]
+                return set(senders) - {winner}, winner
+    return set(senders), None
+
+
+def reason_for(
+    sender: str, receiver: str, transmitting: set[str], half_duplex: bool, colliding: set[str]
+) -> Reason | None:
+    """Why a copy sender -> receiver is lost on the medium this tick, if it is."""
+    if half_duplex and receiver in transmitting:
+        return Reason.HALF_DUPLEX
+    if sender in colliding:
+        return Reason.COLLISION
+    return None
