@@ -32,6 +32,12 @@ for _param in PARAMS:
 ROBOT_MODELS = tuple(m for m, params in MODELS.items() if any(p.role for p in params))
 
 
+def whole(value: Value) -> int:
+    """An integer parameter's value (the checks made it an int)."""
+    assert isinstance(value, int)
+    return value
+
+
 class RobotMedium:
     """One robot's transmit queue and its medium counters (sender and receiver side)."""
 

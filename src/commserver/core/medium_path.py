@@ -11,15 +11,16 @@ With a TTL set, copies older than it are dropped when the clock moves past it.
 
 from __future__ import annotations
 
-from commserver.core.medium import Medium
+from commserver.core.medium import Medium, whole
 from commserver.core.outcomes import Rejected
 from commserver.core.radio import contention, expiry, pathloss, rxcap
 from commserver.core.radio.bandwidth import Entry
 from commserver.core.radio.reception import content_bytes
 from commserver.core.radio_path import RadioPath
 from commserver.core.records import RobotRecord
-from commserver.core.types import Message, Reason, SendResult
+from commserver.core.types import Kind, Message, Reason, SendResult
 from commserver.core.validate import check_tick
+from commserver.core.world import WorldOps
 from commserver.exceptions import TickNotIncreasingError
 
 
@@ -48,21 +49,27 @@ class Slot:
         return self.budgets.admit(receiver, 8 * self.sizes[(sender, seq)])
 
 
-class MediumPath(RadioPath):
+class MediumPath(RadioPath, WorldOps):
     """Transmit queues, the boundary resolution, expiry, and the medium's ops."""
 
     medium: Medium
     _slot: Slot | None = None
 
+    def _sender_check(self, record: RobotRecord, kind: Kind, to: str) -> Reason | None:
+        raise NotImplementedError  # the thesis's sender checks, in ``CommSystem``
+
     # --- sending: into the transmit queue ------------------------------------------
     def _transmit(self, record: RobotRecord, message: Message) -> Reason | None:
         """Queue an accepted message; ``tx_queue_full`` when the queue refuses it."""
         values = self.medium.of(record.name)
-        size = content_bytes(message.content) + int(values["bandwidth.overhead_bytes"])  # type: ignore[call-overload]
+        size = content_bytes(message.content) + whole(values["bandwidth.overhead_bytes"])
         robot = self.medium.robot(record.name)
         queue = robot.queue
         if values["bandwidth.tx_bits_per_tick"]:  # bounds hold only for a limited sender
-            bounds = (int(values["bandwidth.queue_messages"]), int(values["bandwidth.queue_bytes"]))  # type: ignore[call-overload]
+            bounds = (
+                whole(values["bandwidth.queue_messages"]),
+                whole(values["bandwidth.queue_bytes"]),
+            )
             if queue.full(size, *bounds):
                 if values["bandwidth.overflow"] == "reject_new":
                     robot.dropped[Reason.TX_QUEUE_FULL] += 1
@@ -95,7 +102,7 @@ class MediumPath(RadioPath):
             old = self.tick
             self._resolve_until(tick)
             self.tick = old  # the clock itself moves in WorldOps.advance
-        due = super().advance(tick)  # type: ignore[safe-super]
+        due = super().advance(tick)
         if not self.medium.expiring:
             return due
         self._expire_copies()
@@ -116,7 +123,7 @@ class MediumPath(RadioPath):
             floor = tick + 1
 
     def _rate(self, name: str) -> int:
-        return int(self.medium.of(name)["bandwidth.tx_bits_per_tick"])  # type: ignore[call-overload]
+        return whole(self.medium.of(name)["bandwidth.tx_bits_per_tick"])
 
     def _departing(self, name: str, tick: int) -> list[tuple[str, Entry]]:
         """The messages of one sender that leave at ``tick``; expired ones are dropped."""
@@ -140,7 +147,7 @@ class MediumPath(RadioPath):
         self._contend(slot, sorted({name for name, _ in departing}))
         slot.budgets = rxcap.Budgets(
             {
-                name: int(v)  # type: ignore[call-overload]
+                name: whole(v)
                 for name in self._robots
                 if (v := self.medium.of(name)["rx_capacity.rx_bits_per_tick"])
             }
@@ -179,16 +186,14 @@ class MediumPath(RadioPath):
             heard = [s for s in senders if s != receiver and self._hears(s, receiver)]
             margin = values["contention.capture_margin_db"]
             capture = None if margin == "none" else float(margin)  # type: ignore[arg-type]
-            first = {s: self._first_seq(slot, s) for s in heard}
-            losers, _ = contention.losers(
-                heard, lambda s, r: self._power(s, first[s], r, slot.tick), receiver, capture
-            )
+            losers, _ = contention.losers(heard, self._powers(slot, heard), receiver, capture)
             if losers:
                 slot.colliding[receiver] = losers
 
-    @staticmethod
-    def _first_seq(slot: Slot, sender: str) -> int:
-        return min(seq for s, seq in slot.sizes if s == sender)
+    def _powers(self, slot: Slot, heard: list[str]) -> contention.Power:
+        """(sender, receiver) -> rx power of the sender's first transmission in the slot."""
+        first = {s: min(seq for name, seq in slot.sizes if name == s) for s in heard}
+        return lambda s, r: self._power(s, first[s], r, slot.tick)
 
     def _hears(self, sender: str, receiver: str) -> bool:
         """Within the sender's interference range of the receiver (never below its range)."""
