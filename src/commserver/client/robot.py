@@ -84,6 +84,12 @@ class RobotClient(BaseClient):
         """Returns once the server has handled every frame this robot sent before."""
         await self._request({"type": "ping"})
 
+    async def tx_queue(self) -> frames.TxQueue:
+        """This robot's transmit queue (the medium): messages and bytes waiting to go."""
+        reply = await self._request({"type": "get_tx_queue"})
+        assert isinstance(reply, frames.TxQueue)
+        return reply
+
     async def bye(self) -> None:
         """Tell the server we are leaving, then close."""
         await self.send_frame({"type": "bye"})
@@ -132,7 +138,9 @@ class RobotClient(BaseClient):
 
     def route(self, frame: Any) -> None:
         """Replies go to whoever awaits one; deliveries, markers and errors to events."""
-        is_reply = isinstance(frame, frames.Welcome | frames.Joined | frames.Left | frames.Pong)
+        is_reply = isinstance(
+            frame, frames.Welcome | frames.Joined | frames.Left | frames.Pong | frames.TxQueue
+        )
         if is_reply or (isinstance(frame, Error) and self._awaiting_reply):
             super().route(frame)
         else:

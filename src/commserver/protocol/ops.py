@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 from commserver.core import CommSystem
 from commserver.exceptions import CommServerError, InvalidArgumentError
@@ -188,6 +188,44 @@ def radio_ops() -> dict[str, Op]:
 
 
 OPS.update(radio_ops())
+
+
+# --- radio v2 part 2: the shared medium, at system and robot scope (from its model table)
+def _medium(model: str, robot: bool, setter: bool) -> Op:
+    names = NAME if robot else ()
+
+    def run(system: CommSystem, *values: object) -> object:
+        scope: Literal["system", "robot"] = "robot" if robot else "system"
+        robots = [str(v) for v in values[: len(names)]]
+        if setter:
+            params = values[len(names)]
+            return system.set_medium_params(model, params, scope, *robots)  # type: ignore[arg-type]
+        return system.get_medium_params(model, scope, *robots)
+
+    where = "a robot's own" if robot else "system-wide"
+    doc = f"{where} {model} parameters (the medium)" + (" (null unsets one)" if setter else "")
+    return Op((*names, *PARAMS_ARG) if setter else names, run, doc)
+
+
+def medium_ops() -> dict[str, Op]:
+    """set_/get_ + [robot_] + model for every medium model, and get_tx_queue."""
+    from commserver.core.medium import MODELS, ROBOT_MODELS
+
+    ops: dict[str, Op] = {}
+    for model in MODELS:
+        for robot in (False, True) if model in ROBOT_MODELS else (False,):
+            prefix = "robot_" if robot else ""
+            ops[f"set_{prefix}{model}"] = _medium(model, robot, setter=True)
+            ops[f"get_{prefix}{model}"] = _medium(model, robot, setter=False)
+    ops["get_tx_queue"] = Op(
+        NAME,
+        lambda s, name: s.get_tx_queue(name),
+        "a robot's transmit queue: depth in messages and bytes, rate and bounds",
+    )
+    return ops
+
+
+OPS.update(medium_ops())
 OPS["list_ops"] = Op((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
 
 

@@ -66,6 +66,26 @@ class Pong(Frame):
     id: StrictInt | str | None = None
 
 
+class GetTxQueue(Frame):
+    """Robot -> server: how deep is my transmit queue (the medium)?  Answered by tx_queue
+    once every earlier frame was handled, so it counts the messages sent before it."""
+
+    type: Literal["get_tx_queue"] = "get_tx_queue"
+
+
+class TxQueue(Frame):
+    """Server -> robot: the robot's own transmit queue, in messages and bytes (L + O),
+    at ``tick``; ``tx_bits_per_tick`` 0 = unlimited (nothing waits beyond the tick)."""
+
+    type: Literal["tx_queue"] = "tx_queue"
+    tick: StrictInt
+    messages: StrictInt
+    bytes: StrictInt
+    tx_bits_per_tick: StrictInt
+    queue_messages: StrictInt
+    queue_bytes: StrictInt
+
+
 class Bye(Frame):
     """Robot -> server: close the connection cleanly."""
 
@@ -116,13 +136,18 @@ class Left(Frame):
     group: str
 
 
-ClientFrame = Annotated[Hello | Send | Join | Leave | Ping | Bye, Field(discriminator="type")]
-ServerFrame = Annotated[
-    Welcome | Deliver | Tick | Joined | Left | Pong | Error, Field(discriminator="type")
+ClientFrame = Annotated[
+    Hello | Send | Join | Leave | Ping | GetTxQueue | Bye, Field(discriminator="type")
 ]
-CLIENT_FRAMES: TypeAdapter[Hello | Send | Join | Leave | Ping | Bye] = TypeAdapter(ClientFrame)
-SERVER_FRAMES: TypeAdapter[Welcome | Deliver | Tick | Joined | Left | Pong | Error] = TypeAdapter(
-    ServerFrame
+ServerFrame = Annotated[
+    Welcome | Deliver | Tick | Joined | Left | Pong | TxQueue | Error,
+    Field(discriminator="type"),
+]
+CLIENT_FRAMES: TypeAdapter[Hello | Send | Join | Leave | Ping | GetTxQueue | Bye] = TypeAdapter(
+    ClientFrame
+)
+SERVER_FRAMES: TypeAdapter[Welcome | Deliver | Tick | Joined | Left | Pong | TxQueue | Error] = (
+    TypeAdapter(ServerFrame)
 )
 
 

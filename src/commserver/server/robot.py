@@ -107,6 +107,10 @@ class RobotSession(Session):
             self.send({"type": "left", "group": frame.group})
         elif isinstance(frame, frames.Ping):
             self.send({"type": "pong", "id": frame.id})
+        elif isinstance(frame, frames.GetTxQueue):
+            view = self.server.core.get_tx_queue(self.name)
+            del view["name"]
+            self.send({"type": "tx_queue", **view})
         elif isinstance(frame, frames.Bye):
             self.closing = True
 
