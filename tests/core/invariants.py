@@ -58,9 +58,11 @@ def identities(system: CommSystem) -> tuple[bool, dict[str, object]]:
     assert isinstance(m, dict)
     assert isinstance(c, dict)
     pending_in_queues = sum(len(r.queue) for r in system.records())
+    in_transmit = sum(len(r.queue) for r in system.medium.robots.values())
     ok = (
-        m["accepted"] == m["fanned_out"] + sum(m["rejected"].values())
+        m["accepted"] == m["fanned_out"] + sum(m["rejected"].values()) + m.get("transmitting", 0)
         and c["created"] == c["delivered"] + c["pending"] + sum(c["dropped"].values())
         and c["pending"] == pending_in_queues
+        and m.get("transmitting", 0) == in_transmit
     )
     return ok, snap
