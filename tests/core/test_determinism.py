@@ -6,6 +6,7 @@ import random
 
 from commserver.core import BROADCAST_ADDRESS, CommSystem, Kind, Reason
 from commserver.core.outcomes import Dropped, Outcome
+from tests.core.invariants import identities
 
 SENDERS = ["a", "b", "c"]
 RECEIVERS = ["a", "b", "c", "d", "e"]
@@ -170,3 +171,49 @@ def test_turning_a_model_on_never_shifts_another_models_draws() -> None:
 
     assert lost(0.0) == lost(2.5)
     assert lost(0.0)
+
+
+def run_medium(
+    seed: int, shuffle: int | None
+) -> tuple[dict[str, list[tuple[object, ...]]], CommSystem]:
+    """Every channel model and the whole medium on; 60 ticks, each sender sending 0-4
+    messages a tick from its own stream, the senders' frames interleaved in a different
+    order each tick when ``shuffle`` is given.  receiver -> deliveries, in delivery order."""
+    system = CommSystem(seed=seed, queue_limit=50)
+    for name in RECEIVERS:
+        system.register(name, 3)
+    system.set_delivery_prob(90)
+    every_model_on(system)
+    system.set_medium_params("bandwidth", {"tx_bits_per_tick": 20, "queue_messages": 4})
+    system.set_medium_params("bandwidth", {"overflow": "drop_oldest"}, "robot", "b")
+    system.set_medium_params("rx_capacity", {"rx_bits_per_tick": 8}, "robot", "d")
+    system.set_medium_params("contention", {"model": "collision", "capture_margin_db": 3.0})
+    system.set_medium_params("contention", {"half_duplex": True}, "robot", "c")
+    system.set_medium_params("expiry", {"ttl_ticks": 12})
+    plan, positions = streams(), dict.fromkeys(SENDERS, 0)
+    counts = random.Random(seed)
+    got: dict[str, list[tuple[object, ...]]] = {name: [] for name in RECEIVERS}
+    for tick in range(1, 61):
+        order = [s for s in SENDERS for _ in range(counts.randrange(5))]
+        if shuffle is not None:
+            random.Random(shuffle * 1000 + tick).shuffle(order)
+        for sender in order:
+            kind, to = plan[sender][positions[sender]]
+            system.send(sender, kind, to, positions[sender])
+            positions[sender] += 1
+        for name in system.advance(tick):
+            got[name] += [(c.sender, c.message.seq, c.received_tick) for c in system.take_due(name)]
+    assert identities(system)[0]
+    return got, system
+
+
+def test_medium_on_interleaving_does_not_change_who_gets_what_when_in_what_order() -> None:
+    first, system = run_medium(42, None)
+    assert first == run_medium(42, 3)[0]
+    assert first == run_medium(42, 11)[0]
+    assert sum(map(len, first.values())) > 50  # enough got through to compare
+    assert first != run_medium(43, None)[0]
+    dropped, rejected = system.stats.dropped, system.stats.rejected  # every model did something
+    medium = (Reason.COLLISION, Reason.HALF_DUPLEX, Reason.RX_OVERLOAD, Reason.EXPIRED)
+    assert all(dropped[r] for r in medium), dropped
+    assert rejected[Reason.TX_QUEUE_FULL], rejected

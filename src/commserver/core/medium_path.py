@@ -14,8 +14,7 @@ from __future__ import annotations
 from commserver.core.medium import Medium, whole
 from commserver.core.outcomes import Rejected
 from commserver.core.radio import contention, expiry, pathloss, rxcap
-from commserver.core.radio.bandwidth import Entry
-from commserver.core.radio.reception import content_bytes
+from commserver.core.radio.bandwidth import Entry, size_of
 from commserver.core.radio_path import RadioPath
 from commserver.core.records import RobotRecord
 from commserver.core.types import Kind, Message, Reason, SendResult
@@ -62,7 +61,7 @@ class MediumPath(RadioPath, WorldOps):
     def _transmit(self, record: RobotRecord, message: Message) -> Reason | None:
         """Queue an accepted message; ``tx_queue_full`` when the queue refuses it."""
         values = self.medium.of(record.name)
-        size = content_bytes(message.content) + whole(values["bandwidth.overhead_bytes"])
+        size = size_of(message.content) + whole(values["bandwidth.overhead_bytes"])
         robot = self.medium.robot(record.name)
         queue = robot.queue
         if values["bandwidth.tx_bits_per_tick"]:  # bounds hold only for a limited sender

@@ -16,6 +16,7 @@ from collections import deque
 from fractions import Fraction
 
 from commserver.core.params import Param, choice, whole
+from commserver.core.radio.reception import content_bytes
 from commserver.core.types import Message
 
 PARAMS = (
@@ -32,6 +33,16 @@ PARAMS = (
         doc="what a full queue does",
     ),
 )
+
+
+def size_of(content: object) -> int:
+    """L: the content's msgpack size, as on the wire.  Content that msgpack cannot hold
+    (only reachable through the Python API, e.g. an int past 64 bits) counts by its
+    repr, so that a message is never refused for its size's sake."""
+    try:
+        return content_bytes(content)
+    except (OverflowError, TypeError, ValueError):
+        return len(repr(content).encode())
 
 
 class Entry:
