@@ -1,0 +1,32 @@
+"""The README's medium profiles are valid profiles, and its figure is in the repository."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from commserver.config import load_radio_profile
+from commserver.core import CommSystem
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def medium_section() -> str:
+    text = (ROOT / "README.md").read_text()
+    return text.split("## The shared medium", 1)[1].split("\n## ", 1)[0]
+
+
+def test_every_toml_block_of_the_medium_section_is_a_valid_profile(tmp_path: Path) -> None:
+    blocks = re.findall(r"```toml\n(.*?)```", medium_section(), re.S)
+    assert len(blocks) == 2  # SubT-like and Cooja-like
+    for index, block in enumerate(blocks):
+        path = tmp_path / f"profile{index}.toml"
+        path.write_text("[radio]\n" + block)
+        system = CommSystem()
+        system.load_radio_profile(load_radio_profile(path))
+        assert system.medium.boundary  # the profile switched the medium on
+
+
+def test_the_figure_is_there() -> None:
+    (image,) = re.findall(r"!\[[^]]*\]\(([^)]+)\)", medium_section())
+    assert (ROOT / image).read_bytes()[:4] == b"\x89PNG"
