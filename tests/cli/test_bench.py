@@ -23,7 +23,7 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     rows = json.loads(out.read_text())
     workloads = {row["workload"].split()[0] for row in rows}
-    assert workloads == {"1", "2", "3", "4", "5", "6", "7"}
+    assert workloads == {"1", "2", "3", "4", "5", "6", "7", "8"}
     for row in rows:
         assert math.isfinite(row["commserver"]), row
         assert row["commserver"] >= 0, row
@@ -34,3 +34,6 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
     assert "p2p throughput" in result.stdout
     radio = {row["figure"]: row["commserver"] for row in rows if row["workload"].startswith("7")}
     assert 0 < radio["delivered share"] < 1  # the radio models were on, and let some through
+    medium = {row["figure"]: row["commserver"] for row in rows if row["workload"].startswith("8")}
+    assert 0 < medium["delivered share"] < 1  # the medium was on (range 100), some got through
+    assert medium["tick ms to ack (median)"] > 0

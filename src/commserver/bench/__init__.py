@@ -25,6 +25,7 @@ from commserver.bench.workloads import (
     broadcast_fanout,
     idle_memory,
     latency,
+    medium_broadcast,
     p2p_throughput,
     radio_broadcast,
     range_broadcast,
@@ -118,6 +119,11 @@ async def _measure(server: Target, relay: Target, sizes: Sizes) -> list[Row]:
     name = f"7 radio, {sizes.radio_robots} robots"
     rows.append(Row(name, "CPU us/copy", radio["cpu_us_per_copy"], None))
     rows.append(Row(name, "delivered share", radio["delivered_share"], None))
+    medium = await medium_broadcast(server, sizes)
+    name = f"8 medium, {sizes.radio_robots} robots"
+    rows.append(Row(name, "CPU us/copy", medium["cpu_us_per_copy"], None))
+    rows.append(Row(name, "tick ms to ack (median)", medium["tick_ms"], None))
+    rows.append(Row(name, "delivered share", medium["delivered_share"], None))
     mem = await _both(idle_memory, server, relay, sizes)
     rows.append(Row(f"6 {sizes.idle_robots} idle robots", "RSS MB", *mem, "<= 300 MB"))
     for row in rows:

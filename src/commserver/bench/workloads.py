@@ -256,6 +256,54 @@ async def radio_broadcast(target: Target, sizes: Sizes) -> dict[str, float]:
     return {"cpu_us_per_copy": spent * 1e6 / created, "delivered_share": delivered / created}
 
 
+# The shared medium (radio v2, part 2): bandwidth and contention on, range 100.
+MEDIUM_MODELS: dict[str, dict[str, object]] = {
+    "bandwidth": {"tx_bits_per_tick": 4000, "overhead_bytes": 28},
+    "contention": {"model": "collision"},
+}
+
+
+async def medium_broadcast(target: Target, sizes: Sizes) -> dict[str, float]:
+    """N robots on a 1 km square, range 100, bandwidth and contention on; per round a
+    tenth of them broadcast a burst and a tick resolves the medium.  Server CPU us per
+    created copy, the tick's ms to ack (median: the medium is resolved inside it), and
+    the delivered share."""
+    stale = await control(target, "list_robots")
+    await control_many(target, [("remove_robot", {"name": name}) for name in stale])
+    for model, params in MEDIUM_MODELS.items():
+        await control(target, f"set_{model}", params=params)
+    await control(target, "set_range", range=100)
+    rng = random.Random(11)
+    names = [f"medium{i}" for i in range(sizes.radio_robots)]
+    robots = await peers(target.robot_port, names)
+    await push_tick(target, {n: [rng.uniform(0, 1000), rng.uniform(0, 1000)] for n in names})
+    before = (await control(target, "stats"))["copies"]
+    frame = send_frame("broadcast", PAYLOAD) * sizes.burst
+    cpu, ticks = target.cpu_seconds(), []
+    for round_ in range(sizes.radio_rounds * 3):  # a burst takes ~3 ticks to leave
+        for index, robot in enumerate(robots):
+            if (index + round_) % 10 == 0:
+                robot.send(frame)
+                await robot.writer.drain()
+        await barrier(robots)
+        ticks.append(await push_tick(target, {}) * 1000)
+    spent = target.cpu_seconds() - cpu
+    after = (await control(target, "stats"))["copies"]
+    created = after["created"] - before["created"]
+    delivered = after["delivered"] - before["delivered"]
+    await control_many(target, [("remove_robot", {"name": name}) for name in names])
+    for robot in robots:
+        await robot.close()
+    for model, params in MEDIUM_MODELS.items():  # back to the thesis's radio
+        await control(target, f"set_{model}", params=dict.fromkeys(params))
+    await control(target, "set_range", range=-1)
+    return {
+        "cpu_us_per_copy": spent * 1e6 / max(created, 1),
+        "tick_ms": statistics.median(ticks),
+        "delivered_share": delivered / max(created, 1),
+    }
+
+
 async def tick_cost(target: Target, sizes: Sizes) -> dict[str, float]:
     """Positions of many robots in one tick frame; ms until tick_ack (median, max)."""
     rng = random.Random(7)
