@@ -26,11 +26,14 @@ from commserver.exceptions import TickNotIncreasingError
 class Slot:
     """One tick's transmissions on the air: who transmits, who collides, rx budgets."""
 
-    __slots__ = ("budgets", "colliding", "deaf", "sizes", "tick")
+    __slots__ = ("budgets", "colliding", "deaf", "first", "sizes", "tick")
 
     def __init__(self, tick: int, sizes: dict[tuple[str, int], int]) -> None:
         self.tick = tick
         self.sizes = sizes  # (sender, seq) -> L + O bytes of each transmission
+        self.first: dict[str, int] = {}  # sender -> its first seq in this tick
+        for sender, seq in sizes:
+            self.first.setdefault(sender, seq)  # sizes are in (sender, seq) order
         self.deaf: set[str] = set()  # half-duplex receivers that transmit in this tick
         self.colliding: dict[str, set[str]] = {}  # receiver -> senders that collide there
         self.budgets = rxcap.Budgets({})
@@ -64,20 +67,17 @@ class MediumPath(RadioPath, WorldOps):
         size = size_of(message.content) + whole(values["bandwidth.overhead_bytes"])
         robot = self.medium.robot(record.name)
         queue = robot.queue
-        if values["bandwidth.tx_bits_per_tick"]:  # bounds hold only for a limited sender
-            bounds = (
-                whole(values["bandwidth.queue_messages"]),
-                whole(values["bandwidth.queue_bytes"]),
-            )
-            if queue.full(size, *bounds):
-                if values["bandwidth.overflow"] == "reject_new":
-                    robot.dropped[Reason.TX_QUEUE_FULL] += 1
-                    return Reason.TX_QUEUE_FULL
-                while queue.entries and queue.full(size, *bounds):
-                    self._drop_message(record.name, queue.pop().message, Reason.TX_QUEUE_FULL)
-                if queue.full(size, *bounds):  # alone bigger than the byte bound
-                    robot.dropped[Reason.TX_QUEUE_FULL] += 1
-                    return Reason.TX_QUEUE_FULL
+        # The bounds hold at any rate: unlimited, a queue still holds a tick's messages.
+        bounds = (whole(values["bandwidth.queue_messages"]), whole(values["bandwidth.queue_bytes"]))
+        if queue.full(size, *bounds):
+            if values["bandwidth.overflow"] == "reject_new":
+                robot.dropped[Reason.TX_QUEUE_FULL] += 1
+                return Reason.TX_QUEUE_FULL
+            while queue.entries and queue.full(size, *bounds):
+                self._drop_message(record.name, queue.pop().message, Reason.TX_QUEUE_FULL)
+            if queue.full(size, *bounds):  # alone bigger than the byte bound
+                robot.dropped[Reason.TX_QUEUE_FULL] += 1
+                return Reason.TX_QUEUE_FULL
         queue.push(Entry(message, size))
         self.stats.transmitting += 1
         return None
@@ -185,14 +185,13 @@ class MediumPath(RadioPath, WorldOps):
             heard = [s for s in senders if s != receiver and self._hears(s, receiver)]
             margin = values["contention.capture_margin_db"]
             capture = None if margin == "none" else float(margin)  # type: ignore[arg-type]
-            losers, _ = contention.losers(heard, self._powers(slot, heard), receiver, capture)
+            losers, _ = contention.losers(heard, self._powers(slot), receiver, capture)
             if losers:
                 slot.colliding[receiver] = losers
 
-    def _powers(self, slot: Slot, heard: list[str]) -> contention.Power:
+    def _powers(self, slot: Slot) -> contention.Power:
         """(sender, receiver) -> rx power of the sender's first transmission in the slot."""
-        first = {s: min(seq for name, seq in slot.sizes if name == s) for s in heard}
-        return lambda s, r: self._power(s, first[s], r, slot.tick)
+        return lambda s, r: self._power(s, slot.first[s], r, slot.tick)
 
     def _hears(self, sender: str, receiver: str) -> bool:
         """Within the sender's interference range of the receiver (never below its range)."""

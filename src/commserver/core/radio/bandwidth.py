@@ -6,7 +6,8 @@ leaves at tick ceil(f_i) (never before t_i + 1: a tick's transmissions are resol
 it ends).  f_{i-1} is the finish of the last message that actually went out: one dropped
 from the queue (``drop_oldest``, ``expired``) uses no air time.  A broadcast is one
 transmission, charged once.  Finish times are exact fractions, so ceil never rounds a
-whole tick up.  R = 0 means unlimited: no queue bound, every message leaves at t_i + 1.
+whole tick up.  R = 0 means unlimited: every message leaves at t_i + 1.  The queue's
+bounds hold at any rate (unlimited, the queue still holds one tick's messages).
 """
 
 from __future__ import annotations
