@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from commserver.core.medium import MODELS, ROBOT_MODELS
 from commserver.core.medium_path import MediumPath
 from commserver.core.params import Changes, Scope, Value
+from commserver.core.validate import check_name
 from commserver.exceptions import InvalidArgumentError
 
 
@@ -89,19 +90,39 @@ class MediumOps(MediumPath):
         return view
 
     def load_radio_profile(self, profile: Mapping[str, object]) -> None:
-        """As ``RadioOps.load_radio_profile``, with the medium's models too."""
+        """As ``RadioOps.load_radio_profile``, with the medium's models too: as tables
+        (``[radio.bandwidth]``) and inside ``[[radio.robot]]`` entries."""
         if not isinstance(profile, Mapping):
             raise InvalidArgumentError("radio", "must be a table of models")
-        checked: list[Changes] = []
+        plan: list[tuple[Scope, tuple[str, ...], Changes]] = []
+        rest = {k: v for k, v in profile.items() if k not in MODELS}
         for model in (m for m in profile if m in MODELS):
-            try:
-                checked.append(self.medium.params.check(model, profile[model], "system"))
-            except InvalidArgumentError as exc:
-                name = exc.argument.removeprefix("params")
-                raise InvalidArgumentError(
-                    f"radio.{model}{name}", exc.message.partition(": ")[2]
-                ) from None
-        super().load_radio_profile({k: v for k, v in profile.items() if k not in MODELS})
-        for changes in checked:
-            self.medium.params.apply(self.medium.params.system, changes)
+            plan.append(("system", (), self._check_entry(f"radio.{model}", model, profile[model])))
+        entries = rest.get("robot")
+        if isinstance(entries, list):
+            rest["robot"] = [self._robot_entry(i, e, plan) for i, e in enumerate(entries)]
+        super().load_radio_profile(rest)
+        store = self.medium.params
+        for scope, names, changes in plan:
+            store.apply(store.scope_values(scope, *names), changes)
         self._medium_changed()
+
+    def _robot_entry(
+        self, index: int, entry: object, plan: list[tuple[Scope, tuple[str, ...], Changes]]
+    ) -> object:
+        """A ``[[radio.robot]]`` entry's medium models into ``plan``; the rest returned."""
+        if not isinstance(entry, Mapping) or not any(k in MODELS for k in entry):
+            return entry
+        at = f"radio.robot[{index}]"
+        name = check_name(entry.get("name"), f"{at}.name", self.max_name_length)
+        for model in (m for m in entry if m in MODELS):
+            changes = self._check_entry(f"{at}.{model}", model, entry[model], "robot")
+            plan.append(("robot", (name,), changes))
+        return {k: v for k, v in entry.items() if k not in MODELS}
+
+    def _check_entry(self, at: str, model: str, params: object, scope: Scope = "system") -> Changes:
+        try:
+            return self.medium.params.check(model, params, scope)
+        except InvalidArgumentError as exc:
+            name = exc.argument.removeprefix("params")
+            raise InvalidArgumentError(f"{at}{name}", exc.message.partition(": ")[2]) from None

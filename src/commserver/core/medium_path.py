@@ -46,9 +46,12 @@ class Slot:
             return Reason.COLLISION
         return None
 
-    def admit(self, receiver: str, sender: str, seq: int) -> bool:
-        """Receive capacity: does this copy's 8(L + O) bits fit at the receiver?"""
-        return self.budgets.admit(receiver, 8 * self.sizes[(sender, seq)])
+    def overload(self, receiver: str, sender: str, seq: int) -> Reason | None:
+        """Receive capacity: ``rx_overload`` unless this copy's 8(L + O) bits fit (and
+        are then taken from the receiver's budget)."""
+        if self.budgets.admit(receiver, 8 * self.sizes[(sender, seq)]):
+            return None
+        return Reason.RX_OVERLOAD
 
 
 class MediumPath(RadioPath, WorldOps):

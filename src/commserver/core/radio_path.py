@@ -73,16 +73,28 @@ class RadioPath(ThesisRules, RadioOps):
         self._created(sender, name)
         reason = self._decide(message, receiver, range_limit, link, ctx)
         if reason is None and slot is not None:
-            reason = slot.reason(sender, name)  # half-duplex, collision
-            if reason is not None:
+            reason = slot.reason(sender, name) or slot.overload(name, sender, message.seq)
+            if reason is not None:  # half-duplex, collision, receive capacity
                 self._lost_on_air(name, reason)
         if reason is not None:
             self._drop_copy(result, ctx, reason)
             return
+        if len(receiver.queue) >= self.queue_limit:  # the queue bound, before duplication
+            self._drop_copy(result, ctx, Reason.QUEUE_FULL)
+            return
         pair = self._pairs.get(pair_key(sender, name)) if self._pairs else None
-        for copy, placement in enumerate(self.radio.placements(link, ctx, self._delay(pair))):
+        base = self._delay(pair)
+        for copy in range(self.radio.copies(link, ctx)):
             if copy:
                 self._created(sender, name)
+                if slot is not None and slot.overload(name, sender, message.seq):
+                    self._lost_on_air(name, Reason.RX_OVERLOAD)  # a duplicate's bits too
+                    self._drop_copy(result, ctx, Reason.RX_OVERLOAD, copy)
+                    continue
+                if len(receiver.queue) >= self.queue_limit:  # a duplicate needs room too
+                    self._drop_copy(result, ctx, Reason.QUEUE_FULL, copy)
+                    continue
+            placement = self.radio.place(ctx, copy, base)
             self._queue_copy(result, message, receiver, ctx, copy, placement)
 
     def _decide(
@@ -135,13 +147,6 @@ class RadioPath(ThesisRules, RadioOps):
         placement: Placement,
     ) -> None:
         slot = self._slot
-        if slot is not None and not slot.admit(receiver.name, message.sender, message.seq):
-            self._lost_on_air(receiver.name, Reason.RX_OVERLOAD)
-            self._drop_copy(result, ctx, Reason.RX_OVERLOAD, copy)
-            return
-        if len(receiver.queue) >= self.queue_limit:
-            self._drop_copy(result, ctx, Reason.QUEUE_FULL, copy)
-            return
         meta = None
         if self.metadata:
             meta = CopyMeta(

@@ -238,3 +238,21 @@ def test_off_by_default_nothing_changes() -> None:
     assert result.due_now == ["b"]
     assert "transmitting" not in system.snapshot_stats()["messages"]  # type: ignore[operator]
     assert "medium" not in system.get_robot("a")
+
+
+def test_a_profile_sets_the_medium_system_wide_and_per_robot() -> None:
+    system, _ = medium()
+    profile: dict[str, object] = {
+        "contention": {"model": "collision"},
+        "robot": [{"name": "a", "bandwidth": {"tx_bits_per_tick": 80}, "jitter": {"amount": 1}}],
+    }
+    system.load_radio_profile(profile)
+    assert system.get_medium_params("contention") == {"model": "collision"}
+    assert system.get_medium_params("bandwidth", "robot", "a") == {"tx_bits_per_tick": 80}
+    assert system.get_radio_params("jitter", "robot", "a") == {"amount": 1.0}
+    assert system.medium.boundary
+    bad: dict[str, object] = {"robot": [{"name": "b", "expiry": {"ttl_ticks": -2}}]}
+    with pytest.raises(InvalidArgumentError) as caught:
+        system.load_radio_profile(bad)
+    assert caught.value.argument == "radio.robot[0].expiry.ttl_ticks"
+    assert system.get_medium_params("expiry", "robot", "b") == {}  # nothing applied
