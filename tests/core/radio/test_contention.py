@@ -6,6 +6,7 @@ import math
 import random
 
 from commserver.core import BROADCAST_ADDRESS, CommSystem, Kind, Reason
+from commserver.core.outcomes import Dropped, Outcome
 from tests.core.invariants import identities, violations
 from tests.core.radio.helpers import SIGMAS
 
@@ -134,3 +135,32 @@ def test_half_duplex_a_robot_that_transmits_hears_nothing_that_tick() -> None:
     ok, snap = identities(system)
     assert ok, snap
     assert violations(system) == []
+
+
+def test_collisions_reach_the_outcome_feed_and_the_link_counters() -> None:
+    system = line(5.0)
+    system.set_link_stats(True)
+    seen: list[Outcome] = []
+    system.attach_sink(seen.append)
+    system.send("a", Kind.P2P, "b", "from a")
+    system.send("c", Kind.P2P, "b", "from c")
+    system.advance(1)
+    dropped = [(o.sender, o.receiver, o.reason, o.tick) for o in seen if isinstance(o, Dropped)]
+    assert dropped == [("a", "b", Reason.COLLISION, 1), ("c", "b", Reason.COLLISION, 1)]
+    rows = system.query_link_stats({"robot": "b"})["links"]
+    assert rows == [
+        {
+            "sender": "a",
+            "receiver": "b",
+            "attempts": 1,
+            "delivered": 0,
+            "dropped": {"collision": 1},
+        },
+        {
+            "sender": "c",
+            "receiver": "b",
+            "attempts": 1,
+            "delivered": 0,
+            "dropped": {"collision": 1},
+        },
+    ]
