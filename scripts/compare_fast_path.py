@@ -65,6 +65,15 @@ def p2p(count):
                 s.take_due("r1")
     return act
 
+def radio(n):  # radio v2's path: part 1's channel models on, the medium off
+    def setup():
+        s = swarm(n)()
+        s.set_radio_params("path_loss", {"kind": "log_distance", "shadowing_sigma_db": 6.0})
+        s.set_radio_params("burst_loss", {"p": 0.05, "r": 0.3})
+        s.set_radio_params("jitter", {"amount": 1.0})
+        return s
+    return setup
+
 def positions(s):
     rng = random.Random(1)
     for _ in range(5):
@@ -76,6 +85,7 @@ out = {
     "broadcast 100, p=70, us/copy": timed(swarm(100, 70), broadcasts(400, 100), 400 * 99),
     "range broadcast 1000, us/msg": timed(swarm(1000, None, 10.0), broadcasts(2000, 1000), 2000),
     "10k positions, us/position": timed(swarm(2), positions, 50_000),
+    "radio 100 (loss, burst, jitter), us/copy": timed(radio(100), broadcasts(400, 100), 400 * 99),
 }
 print(json.dumps(out))
 """

@@ -35,5 +35,6 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
     radio = {row["figure"]: row["commserver"] for row in rows if row["workload"].startswith("7")}
     assert 0 < radio["delivered share"] < 1  # the radio models were on, and let some through
     medium = {row["figure"]: row["commserver"] for row in rows if row["workload"].startswith("8")}
-    assert 0 < medium["delivered share"] < 1  # the medium was on (range 100), some got through
+    assert 0 < medium["in range: delivered"] <= 1  # the medium was on, some got through
+    assert 0 <= medium["in range: collided"] < 1  # a quick run has one sender a tick
     assert medium["tick ms to ack (median)"] > 0

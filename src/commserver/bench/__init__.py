@@ -123,7 +123,8 @@ async def _measure(server: Target, relay: Target, sizes: Sizes) -> list[Row]:
     name = f"8 medium, {sizes.radio_robots} robots"
     rows.append(Row(name, "CPU us/copy", medium["cpu_us_per_copy"], None))
     rows.append(Row(name, "tick ms to ack (median)", medium["tick_ms"], None))
-    rows.append(Row(name, "delivered share", medium["delivered_share"], None))
+    rows.append(Row(name, "in range: delivered", medium["in_range_delivered"], None))
+    rows.append(Row(name, "in range: collided", medium["in_range_collided"], None))
     mem = await _both(idle_memory, server, relay, sizes)
     rows.append(Row(f"6 {sizes.idle_robots} idle robots", "RSS MB", *mem, "<= 300 MB"))
     for row in rows:

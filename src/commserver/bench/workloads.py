@@ -267,7 +267,7 @@ async def medium_broadcast(target: Target, sizes: Sizes) -> dict[str, float]:
     """N robots on a 1 km square, range 100, bandwidth and contention on; per round a
     tenth of them broadcast a burst and a tick resolves the medium.  Server CPU us per
     created copy, the tick's ms to ack (median: the medium is resolved inside it), and
-    the delivered share."""
+    of the copies in range the shares delivered and lost to collisions."""
     stale = await control(target, "list_robots")
     await control_many(target, [("remove_robot", {"name": name}) for name in stale])
     for model, params in MEDIUM_MODELS.items():
@@ -291,6 +291,11 @@ async def medium_broadcast(target: Target, sizes: Sizes) -> dict[str, float]:
     after = (await control(target, "stats"))["copies"]
     created = after["created"] - before["created"]
     delivered = after["delivered"] - before["delivered"]
+    dropped = {
+        r: after["dropped"].get(r, 0) - before["dropped"].get(r, 0)
+        for r in ("out_of_range", "collision")
+    }
+    in_range = max(created - dropped["out_of_range"], 1)  # most copies are out of range
     await control_many(target, [("remove_robot", {"name": name}) for name in names])
     for robot in robots:
         await robot.close()
@@ -300,7 +305,8 @@ async def medium_broadcast(target: Target, sizes: Sizes) -> dict[str, float]:
     return {
         "cpu_us_per_copy": spent * 1e6 / max(created, 1),
         "tick_ms": statistics.median(ticks),
-        "delivered_share": delivered / max(created, 1),
+        "in_range_delivered": delivered / in_range,
+        "in_range_collided": dropped["collision"] / in_range,
     }
 
 

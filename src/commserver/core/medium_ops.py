@@ -56,6 +56,7 @@ class MediumOps(MediumPath):
 
     def _medium_changed(self) -> None:
         self.medium.refresh()
+        self._ttl_on = self.medium.expiring
         self.stats.show_transmitting = self.medium.seen
         self._refresh_forced()
 

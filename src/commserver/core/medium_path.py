@@ -236,6 +236,4 @@ class MediumPath(RadioPath, WorldOps):
                 self._purged(removed, Reason.EXPIRED)
 
     def _expires(self, message: Message) -> int | None:
-        if not self.medium.expiring:
-            return None
         return expiry.expires(self.medium.of(message.sender)["expiry.ttl_ticks"], message.sent_tick)

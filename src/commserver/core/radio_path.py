@@ -28,6 +28,7 @@ class RadioPath(ThesisRules, RadioOps):
     """Fan-out through the stages, and the observed purges and deliveries."""
 
     _slot: Slot | None = None  # the medium's tick being resolved (``medium_path.py``)
+    _ttl_on = False  # some TTL is set: each copy carries its expiry tick
 
     def _fan_out_radio(self, record: RobotRecord, message: Message, result: SendResult) -> None:
         """Every candidate through the stages.  The range index may skip the out-of-range
@@ -162,8 +163,8 @@ class RadioPath(ThesisRules, RadioOps):
             )
         tick = placement.received_tick
         self._arrival += 1
-        copy_ = Copy(message, receiver.name, tick, meta, self._expires(message))
-        receiver.queue.push(copy_, self._arrival)
+        expires = self._expires(message) if self._ttl_on else None
+        receiver.queue.push(Copy(message, receiver.name, tick, meta, expires), self._arrival)
         self.stats.pending += 1
         result.queued.append(receiver.name)
         if tick <= self.tick and receiver.name in self._connected:
