@@ -17,9 +17,19 @@ from tests.core.golden import SEED, run_scenario
 FIXTURE = Path(__file__).with_name("data") / "golden_v1.json"
 
 
+# Sections of ``stats`` added after the v1 record was made (issue 18's geometry bound):
+# new counters, not changed behaviour, so they are left out of the comparison.
+NEWER_STATS = {"geometry"}
+
+
 def as_json(data: object) -> object:
-    """What the fixture holds: the data after a JSON round trip (tuples become lists)."""
-    return json.loads(json.dumps(data))
+    """What the fixture holds: the data after a JSON round trip (tuples become lists),
+    without the stats sections the v1 core did not have."""
+    data = json.loads(json.dumps(data))
+    assert isinstance(data, dict)
+    stats = data["stats"]
+    data["stats"] = {key: value for key, value in stats.items() if key not in NEWER_STATS}
+    return data
 
 
 def test_v1_golden_run_replays_exactly() -> None:
@@ -27,7 +37,8 @@ def test_v1_golden_run_replays_exactly() -> None:
     actual = as_json(run_scenario())
     assert isinstance(actual, dict)
     assert len(expected["deliveries"]) > 1000  # the scenario is not trivially empty
-    assert expected["stats"] == actual["stats"]
+    # Counters that v1 had (later versions add keys, e.g. the geometry bounds' counts).
+    assert expected["stats"] == {k: actual["stats"][k] for k in expected["stats"]}
     assert expected["deliveries"] == actual["deliveries"]
 
 
@@ -56,5 +67,6 @@ def test_the_radio_path_with_no_model_on_replays_v1_exactly() -> None:
     expected = json.loads(FIXTURE.read_text())
     actual = as_json(run_scenario(system))
     assert isinstance(actual, dict)
-    assert expected == actual
+    assert expected["deliveries"] == actual["deliveries"]
+    assert expected["stats"] == {k: actual["stats"][k] for k in expected["stats"]}
     assert len(records) > len(expected["deliveries"])

@@ -67,6 +67,12 @@ class RadioCommModel(CommModel):
         super().__init__()
         self.system = CommSystem(seed=7, queue_limit=6)
         self.system.set_link_stats(True)
+        self.radio_set = False  # a radio model or an obstruction was accepted
+
+    def reference_applies(self) -> bool:
+        # The reference is the thesis's model: until a radio setting is accepted the
+        # radio path (forced by the link counters) must decide exactly as it does.
+        return not self.radio_set
 
     @rule(
         data=st.data(), model=st.sampled_from(sorted(MODEL_PARAMS)), scope=SCOPES, a=NAMES, b=NAMES
@@ -80,7 +86,8 @@ class RadioCommModel(CommModel):
                 for k, v in params.items()
                 if k in ("tx_power_dbm", "amount", "sensitivity_dbm")
             }
-        self.attempt(self.system.set_radio_params, model, params, scope, *names)
+        if self.attempt(self.system.set_radio_params, model, params, scope, *names):
+            self.radio_set = True
 
     @rule(
         data=st.data(),
@@ -94,10 +101,11 @@ class RadioCommModel(CommModel):
         if off:
             params = dict.fromkeys(params)
         if robot is None:
-            self.attempt(self.system.set_medium_params, model, params)
+            accepted = self.attempt(self.system.set_medium_params, model, params)
         else:
             params.pop("model", None)  # system-wide only
-            self.attempt(self.system.set_medium_params, model, params, "robot", robot)
+            accepted = self.attempt(self.system.set_medium_params, model, params, "robot", robot)
+        self.radio_set = self.radio_set or bool(accepted)  # the reference is the thesis's
 
     @invariant()
     def transmit_queues_hold_what_stats_say(self) -> None:
@@ -115,7 +123,8 @@ class RadioCommModel(CommModel):
     @rule(a=NAMES, b=NAMES, blocked=st.booleans(), loss=st.floats(-1, 20), directed=st.booleans())
     def obstruction(self, a: str, b: str, blocked: bool, loss: float, directed: bool) -> None:
         row = {"a": a, "b": b, "blocked": blocked, "extra_loss_db": loss, "directed": directed}
-        self.attempt(self.system.update_geometry, (), None, [row])
+        if self.attempt(self.system.update_geometry, (), None, [row]):
+            self.radio_set = True
 
     @invariant()
     def link_counters_sum_to_the_global_ones(self) -> None:
@@ -145,6 +154,7 @@ class MediumCommModel(RadioCommModel):
         medium("rx_capacity", {"rx_bits_per_tick": 32})
         medium("contention", {"model": "collision", "half_duplex": True})
         medium("expiry", {"ttl_ticks": 4})
+        self.radio_set = True  # the thesis's reference does not model the medium
 
 
 MediumCommModel.TestCase.settings = settings(

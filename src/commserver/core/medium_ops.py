@@ -103,6 +103,7 @@ class MediumOps(MediumPath):
         if isinstance(entries, list):
             rest["robot"] = [self._robot_entry(i, e, plan) for i, e in enumerate(entries)]
         super().load_radio_profile(rest)
+        self.profile = profile  # all of it: a reset applies the medium's part anew too
         store = self.medium.params
         for scope, names, changes in plan:
             store.apply(store.scope_values(scope, *names), changes)

@@ -16,6 +16,7 @@ from typing import Literal
 
 from commserver.core.records import pair_key
 from commserver.exceptions import InvalidArgumentError
+from commserver.quoting import clip, quote
 
 Value = float | int | str | tuple[float, ...]
 Check = Callable[[object, str], Value]
@@ -24,13 +25,13 @@ Role = Literal["sender", "receiver"]
 
 def _number(value: object, argument: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InvalidArgumentError(argument, f"must be a number, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be a number, not {quote(value)}")
     try:
         number = float(value)
     except OverflowError:
-        raise InvalidArgumentError(argument, f"must be finite, not {value!r}") from None
+        raise InvalidArgumentError(argument, f"must be finite, not {quote(value)}") from None
     if not math.isfinite(number):
-        raise InvalidArgumentError(argument, f"must be finite, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be finite, not {quote(value)}")
     return number
 
 
@@ -41,7 +42,7 @@ def at_least(low: float, *, strict: bool = False) -> Check:
         number = _number(value, argument)
         if number < low or (strict and number == low):
             raise InvalidArgumentError(
-                argument, f"must be {'>' if strict else '>='} {low:g}, not {value!r}"
+                argument, f"must be {'>' if strict else '>='} {low:g}, not {quote(value)}"
             )
         return number
 
@@ -52,7 +53,7 @@ def unit(value: object, argument: str) -> Value:
     """A probability in [0, 1]."""
     number = _number(value, argument)
     if not 0.0 <= number <= 1.0:
-        raise InvalidArgumentError(argument, f"must be between 0 and 1, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be between 0 and 1, not {quote(value)}")
     return number
 
 
@@ -66,7 +67,7 @@ def whole(low: int) -> Check:
 
     def check(value: object, argument: str) -> Value:
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise InvalidArgumentError(argument, f"must be an integer >= {low}, not {value!r}")
+            raise InvalidArgumentError(argument, f"must be an integer >= {low}, not {quote(value)}")
         return value
 
     return check
@@ -78,7 +79,7 @@ def choice(*options: str) -> Check:
     def check(value: object, argument: str) -> Value:
         if value not in options:
             raise InvalidArgumentError(
-                argument, f"must be one of {', '.join(options)}, not {value!r}"
+                argument, f"must be one of {', '.join(options)}, not {quote(value)}"
             )
         assert isinstance(value, str)
         return value
@@ -92,7 +93,7 @@ def numbers(length: int, check: Check) -> Check:
     def check_list(value: object, argument: str) -> Value:
         if not isinstance(value, list | tuple) or len(value) != length:
             raise InvalidArgumentError(
-                argument, f"must be a list of {length} numbers, not {value!r}"
+                argument, f"must be a list of {length} numbers, not {quote(value)}"
             )
         return tuple(float(check(v, argument)) for v in value)  # type: ignore[arg-type]
 
@@ -135,16 +136,16 @@ class ParamStore:
         """Validate a ``{name: value}`` mapping for one model; nothing is applied."""
         if not isinstance(params, Mapping):
             raise InvalidArgumentError(
-                "params", f"must be an object of {model} parameters, not {params!r}"
+                "params", f"must be an object of {model} parameters, not {quote(params)}"
             )
         names = [p.name for p in self.table.values() if p.model == model]
         changes: Changes = {}
         for name, value in params.items():
-            argument = f"params.{name}"
+            argument = f"params.{clip(str(name))}"
             param = self.table.get(f"{model}.{name}")
             if param is None:
                 raise InvalidArgumentError(
-                    argument, f"{model} has no parameter {name!r}; it takes {', '.join(names)}"
+                    argument, f"{model} has no parameter {quote(name)}; it takes {', '.join(names)}"
                 )
             if scope == "robot" and param.role is None:
                 raise InvalidArgumentError(

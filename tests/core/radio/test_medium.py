@@ -256,3 +256,19 @@ def test_a_profile_sets_the_medium_system_wide_and_per_robot() -> None:
         system.load_radio_profile(bad)
     assert caught.value.argument == "radio.robot[0].expiry.ttl_ticks"
     assert system.get_medium_params("expiry", "robot", "b") == {}  # nothing applied
+
+
+def test_reset_empties_the_transmit_queues_and_applies_the_profile_anew() -> None:
+    system, _ = medium()
+    system.load_radio_profile({"bandwidth": {"tx_bits_per_tick": 8}})
+    system.set_medium_params("expiry", {"ttl_ticks": 3})
+    for _ in range(5):
+        system.send("a", Kind.P2P, "b", 0)
+    system.reset()
+    assert system.get_tx_queue("a")["messages"] == 0
+    assert system.get_medium_params("bandwidth") == {"tx_bits_per_tick": 8}  # the profile
+    assert system.get_medium_params("expiry") == {}  # an op's change is gone
+    check(system)
+    system.send("a", Kind.P2P, "b", 0)
+    assert system.get_tx_queue("a")["messages"] == 1  # the profile's medium is on again
+    check(system)

@@ -10,6 +10,7 @@ from commserver.core.draws import Stream
 from commserver.core.params import Param, Value, at_least
 from commserver.core.radio.context import CopyContext
 from commserver.exceptions import InvalidArgumentError
+from commserver.quoting import quote
 
 MAX_PROB = 16.0  # more extra copies per copy than any study needs; bounds the fan-out
 
@@ -18,7 +19,7 @@ def _prob(value: object, argument: str) -> Value:
     number = at_least(0)(value, argument)
     assert isinstance(number, float)
     if number > MAX_PROB:
-        raise InvalidArgumentError(argument, f"must be at most {MAX_PROB:g}, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be at most {MAX_PROB:g}, not {quote(value)}")
     return number
 
 

@@ -15,8 +15,11 @@ from typing import NamedTuple
 from commserver.core.params import at_least
 from commserver.core.validate import check_name
 from commserver.exceptions import InvalidArgumentError
+from commserver.quoting import clip, quote
 
 ROW_KEYS = ("a", "b", "blocked", "extra_loss_db", "directed")
+MAX_LINKS = 100_000  # obstructed directed links held at once: bounds what an environment
+# (buggy or not) can make the server keep
 
 
 class Obstruction(NamedTuple):
@@ -44,6 +47,17 @@ class Obstructions:
         """True when some link is blocked."""
         return self._blocked > 0
 
+    def check_room(self, rows: list[Row]) -> None:
+        """Refuse rows that could take the store past MAX_LINKS (nothing applies)."""
+        new = {
+            k for a, b, _w, directed in rows for k in ([(a, b)] if directed else [(a, b), (b, a)])
+        }
+        if len(self.links) + len(new - self.links.keys()) > MAX_LINKS:
+            raise InvalidArgumentError(
+                "obstructions",
+                f"at most {MAX_LINKS} directed links may be obstructed at once; clear some first",
+            )
+
     def apply(self, rows: Iterable[Row]) -> None:
         """Apply checked rows in order."""
         for a, b, what, directed in rows:
@@ -65,12 +79,12 @@ def check_row(row: object, index: int, max_name_length: int) -> Row:
     where = f"obstructions[{index}]"
     if not isinstance(row, Mapping):
         raise InvalidArgumentError(
-            where, f"must be an object with a, b and blocked or extra_loss_db, not {row!r}"
+            where, f"must be an object with a, b and blocked or extra_loss_db, not {quote(row)}"
         )
-    unknown = sorted(set(row) - set(ROW_KEYS))
+    unknown = sorted(map(str, set(row) - set(ROW_KEYS)))
     if unknown:
         raise InvalidArgumentError(
-            f"{where}.{unknown[0]}", f"is not a field; rows take {', '.join(ROW_KEYS)}"
+            f"{where}.{clip(str(unknown[0]))}", f"is not a field; rows take {', '.join(ROW_KEYS)}"
         )
     a = check_name(row.get("a"), f"{where}.a", max_name_length)
     b = check_name(row.get("b"), f"{where}.b", max_name_length)
@@ -79,7 +93,9 @@ def check_row(row: object, index: int, max_name_length: int) -> Row:
     blocked, directed = row.get("blocked", False), row.get("directed", False)
     for name, flag in (("blocked", blocked), ("directed", directed)):
         if not isinstance(flag, bool):
-            raise InvalidArgumentError(f"{where}.{name}", f"must be true or false, not {flag!r}")
+            raise InvalidArgumentError(
+                f"{where}.{name}", f"must be true or false, not {quote(flag)}"
+            )
     loss = at_least(0)(row.get("extra_loss_db", 0.0), f"{where}.extra_loss_db")
     assert isinstance(loss, float)
     return a, b, Obstruction(bool(blocked), loss), bool(directed)
