@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import re
+import shlex
 from pathlib import Path
+
+import pytest
 
 from commserver.config import load_radio_profile
 from commserver.core import CommSystem
@@ -30,3 +33,18 @@ def test_every_toml_block_of_the_medium_section_is_a_valid_profile(tmp_path: Pat
 def test_the_figure_is_there() -> None:
     (image,) = re.findall(r"!\[[^]]*\]\(([^)]+)\)", medium_section())
     assert (ROOT / image).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_every_ctl_line_of_the_medium_section_runs_against_a_live_server(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from commserver.cli import main
+    from tests.reliability.live import ServerThread, robot
+
+    (block,) = re.findall(r"```sh\n(.*?)```", medium_section(), re.S)
+    lines = [shlex.split(line)[1:] for line in block.splitlines() if line.startswith("commserver ")]
+    assert len(lines) == 6
+    with ServerThread() as live, robot(live.port("robot"), "r1"), robot(live.port("robot"), "r2"):
+        port = str(live.port("control"))
+        for args in lines:
+            assert main([*args, "--port", port]) == 0, (args, capsys.readouterr().err)
