@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from commserver.core.medium import MODELS, ROBOT_MODELS
+from commserver.core.medium import MODELS, ROBOT_MODELS, RobotMedium
 from commserver.core.medium_path import MediumPath
 from commserver.core.params import Changes, Scope, Value
 from commserver.core.validate import check_name
@@ -87,7 +87,7 @@ class MediumOps(MediumPath):
         view = super().get_robot(name)  # type: ignore[misc]
         assert isinstance(view, dict)
         if self.medium.seen:
-            view["medium"] = self.medium.robot(name).snapshot()
+            view["medium"] = (self.medium.robots.get(name) or RobotMedium()).snapshot()
         return view
 
     def load_radio_profile(self, profile: Mapping[str, object]) -> None:
