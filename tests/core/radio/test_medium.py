@@ -272,3 +272,23 @@ def test_reset_empties_the_transmit_queues_and_applies_the_profile_anew() -> Non
     system.send("a", Kind.P2P, "b", 0)
     assert system.get_tx_queue("a")["messages"] == 1  # the profile's medium is on again
     check(system)
+
+
+def test_a_queued_message_is_dropped_when_its_sender_loses_its_link_or_goes() -> None:
+    system, seen = medium()
+    system.set_medium_params("bandwidth", {"tx_bits_per_tick": 8 * content_bytes(0)})
+    for _ in range(3):
+        system.send("a", Kind.P2P, "b", 0)
+        system.send("c", Kind.P2P, "b", 0)
+    system.advance(1)  # one of each has left
+    system.shutdown_send_link("a")
+    system.remove_robot("c")
+    check(system)
+    for tick in range(2, 6):
+        system.advance(tick)
+    assert system.stats.rejected == {Reason.SEND_LINK_DOWN: 2, Reason.REMOVED: 2}
+    rejected = [(o.sender, o.reason) for o in seen if isinstance(o, Rejected)]
+    assert sorted(rejected) == sorted(
+        [("a", Reason.SEND_LINK_DOWN)] * 2 + [("c", Reason.REMOVED)] * 2
+    )
+    check(system)
