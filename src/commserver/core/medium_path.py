@@ -171,7 +171,7 @@ class MediumPath(RadioPath, WorldOps):
         self.stats.fanned_out += 1
         record.sent += 1
         self.medium.robot(name).transmitted += 1
-        self._fan_out_radio(record, message, SendResult(message.seq))
+        self._fan_out_radio(record, message, SendResult())
 
     # --- contention -------------------------------------------------------------------
     def _contend(self, slot: Slot, senders: list[str]) -> None:

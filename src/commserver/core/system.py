@@ -39,6 +39,10 @@ from commserver.core.validate import (
 from commserver.core.world import WorldOps
 from commserver.exceptions import CapacityError, NameInUseError
 
+# Read once: on Python 3.11 ``Kind.P2P`` goes through the enum metaclass's __getattr__
+# (~130 ns, against ~10 ns for a module constant), three times per p2p message here.
+_P2P = Kind.P2P
+
 
 class CommSystem(MediumOps, ControlOps, WorldOps):
     """The whole communication model; see the module docstring."""
@@ -138,7 +142,7 @@ class CommSystem(MediumOps, ControlOps, WorldOps):
         message = Message(sender, kind, to, content, record.next_seq, self.tick)
         record.next_seq += 1
         self.stats.accepted += 1
-        result = SendResult(message.seq)
+        result = SendResult()
         reason = self._sender_check(record, kind, to)
         if reason is None and self.medium.boundary:  # the medium: into the transmit queue
             reason = self._transmit(record, message)
@@ -165,9 +169,9 @@ class CommSystem(MediumOps, ControlOps, WorldOps):
             return Reason.SEND_LINK_DOWN
         if not record.comm_type & CAPABILITY_BIT[kind]:
             return Reason.NO_CAPABILITY
-        if kind is Kind.P2P and to not in self._robots:
+        if kind is _P2P and to not in self._robots:
             return Reason.UNKNOWN_RECEIVER
-        if kind is Kind.P2P and to == record.name:
+        if kind is _P2P and to == record.name:
             return Reason.SELF_ADDRESS
         return None
 
@@ -175,7 +179,7 @@ class CommSystem(MediumOps, ControlOps, WorldOps):
     def _fan_out(self, record: RobotRecord, message: Message, result: SendResult) -> None:
         range_limit = self.effective_range(record)
         candidates: Iterable[str]
-        if message.kind is Kind.P2P:  # the common case, without a call
+        if message.kind is _P2P:  # the common case, without a call
             candidates, skipped = (message.to,), None
         else:
             candidates, skipped = self._candidates(record, message, range_limit)

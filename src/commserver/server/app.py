@@ -15,11 +15,10 @@ from collections import Counter
 from collections.abc import Iterable
 from typing import Any
 
-import msgpack
 import structlog
 
 from commserver.config import ServerConfig, load_radio_profile
-from commserver.core import CommSystem, Reason
+from commserver.core import CommSystem, Kind, Reason
 from commserver.exceptions import ListenError
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
@@ -30,6 +29,7 @@ from commserver.server.environment import EnvironmentSession
 from commserver.server.robot import RobotSession
 
 log = structlog.get_logger("commserver")
+P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
 SESSIONS: dict[str, type[Session]] = {
     "robot": RobotSession,
     "environment": EnvironmentSession,
@@ -58,8 +58,6 @@ class CommServer:
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
         self._open: Counter[str] = Counter()  # open connections per endpoint
-        # One reusable packer for delivery frames (the hot path); used on this loop only.
-        self._packer = msgpack.Packer(use_bin_type=True)
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
         self._tasks: set[asyncio.Task[Any]] = set()
@@ -153,12 +151,12 @@ class CommServer:
             metadata = session.radio_metadata
             for copy in batch:
                 if metadata:  # encoded per copy: the metadata is the receiver's own
-                    frame = encode_deliver(copy, self._packer, metadata=True)
+                    frame = encode_deliver(copy, metadata=True)
+                elif copy.message.kind is P2P:  # one copy per message: nothing to share
+                    frame = encode_deliver(copy)
                 else:
                     key = (id(copy.message), copy.received_tick)
-                    frame = frames.get(key) or frames.setdefault(
-                        key, encode_deliver(copy, self._packer)
-                    )
+                    frame = frames.get(key) or frames.setdefault(key, encode_deliver(copy))
                 if not outbox.put(frame):
                     break
                 handed += 1

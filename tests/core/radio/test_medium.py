@@ -141,12 +141,14 @@ def test_per_tick_delivered_bits_never_exceed_the_receive_capacity() -> None:
     capacity = 400
     system.set_medium_params("rx_capacity", {"rx_bits_per_tick": capacity}, "robot", "e")
     sizes: dict[tuple[str, int], int] = {}
+    seqs = dict.fromkeys("abcd", 0)  # each sender's messages are numbered from 0
     for tick in range(1, 60):
         for index, sender in enumerate("abcd"):
             for k in range(1 + (tick + index) % 3):
                 content = "z" * (5 + 7 * ((tick * k + index) % 4))
-                seq = system.send(sender, Kind.P2P, "e", content).seq
-                sizes[(sender, seq)] = 8 * content_bytes(content)
+                system.send(sender, Kind.P2P, "e", content)
+                sizes[(sender, seqs[sender])] = 8 * content_bytes(content)
+                seqs[sender] += 1
         system.advance(tick)
         got = system.take_due("e")
         assert sum(sizes[(c.sender, c.message.seq)] for c in got) <= capacity
