@@ -255,6 +255,17 @@ def medium_ops() -> dict[str, Op]:
 
 
 OPS.update(medium_ops())
+
+
+# Stream ops act on the control connection, not the model: the control endpoint runs
+# them itself (server/control.py, server/subscription.py checks the options).
+OPS["subscribe"] = Op(
+    (("detail", _bool), ("links", _bool), ("positions", _bool), ("sample", _value)),
+    lambda s, *options: None,
+    "start event frames on this connection (protocol/control.md, Live events)",
+    defaults={"detail": False, "links": False, "positions": True, "sample": 200},
+)
+OPS["unsubscribe"] = Op((), lambda s: None, "stop the event frames")
 OPS["list_ops"] = _read((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
 
 
