@@ -174,7 +174,7 @@ class RobotSession(Session):
             self._due.update(result.due_now)
 
     def _on_other(self, frame: frames.ClientFrame) -> None:
-        """join, leave, ping and bye (a second hello is refused)."""
+        """join, leave, ping, get_tx_queue and bye (a second hello is refused)."""
         assert self.name is not None
         if isinstance(frame, frames.Join):
             self.server.core.add_to_group(frame.group, self.name)
@@ -184,6 +184,10 @@ class RobotSession(Session):
             self.send({"type": "left", "group": frame.group})
         elif isinstance(frame, frames.Ping):
             self.send({"type": "pong", "id": frame.id})
+        elif isinstance(frame, frames.GetTxQueue):
+            view = self.server.core.get_tx_queue(self.name)
+            del view["name"]
+            self.send({"type": "tx_queue", **view})
         elif isinstance(frame, frames.Bye):
             self.closing = True
         elif isinstance(frame, frames.Hello):
