@@ -80,8 +80,11 @@ class Tally:
 class Soak:
     """The load's tasks and the sampler, against one server process."""
 
-    def __init__(self, server: ServerProcess, load: Load, seed: int = 0) -> None:
+    def __init__(
+        self, server: ServerProcess, load: Load, seed: int = 0, *, verbose: bool = False
+    ) -> None:
         self.server = server
+        self.verbose = verbose
         self.load = load
         self.rng = random.Random(seed)
         self.tally = Tally()
@@ -114,6 +117,8 @@ class Soak:
                 while (elapsed := time.monotonic() - start) < minutes * 60:
                     await asyncio.sleep(min(interval, minutes * 60 - elapsed))
                     self.samples.append(await self.sample(panel, start))
+                    if self.verbose:  # one line a minute, as it happens
+                        print(json.dumps(asdict(self.samples[-1])), flush=True)
             finally:
                 for task in tasks:
                     task.cancel()
@@ -315,13 +320,11 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     server = launch(out / "server.log")
     try:
-        soak = Soak(server, Load(robots=args.robots), args.seed)
+        soak = Soak(server, Load(robots=args.robots), args.seed, verbose=True)
         samples = asyncio.run(soak.run(args.minutes, args.interval))
         summary = verdict(soak, samples)
     finally:
         summary_exit = server.stop()
-    for s in samples:
-        print(json.dumps(asdict(s)))
     summary["server_exit_code"] = summary_exit
     (out / "samples.json").write_text(json.dumps([asdict(s) for s in samples], indent=1))
     print(json.dumps(summary, indent=2))
