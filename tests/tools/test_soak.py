@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from commserver.tools.process import launch
-from commserver.tools.soak import Load, Soak, percentiles, verdict
+from commserver.tools.soak.load import Load, Soak
+from commserver.tools.soak.report import percentiles, verdict
 
 # Short lives and a busy panel, so a few seconds see churn, kicks and every kind of op.
 QUICK = Load(robots=8, send_hz=10.0, lifetime_s=1.5, control_hz=8.0)

@@ -1,34 +1,22 @@
-"""``scripts/soak --minutes N``: a realistic mixed load on one server process for N minutes.
-
-Robots connect, send (broadcast, point-to-point, multicast), join and leave groups,
-and go again (a ``bye`` or an abrupt close; names come back and resume); an
-environment ticks and moves them; a control panel changes links, ranges, pair
-parameters and groups, and removes robots while they send.  A probe pair, which
-nothing else touches, measures send-to-deliver latency.  Every interval (a minute by
-default) a sample: the server's RSS, fds and asyncio tasks, latency percentiles, the
-accounting identities, error counters and tracebacks in the server log.
-"""
+"""The soak's load: a fleet that comes and goes, an environment, a panel, a probe pair."""
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import contextlib
 import json
 import random
-import statistics
-import sys
 import time
 from collections import Counter
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 from commserver.client import ControlClient, EnvironmentClient, RobotClient
 from commserver.exceptions import ServerReplyError
 from commserver.protocol import robot as frames
 from commserver.tools.fuzz.health import identities_hold
-from commserver.tools.process import ServerProcess, launch, stop_on_sigterm
+from commserver.tools.process import ServerProcess
+from commserver.tools.soak.report import Sample, percentiles
 
 PROBES = ("probe-a", "probe-b")
 GROUPS = ("north", "south", "relay")
@@ -44,25 +32,6 @@ class Load:
     control_hz: float = 2.0
     lifetime_s: float = 20.0  # mean life of a robot's connection
     probe_hz: float = 50.0
-
-
-@dataclass
-class Sample:
-    """One interval's figures."""
-
-    minute: float
-    rss_mb: float
-    fds: int
-    tasks: int
-    connections: int
-    latency_ms: dict[str, float]
-    identities: bool
-    accepted: int
-    delivered: int
-    connects: int
-    control_ops: int
-    internal_errors: int
-    tracebacks: int
 
 
 @dataclass
@@ -253,6 +222,8 @@ class Soak:
             control_ops=sum(self.tally.control.values()),
             internal_errors=server["counters"].get("errors.internal_error", 0),
             tracebacks=self.server.log.tracebacks,
+            robots=stats["robots"],
+            pending=stats["copies"]["pending"],
         )
 
 
@@ -260,76 +231,3 @@ async def _drain(robot: RobotClient) -> None:
     with contextlib.suppress(ServerReplyError):  # removed or kicked: the life ends
         async for _event in robot:
             pass
-
-
-def percentiles(values: list[float]) -> dict[str, float]:
-    """p50, p95, p99 and max of a window, in the same unit."""
-    if len(values) < 2:
-        return {}
-    cuts = statistics.quantiles(values, n=100, method="inclusive")
-    return {
-        "p50": round(cuts[49], 2),
-        "p95": round(cuts[94], 2),
-        "p99": round(cuts[98], 2),
-        "max": round(max(values), 2),
-    }
-
-
-def verdict(soak: Soak, samples: list[Sample]) -> dict[str, Any]:
-    """The summary and what was wrong (RSS and fds are reported; a person judges flat)."""
-    problems = []
-    if not all(s.identities for s in samples):
-        problems.append("an accounting identity did not hold")
-    if samples and samples[-1].internal_errors:
-        problems.append("internal_error")
-    if samples and samples[-1].tracebacks:
-        problems.append("tracebacks in the server log")
-    if not soak.server.alive():
-        problems.append("the server process exited")
-    return {
-        "samples": len(samples),
-        "rss_mb_first_last_max": _first_last_max([s.rss_mb for s in samples]),
-        "fds_first_last_max": _first_last_max([float(s.fds) for s in samples]),
-        "tasks_first_last_max": _first_last_max([float(s.tasks) for s in samples]),
-        "latency_ms": percentiles(soak.tally.all_latencies),
-        "probes_sent_received": [soak.tally.probes_sent, soak.probes_received],
-        "connects": soak.tally.connects,
-        "leaves": dict(soak.tally.leaves),
-        "control": dict(soak.tally.control),
-        "messages_accepted": samples[-1].accepted if samples else 0,
-        "copies_delivered": samples[-1].delivered if samples else 0,
-        "problems": problems,
-    }
-
-
-def _first_last_max(values: list[float]) -> list[float]:
-    return [values[0], values[-1], max(values)] if values else []
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run the soak; print one line per sample and a JSON summary; 1 if anything broke."""
-    p = argparse.ArgumentParser(prog="scripts/soak", description=__doc__.split("\n")[0])
-    p.add_argument("--minutes", type=float, default=10.0)
-    p.add_argument("--interval", type=float, default=60.0, help="seconds between samples")
-    p.add_argument("--robots", type=int, default=Load.robots)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="soak-out", help="the server log and the samples")
-    args = p.parse_args(argv)
-    stop_on_sigterm()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    server = launch(out / "server.log")
-    try:
-        soak = Soak(server, Load(robots=args.robots), args.seed, verbose=True)
-        samples = asyncio.run(soak.run(args.minutes, args.interval))
-        summary = verdict(soak, samples)
-    finally:
-        summary_exit = server.stop()
-    summary["server_exit_code"] = summary_exit
-    (out / "samples.json").write_text(json.dumps([asdict(s) for s in samples], indent=1))
-    print(json.dumps(summary, indent=2))
-    return 1 if summary["problems"] or summary_exit != 0 else 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
