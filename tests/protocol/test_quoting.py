@@ -13,10 +13,15 @@ import msgpack
 import pytest
 
 from commserver.core import CommSystem
-from commserver.exceptions import InvalidArgumentError, ProtocolError, UnknownRobotError
+from commserver.exceptions import (
+    InvalidArgumentError,
+    ProtocolError,
+    UnknownOpError,
+    UnknownRobotError,
+)
 from commserver.protocol import control
 from commserver.protocol.codec import decode
-from commserver.protocol.ops import UnknownOpError, run_op
+from commserver.protocol.ops import run_op
 from commserver.quoting import LIMIT, clip, quote
 
 BOUND = 200  # characters an error message may take whatever the bad value was

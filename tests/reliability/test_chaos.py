@@ -11,7 +11,8 @@ import random
 import pytest
 
 from commserver.client import RobotClient
-from tests.server.harness import WAIT, Sim, running
+from tests.reliability.test_slow_consumer import disconnected
+from tests.server.harness import WAIT, Sim, running, until
 
 ROBOTS = [f"c{i:02d}" for i in range(20)]
 ROUNDS = 1500
@@ -41,22 +42,20 @@ class Chaos:
         if client.welcome.resumed:
             self.resumes += 1
             self.resumed_with_due += bool(due)
-            if client._events.qsize() != due:
-                self.resumed_short.append((name, due, client._events.qsize()))
+            if client.waiting() != due:
+                self.resumed_short.append((name, due, client.waiting()))
         self.live[name] = client
 
     async def drop(self, name: str, abrupt: bool) -> None:
         client = self.live.pop(name)
         if abrupt:
-            assert client._writer is not None
-            client._writer.transport.abort()  # a reset, no goodbye
+            client.abort()  # a reset, no goodbye
         else:
             await client.send_frame({"type": "bye"})
         await client.close()
         panel = self.sim.panel
         assert panel is not None
-        while (await panel.get_robot(name))["connected"]:
-            pass  # acknowledged round trips until the server saw it go
+        await until(lambda: disconnected(panel, name))  # until the server saw it go
 
     async def step(self) -> None:
         rng, panel = self.rng, self.sim.panel
@@ -103,7 +102,9 @@ async def test_chaos_keeps_accounting_exact_and_leaks_nothing(seed: int) -> None
             await chaos.drop(name, abrupt=True)
         stats = await sim.panel.stats()
         pending = sum(len(r.queue) for r in sim.server.core.records())
-        open_robots = sim.server.server_stats()["open_connections"].get("robot", 0)  # type: ignore[union-attr]
+        open_connections = sim.server.server_stats()["open_connections"]
+        assert isinstance(open_connections, dict)
+        open_robots = open_connections.get("robot", 0)
     m, c = stats["messages"], stats["copies"]
     assert m["accepted"] == m["fanned_out"] + sum(m["rejected"].values())
     assert c["created"] == c["delivered"] + c["pending"] + sum(c["dropped"].values())

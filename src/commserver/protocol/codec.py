@@ -13,7 +13,8 @@ import msgpack
 from pydantic import TypeAdapter, ValidationError
 
 from commserver.exceptions import ProtocolError
-from commserver.quoting import clip, quote
+from commserver.protocol.messages import describe
+from commserver.quoting import quote
 
 T = TypeVar("T")
 
@@ -58,21 +59,9 @@ def decode(adapter: TypeAdapter[T], payload: bytes) -> T:
 
 
 def _as_protocol_error(exc: ValidationError, frame: dict[str, Any]) -> ProtocolError:
-    errors = exc.errors(include_url=False, include_input=False)
+    errors = exc.errors(include_url=False, include_context=True)
     if errors and errors[0]["type"] == "union_tag_invalid":
         return ProtocolError(
             f"unknown frame type {quote(frame.get('type'))}", code="unknown_type", fatal=False
         )
-    described = "; ".join(_describe(e) for e in errors[:3])
-    return ProtocolError(
-        f"invalid {quote(frame.get('type'))} frame: {described}",
-        code="invalid_message",
-        fatal=False,
-    )
-
-
-def _describe(error: Any) -> str:
-    # The first loc item is the union tag (the frame type); the rest is the field path.
-    # A part may be a peer's map key (a robot name in positions): clipped.
-    path = ".".join(clip(str(part)) for part in error["loc"][1:]) or "frame"
-    return f"{path}: {error['msg']}"
+    return ProtocolError(describe(frame.get("type"), errors), code="invalid_message", fatal=False)
