@@ -46,6 +46,7 @@ def nested(depth: int) -> object:
         ("get_robot", {"name": {"k" * 10_000: "v" * 10_000}}),
         ("set_delay", {"delay": "9" * 100_000}),
         ("set_delay", {"delay": 2**64 - 1, "x" * 10_000: 1}),
+        ("reset", {"remove_robots": nested(979)}),  # issue 9's reset: found by scripts/fuzz
     ],
     ids=lambda v: v if isinstance(v, str) else "",
 )

@@ -11,7 +11,7 @@ import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from commserver.quoting import clip
+from commserver.quoting import clip, quote
 
 # What each pydantic error type expects, as words; the ctx values fill the braces.
 EXPECTED = {
@@ -52,17 +52,18 @@ _UNION_TAG = re.compile(r"^(int|str|float|bool|none|list|dict|tuple)$|^constrain
 def describe(frame_type: object, errors: Sequence[Mapping[str, Any]]) -> str:
     """One sentence for the first field that is wrong (union members merged)."""
     if not errors:
-        return f"the {frame_type!r} frame is invalid"
+        return f"the {quote(frame_type)} frame is invalid"
     path = _path(errors[0]["loc"][1:])
     same = [e for e in errors if _path(e["loc"][1:]) == path]
     first = same[0]
     if first["type"] == "missing":
-        return f"the {frame_type!r} frame needs the field {path!r}"
+        return f"the {quote(frame_type)} frame needs the field {quote(path)}"
     if first["type"] == "value_error":
         return str(first.get("ctx", {}).get("error", first["msg"]))
     wanted = " or ".join(dict.fromkeys(_expected(e) for e in same))
     given = _given(first)
-    where = f"{path!r} in the {frame_type!r} frame" if path else f"the {frame_type!r} frame"
+    frame = f"the {quote(frame_type)} frame"
+    where = f"{quote(path)} in {frame}" if path else frame
     return f"{where} must be {wanted}, not {given}"
 
 

@@ -34,7 +34,7 @@ def _range(argument: str, value: object) -> object:
 
 def _bool(argument: str, value: object) -> bool:
     if not isinstance(value, bool):
-        raise InvalidArgumentError(argument, f"must be true or false, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be true or false, not {quote(value)}")
     return value
 
 
