@@ -31,7 +31,7 @@ class Check:
 
     inputs: int
     latency_ms: float | None
-    identities: bool
+    identities: bool | None  # None: the stats could not be read
     errors: dict[str, int]
     rss_mb: float
     fds: int
@@ -58,6 +58,8 @@ class Health:
         self._ids = itertools.count()
         self.pair: dict[str, Conn] = {}
         self.panel: Conn | None = None
+        self.internal_errors = 0
+        self.pair_removed = 0  # times a control op (reset) removed the pair: reconnected
 
     def check(self, inputs: int) -> Check:
         """Restore the parameters, exchange one message, read the stats and /proc."""
@@ -73,11 +75,13 @@ class Health:
             problems.append(str(exc))
         errors = stats.get("server", {}).get("counters", {})
         errors = {k: v for k, v in errors.items() if k.startswith("errors.")}
-        identities = bool(stats) and identities_hold(stats)
-        if stats and not identities:
+        identities = identities_hold(stats) if stats else None
+        if identities is False:
             problems.append("an accounting identity does not hold")
-        if errors.get("errors.internal_error"):
-            problems.append(f"errors.internal_error = {errors['errors.internal_error']}")
+        internal = errors.get("errors.internal_error", 0)
+        if internal > self.internal_errors:  # new ones only: each is reported once
+            problems.append(f"errors.internal_error rose to {internal}")
+            self.internal_errors = internal
         tracebacks = self.server.log.scan()
         if tracebacks:
             problems.append(f"{tracebacks} traceback(s) in the server log")
@@ -105,9 +109,19 @@ class Health:
 
     def exchange(self) -> float:
         """health-a sends to health-b; milliseconds until b has it."""
+        try:
+            a, b = self._pair_ready()
+        except PairRemoved:
+            a, b = self._pair_ready()  # removed once by a control op: a second try
+        return self._timed_send(a, b)
+
+    def _pair_ready(self) -> tuple[Conn, Conn]:
         a, b = (self._robot(name) for name in HEALTH_NAMES)
         for conn in (a, b):  # read what fuzzed broadcasts left for them
             self._ping(conn)
+        return a, b
+
+    def _timed_send(self, a: Conn, b: Conn) -> float:
         marker = f"check-{next(self._ids)}"
         start = time.perf_counter()
         a.send_frame({"type": "send", "to": HEALTH_NAMES[1], "content": marker})
@@ -126,6 +140,11 @@ class Health:
         answer = Answer()
         conn.send_frame({"type": "ping", "id": pid})
         conn.read_until(lambda f: f.get("type") == "pong" and f.get("id") == pid, answer, 10)
+        if answer.closed and answer.frames and answer.frames[-1].get("code") == "removed":
+            # A fuzzed control frame may remove every robot (reset): expected, rejoin.
+            self.pair_removed += 1
+            self.pair.clear()
+            raise PairRemoved
         if answer.closed or answer.timed_out:
             raise HealthError("a robot of the healthy pair lost its connection")
 
@@ -152,3 +171,7 @@ class Health:
 
 class HealthError(Exception):
     """The health check could not do its part."""
+
+
+class PairRemoved(HealthError):
+    """A control op removed the health pair (not a finding: it is rejoined)."""
