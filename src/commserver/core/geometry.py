@@ -18,6 +18,7 @@ from collections.abc import Container, Iterable
 Position = tuple[float, ...]
 _Cell = tuple[int, int]
 DEFAULT_MAX_UNREGISTERED = 10_000  # names held that are not registered robots, at most
+REBUILD_SHARE = 8  # an update moving more than 1/8 of the held robots rebuilds the grid
 
 
 class Geometry:
@@ -34,6 +35,7 @@ class Geometry:
         self._position: dict[str, Position] = {}
         self._cell_of: dict[str, _Cell] = {}
         self._cells: dict[_Cell, set[str]] = defaultdict(set)
+        self._stale = False  # positions moved since the cells were built (see _grid)
 
     @property
     def unregistered(self) -> int:
@@ -91,13 +93,30 @@ class Geometry:
     def set_positions(
         self, positions: Iterable[tuple[str, Position]], registered: Container[str] = ()
     ) -> None:
-        """Place many robots (one inlined loop: a tick may carry 10,000 positions)."""
-        size, where, cell_of, cells = self.cell_size, self._position, self._cell_of, self._cells
+        """Place many robots (one inlined loop: a tick may carry 10,000 positions).
+
+        An update that moves more than 1/``REBUILD_SHARE`` of the held robots (a tick
+        of the whole fleet) only stores the positions and marks the grid stale; the
+        next range query rebuilds it in one pass, which costs less than moving each
+        robot between cells, and no tick waits for it.  A small update (unless the
+        grid is stale anyway) moves its robots within the grid.
+        """
+        positions = list(positions)
+        where, admit = self._position, self._admit
+        if self._stale or len(positions) * REBUILD_SHARE > len(where):
+            for name, position in positions:
+                if name not in where and not admit(name, registered):
+                    continue  # counted in dropped
+                # held in 3-D: distances need no conversion
+                where[name] = position if len(position) == 3 else (*position[:2], 0.0)
+            self._stale = True
+            return
+        size, cell_of, cells = self.cell_size, self._cell_of, self._cells
         for name, position in positions:
-            if len(position) == 2:  # held in 3-D: distances need no conversion
+            if len(position) == 2:
                 position = (position[0], position[1], 0.0)
             old = cell_of.get(name)
-            if old is None and not self._admit(name, registered):
+            if old is None and not admit(name, registered):
                 continue  # counted in dropped
             where[name] = position
             cell = (int(position[0] // size), int(position[1] // size))
@@ -106,6 +125,24 @@ class Geometry:
                     self._leave_cell(name, old)
                 cells[cell].add(name)
                 cell_of[name] = cell
+
+    @property
+    def grid_stale(self) -> bool:
+        """True while the grid waits to be rebuilt at the next range query."""
+        return self._stale
+
+    def _grid(self) -> dict[_Cell, set[str]]:
+        """The cells, rebuilt from the positions first if an update left them stale."""
+        if self._stale:
+            size = self.cell_size
+            self._cell_of = {
+                name: (int(p[0] // size), int(p[1] // size)) for name, p in self._position.items()
+            }
+            self._cells = defaultdict(set)
+            for name, cell in self._cell_of.items():
+                self._cells[cell].add(name)
+            self._stale = False
+        return self._cells
 
     def _leave_cell(self, name: str, cell: _Cell) -> None:
         members = self._cells[cell]
@@ -154,14 +191,14 @@ class Geometry:
         # <= radius (math.dist rounds), and the filter after this uses that distance.
         x, y = position[0], position[1]
         reach = radius + (radius + abs(x) + abs(y)) * 1e-9
+        cells = self._grid()
         if not math.isfinite(abs(x) + reach + abs(y)):
             # An infinite radius (or a box past the float range) has no cells: everyone.
-            return [n for members in self._cells.values() for n in members]
+            return [n for members in cells.values() for n in members]
         low_x, low_y = self._cell((x - reach, y - reach))
         high_x, high_y = self._cell((x + reach, y + reach))
-        if (high_x - low_x + 1) * (high_y - low_y + 1) > len(self._cells):
-            return [n for members in self._cells.values() for n in members]
-        cells = self._cells
+        if (high_x - low_x + 1) * (high_y - low_y + 1) > len(cells):
+            return [n for members in cells.values() for n in members]
         return [
             n
             for x in range(low_x, high_x + 1)

@@ -15,11 +15,10 @@ from collections import Counter
 from collections.abc import Iterable
 from typing import Any
 
-import msgpack
 import structlog
 
-from commserver.config import ServerConfig
-from commserver.core import CommSystem, Reason
+from commserver.config import ServerConfig, load_radio_profile
+from commserver.core import CommSystem, Kind, Reason
 from commserver.exceptions import ListenError
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
@@ -30,6 +29,7 @@ from commserver.server.environment import EnvironmentSession
 from commserver.server.robot import RobotSession
 
 log = structlog.get_logger("commserver")
+P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
 SESSIONS: dict[str, type[Session]] = {
     "robot": RobotSession,
     "environment": EnvironmentSession,
@@ -51,13 +51,13 @@ class CommServer:
             max_groups_per_robot=config.max_groups_per_robot,
             max_name_length=config.max_name_length,
         )
+        if config.radio is not None:
+            self.core.load_radio_profile(load_radio_profile(config.radio))
         self.robots: dict[str, RobotSession] = {}
         self.environment: EnvironmentSession | None = None
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
         self._open: Counter[str] = Counter()  # open connections per endpoint
-        # One reusable packer for delivery frames (the hot path); used on this loop only.
-        self._packer = msgpack.Packer(use_bin_type=True)
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
         self._tasks: set[asyncio.Task[Any]] = set()
@@ -148,11 +148,15 @@ class CommServer:
         while True:
             batch = self.core.peek_due(name, limit)
             handed = 0
+            metadata = session.radio_metadata
             for copy in batch:
-                key = (id(copy.message), copy.received_tick)
-                frame = frames.get(key) or frames.setdefault(
-                    key, encode_deliver(copy, self._packer)
-                )
+                if metadata:  # encoded per copy: the metadata is the receiver's own
+                    frame = encode_deliver(copy, metadata=True)
+                elif copy.message.kind is P2P:  # one copy per message: nothing to share
+                    frame = encode_deliver(copy)
+                else:
+                    key = (id(copy.message), copy.received_tick)
+                    frame = frames.get(key) or frames.setdefault(key, encode_deliver(copy))
                 if not outbox.put(frame):
                     break
                 handed += 1
