@@ -139,8 +139,10 @@ class Conn:
 
 def _decode(payload: bytes, answer: Answer) -> Frame | None:
     try:
-        frame = msgpack.unpackb(payload, raw=False, strict_map_key=False)
-    except (ValueError, msgpack.UnpackException):
+        # Arrays as tuples: content may carry an array as a map key, valid msgpack that
+        # a Python dict can only hold as a tuple.
+        frame = msgpack.unpackb(payload, raw=False, strict_map_key=False, use_list=False)
+    except (ValueError, TypeError, msgpack.UnpackException):  # counted, never fatal here
         frame = None
     if not isinstance(frame, dict):
         answer.undecodable += 1
