@@ -10,10 +10,14 @@ import signal
 import sys
 from collections.abc import Callable, Coroutine, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from commserver import __version__
 from commserver.config import FIELDS, ConfigError, ServerConfig, env_name, resolve
+from commserver.exceptions import CommServerError
+
+if TYPE_CHECKING:
+    from commserver.experiments.scenario import Scenario
 
 EXIT_USAGE = 2
 
@@ -43,6 +47,9 @@ def _parser() -> argparse.ArgumentParser:
     bench = commands.add_parser("bench", help="run the benchmark (see scripts/bench.py)")
     bench.add_argument("bench_args", nargs=argparse.REMAINDER)
     bench.set_defaults(run=_run_bench)
+    from commserver.experiments.cli import add_run
+
+    add_run(commands.add_parser("run", help="run a scenario headless, or sweep it"))
     return parser
 
 
@@ -79,6 +86,9 @@ SERVE_FLAGS = [
 
 def _add_serve(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", type=Path, help="a TOML file of settings")
+    parser.add_argument(
+        "--scenario", type=Path, help="a scenario TOML file: setup now, timeline on the clock"
+    )
     defaults = ServerConfig()
     for name in SERVE_FLAGS:
         spec = FIELDS[name]
@@ -103,16 +113,25 @@ def _run_serve(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"commserver: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    scenario = None
+    if args.scenario is not None:
+        from commserver.experiments.scenario import ScenarioError, load
+
+        try:
+            scenario = load(args.scenario)
+        except ScenarioError as exc:
+            print(f"commserver: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     configure_logging(config.log_format, config.log_level)
     try:
-        _event_loop_runner(config.loop)(serve(config))
+        _event_loop_runner(config.loop)(serve(config, scenario))
     except ImportError:
         print(
             "commserver: --loop uvloop needs the 'fast' extra (pip install 'commserver[fast]')",
             file=sys.stderr,
         )
         return EXIT_USAGE
-    except OSError as exc:
+    except (OSError, CommServerError) as exc:
         print(f"commserver: {exc}", file=sys.stderr)
         return EXIT_USAGE
     return 0
@@ -136,11 +155,15 @@ def _tune_gc() -> None:
     gc.set_threshold(100_000, 50, 100)
 
 
-async def serve(config: ServerConfig) -> None:
+async def serve(config: ServerConfig, scenario: Scenario | None = None) -> None:
     """Run until SIGINT or SIGTERM, then shut down in order."""
     from commserver.server import CommServer
 
     server = CommServer(config)
+    if scenario is not None:
+        from commserver.experiments.serve import LiveScenario
+
+        LiveScenario(server, scenario)  # its setup runs before the endpoints listen
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for signum in (signal.SIGINT, signal.SIGTERM):

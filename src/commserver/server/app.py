@@ -11,7 +11,7 @@ import asyncio
 import contextlib
 import functools
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import msgpack
@@ -71,6 +71,10 @@ class CommServer:
         self._clock_task: asyncio.Task[None] | None = None
         self._closed = asyncio.Event()
         self._close_task: asyncio.Future[None] | None = None
+        # Called with the new tick after the clock moved, before its deliveries
+        # (``serve --scenario`` runs its timeline here); ``scenario`` is that timeline.
+        self.tick_hooks: list[Callable[[int], object]] = []
+        self.scenario: Any = None
 
     # --- start and accept --------------------------------------------------------
     async def start(self) -> None:
@@ -186,7 +190,12 @@ class CommServer:
 
     async def run_tick(self, tick: int) -> int:
         """Advance the clock and deliver what is due, then step markers; wait for writes."""
-        delivered = self.deliver(self.core.advance(tick))
+        due = self.core.advance(tick)
+        if self.tick_hooks:
+            for hook in self.tick_hooks:
+                hook(tick)
+            due = self.core.due_robots()  # a hook may have purged or unblocked copies
+        delivered = self.deliver(due)
         marker = encode_frame(pack({"type": "tick", "tick": tick}))
         for session in self.robots.values():
             if session.step_markers and not session.outbox.put(marker):

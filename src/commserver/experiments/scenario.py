@@ -1,0 +1,328 @@
+"""Scenario files: load, check whole, and apply to a model through the control op table.
+
+A scenario is compiled into plain steps, each a control op with its arguments and the
+key it came from: the [system], [robots.*], [groups] and [[pairs]] tables become
+``set_delay``, ``set_robot_range``, ``add_to_group`` ... and [[at]] entries are ops
+already.  ``load`` runs every step and the first occurrence of every timeline entry,
+in order, on a scratch model, so a value the model refuses is reported with its file,
+line and key before a server or a run starts.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from commserver.core import CommSystem
+from commserver.exceptions import CommServerError, InvalidArgumentError, UnknownRobotError
+from commserver.experiments.locate import KeyLines
+from commserver.experiments.model import ScenarioFile
+from commserver.protocol.ops import UnknownOpError, run_op
+
+Loc = tuple[str | int, ...]
+Runner = Callable[[str, Mapping[str, Any]], object]
+ARRAYS = ("at", "pairs", "traffic")  # arrays of tables, named by entry number
+
+
+class ScenarioError(CommServerError):
+    """A scenario file that cannot run; the message names the file, line and key."""
+
+    code = "bad_scenario"
+
+
+@dataclass(frozen=True, slots=True)
+class Step:
+    """One control op, with the scenario key it came from."""
+
+    op: str
+    args: Mapping[str, Any]
+    loc: Loc
+
+
+@dataclass(frozen=True, slots=True)
+class Entry:
+    """One [[at]] entry: ``op(args)`` at tick, tick + every, ... while <= until."""
+
+    index: int
+    tick: int
+    op: str
+    args: Mapping[str, Any]
+    every: int | None
+    until: int | None
+
+    @property
+    def loc(self) -> Loc:
+        """The entry's place in the file."""
+        return ("at", self.index)
+
+    def view(self, tick: int) -> dict[str, Any]:
+        """The entry as ``get_config`` and the trace show it, at one occurrence."""
+        return {"tick": tick, "op": self.op, "args": dict(self.args), "entry": self.index + 1}
+
+
+@dataclass(slots=True)
+class Scenario:
+    """A checked scenario: its robots, setup steps, timeline and run settings."""
+
+    source: str
+    file: ScenarioFile
+    robots: dict[str, int]  # name -> comm_type, in declaration order
+    setup: list[Step]
+    entries: list[Entry]
+    base_dir: Path = field(default_factory=Path)
+    lines: KeyLines | None = None
+
+    def where(self, loc: Sequence[str | int]) -> str:
+        """``FILE:LINE: key`` for a place in the scenario."""
+        line = self.lines.line_of(loc) if self.lines else None
+        return f"{self.source}:{line or '?'}: {key_name(loc)}"
+
+
+def key_name(loc: Sequence[str | int]) -> str:
+    """A scenario key as a person reads it: ``[[at]] entry 3, args.prob``."""
+    if loc and loc[0] in ARRAYS and len(loc) > 1 and isinstance(loc[1], int):
+        rest = ".".join(str(p) for p in loc[2:])
+        return f"[[{loc[0]}]] entry {loc[1] + 1}" + (f", {rest}" if rest else "")
+    return ".".join(str(p) for p in loc) or "(top level)"
+
+
+# --- loading ------------------------------------------------------------------------
+def load(path: Path | str) -> Scenario:
+    """Read, parse and check a scenario file; raises ScenarioError naming line and key."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario file {path}: {exc.strerror}") from exc
+    return loads(text, source=str(path), base_dir=path.parent)
+
+
+def loads(text: str, source: str = "<scenario>", base_dir: Path | None = None) -> Scenario:
+    """Parse and check a scenario from its text."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML: {exc}") from exc
+    return from_dict(data, source, base_dir or Path(), KeyLines(text))
+
+
+def from_dict(
+    data: Mapping[str, Any], source: str, base_dir: Path, lines: KeyLines | None = None
+) -> Scenario:
+    """Check parsed TOML (e.g. a sweep's variant) and compile it."""
+    try:
+        table = ScenarioFile.model_validate(data)
+    except ValidationError as exc:
+        error = exc.errors()[0]
+        loc = _data_path(data, error["loc"])
+        where = Scenario(source, ScenarioFile(), {}, [], [], base_dir, lines).where(loc)
+        message = error["msg"].removeprefix("Value error, ")
+        raise ScenarioError(f"{where}: {message}") from None
+    scenario = Scenario(source, table, {}, [], [], base_dir, lines)
+    scenario.robots = _robots(scenario)
+    scenario.setup = list(_setup_steps(table))
+    scenario.entries = [
+        Entry(i, at.tick, at.op, at.args, at.every, at.until) for i, at in enumerate(table.at)
+    ]
+    _check_radio(scenario)
+    _check_traffic(scenario)
+    dry_run(scenario)
+    return scenario
+
+
+def _data_path(data: Any, loc: Sequence[str | int]) -> Loc:
+    # pydantic adds union members and validator names to a location; keep the part
+    # that is a path in the file.
+    path: list[str | int] = []
+    for part in loc:
+        in_table = isinstance(data, Mapping) and part in data
+        if in_table or (isinstance(data, list) and isinstance(part, int) and part < len(data)):
+            data = data[part]
+        else:
+            if not isinstance(data, Mapping | list):
+                break
+            path.append(part)  # a missing or unknown key: name it, then stop
+            break
+        path.append(part)
+    return tuple(path)
+
+
+def _robots(scenario: Scenario) -> dict[str, int]:
+    table = scenario.file
+    width = len(str(max(table.fleet.count - 1, 0)))
+    robots = {
+        f"{table.fleet.prefix}{i:0{width}d}": table.fleet.comm_type
+        for i in range(table.fleet.count)
+    }
+    for name, robot in table.robots.items():
+        robots[name] = robot.comm_type
+    if table.motion.model == "trajectories":
+        from commserver.experiments.motion import read_trajectories
+
+        assert table.motion.file is not None
+        trajectories = read_trajectories(scenario.base_dir / table.motion.file)
+        for name in trajectories.names:
+            robots.setdefault(name, 7)
+    return robots
+
+
+def _setup_steps(table: ScenarioFile) -> list[Step]:
+    """The tables as control ops, in the order they are applied."""
+    steps: list[Step] = []
+    system = table.system
+    if system.range is not None:
+        steps.append(Step("set_range", {"range": system.range}, ("system", "range")))
+    if system.delay is not None:
+        steps.append(Step("set_delay", {"delay": system.delay}, ("system", "delay")))
+    if system.delivery_prob is not None:
+        prob = {"prob": system.delivery_prob}
+        steps.append(Step("set_delivery_prob", prob, ("system", "delivery_prob")))
+    if not system.link_enabled:
+        steps.append(Step("shutdown_all_links", {}, ("system", "link_enabled")))
+    for name, robot in table.robots.items():
+        loc: Loc = ("robots", name)
+        if robot.range is not None:
+            steps.append(
+                Step("set_robot_range", {"name": name, "range": robot.range}, (*loc, "range"))
+            )
+        if not robot.send_link:
+            steps.append(Step("shutdown_send_link", {"name": name}, (*loc, "send_link")))
+        if not robot.receive_link:
+            steps.append(Step("shutdown_receive_link", {"name": name}, (*loc, "receive_link")))
+        steps += [
+            Step("add_to_group", {"group": g, "name": name}, (*loc, "groups")) for g in robot.groups
+        ]
+    for group, members in table.groups.items():
+        steps += [
+            Step("add_to_group", {"group": group, "name": m}, ("groups", group)) for m in members
+        ]
+    for i, pair in enumerate(table.pairs):
+        ends = {"robot1": pair.robot1, "robot2": pair.robot2}
+        if pair.delay is not None:
+            steps.append(
+                Step("set_robot_delay", {**ends, "delay": pair.delay}, ("pairs", i, "delay"))
+            )
+        if pair.delivery_prob is not None:
+            steps.append(
+                Step(
+                    "set_robot_delivery_prob",
+                    {**ends, "prob": pair.delivery_prob},
+                    ("pairs", i, "delivery_prob"),
+                )
+            )
+    return steps
+
+
+def _check_traffic(scenario: Scenario) -> None:
+    for i, traffic in enumerate(scenario.file.traffic):
+        names = [] if traffic.senders == "*" else list(traffic.senders)
+        for key, name in [*(("senders", n) for n in names), ("to", traffic.to)]:
+            if name is not None and name not in scenario.robots:
+                raise ScenarioError(
+                    f"{scenario.where(('traffic', i, key))}: no robot named {name!r} is declared"
+                )
+
+
+def _check_radio(scenario: Scenario) -> None:
+    # The radio models (links, path loss, ...) are another part of the project; until
+    # its [radio] table exists here, a scenario that sets one is refused, not ignored.
+    if scenario.file.radio:
+        key = next(iter(scenario.file.radio))
+        raise ScenarioError(
+            f"{scenario.where(('radio', key))}: this build has no radio models to configure"
+        )
+
+
+# --- applying -------------------------------------------------------------------------
+def apply_setup(
+    scenario: Scenario, core: CommSystem, *, connected: bool, runner: Runner | None = None
+) -> None:
+    """Register the scenario's robots, then apply its tables and its tick-0 entries.
+
+    ``connected=False`` leaves the robots registered but disconnected, so a robot that
+    connects later under the name resumes the record with its settings (serve).
+    """
+    run = runner or (lambda op, args: run_op(core, op, args))
+    for name, comm_type in scenario.robots.items():
+        try:
+            core.register(name, comm_type)
+        except CommServerError as exc:
+            raise ScenarioError(
+                f"{scenario.where(_robot_loc(scenario, name, exc))}: robot {name!r}: {exc.message}"
+            ) from exc
+    for step in scenario.setup:
+        _run_step(scenario, run, step.op, step.args, step.loc)
+    for entry in scenario.entries:
+        if entry.tick == 0:
+            _run_step(scenario, run, entry.op, entry.args, entry.loc)
+    if not connected:
+        for name in scenario.robots:
+            core.disconnect(name)
+
+
+def _robot_loc(scenario: Scenario, name: str, exc: CommServerError) -> Loc:
+    argument = getattr(exc, "argument", None)
+    key = "comm_type" if argument == "comm_type" else None
+    if name in scenario.file.robots:
+        return ("robots", name, key) if key else ("robots", name)
+    if scenario.file.motion.model == "trajectories" and name not in _fleet(scenario):
+        return ("motion", "file")
+    return ("fleet", key or "prefix")
+
+
+def _fleet(scenario: Scenario) -> set[str]:
+    fleet = scenario.file.fleet
+    width = len(str(max(fleet.count - 1, 0)))
+    return {f"{fleet.prefix}{i:0{width}d}" for i in range(fleet.count)}
+
+
+def _run_step(
+    scenario: Scenario, run: Runner, op: str, args: Mapping[str, Any], loc: Loc
+) -> object:
+    try:
+        return run(op, args)
+    except CommServerError as exc:
+        raise ScenarioError(f"{scenario.where(error_loc(loc, exc, args))}: {explain(exc)}") from exc
+
+
+def error_loc(loc: Loc, exc: CommServerError, args: Mapping[str, Any]) -> Loc:
+    """The key an op's refusal points at: the op name, one argument, or the entry."""
+    if loc[0] != "at":
+        if isinstance(exc, InvalidArgumentError) and exc.argument in ("robot1", "robot2"):
+            return (*loc[:2], exc.argument)
+        return loc
+    if isinstance(exc, UnknownOpError):
+        return (*loc, "op")
+    if isinstance(exc, InvalidArgumentError) and exc.argument in args:
+        return (*loc, "args", exc.argument)
+    if isinstance(exc, InvalidArgumentError):
+        return (*loc, "args")
+    if isinstance(exc, UnknownRobotError):
+        named = [key for key, value in args.items() if value == exc.name]
+        return (*loc, "args", named[0]) if named else (*loc, "args")
+    return loc
+
+
+def explain(exc: CommServerError) -> str:
+    """An op's refusal, worded for a scenario file."""
+    if isinstance(exc, UnknownRobotError):
+        return (
+            f"no robot named {exc.name!r} is declared "
+            f"(add a [robots.{exc.name}] table or a [fleet])"
+        )
+    return exc.message
+
+
+def dry_run(scenario: Scenario) -> None:
+    """Apply the setup and each timeline entry once, in timeline order, on a scratch model."""
+    core = CommSystem(0)
+    apply_setup(scenario, core, connected=True)
+    run: Runner = lambda op, args: run_op(core, op, args)  # noqa: E731 - one-line adapter
+    for entry in sorted(scenario.entries, key=lambda e: (e.tick, e.index)):
+        if entry.tick > 0:
+            _run_step(scenario, run, entry.op, entry.args, entry.loc)

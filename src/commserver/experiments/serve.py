@@ -1,0 +1,78 @@
+"""``serve --scenario``: a scenario's setup before the server listens, its timeline on
+the server's clock.
+
+The robots it declares are registered and left disconnected, so a robot that connects
+under a declared name resumes that record with its settings (its hello's comm_type
+then replaces the scenario's).  Timeline entries run through the control op table as
+the clock reaches them, before that tick's deliveries (see ``timeline``); an entry
+the model refuses at run time is logged and counted, never fatal to the server.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+import structlog
+
+from commserver.exceptions import CommServerError
+from commserver.experiments.scenario import Scenario, apply_setup
+from commserver.experiments.timeline import Timeline
+from commserver.protocol.ops import run_op
+
+if TYPE_CHECKING:
+    from commserver.server import CommServer
+
+log = structlog.get_logger("commserver")
+
+
+class LiveScenario:
+    """A scenario attached to one running server."""
+
+    def __init__(self, server: CommServer, scenario: Scenario) -> None:
+        self.server, self.scenario = server, scenario
+        apply_setup(scenario, server.core, connected=False, runner=self.run)
+        self.timeline = Timeline(scenario.entries, after=server.core.tick)
+        self.applied = 0
+        self.errors = 0
+        server.tick_hooks.append(self.on_tick)
+        server.scenario = self
+
+    def run(self, op: str, args: Mapping[str, Any]) -> object:
+        """One op, with the server-side effect the control endpoint adds (kick on remove)."""
+        result = run_op(self.server.core, op, args)
+        if op == "remove_robot":
+            self.server.kick_robot(args["name"], "removed", "the scenario removed this robot")
+        return result
+
+    def on_tick(self, tick: int) -> None:
+        """Run every entry due at ``tick`` (called after the clock moved, before delivery)."""
+        for occurrence in self.timeline.due(tick):
+            entry = occurrence.entry
+            try:
+                self.run(entry.op, entry.args)
+            except CommServerError as exc:
+                self.errors += 1
+                log.warning(
+                    "scenario_op_refused",
+                    tick=tick,
+                    op=entry.op,
+                    code=exc.code,
+                    error=exc.message,
+                    entry=entry.index + 1,
+                )
+                continue
+            self.applied += 1
+            log.info("scenario_op", tick=tick, op=entry.op, args=dict(entry.args))
+
+    def describe(self) -> dict[str, Any]:
+        """The active scenario and its next pending entry (for ``get_config``)."""
+        pending = self.timeline.next_pending()
+        return {
+            "file": self.scenario.source,
+            "name": self.scenario.file.scenario.name,
+            "entries": len(self.scenario.entries),
+            "applied": self.applied,
+            "errors": self.errors,
+            "next": None if pending is None else pending.entry.view(pending.tick),
+        }
