@@ -1,0 +1,142 @@
+#!/usr/bin/env python3
+"""``commserver run`` against the same scenario through the TCP server, side by side.
+
+The batch run drives the core in this process; the server run starts
+``commserver serve --scenario`` in its own process, connects one lean robot
+connection per robot (they count deliveries without decoding them), and each tick
+pushes the positions, has every robot send its traffic, and waits until every send
+was handled.  Both must deliver the same number of copies (same seed); the script
+says so and prints ticks/s, copies/s and the ratio.
+
+    python scripts/run_vs_server.py                         # 1,000 robots, range 20
+    python scripts/run_vs_server.py --robots 40 --ticks 3   # the suite's quick mode
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from commserver.bench.peers import Peer, barrier, read_frames, send_frame
+from commserver.bench.targets import free_port, wait_listening
+from commserver.experiments.batch import BatchRun
+from commserver.experiments.motion import motion_for
+from commserver.experiments.scenario import Scenario, load, loads
+from commserver.experiments.traffic import TrafficPlan
+from commserver.protocol.codec import pack
+from commserver.protocol.framing import encode_frame
+
+SCENARIO = Path(__file__).parents[1] / "examples" / "scenarios" / "broadcast-1000.toml"
+WAIT = 120.0  # seconds the server may take to hand out one tick's copies (a loaded machine)
+
+
+def batch(scenario: Scenario, ticks: int) -> dict[str, Any]:
+    """The headless run."""
+    return BatchRun(scenario, ticks=ticks).run()
+
+
+def served(path: Path, scenario: Scenario, ticks: int) -> dict[str, Any]:
+    """The same scenario through ``commserver serve --scenario``; its deliveries and speed."""
+    ports = [free_port() for _ in range(3)]
+    command = [
+        sys.executable,
+        "-m",
+        "commserver",
+        "serve",
+        "--scenario",
+        str(path),
+        "--robot-port",
+        str(ports[0]),
+        "--environment-port",
+        str(ports[1]),
+        "--control-port",
+        str(ports[2]),
+        "--log-level",
+        "warning",
+        "--max-outbox-frames",
+        "100000",
+        "--max-frame-bytes",
+        str(16 << 20),
+        "--seed",
+        str(scenario.file.scenario.seed),
+    ]
+    process = subprocess.Popen(command)
+    try:
+        return asyncio.run(_drive(scenario, ports, ticks))
+    finally:
+        process.terminate()
+        process.wait(timeout=30)
+
+
+async def _drive(scenario: Scenario, ports: list[int], ticks: int) -> dict[str, Any]:
+    robot_port, env_port, control_port = ports
+    await wait_listening(control_port)
+    names = list(scenario.robots)
+    robots = {n: await Peer(n).connect(robot_port) for n in names}
+    reader, writer = await asyncio.open_connection("127.0.0.1", env_port)
+    writer.write(encode_frame(pack({"type": "hello"})))
+    await read_frames(reader, 1)
+    seed = scenario.file.scenario.seed
+    motion = motion_for(names, scenario.file.motion, seed, scenario.base_dir)
+    traffic = TrafficPlan(scenario.file.traffic, names)
+    started = time.perf_counter()
+    for tick in range(1, ticks + 1):
+        frame = {"type": "tick", "tick": tick, "positions": motion.positions(tick)}
+        writer.write(encode_frame(pack(frame)))
+        await asyncio.wait_for(read_frames(reader, 1), WAIT)  # tick_ack
+        for send, size in traffic.sends(tick):
+            robots[send.sender].send(send_frame(send.to, traffic.content(send.sender, size)))
+        await asyncio.wait_for(barrier(list(robots.values())), WAIT)
+    seconds = time.perf_counter() - started
+    # Every send was handled before the last barrier ended, so each copy was in its
+    # receiver's outbox before that receiver's next ping: one more barrier, and every
+    # delivery has arrived.
+    await asyncio.wait_for(barrier(list(robots.values())), WAIT)
+    # every frame but the pongs (the welcome was read before counting started)
+    count = sum(r.count - r.pongs for r in robots.values())
+    writer.close()
+    for robot in robots.values():
+        await robot.close()
+    return {"delivered": count, "seconds": seconds}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run both, print the comparison; exit 1 if their deliveries differ."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", type=Path, default=SCENARIO)
+    parser.add_argument("--ticks", type=int, default=20)
+    parser.add_argument("--robots", type=int, help="override [fleet] count (quick runs)")
+    args = parser.parse_args(argv)
+    path, scenario = args.scenario, load(args.scenario)
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.robots is not None:
+            text = args.scenario.read_text().replace("count = 1000", f"count = {args.robots}")
+            path = Path(tmp) / "scenario.toml"
+            path.write_text(text)
+            scenario = loads(text, str(path), args.scenario.parent)
+        fast = batch(scenario, args.ticks)
+        result = served(path, scenario, args.ticks)
+    slow_tps = args.ticks / result["seconds"]
+    print(
+        f"{len(scenario.robots)} robots, {args.ticks} ticks, {fast['copies']} copies examined, "
+        f"{fast['delivered']} delivered"
+    )
+    print(f"batch   {fast['ticks_per_s']:10.1f} ticks/s  {fast['copies_per_s']:12.0f} copies/s")
+    print(f"server  {slow_tps:10.1f} ticks/s  {fast['copies'] / result['seconds']:12.0f} copies/s")
+    print(f"ratio   {fast['ticks_per_s'] / slow_tps:10.1f}x faster in batch")
+    same = result["delivered"] == fast["delivered"]
+    print(
+        f"deliveries: batch {fast['delivered']}, server {result['delivered']}"
+        f" ({'the same' if same else 'DIFFERENT'})"
+    )
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
