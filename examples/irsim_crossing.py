@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import dataclasses
+import io
 import math
 import os
 import sys
@@ -113,7 +115,8 @@ def _state(robot: Any) -> np.ndarray:
 
 async def episode(range_m: float | None, prob: float, steps: int, seed: int = 0) -> dict[str, Any]:
     """One crossing with this radio; returns collisions and the step all arrived (or None)."""
-    import irsim  # type: ignore[import-untyped,unused-ignore]
+    with contextlib.redirect_stdout(io.StringIO()):  # its import prints each GUI backend it
+        import irsim  # type: ignore[import-untyped,unused-ignore]  # cannot load, headless
 
     config = ServerConfig(robot_port=0, environment_port=0, control_port=0, seed=seed)
     with tempfile.TemporaryDirectory() as tmp:
@@ -229,14 +232,14 @@ async def sweep(
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the grid (or one quick episode), print a table, write the plot."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="one setting, 40 steps")
+    parser.add_argument("--quick", action="store_true", help="one setting, 100 steps")
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--seeds", type=int, default=3, help="commserver seeds per setting")
     parser.add_argument("--plot", type=Path, default=Path("irsim-crossing.png"))
     args = parser.parse_args(argv)
     configure_logging("console", "warning")
     if args.quick:
-        rows = asyncio.run(sweep([None], [100.0], 40))
+        rows = asyncio.run(sweep([None], [100.0], 100))
     else:
         rows = asyncio.run(
             sweep([0.5, 0.75, 1.0, 2.0, None], [100.0, 30.0, 10.0], args.steps, args.seeds)
