@@ -140,11 +140,6 @@ ERRORS = [
         '[[traffic]]\npattern = "p2p"\n',
         "s.toml:1: [[traffic]] entry 1: pattern 'p2p' and 'to' go together",
     ),
-    (
-        "radio table without radio models",
-        '[radio]\nmodel = "x"\n',
-        "s.toml:2: radio.model: this build has no radio",
-    ),
     ("bad box", "[motion]\nbox = [0, 5]\n", "s.toml:1: motion: every side of 'box' must be > 0"),
 ]
 
@@ -179,3 +174,19 @@ def test_key_lines_follow_tables_arrays_and_dotted_keys() -> None:
         lines.line_of(("b", 1, "c", "d")),
         lines.line_of(("nowhere",)),
     ] == [2, 5, 6, 7, 8, None]
+
+
+RADIO_MODELS = hasattr(CommSystem, "load_radio_profile")
+
+
+@pytest.mark.skipif(RADIO_MODELS, reason="this build has radio models")
+def test_a_radio_table_is_refused_while_the_build_has_no_radio_models() -> None:
+    with pytest.raises(ScenarioError, match=r"^s.toml:1: radio.path_loss: this build has no radio"):
+        loads('[radio.path_loss]\nkind = "log_distance"\n', source="s.toml")
+
+
+@pytest.mark.skipif(not RADIO_MODELS, reason="this build has no radio models yet")
+def test_the_radio_table_goes_to_the_radio_models_and_a_bad_value_names_its_line() -> None:
+    loads('[radio.path_loss]\nkind = "log_distance"\nexponent = 3.0\n')
+    with pytest.raises(ScenarioError, match=r"^s.toml:3: radio.path_loss.exponent: must be"):
+        loads('[radio.path_loss]\nkind = "log_distance"\nexponent = "x"\n', source="s.toml")

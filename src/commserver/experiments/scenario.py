@@ -27,6 +27,7 @@ from commserver.protocol.ops import UnknownOpError, run_op
 Loc = tuple[str | int, ...]
 Runner = Callable[[str, Mapping[str, Any]], object]
 ARRAYS = ("at", "pairs", "traffic")  # arrays of tables, named by entry number
+RADIO_LOADER = "load_radio_profile"  # CommSystem's loader of a [radio] table, when it has one
 
 
 class ScenarioError(CommServerError):
@@ -229,20 +230,34 @@ def _check_traffic(scenario: Scenario) -> None:
 
 
 def _check_radio(scenario: Scenario) -> None:
-    # The radio models (links, path loss, ...) are another part of the project; until
-    # its [radio] table exists here, a scenario that sets one is refused, not ignored.
-    if scenario.file.radio:
+    # The radio models are another part of the core; a build without them refuses a
+    # [radio] table rather than ignore it.
+    if scenario.file.radio and not hasattr(CommSystem, RADIO_LOADER):
         key = next(iter(scenario.file.radio))
         raise ScenarioError(
             f"{scenario.where(('radio', key))}: this build has no radio models to configure"
         )
 
 
+def _apply_radio(scenario: Scenario, core: CommSystem) -> None:
+    """The [radio] table, as the radio models' own profile loader takes it."""
+    if not scenario.file.radio:
+        return
+    try:
+        getattr(core, RADIO_LOADER)(scenario.file.radio)
+    except InvalidArgumentError as exc:
+        # The loader names the value as radio.MODEL.PARAM: that is the key's path.
+        loc = tuple(exc.argument.split(".")) if exc.argument.startswith("radio") else ("radio",)
+        problem = exc.message.partition(": ")[2] or exc.message
+        raise ScenarioError(f"{scenario.where(loc)}: {problem}") from exc
+
+
 # --- applying -------------------------------------------------------------------------
 def apply_setup(
     scenario: Scenario, core: CommSystem, *, connected: bool, runner: Runner | None = None
 ) -> None:
-    """Register the scenario's robots, then apply its tables and its tick-0 entries.
+    """Register the scenario's robots, then apply its [radio] profile, its tables and
+    its tick-0 entries, in that order.
 
     ``connected=False`` leaves the robots registered but disconnected, so a robot that
     connects later under the name resumes the record with its settings (serve).
@@ -255,6 +270,7 @@ def apply_setup(
             raise ScenarioError(
                 f"{scenario.where(_robot_loc(scenario, name, exc))}: robot {name!r}: {exc.message}"
             ) from exc
+    _apply_radio(scenario, core)
     for step in scenario.setup:
         _run_step(scenario, run, step.op, step.args, step.loc)
     for entry in scenario.entries:
