@@ -17,10 +17,21 @@ from commserver.experiments.scenario import Scenario, ScenarioError, load
 EXIT_USAGE = 2
 
 
+def _positive(text: str) -> int:
+    """An argparse type: an integer of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, not {value}")
+    return value
+
+
 def add_run(parser: argparse.ArgumentParser) -> None:
     """The flags of ``commserver run``."""
     parser.add_argument("scenario", type=Path, help="a scenario TOML file")
-    parser.add_argument("--ticks", type=int, help="ticks to run (default: [scenario] ticks)")
+    parser.add_argument("--ticks", type=_positive, help="ticks to run (default: [scenario] ticks)")
     parser.add_argument(
         "--seed",
         type=int,
@@ -43,8 +54,8 @@ def add_run(parser: argparse.ArgumentParser) -> None:
         help="sweep a setting (repeatable): delay, prob, range, robots, "
         "ticks, or a dotted path such as traffic.0.every",
     )
-    parser.add_argument("--seeds", type=int, default=1, help="seeds per setting (sweeps)")
-    parser.add_argument("--jobs", type=int, help="worker processes (default: every core)")
+    parser.add_argument("--seeds", type=_positive, default=1, help="seeds per setting (sweeps)")
+    parser.add_argument("--jobs", type=_positive, help="worker processes (default: every core)")
     parser.add_argument(
         "--plot",
         type=Path,
@@ -108,8 +119,6 @@ def _sweep(scenario: Scenario, args: argparse.Namespace) -> int:
 
     if args.trace is not None:
         raise ScenarioError("--trace traces one run: leave out --sweep and --seeds")
-    if args.seeds < 1:
-        raise ScenarioError("--seeds must be at least 1")
     axes = [sweep.parse_axis(spec) for spec in args.sweep]
     data = tomllib.loads(Path(scenario.source).read_text())
     first = scenario.file.scenario.seed if args.seed is None else args.seed

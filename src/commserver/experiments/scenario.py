@@ -81,7 +81,7 @@ class Scenario:
     def where(self, loc: Sequence[str | int]) -> str:
         """``FILE:LINE: key`` for a place in the scenario."""
         line = self.lines.line_of(loc) if self.lines else None
-        return f"{self.source}:{line or '?'}: {key_name(loc)}"
+        return f"{self.source}{f':{line}' if line else ''}: {key_name(loc)}"
 
 
 def key_name(loc: Sequence[str | int]) -> str:

@@ -39,10 +39,16 @@ class LiveScenario:
         server.scenario = self
 
     def run(self, op: str, args: Mapping[str, Any]) -> object:
-        """One op, with the server-side effect the control endpoint adds (kick on remove)."""
+        """One op, with the server-side effect the control endpoint adds: a robot the op
+        removes (``remove_robot``, or ``reset`` with its list of removed) is kicked."""
         result = run_op(self.server.core, op, args)
+        removed: list[str] = []
         if op == "remove_robot":
-            self.server.kick_robot(args["name"], "removed", "the scenario removed this robot")
+            removed = [args["name"]]
+        elif op == "reset" and isinstance(result, dict):
+            removed = list(result.get("removed", ()))
+        for name in removed:
+            self.server.kick_robot(name, "removed", "the scenario removed this robot")
         return result
 
     def on_tick(self, tick: int) -> None:
