@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from commserver.bench.peers import Peer, barrier, read_frames, send_frame
-from commserver.bench.targets import free_port, wait_listening
+from commserver.bench.targets import Target, free_port, wait_listening
 from commserver.experiments.batch import BatchRun
 from commserver.experiments.motion import motion_for
 from commserver.experiments.scenario import Scenario, load, loads
@@ -37,8 +37,12 @@ WAIT = 120.0  # seconds the server may take to hand out one tick's copies (a loa
 
 
 def batch(scenario: Scenario, ticks: int) -> dict[str, Any]:
-    """The headless run."""
-    return BatchRun(scenario, ticks=ticks).run()
+    """The headless run, with the CPU time it took."""
+    run = BatchRun(scenario, ticks=ticks)
+    cpu = time.process_time()
+    summary = run.run()
+    summary["cpu_seconds"] = time.process_time() - cpu
+    return summary
 
 
 def served(path: Path, scenario: Scenario, ticks: int) -> dict[str, Any]:
@@ -66,17 +70,18 @@ def served(path: Path, scenario: Scenario, ticks: int) -> dict[str, Any]:
         "--seed",
         str(scenario.file.scenario.seed),
     ]
-    process = subprocess.Popen(command)
+    target = Target("commserver", subprocess.Popen(command), ports[0], ports[1], ports[2])
     try:
-        return asyncio.run(_drive(scenario, ports, ticks))
+        return asyncio.run(_drive(scenario, target, ticks))
     finally:
-        process.terminate()
-        process.wait(timeout=30)
+        target.stop()
 
 
-async def _drive(scenario: Scenario, ports: list[int], ticks: int) -> dict[str, Any]:
-    robot_port, env_port, control_port = ports
-    await wait_listening(control_port)
+async def _drive(scenario: Scenario, target: Target, ticks: int) -> dict[str, Any]:
+    robot_port, env_port = target.robot_port, target.environment_port
+    assert env_port is not None
+    assert target.control_port is not None
+    await wait_listening(target.control_port)
     names = list(scenario.robots)
     robots = {n: await Peer(n).connect(robot_port) for n in names}
     reader, writer = await asyncio.open_connection("127.0.0.1", env_port)
@@ -85,7 +90,7 @@ async def _drive(scenario: Scenario, ports: list[int], ticks: int) -> dict[str, 
     seed = scenario.file.scenario.seed
     motion = motion_for(names, scenario.file.motion, seed, scenario.base_dir)
     traffic = TrafficPlan(scenario.file.traffic, names)
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), target.cpu_seconds()
     for tick in range(1, ticks + 1):
         frame = {"type": "tick", "tick": tick, "positions": motion.positions(tick)}
         writer.write(encode_frame(pack(frame)))
@@ -93,7 +98,7 @@ async def _drive(scenario: Scenario, ports: list[int], ticks: int) -> dict[str, 
         for send, size in traffic.sends(tick):
             robots[send.sender].send(send_frame(send.to, traffic.content(send.sender, size)))
         await asyncio.wait_for(barrier(list(robots.values())), WAIT)
-    seconds = time.perf_counter() - started
+    seconds, cpu = time.perf_counter() - started, target.cpu_seconds() - cpu
     # Every send was handled before the last barrier ended, so each copy was in its
     # receiver's outbox before that receiver's next ping: one more barrier, and every
     # delivery has arrived.
@@ -103,7 +108,7 @@ async def _drive(scenario: Scenario, ports: list[int], ticks: int) -> dict[str, 
     writer.close()
     for robot in robots.values():
         await robot.close()
-    return {"delivered": count, "seconds": seconds}
+    return {"delivered": count, "seconds": seconds, "cpu_seconds": cpu}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -129,7 +134,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(f"batch   {fast['ticks_per_s']:10.1f} ticks/s  {fast['copies_per_s']:12.0f} copies/s")
     print(f"server  {slow_tps:10.1f} ticks/s  {fast['copies'] / result['seconds']:12.0f} copies/s")
-    print(f"ratio   {fast['ticks_per_s'] / slow_tps:10.1f}x faster in batch")
+    print(f"ratio   {fast['ticks_per_s'] / slow_tps:10.1f}x faster in batch (wall clock)")
+    print(
+        f"CPU     batch {fast['cpu_seconds'] / args.ticks * 1000:.0f} ms/tick, server process "
+        f"{result['cpu_seconds'] / args.ticks * 1000:.0f} ms/tick: "
+        f"{result['cpu_seconds'] / max(fast['cpu_seconds'], 1e-9):.1f}x"
+    )
     same = result["delivered"] == fast["delivered"]
     print(
         f"deliveries: batch {fast['delivered']}, server {result['delivered']}"

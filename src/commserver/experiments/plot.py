@@ -15,7 +15,14 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-PLOT_METRICS = ("delivery_ratio", "in_range_delivery_ratio", "latency_mean", "latency_p90")
+PLOT_METRICS = (
+    "delivery_ratio",
+    "in_range_delivery_ratio",
+    "latency_mean",
+    "latency_p50",
+    "latency_p90",
+    "latency_p99",
+)  # and one panel per drop reason the rows hold (dropped.lost, ...)
 # Two-sided 95% quantiles of Student's t by degrees of freedom (1-30); 1.96 beyond.
 T95 = (
     12.706,
@@ -78,23 +85,20 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], axes: Sequence[str], prefix: P
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    metrics = [*PLOT_METRICS, *sorted({k for r in rows for k in r if k.startswith("dropped.")})]
+    columns = min(4, len(metrics))
+    lines = -(-len(metrics) // columns)
     written = []
     for axis in axes:
         others = [a for a in axes if a != axis]
-        figure, panels = plt.subplots(1, len(PLOT_METRICS), figsize=(4 * len(PLOT_METRICS), 3.4))
-        for panel, metric in zip(panels, PLOT_METRICS, strict=True):
-            for key, points in sorted(series(rows, axis, others, metric).items(), key=repr):
-                if not _categorical(points):
-                    points = sorted(points, key=lambda p: float(p[0]))
-                xs = list(range(len(points))) if _categorical(points) else [p[0] for p in points]
-                means = [p[1] for p in points]
-                label = ", ".join(f"{o}={v}" for o, v in zip(others, key, strict=True)) or None
-                panel.plot(xs, means, marker="o", label=label)
-                panel.fill_between(
-                    xs, [p[1] - p[2] for p in points], [p[1] + p[2] for p in points], alpha=0.2
-                )
-                if _categorical(points):
-                    panel.set_xticks(xs, [str(p[0]) for p in points])
+        figure, grid = plt.subplots(
+            lines, columns, figsize=(4 * columns, 3.2 * lines), squeeze=False
+        )
+        panels = [panel for row in grid for panel in row]
+        for panel in panels[len(metrics) :]:
+            panel.set_visible(False)
+        for panel, metric in zip(panels, metrics, strict=False):
+            _panel(panel, series(rows, axis, others, metric), others)
             panel.set_xlabel(axis)
             panel.set_title(metric)
         if others:
@@ -106,6 +110,34 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], axes: Sequence[str], prefix: P
         plt.close(figure)
         written.append(path)
     return written
+
+
+def _panel(
+    panel: Any,
+    lines: Mapping[tuple[Any, ...], list[tuple[Any, float, float]]],
+    others: Sequence[str],
+) -> None:
+    """One metric: a line and its band per combination of the other settings."""
+    for key, points in sorted(lines.items(), key=lambda item: _order(item[0])):
+        categorical = _categorical(points)
+        if not categorical:
+            points = sorted(points, key=lambda p: float(p[0]))
+        xs = list(range(len(points))) if categorical else [p[0] for p in points]
+        label = ", ".join(f"{o}={v}" for o, v in zip(others, key, strict=True)) or None
+        panel.plot(xs, [p[1] for p in points], marker="o", label=label)
+        panel.fill_between(
+            xs, [p[1] - p[2] for p in points], [p[1] + p[2] for p in points], alpha=0.2
+        )
+        if categorical:
+            panel.set_xticks(xs, [str(p[0]) for p in points])
+
+
+def _order(key: tuple[Any, ...]) -> tuple[tuple[int, Any], ...]:
+    # numbers by value, then anything else by its text: a legend in the values' order
+    return tuple(
+        (0, v) if isinstance(v, int | float) and not isinstance(v, bool) else (1, str(v))
+        for v in key
+    )
 
 
 def _categorical(points: Sequence[tuple[Any, float, float]]) -> bool:
