@@ -190,3 +190,12 @@ def test_the_radio_table_goes_to_the_radio_models_and_a_bad_value_names_its_line
     loads('[radio.path_loss]\nkind = "log_distance"\nexponent = 3.0\n')
     with pytest.raises(ScenarioError, match=r"^s.toml:3: radio.path_loss.exponent: must be"):
         loads('[radio.path_loss]\nkind = "log_distance"\nexponent = "x"\n', source="s.toml")
+
+
+def test_every_table_key_names_a_real_op_and_its_argument() -> None:
+    from commserver.experiments.scenario import LINK_OPS, PAIR_OPS, ROBOT_OPS, SYSTEM_OPS
+    from commserver.protocol.ops import OPS
+
+    valued = [*SYSTEM_OPS.values(), *ROBOT_OPS.values(), *PAIR_OPS.values()]
+    assert all(argument in [a for a, _ in OPS[op].args] for op, argument in valued)
+    assert all(op in OPS for op in LINK_OPS.values())

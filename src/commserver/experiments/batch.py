@@ -76,15 +76,21 @@ class BatchRun:
         due = core.advance(tick)
         for occurrence in self.timeline.due(tick):
             self._run_entry(occurrence.tick, occurrence.entry.op, dict(occurrence.entry.args))
-            due = core.due_robots()
+            due = core.due_robots()  # an op may have purged or unblocked copies
         for name in due:
             self._hand_out(core.take_due(name))
+        for name in sorted(self._send_traffic(tick)):
+            self._hand_out(core.take_due(name))
+
+    def _send_traffic(self, tick: int) -> set[str]:
+        """Send this tick's messages; return the receivers with a copy due at once."""
         now: set[str] = set()
         for send, size in self.traffic.sends(tick):
             content = self.traffic.content(send.sender, size)
-            result = core.send(send.sender, send.kind, send.to, content)
+            result = self.core.send(send.sender, send.kind, send.to, content)
             now.update(result.due_now)
             if self._trace is not None:
+                dropped = {str(r): n for r, n in result.dropped.items()}
                 self._emit(
                     {
                         "tick": tick,
@@ -94,11 +100,10 @@ class BatchRun:
                         "to": send.to,
                         "content": content[:16],
                         "rejected": result.rejected,
-                        "dropped": {str(r): n for r, n in result.dropped.items()},
+                        "dropped": dropped,
                     }
                 )
-        for name in sorted(now):
-            self._hand_out(core.take_due(name))
+        return now
 
     def _run_entry(self, tick: int, op: str, args: dict[str, Any]) -> None:
         try:

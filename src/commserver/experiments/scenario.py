@@ -172,29 +172,48 @@ def _robots(scenario: Scenario) -> dict[str, int]:
     return robots
 
 
+# Which control op each table key becomes: key -> (op, its value's argument).  A link
+# key becomes the op that shuts the link down, and only when it is false.
+SYSTEM_OPS = {
+    "range": ("set_range", "range"),
+    "delay": ("set_delay", "delay"),
+    "delivery_prob": ("set_delivery_prob", "prob"),
+}
+ROBOT_OPS = {"range": ("set_robot_range", "range")}
+PAIR_OPS = {
+    "delay": ("set_robot_delay", "delay"),
+    "delivery_prob": ("set_robot_delivery_prob", "prob"),
+}
+LINK_OPS = {
+    "link_enabled": "shutdown_all_links",
+    "send_link": "shutdown_send_link",
+    "receive_link": "shutdown_receive_link",
+}
+
+
+def _table_steps(
+    values: Mapping[str, Any], ops: Mapping[str, tuple[str, str]], base: Mapping[str, Any], loc: Loc
+) -> list[Step]:
+    """The set keys of one table as ops; ``base`` holds the arguments naming its robots."""
+    steps = [
+        Step(op, {**base, argument: values[key]}, (*loc, key))
+        for key, (op, argument) in ops.items()
+        if values.get(key) is not None
+    ]
+    steps += [
+        Step(op, dict(base), (*loc, key))
+        for key, op in LINK_OPS.items()
+        if values.get(key) is False
+    ]
+    return steps
+
+
 def _setup_steps(table: ScenarioFile) -> list[Step]:
     """The tables as control ops, in the order they are applied."""
-    steps: list[Step] = []
-    system = table.system
-    if system.range is not None:
-        steps.append(Step("set_range", {"range": system.range}, ("system", "range")))
-    if system.delay is not None:
-        steps.append(Step("set_delay", {"delay": system.delay}, ("system", "delay")))
-    if system.delivery_prob is not None:
-        prob = {"prob": system.delivery_prob}
-        steps.append(Step("set_delivery_prob", prob, ("system", "delivery_prob")))
-    if not system.link_enabled:
-        steps.append(Step("shutdown_all_links", {}, ("system", "link_enabled")))
+    steps = _table_steps(table.system.model_dump(), SYSTEM_OPS, {}, ("system",))
     for name, robot in table.robots.items():
         loc: Loc = ("robots", name)
-        if robot.range is not None:
-            steps.append(
-                Step("set_robot_range", {"name": name, "range": robot.range}, (*loc, "range"))
-            )
-        if not robot.send_link:
-            steps.append(Step("shutdown_send_link", {"name": name}, (*loc, "send_link")))
-        if not robot.receive_link:
-            steps.append(Step("shutdown_receive_link", {"name": name}, (*loc, "receive_link")))
+        steps += _table_steps(robot.model_dump(), ROBOT_OPS, {"name": name}, loc)
         steps += [
             Step("add_to_group", {"group": g, "name": name}, (*loc, "groups")) for g in robot.groups
         ]
@@ -204,18 +223,7 @@ def _setup_steps(table: ScenarioFile) -> list[Step]:
         ]
     for i, pair in enumerate(table.pairs):
         ends = {"robot1": pair.robot1, "robot2": pair.robot2}
-        if pair.delay is not None:
-            steps.append(
-                Step("set_robot_delay", {**ends, "delay": pair.delay}, ("pairs", i, "delay"))
-            )
-        if pair.delivery_prob is not None:
-            steps.append(
-                Step(
-                    "set_robot_delivery_prob",
-                    {**ends, "prob": pair.delivery_prob},
-                    ("pairs", i, "delivery_prob"),
-                )
-            )
+        steps += _table_steps(pair.model_dump(), PAIR_OPS, ends, ("pairs", i))
     return steps
 
 
