@@ -91,7 +91,8 @@ def test_a_bad_scenario_is_refused_with_its_line_by_run_and_by_serve(
     bad = tmp_path / "bad.toml"
     bad.write_text('[robots.a]\n\n[[at]]\ntick = 2\nop = "set_delay"\nargs = { delay = -3 }\n')
     assert main(["run", str(bad)]) == 2
-    assert main(["serve", "--scenario", str(bad), "--robot-port", "0"]) == 2  # before listening
+    ports = ["--robot-port", "0", "--environment-port", "0", "--control-port", "0"]
+    assert main(["serve", "--scenario", str(bad), *ports]) == 2  # refused before listening
     err = capsys.readouterr().err.splitlines()
     assert err == [
         f"commserver run: {bad}:6: [[at]] entry 1, args.delay: delay: must be an integer >= 0, "
