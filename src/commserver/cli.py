@@ -131,10 +131,29 @@ def _run_serve(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_USAGE
-    except (OSError, CommServerError) as exc:
-        print(f"commserver: {exc}", file=sys.stderr)
+    except OSError as exc:
+        _log_serve_error(exc)
+        return EXIT_USAGE
+    except CommServerError as exc:  # a scenario's setup this server's limits refuse
+        import structlog
+
+        structlog.get_logger("commserver").error("scenario_refused", error=exc.message)
         return EXIT_USAGE
     return 0
+
+
+def _log_serve_error(exc: OSError) -> None:
+    # Through the configured logger, so with --log-format json this line is JSON like
+    # every other line of the server (the container's logs stay machine-readable).
+    import structlog
+
+    from commserver.server.app import ListenError
+
+    log = structlog.get_logger("commserver")
+    if isinstance(exc, ListenError):
+        log.error("cannot_listen", endpoint=exc.endpoint, port=exc.port, error=str(exc))
+    else:
+        log.error("serve_failed", error=str(exc))
 
 
 def _event_loop_runner(kind: str) -> Callable[[Coroutine[Any, Any, None]], None]:

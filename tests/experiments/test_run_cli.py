@@ -106,3 +106,15 @@ def test_run_refuses_an_output_it_cannot_write(
 ) -> None:
     assert main(["run", str(EXAMPLE), "--ticks", "2", "-o", str(tmp_path / "x.txt")]) == 2
     assert "must end in .csv or .json" in capsys.readouterr().err
+
+
+def test_serve_refuses_a_scenario_its_limits_cannot_hold(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    crowd = tmp_path / "crowd.toml"
+    crowd.write_text("[fleet]\ncount = 5\n")
+    ports = ["--robot-port", "0", "--environment-port", "0", "--control-port", "0"]
+    assert main(["serve", "--scenario", str(crowd), "--max-robots", "2", *ports]) == 2
+    err = capsys.readouterr().err
+    assert "scenario_refused" in err
+    assert "fleet.prefix: robot 'r2': the server holds 2 robots already" in err
