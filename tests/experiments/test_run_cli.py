@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import structlog
 
 from commserver.cli import main
 
@@ -108,6 +110,16 @@ def test_run_refuses_an_output_it_cannot_write(
     assert "must end in .csv or .json" in capsys.readouterr().err
 
 
+@pytest.fixture
+def logging_restored() -> Iterator[None]:
+    """serve configures structlog to the stderr of the moment (pytest's capture here):
+    put the configuration back, or later tests log into a closed file."""
+    saved = structlog.get_config()
+    yield
+    structlog.configure(**saved)
+
+
+@pytest.mark.usefixtures("logging_restored")
 def test_serve_refuses_a_scenario_its_limits_cannot_hold(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
