@@ -25,7 +25,7 @@ from typing import Any
 
 from commserver.bench.peers import Peer, barrier, read_frames, send_frame
 from commserver.bench.targets import Target, free_port, wait_listening
-from commserver.experiments.batch import BatchRun
+from commserver.experiments.batch import BatchRun, tuned_gc
 from commserver.experiments.motion import motion_for
 from commserver.experiments.scenario import Scenario, load, loads
 from commserver.experiments.traffic import TrafficPlan
@@ -37,10 +37,11 @@ WAIT = 120.0  # seconds the server may take to hand out one tick's copies (a loa
 
 
 def batch(scenario: Scenario, ticks: int) -> dict[str, Any]:
-    """The headless run, with the CPU time it took."""
+    """The headless run, with the CPU time it took (collector tuned as in serve)."""
     run = BatchRun(scenario, ticks=ticks)
     cpu = time.process_time()
-    summary = run.run()
+    with tuned_gc():
+        summary = run.run()
     summary["cpu_seconds"] = time.process_time() - cpu
     return summary
 

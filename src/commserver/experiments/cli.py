@@ -11,7 +11,7 @@ from typing import IO, Any
 
 from commserver.exceptions import CommServerError
 from commserver.experiments import report
-from commserver.experiments.batch import run_scenario
+from commserver.experiments.batch import run_scenario, tuned_gc
 from commserver.experiments.scenario import Scenario, ScenarioError, load
 
 EXIT_USAGE = 2
@@ -68,6 +68,11 @@ def add_run(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Run the command; a bad scenario or flag exits 2 with one line saying why."""
+    with tuned_gc():
+        return _main(args)
+
+
+def _main(args: argparse.Namespace) -> int:
     try:
         scenario = load(args.scenario)
         if args.sweep or args.seeds > 1:

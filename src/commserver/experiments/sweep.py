@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from commserver.experiments.batch import run_scenario
+from commserver.experiments.batch import run_scenario, tuned_gc
 from commserver.experiments.metrics import flat
 from commserver.experiments.scenario import ScenarioError, from_dict
 
@@ -95,7 +95,9 @@ class Job:
 def run_job(job: Job) -> tuple[int, int, dict[str, Any]]:
     """Run one job (in a worker process); return its key and flat summary."""
     scenario = from_dict(job.data, job.source, Path(job.base_dir))
-    return job.setting, job.seed, flat(run_scenario(scenario, seed=job.seed, ticks=job.ticks))
+    with tuned_gc():  # a spawned worker starts with the default collector settings
+        summary = run_scenario(scenario, seed=job.seed, ticks=job.ticks)
+    return job.setting, job.seed, flat(summary)
 
 
 def plan(
