@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import gc
-import json
+import os
 import signal
 import sys
 from collections.abc import Callable, Coroutine, Sequence
@@ -13,7 +13,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from commserver import __version__
-from commserver.config import FIELDS, ConfigError, ServerConfig, env_name, resolve
+from commserver.config import (
+    FIELDS,
+    ConfigError,
+    ServerConfig,
+    choices,
+    env_name,
+    resolve,
+    unknown_environment,
+)
 from commserver.exceptions import CommServerError
 
 if TYPE_CHECKING:
@@ -28,7 +36,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         _parser().print_help()
         return EXIT_USAGE
-    result: int = args.run(args)
+    try:
+        result: int = args.run(args)
+    except BrokenPipeError:
+        # The reader went away (``commserver demo | head -1``): not an error of ours.
+        # Point stdout at /dev/null so the interpreter's last flush does not fail too.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     return result
 
 
@@ -42,7 +56,9 @@ def _parser() -> argparse.ArgumentParser:
     _add_serve(commands.add_parser("serve", help="run the server in the foreground"))
     _add_ctl(commands.add_parser("ctl", help="send one control-panel op"))
     demo = commands.add_parser("demo", help="run an in-process demonstration")
-    demo.add_argument("--ticks", type=int, default=17, help="how many ticks to run")
+    demo.add_argument(
+        "--ticks", type=_positive, default=16, help="how many ticks to run (default 16)"
+    )
     demo.set_defaults(run=_run_demo)
     bench = commands.add_parser("bench", help="run the benchmark (see scripts/bench.py)")
     bench.add_argument("bench_args", nargs=argparse.REMAINDER)
@@ -53,51 +69,34 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _positive(text: str) -> int:
+    """An argparse type: an integer of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, not {value}")
+    return value
+
+
 # --- serve ------------------------------------------------------------------------
-SERVE_FLAGS = [
-    "host",
-    "robot_port",
-    "environment_port",
-    "control_port",
-    "seed",
-    "max_frame_bytes",
-    "queue_limit",
-    "robot_token",
-    "environment_token",
-    "control_token",
-    "clock",
-    "max_robots",
-    "max_connections",
-    "handshake_timeout",
-    "frame_timeout",
-    "max_name_length",
-    "max_groups_per_robot",
-    "max_outbox_frames",
-    "max_outbox_bytes",
-    "slow_consumer",
-    "slow_consumer_grace",
-    "rate_limit",
-    "rate_burst",
-    "shutdown_timeout",
-    "log_format",
-    "log_level",
-]
-
-
 def _add_serve(parser: argparse.ArgumentParser) -> None:
+    """One flag per field of ServerConfig: the field table is the only list of settings."""
     parser.add_argument("--config", type=Path, help="a TOML file of settings")
     parser.add_argument(
         "--scenario", type=Path, help="a scenario TOML file: setup now, timeline on the clock"
     )
     defaults = ServerConfig()
-    for name in SERVE_FLAGS:
-        spec = FIELDS[name]
+    for name, spec in FIELDS.items():
+        allowed = choices(name)
+        default = getattr(defaults, name)
         parser.add_argument(
             "--" + name.replace("_", "-"),
             dest=name,
             default=None,
-            metavar=name.upper(),
-            help=f"{spec.metadata['help']} (default {getattr(defaults, name)!r}; "
+            metavar="{" + ",".join(allowed) + "}" if allowed else name.upper(),
+            help=f"{spec.metadata['help']} (default {'off' if default is None else default}; "
             f"env {env_name(name)})",
         )
     parser.set_defaults(run=_run_serve)
@@ -106,10 +105,10 @@ def _add_serve(parser: argparse.ArgumentParser) -> None:
 def _run_serve(args: argparse.Namespace) -> int:
     from commserver.logs import configure_logging
 
+    for warning in unknown_environment():
+        print(f"commserver: warning: {warning}", file=sys.stderr)
     try:
-        config = resolve(
-            {name: getattr(args, name) for name in SERVE_FLAGS}, config_file=args.config
-        )
+        config = resolve({name: getattr(args, name) for name in FIELDS}, config_file=args.config)
     except ConfigError as exc:
         print(f"commserver: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -147,7 +146,7 @@ def _log_serve_error(exc: OSError) -> None:
     # every other line of the server (the container's logs stay machine-readable).
     import structlog
 
-    from commserver.server.app import ListenError
+    from commserver.exceptions import ListenError
 
     log = structlog.get_logger("commserver")
     if isinstance(exc, ListenError):
@@ -197,85 +196,10 @@ async def serve(config: ServerConfig, scenario: Scenario | None = None) -> None:
 
 # --- ctl --------------------------------------------------------------------------
 def _add_ctl(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("op", help="the op, e.g. set_delay; list_ops lists them all")
-    parser.add_argument(
-        "args",
-        nargs="*",
-        metavar="key=value",
-        help="arguments; values are read as JSON where they parse",
-    )
-    parser.add_argument("--host", default="127.0.0.1")
-    parser.add_argument("--port", type=int, default=7102)
-    parser.add_argument("--token", default=None, help=f"or env {env_name('control_token')}")
-    parser.add_argument("--json", action="store_true", help="print the raw JSON result")
-    parser.set_defaults(run=_run_ctl)
+    from commserver import ctl
 
-
-def parse_ctl_args(pairs: Sequence[str]) -> dict[str, Any]:
-    """``key=value`` pairs; values parse as JSON where they can, else stay strings."""
-    out: dict[str, Any] = {}
-    for pair in pairs:
-        key, sep, raw = pair.partition("=")
-        if not sep or not key:
-            raise ValueError(f"expected key=value, got {pair!r}")
-        try:
-            out[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key] = raw
-    return out
-
-
-def _run_ctl(args: argparse.Namespace) -> int:
-    import os
-
-    from commserver.client import ControlClient, ServerReplyError
-
-    try:
-        op_args = parse_ctl_args(args.args)
-    except ValueError as exc:
-        print(f"commserver ctl: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    token = args.token or os.environ.get(env_name("control_token"))
-
-    async def run() -> Any:
-        async with ControlClient(args.host, args.port, token=token) as panel:
-            return await panel.request(args.op, **op_args)
-
-    try:
-        result = asyncio.run(run())
-    except ServerReplyError as exc:
-        print(f"error {exc.code}: {exc.server_message}", file=sys.stderr)
-        return 1
-    except OSError as exc:
-        print(f"commserver ctl: cannot reach {args.host}:{args.port}: {exc}", file=sys.stderr)
-        return 1
-    print(json.dumps(result, indent=2, sort_keys=True) if args.json else render(result))
-    return 0
-
-
-def render(value: Any) -> str:
-    """A result as a readable table: maps as key/value rows, nested keys dotted."""
-    if isinstance(value, dict):
-        rows = list(_flatten(value))
-        if not rows:
-            return "(empty)"
-        width = max(len(k) for k, _ in rows)
-        return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
-    if isinstance(value, list):
-        return "\n".join(str(item) for item in value) or "(none)"
-    return "ok" if value is None else str(value)
-
-
-def _flatten(value: dict[str, Any], prefix: str = "") -> list[tuple[str, str]]:
-    rows: list[tuple[str, str]] = []
-    for key, item in value.items():
-        if isinstance(item, dict) and item:
-            rows += _flatten(item, f"{prefix}{key}.")
-        else:
-            rows.append(
-                (prefix + str(key), json.dumps(item) if not isinstance(item, str) else item)
-            )
-    return rows
+    ctl.add_arguments(parser)
+    parser.set_defaults(run=ctl.run)
 
 
 # --- demo and bench ---------------------------------------------------------------

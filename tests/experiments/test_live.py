@@ -148,18 +148,21 @@ async def test_an_entry_runs_before_its_ticks_deliveries_on_the_server() -> None
         assert b.welcome.resumed is True  # b connected to the record the scenario prepared
 
 
-async def test_describe_names_the_next_pending_entry() -> None:
+async def test_get_config_shows_the_scenario_and_its_next_pending_entry() -> None:
     text = '[[at]]\ntick = 3\nevery = 2\nop = "set_delay"\nargs = { delay = 2 }\n'
     async with running() as sim:
-        live = LiveScenario(sim.server, loads(text, source="s.toml"))
-        await sim.step()
-        await sim.step()
-        await sim.step()  # tick 3: runs once
-        assert live.describe() == {
-            "file": "s.toml",
-            "name": "",
-            "entries": 1,
-            "applied": 1,
-            "errors": 0,
-            "next": {"tick": 5, "op": "set_delay", "args": {"delay": 2}, "entry": 1},
-        }
+        panel = await sim.control()
+        assert (await panel.get_config())["scenario"] is None
+        LiveScenario(sim.server, loads(text, source="s.toml"))
+        for _ in range(3):
+            await sim.step()  # tick 3: the entry runs once
+        config = await panel.get_config()
+        assert (await panel.get_system())["delay"] == 2
+    assert config["scenario"] == {
+        "file": "s.toml",
+        "name": "",
+        "entries": 1,
+        "applied": 1,
+        "errors": 0,
+        "next": {"tick": 5, "op": "set_delay", "args": {"delay": 2}, "entry": 1},
+    }

@@ -140,6 +140,11 @@ ERRORS = [
         '[[traffic]]\npattern = "p2p"\n',
         "s.toml:1: [[traffic]] entry 1: pattern 'p2p' and 'to' go together",
     ),
+    (
+        "pair with an undeclared robot",
+        '[robots.a]\n[[pairs]]\nrobot1 = "a"\nrobot2 = "zz"\ndelay = 1\n',
+        "s.toml:4: [[pairs]] entry 1, robot2: no robot named 'zz' is declared",
+    ),
     ("bad box", "[motion]\nbox = [0, 5]\n", "s.toml:1: motion: every side of 'box' must be > 0"),
 ]
 

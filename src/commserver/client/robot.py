@@ -20,13 +20,14 @@ class RobotClient(BaseClient):
     """A robot: ``async with RobotClient("r1") as r: await r.broadcast(...)``."""
 
     server_frames = frames.SERVER_FRAMES
+    endpoint = "robot"
     default_port = 7100
 
     def __init__(
         self,
         name: str,
         comm_type: int = int(ALL_CAPABILITIES),
-        host: str = "127.0.0.1",
+        host: str | None = None,
         port: int | None = None,
         *,
         token: str | None = None,
@@ -86,6 +87,10 @@ class RobotClient(BaseClient):
         await self.send_frame({"type": "bye"})
         await self.close()
 
+    def waiting(self) -> int:
+        """How many deliveries and markers have arrived and wait to be received."""
+        return self._events.qsize()
+
     async def receive(self) -> Event:
         """The next delivery or step marker; a server error is raised."""
         event = await self._events.get()
@@ -99,15 +104,16 @@ class RobotClient(BaseClient):
     async def until_tick(self, tick: int) -> list[frames.Deliver]:
         """The deliveries before the step marker of ``tick`` (needs ``step_markers``).
 
-        Markers of earlier ticks are skipped.  This is the seed's end-of-step
-        NULL_MESSAGE: everything due at ``tick`` has arrived when it returns.
+        Markers of earlier ticks are skipped; a later one also ends the wait (the server
+        skips a marker its outbox cannot take, and the next one implies it).  This is the
+        seed's end-of-step NULL_MESSAGE: see protocol/robot.md for what it promises.
         """
         got: list[frames.Deliver] = []
         while True:
             event = await self.receive()
             if isinstance(event, frames.Deliver):
                 got.append(event)
-            elif event.tick == tick:
+            elif event.tick >= tick:
                 return got
 
     async def __aiter__(self) -> AsyncIterator[Event]:

@@ -25,10 +25,7 @@ from commserver.core.validate import (
     check_name,
 )
 from commserver.core.world import WorldOps
-from commserver.exceptions import (
-    LimitExceededError,
-    NameInUseError,
-)
+from commserver.exceptions import CapacityError, NameInUseError
 
 # Below this many robots a range-limited broadcast scans everyone: the index costs more.
 INDEX_THRESHOLD = 64
@@ -47,24 +44,27 @@ class CommSystem(ControlOps, WorldOps):
         check_name(name, "name", self.max_name_length)
         capability = check_comm_type(comm_type)
         record = self._robots.get(name)
-        if record is not None and record.connected:
+        if record is not None and name in self._connected:
             raise NameInUseError(name)
         resumed = record is not None
         if record is None:
             if self.max_robots is not None and len(self._robots) >= self.max_robots:
-                raise LimitExceededError(
-                    f"the server holds {self.max_robots} robots already", code="server_full"
-                )
-            record = self._robots[name] = RobotRecord(name, capability)
+                raise CapacityError(f"the server holds {self.max_robots} robots already")
+            preset = self._presets.pop(name, None)  # parameters set before it connected
+            record = self._robots[name] = preset or RobotRecord(name, capability)
+            self.geometry.registered(name)
         self._change_capabilities(record, capability)
-        record.connected = True
         self._connected.add(name)
         return resumed
 
     def disconnect(self, name: str) -> None:
         """Mark a robot's connection gone; its record and queue stay for a resume."""
-        self._record(name).connected = False
+        self._record(name)
         self._connected.discard(name)
+
+    def is_connected(self, name: str) -> bool:
+        """True while a registered robot's connection is live: the one place this is kept."""
+        return name in self._connected
 
     # --- sending (SRS 3.2.3-3.2.16, OCL sendMessage) ---------------------------------
     def send(self, sender: str, kind: Kind, to: str, content: object) -> SendResult:
@@ -212,7 +212,7 @@ class CommSystem(ControlOps, WorldOps):
     def take_due(self, name: str, limit: int | None = None) -> list[Copy]:
         """Hand out a connected robot's copies with received_tick <= the current tick."""
         record = self._record(name)
-        if not record.connected:
+        if name not in self._connected:
             return []
         copies = record.queue.pop_due(self.tick, limit)
         self.stats.delivered += len(copies)
@@ -223,7 +223,7 @@ class CommSystem(ControlOps, WorldOps):
     def peek_due(self, name: str, limit: int | None = None) -> list[Copy]:
         """The copies ``take_due`` would hand out, without handing them out."""
         record = self._record(name)
-        return record.queue.peek_due(self.tick, limit) if record.connected else []
+        return record.queue.peek_due(self.tick, limit) if name in self._connected else []
 
     def count_due(self, name: str) -> int:
         """How many of a robot's copies are due now, connected or not."""
@@ -248,6 +248,10 @@ class CommSystem(ControlOps, WorldOps):
             "connected": len(self._connected),
             "messages": self.stats.messages_snapshot(),
             "copies": self.stats.copies_snapshot(),
+            "geometry": {
+                "unregistered_names": self.geometry.unregistered,
+                "dropped_unregistered": self.geometry.dropped,
+            },
         }
 
     def records(self) -> Iterable[RobotRecord]:

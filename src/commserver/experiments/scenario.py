@@ -19,10 +19,15 @@ from typing import Any
 from pydantic import ValidationError
 
 from commserver.core import CommSystem
-from commserver.exceptions import CommServerError, InvalidArgumentError, UnknownRobotError
+from commserver.exceptions import (
+    CommServerError,
+    InvalidArgumentError,
+    UnknownOpError,
+    UnknownRobotError,
+)
 from commserver.experiments.locate import KeyLines
 from commserver.experiments.model import ScenarioFile
-from commserver.protocol.ops import UnknownOpError, run_op
+from commserver.protocol.ops import run_op
 
 Loc = tuple[str | int, ...]
 Runner = Callable[[str, Mapping[str, Any]], object]
@@ -132,6 +137,7 @@ def from_dict(
     ]
     _check_radio(scenario)
     _check_traffic(scenario)
+    _check_named_robots(scenario)
     dry_run(scenario)
     return scenario
 
@@ -237,6 +243,30 @@ def _check_traffic(scenario: Scenario) -> None:
                 )
 
 
+ROBOT_ARGUMENTS = ("name", "robot1", "robot2")  # the op arguments that name a robot
+
+
+def _check_named_robots(scenario: Scenario) -> None:
+    # The model accepts settings for names it has not seen (a preset a robot's hello
+    # takes over), so a typo in a scenario would be a silent preset: a scenario names
+    # only the robots it declares.
+    places: list[tuple[Mapping[str, Any], Loc, bool]] = [
+        (step.args, step.loc, False) for step in scenario.setup
+    ]
+    places += [(entry.args, entry.loc, True) for entry in scenario.entries]
+    for args, loc, is_entry in places:
+        for argument in ROBOT_ARGUMENTS:
+            name = args.get(argument)
+            if isinstance(name, str) and name not in scenario.robots:
+                key = (*loc, "args", argument) if is_entry else _table_key(loc, argument)
+                raise ScenarioError(f"{scenario.where(key)}: {explain_unknown(name)}")
+
+
+def _table_key(loc: Loc, argument: str) -> Loc:
+    # a [[pairs]] entry names its robots as robot1/robot2; other tables by their key
+    return (*loc[:2], argument) if loc[0] == "pairs" else loc
+
+
 def _check_radio(scenario: Scenario) -> None:
     # The radio models are another part of the core; a build without them refuses a
     # [radio] table rather than ignore it.
@@ -335,11 +365,13 @@ def error_loc(loc: Loc, exc: CommServerError, args: Mapping[str, Any]) -> Loc:
 def explain(exc: CommServerError) -> str:
     """An op's refusal, worded for a scenario file."""
     if isinstance(exc, UnknownRobotError):
-        return (
-            f"no robot named {exc.name!r} is declared "
-            f"(add a [robots.{exc.name}] table or a [fleet])"
-        )
+        return explain_unknown(exc.name)
     return exc.message
+
+
+def explain_unknown(name: str) -> str:
+    """A robot the scenario names but does not declare."""
+    return f"no robot named {name!r} is declared (add a [robots.{name}] table or a [fleet])"
 
 
 def dry_run(scenario: Scenario) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import functools
 from collections import Counter
 from collections.abc import Callable, Iterable
@@ -19,6 +20,7 @@ import structlog
 
 from commserver.config import ServerConfig
 from commserver.core import CommSystem, Reason
+from commserver.exceptions import ListenError
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 from commserver.protocol.robot import encode_deliver
@@ -35,15 +37,6 @@ SESSIONS: dict[str, type[Session]] = {
 }
 ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are cancelled
 TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
-
-
-class ListenError(OSError):
-    """An endpoint could not listen (most often: its port is in use)."""
-
-    def __init__(self, endpoint: str, host: str, port: int, cause: OSError) -> None:
-        reason = cause.strerror or str(cause)
-        super().__init__(f"cannot listen on {host}:{port} for the {endpoint} endpoint: {reason}")
-        self.endpoint, self.port = endpoint, port
 
 
 class CommServer:
@@ -79,7 +72,7 @@ class CommServer:
     # --- start and accept --------------------------------------------------------
     async def start(self) -> None:
         """Listen on the three endpoints (port 0 picks a free one; see ``ports``)."""
-        self._warn_if_open()
+        self.warn_if_open()
         try:
             for endpoint, port in self.config.endpoint_ports().items():
                 try:
@@ -99,8 +92,9 @@ class CommServer:
         if self.config.clock:
             self._clock_task = asyncio.create_task(self._run_clock(self.config.clock))
 
-    def _warn_if_open(self) -> None:
-        # The control panel can cut every link: say so when anyone may reach it.
+    def warn_if_open(self) -> None:
+        """Warn for each endpoint on a non-loopback address without a token (the
+        control panel can cut every link: say so when anyone may reach it)."""
         if self.config.host in ("127.0.0.1", "localhost", "::1"):
             return
         tokens = {
@@ -120,8 +114,7 @@ class CommServer:
         session = SESSIONS[endpoint](self, reader, writer)
         if self._open[endpoint] >= self.config.max_connections:
             self.counters["connections.refused_server_full"] += 1
-            session.send_error("server_full", f"the {endpoint} endpoint is at its connection limit")
-            session.closing = True
+            session.kick("server_full", f"the {endpoint} endpoint is at its connection limit")
         self.sessions.add(session)
         self._open[endpoint] += 1
         self._tasks.add(task)
@@ -141,11 +134,20 @@ class CommServer:
     def deliver(self, names: Iterable[str]) -> int:
         """Hand the due copies of these robots to their connections; return how many."""
         frames: dict[tuple[int, int], bytes] = {}  # one encoding per (message, received_tick)
-        return sum(self._deliver_one(self.robots[n], frames) for n in names if n in self.robots)
+        # The core says who is connected; a session whose robot it no longer holds (just
+        # removed, its connection not yet closed) gets nothing.
+        core, robots = self.core, self.robots
+        return sum(
+            self._deliver_one(robots[n], frames)
+            for n in names
+            if n in robots and core.is_robot_exist(n) and core.is_connected(n)
+        )
 
     def _deliver_one(self, session: RobotSession, frames: dict[tuple[int, int], bytes]) -> int:
         assert session.name is not None
         name, outbox, total = session.name, session.outbox, 0
+        if outbox.sealed:
+            return 0  # closing: its copies stay queued for a resume (not a slow consumer)
         limit = outbox.max_frames
         while True:
             batch = self.core.peek_due(name, limit)
@@ -173,15 +175,17 @@ class CommServer:
             dropped = self.core.drop_due(session.name, Reason.SLOW_CONSUMER)
             log.debug("slow_consumer_drop", name=session.name, dropped=dropped)
             return
-        loop = asyncio.get_running_loop()
-        if session.full_since is None:
-            session.full_since = loop.time()
-            loop.call_later(self.config.slow_consumer_grace, self._check_slow, session)
+        if session.slow_timer is None:  # a new episode: its own grace, from now
+            self.counters["connections.slow_consumer_episodes"] += 1
+            session.slow_timer = asyncio.get_running_loop().call_later(
+                self.config.slow_consumer_grace, self._check_slow, session
+            )
 
     def _check_slow(self, session: RobotSession) -> None:
+        # Runs only while the episode that armed it lasts: on_space and on_close cancel it.
+        session.slow_timer = None
         if (
-            session.full_since is not None
-            and session.name is not None
+            session.name is not None
             and self.core.is_robot_exist(session.name)
             and self.core.has_due(session.name)
         ):
@@ -222,10 +226,26 @@ class CommServer:
 
     # --- control-panel helpers ---------------------------------------------------
     def kick_robot(self, name: str, code: str, message: str) -> None:
-        """Close a robot's connection, if it has one."""
-        session = self.robots.get(name)
-        if session is not None:
-            session.kick(code, message)
+        """Close a robot's connection, if it has one; from now on it is no robot's
+        session (``robots`` holds only the sessions of robots the core has connected)."""
+        session = self.robots.pop(name, None)
+        if session is None:
+            return
+        if self.core.is_robot_exist(name):
+            self.core.disconnect(name)
+        session.kick(code, message)
+
+    def effective_config(self) -> dict[str, object]:
+        """Every setting the server runs with (get_config); a token shows only whether
+        it is set, never its value."""
+        out: dict[str, object] = dataclasses.asdict(self.config)
+        for name in out:
+            if name.endswith("_token"):
+                out[name] = "<set>" if out[name] is not None else None
+        out["ports"] = dict(self.ports)
+        # serve --scenario: the file, how many entries ran, and the next pending one
+        out["scenario"] = None if self.scenario is None else self.scenario.describe()
+        return out
 
     def server_stats(self) -> dict[str, object]:
         """Counters of the server itself (errors, limits, connections)."""
@@ -233,6 +253,7 @@ class CommServer:
         return {
             "open_connections": dict(sorted(by_endpoint.items())),
             "counters": dict(sorted(self.counters.items())),
+            "tasks": len(asyncio.all_tasks()),  # a leak shows here first (scripts/soak)
         }
 
     # --- shutdown ----------------------------------------------------------------

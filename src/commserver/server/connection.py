@@ -1,8 +1,18 @@
 """One client connection: a reader loop feeding a handler, a writer task draining an outbox.
 
-Errors are split by fault.  The peer's (ProtocolError, ModelError): a warning, an
-error frame, and the connection closed if fatal.  Ours (anything else): the traceback
-in our log, ``internal_error`` with no detail to the peer, the connection closed.
+Errors are split by fault.  Deliberate ones (CommServerError): a warning, an error
+frame, and the connection closed if ``fatal`` or raised during the handshake.  Ours
+(anything else): the traceback in our log, ``internal_error`` with no detail to the
+peer, the connection closed.
+
+Closing from our side (a fatal error, ``kick``) sends one final error frame and seals
+the outbox behind it: nothing else is ever sent.  A reader waiting for bytes is woken
+by cancelling its read (and taking the cancellation back), never by feeding the
+StreamReader an EOF: the socket is still being read, and asyncio would then fail in
+``data_received``.  The close lingers: our FIN goes out after the frame, and what
+the peer still sends is read and discarded until it closes or falls silent, so the
+kernel never answers unread input with a reset that would destroy the frame on its
+way to a peer that reads.
 """
 
 from __future__ import annotations
@@ -31,6 +41,7 @@ if TYPE_CHECKING:
 log = structlog.get_logger("commserver")
 READ_CHUNK = 65536
 CLOSE_TIMEOUT = 1.0  # seconds to flush a closing connection's last frames
+LINGER_IDLE = 0.05  # seconds of silence after our FIN: the peer has nothing in flight
 _conn_ids = itertools.count(1)
 
 
@@ -54,11 +65,14 @@ class Session:
             writer, self.config.max_outbox_frames, self.config.max_outbox_bytes, self.on_space
         )
         self.closing = False
+        self._frame_deadline: float | None = None  # loop time the frame in progress must end by
+        self._task: asyncio.Task[Any] | None = None  # the task serving this connection
+        self._reading = False  # it waits in _read: kick() may cancel that wait
         _keep_alive(writer)
 
     # --- to be provided by the endpoints -----------------------------------------
     async def on_hello(self, frame: Any) -> None:
-        """Handle the first frame (raise a fatal ProtocolError to refuse it)."""
+        """Handle the first frame; any CommServerError refuses it and closes."""
         raise NotImplementedError
 
     def on_frame(self, frame: Any) -> Awaitable[None] | None:
@@ -81,21 +95,22 @@ class Session:
     # --- the connection's life ---------------------------------------------------
     async def run(self) -> None:
         """Serve the connection until it closes, whatever the reason."""
+        self._task = asyncio.current_task()
         writer_task = asyncio.create_task(self.outbox.run(), name=f"writer-{self.conn_id}")
         with bound_contextvars(conn_id=self.conn_id, endpoint=self.endpoint, peer=self.peer):
             log.info("connected")
             try:
                 await self._serve()
-            except ProtocolError as exc:
+            except CommServerError as exc:  # fatal, or a refusal during the handshake
                 log.warning("protocol_error", code=exc.code, error=exc.message)
                 self.server.counters[f"errors.{exc.code}"] += 1
-                self.send_error(exc.code, exc.message)
+                self._send_final(exc.code, exc.message)
             except (ConnectionError, OSError) as exc:
                 log.info("connection_lost", error=str(exc))
             except Exception:
                 log.exception("internal_error")
                 self.server.counters["errors.internal_error"] += 1
-                self.send_error("internal_error", "the server failed to handle a frame")
+                self._send_final("internal_error", "the server failed to handle a frame")
             finally:
                 self.on_close()
                 await self._close(writer_task)
@@ -130,13 +145,18 @@ class Session:
             self.after_batch()
 
     def _decode_hello(self, payload: bytes) -> Any:
-        frame = unpack(payload)
+        try:
+            frame = unpack(payload)
+        except ProtocolError as exc:
+            if exc.fatal:
+                raise
+            frame = {}  # a map without a string type: not a hello either
         if frame.get("type") != "hello":
             raise ProtocolError("the first frame must be hello", code="hello_required")
         try:
             return validate(self.client_frames, frame)
         except ProtocolError as exc:
-            raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
+            raise ProtocolError(exc.message, code="bad_hello") from exc
 
     def _handle(self, payload: bytes) -> Awaitable[None] | None:
         try:
@@ -146,11 +166,9 @@ class Session:
                     "hello was already received", code="invalid_message", fatal=False
                 )
             return self.on_frame(frame)
-        except ProtocolError as exc:
+        except CommServerError as exc:
             if exc.fatal:
                 raise
-            self.reject(exc)
-        except CommServerError as exc:
             self.reject(exc)
         return None
 
@@ -170,18 +188,38 @@ class Session:
                 return
             self.decoder.receive_data(data)
             if payloads := self.decoder.frames_received():
+                self._frame_deadline = None  # any bytes left over start a new frame
                 yield payloads
 
     async def _read(self) -> bytes:
-        if not self.decoder.buffered:
-            return await self.reader.read(READ_CHUNK)
+        self._reading = True
         try:
-            async with asyncio.timeout(self.config.frame_timeout):
+            if not self.decoder.buffered:
+                self._frame_deadline = None
+                return await self.reader.read(READ_CHUNK)
+            if self._frame_deadline is None:
+                # A deadline from the frame's first read, not an idle timer: a peer that
+                # trickles one byte at a time cannot hold a half frame open (slowloris).
+                loop = asyncio.get_running_loop()
+                self._frame_deadline = loop.time() + self.config.frame_timeout
+            async with asyncio.timeout_at(self._frame_deadline):
                 return await self.reader.read(READ_CHUNK)
         except TimeoutError:
             raise ProtocolError(
-                "a frame stalled half-sent past the frame timeout", code="frame_timeout"
+                "a frame was not completed within the frame timeout", code="frame_timeout"
             ) from None
+        except asyncio.CancelledError:
+            if self._kicked_out_of_read():
+                return b""  # the reader loop ends as if at EOF
+            raise
+        finally:
+            self._reading = False
+
+    def _kicked_out_of_read(self) -> bool:
+        # kick() cancelled the read: take that cancellation back.  Any other one (the
+        # server's last resort at shutdown) is still pending and propagates.
+        task = asyncio.current_task()
+        return self.closing and task is not None and task.uncancel() == 0
 
     # --- output ------------------------------------------------------------------
     def send(self, frame: dict[str, Any]) -> None:
@@ -200,17 +238,29 @@ class Session:
             raise ProtocolError(f"a valid {self.endpoint} token is required", code="unauthorized")
 
     def kick(self, code: str, message: str) -> None:
-        """Close this connection from the server's side with a final error frame."""
-        if not self.closing:
-            log.info("kicked", code=code)
-            self.send_error(code, message)
-            self.closing = True
-            self.reader.feed_eof()  # the reader loop ends as if the peer had closed
+        """Close this connection from the server's side with a final error frame.
+
+        Used for ``removed``, ``shutting_down``, ``slow_consumer`` and ``server_full``:
+        after the frame nothing else is sent, and the reader stops at its next read.
+        """
+        if self.closing:
+            return
+        log.info("kicked", code=code, kicked_conn_id=self.conn_id)  # logged in the caller's context
+        self._send_final(code, message)
+        if self._reading and self._task is not None:
+            self._task.cancel()  # wakes _read, which ends the reader loop
+
+    def _send_final(self, code: str, message: str) -> None:
+        self.send_error(code, message)
+        self.outbox.seal()
+        self.closing = True
 
     async def _close(self, writer_task: asyncio.Task[None]) -> None:
         self.closing = True
+        self.outbox.seal()
+        budget = min(CLOSE_TIMEOUT, self.config.shutdown_timeout / 2)
         try:
-            async with asyncio.timeout(min(CLOSE_TIMEOUT, self.config.shutdown_timeout / 2)):
+            async with asyncio.timeout(budget):
                 await self.outbox.wait_empty()
         except TimeoutError:
             log.warning("close_flush_timeout")
@@ -223,8 +273,26 @@ class Session:
             log.warning("unsent_at_close", frames=unsent)
         if self.outbox.congested:
             self.writer.transport.abort()  # the peer is not reading: do not wait for it
-        else:
-            self.writer.close()
+            return
+        with contextlib.suppress(ConnectionError, OSError):
+            await self._linger(budget)
+        self.writer.close()
+
+    async def _linger(self, budget: float) -> None:
+        """FIN after the last frame, then discard input until EOF, silence or ``budget``."""
+        if self.reader.at_eof() or self.writer.transport.is_closing():
+            return
+        if self.writer.can_write_eof():
+            self.writer.write_eof()
+        loop = asyncio.get_running_loop()
+        until = loop.time() + budget
+        while (left := until - loop.time()) > 0:
+            try:
+                async with asyncio.timeout(min(LINGER_IDLE, left)):
+                    if not await self.reader.read(READ_CHUNK):
+                        return  # the peer closed: it read everything it wanted
+            except TimeoutError:
+                return  # silent: nothing unread would turn our close into a reset
 
 
 def _keep_alive(writer: asyncio.StreamWriter) -> None:

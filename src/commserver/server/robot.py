@@ -6,6 +6,7 @@ ReceiveHandler (the writer task) drains this robot's outbox.
 
 from __future__ import annotations
 
+import asyncio
 import time
 from typing import Any
 
@@ -13,13 +14,7 @@ import structlog
 
 from commserver.core import BROADCAST_ADDRESS, Kind
 from commserver.core.validate import check_name
-from commserver.exceptions import (
-    CommServerError,
-    InvalidArgumentError,
-    LimitExceededError,
-    NameInUseError,
-    ProtocolError,
-)
+from commserver.exceptions import InvalidArgumentError, ProtocolError, RateLimitedError
 from commserver.protocol import robot as frames
 from commserver.server.connection import Session
 
@@ -55,7 +50,9 @@ class RobotSession(Session):
     name: str | None = None
     step_markers = False
     bucket: TokenBucket | None = None
-    full_since: float | None = None  # when the outbox first refused a copy (slow consumer)
+    # The slow-consumer grace of the current episode (armed when the outbox first
+    # refuses a copy); cancelled when it drains, so no earlier episode's timer fires.
+    slow_timer: asyncio.TimerHandle | None = None
 
     def __init__(self, *args: Any) -> None:
         super().__init__(*args)
@@ -67,9 +64,7 @@ class RobotSession(Session):
         core = self.server.core
         try:
             resumed = core.register(frame.name, frame.comm_type)
-        except (NameInUseError, LimitExceededError) as exc:
-            raise ProtocolError(exc.message, code=exc.code) from exc
-        except InvalidArgumentError as exc:
+        except InvalidArgumentError as exc:  # the hello's own fields: reported as its code
             raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
         self.name, self.step_markers = frame.name, frame.step_markers
         self.bucket = (
@@ -110,9 +105,7 @@ class RobotSession(Session):
         # The sender is always this connection's name: any 'from' key was ignored.
         if self.bucket is not None and not self.bucket.take():
             self.server.counters["messages.rate_limited"] += 1
-            raise CommServerError(
-                f"more than {self.config.rate_limit} messages per second", code="rate_limited"
-            )
+            raise RateLimitedError(f"more than {self.config.rate_limit} messages per second")
         if frame.group is not None:
             kind, to = Kind.MULTICAST, check_name(frame.group, "group", self.config.max_name_length)
         elif frame.to == BROADCAST_ADDRESS:
@@ -132,12 +125,18 @@ class RobotSession(Session):
 
     def on_space(self) -> None:
         """The outbox drained: hand out copies that were waiting for room."""
+        self._end_slow_episode()
         if self.name is not None and not self.closing and self.server.robots.get(self.name) is self:
-            self.full_since = None
             self.server.deliver([self.name])
+
+    def _end_slow_episode(self) -> None:
+        if self.slow_timer is not None:
+            self.slow_timer.cancel()
+            self.slow_timer = None
 
     def on_close(self) -> None:
         """Mark the robot disconnected; its record and queue stay for a resume."""
+        self._end_slow_episode()
         if self.name is not None and self.server.robots.get(self.name) is self:
             del self.server.robots[self.name]
             if self.server.core.is_robot_exist(self.name):
