@@ -84,9 +84,6 @@ def _positive(text: str) -> int:
 def _add_serve(parser: argparse.ArgumentParser) -> None:
     """One flag per field of ServerConfig: the field table is the only list of settings."""
     parser.add_argument("--config", type=Path, help="a TOML file of settings")
-    parser.add_argument(
-        "--scenario", type=Path, help="a scenario TOML file: setup now, timeline on the clock"
-    )
     defaults = ServerConfig()
     for name, spec in FIELDS.items():
         allowed = choices(name)
@@ -113,11 +110,11 @@ def _run_serve(args: argparse.Namespace) -> int:
         print(f"commserver: {exc}", file=sys.stderr)
         return EXIT_USAGE
     scenario = None
-    if args.scenario is not None:
+    if config.scenario is not None:
         from commserver.experiments.scenario import ScenarioError, load
 
         try:
-            scenario = load(args.scenario)
+            scenario = load(config.scenario)
         except ScenarioError as exc:
             print(f"commserver: {exc}", file=sys.stderr)
             return EXIT_USAGE

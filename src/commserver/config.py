@@ -106,6 +106,13 @@ class ServerConfig:
     log_level: Literal["debug", "info", "warning", "error"] = field(
         default="info", metadata={"help": "debug, info, warning or error"}
     )
+    scenario: str | None = field(
+        default=None,
+        metadata={
+            "help": "a scenario TOML file: its setup before the endpoints listen, "
+            "its [[at]] timeline on the clock"
+        },
+    )
 
     def endpoint_ports(self) -> dict[str, int]:
         """Endpoint name to port."""

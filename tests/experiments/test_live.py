@@ -152,14 +152,13 @@ async def test_get_config_shows_the_scenario_and_its_next_pending_entry() -> Non
     text = '[[at]]\ntick = 3\nevery = 2\nop = "set_delay"\nargs = { delay = 2 }\n'
     async with running() as sim:
         panel = await sim.control()
-        assert (await panel.get_config())["scenario"] is None
+        assert (await panel.get_config())["timeline"] is None
         LiveScenario(sim.server, loads(text, source="s.toml"))
         for _ in range(3):
             await sim.step()  # tick 3: the entry runs once
         config = await panel.get_config()
         assert (await panel.get_system())["delay"] == 2
-    assert config["scenario"] == {
-        "file": "s.toml",
+    assert config["timeline"] == {
         "name": "",
         "entries": 1,
         "applied": 1,

@@ -72,10 +72,10 @@ class LiveScenario:
             log.info("scenario_op", tick=tick, op=entry.op, args=dict(entry.args))
 
     def describe(self) -> dict[str, Any]:
-        """The active scenario and its next pending entry (for ``get_config``)."""
+        """The scenario's timeline: entries run and refused, the next pending one
+        (``get_config``'s ``timeline``; its ``scenario`` is the file)."""
         pending = self.timeline.next_pending()
         return {
-            "file": self.scenario.source,
             "name": self.scenario.file.scenario.name,
             "entries": len(self.scenario.entries),
             "applied": self.applied,

@@ -243,8 +243,8 @@ class CommServer:
             if name.endswith("_token"):
                 out[name] = "<set>" if out[name] is not None else None
         out["ports"] = dict(self.ports)
-        # serve --scenario: the file, how many entries ran, and the next pending one
-        out["scenario"] = None if self.scenario is None else self.scenario.describe()
+        # serve --scenario: how many of its entries ran, and the next pending one
+        out["timeline"] = None if self.scenario is None else self.scenario.describe()
         return out
 
     def server_stats(self) -> dict[str, object]:
