@@ -75,6 +75,11 @@ class CommModel(RuleBasedStateMachine):
     def registered(self) -> bool:
         return bool(self.system.list_robots())
 
+    def reference_applies(self) -> bool:
+        """The reference models the thesis's rules only: a subclass that switches other
+        models on says here when it no longer tells what the queues must hold."""
+        return True
+
     def attempt(self, call: Callable[..., Any], *args: object) -> bool:
         """Call the model; True if it accepted.  A refused call must change nothing."""
         before = self.system.snapshot_stats()
@@ -172,10 +177,14 @@ class CommModel(RuleBasedStateMachine):
     def take_due(self, data: st.DataObject) -> None:
         name = data.draw(st.sampled_from(self.system.list_robots()))
         handed = [as_entry(c) for c in self.system.take_due(name)]
-        assert handed == [strip(e) for e in self.ref.take_due(name)]
+        expected = [strip(e) for e in self.ref.take_due(name)]
+        if self.reference_applies():
+            assert handed == expected
 
     @invariant()
     def every_queue_holds_what_the_reference_says(self) -> None:
+        if not self.reference_applies():
+            return
         actual = {r.name: [as_entry(c) for c in r.queue] for r in self.system.records()}
         expected = {n: [strip(e) for e in sorted(q)] for n, q in self.ref.queues.items()}
         assert actual == expected

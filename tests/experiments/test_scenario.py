@@ -9,6 +9,7 @@ import pytest
 from commserver.core import CommSystem
 from commserver.experiments.locate import KeyLines
 from commserver.experiments.scenario import ScenarioError, Step, apply_setup, load, loads
+from commserver.protocol.ops import run_op
 
 EXAMPLE = Path(__file__).parents[2] / "examples" / "scenarios" / "relay-failure.toml"
 
@@ -181,20 +182,16 @@ def test_key_lines_follow_tables_arrays_and_dotted_keys() -> None:
     ] == [2, 5, 6, 7, 8, None]
 
 
-RADIO_MODELS = hasattr(CommSystem, "load_radio_profile")
-
-
-@pytest.mark.skipif(RADIO_MODELS, reason="this build has radio models")
-def test_a_radio_table_is_refused_while_the_build_has_no_radio_models() -> None:
-    with pytest.raises(ScenarioError, match=r"^s.toml:1: radio.path_loss: this build has no radio"):
-        loads('[radio.path_loss]\nkind = "log_distance"\n', source="s.toml")
-
-
-@pytest.mark.skipif(not RADIO_MODELS, reason="this build has no radio models yet")
 def test_the_radio_table_goes_to_the_radio_models_and_a_bad_value_names_its_line() -> None:
-    loads('[radio.path_loss]\nkind = "log_distance"\nexponent = 3.0\n')
+    scenario = loads('[radio.path_loss]\nkind = "log_distance"\nexponent = 3.0\n')
+    core = CommSystem(0)
+    apply_setup(scenario, core, connected=True)
+    assert run_op(core, "get_path_loss", {}) == {"kind": "log_distance", "exponent": 3.0}
     with pytest.raises(ScenarioError, match=r"^s.toml:3: radio.path_loss.exponent: must be"):
         loads('[radio.path_loss]\nkind = "log_distance"\nexponent = "x"\n', source="s.toml")
+    nested = '[robots.r0]\n\n[[radio.robot]]\nname = "r0"\npath_loss = { tx_power_dbm = "x" }\n'
+    with pytest.raises(ScenarioError, match=r"^s.toml:5: radio.robot\[0\].path_loss.tx_power_dbm"):
+        loads(nested, source="s.toml")
 
 
 def test_every_table_key_names_a_real_op_and_its_argument() -> None:

@@ -7,7 +7,9 @@ import inspect
 import pytest
 
 from commserver.client import ControlClient
+from commserver.client.control import RADIO_SCOPE_PREFIX, radio_scope
 from commserver.core import CommSystem, Kind
+from commserver.core.radio import MODELS
 from commserver.exceptions import InvalidArgumentError, UnknownOpError, UnknownRobotError
 from commserver.protocol.ops import OPS, op_signature, run_op
 
@@ -100,7 +102,15 @@ def _state(system: CommSystem) -> object:
 
 
 # A sample value for each argument name an op may take (robots a and b are registered).
-SAMPLE = {"name": "a", "robot1": "a", "robot2": "b", "sender": "a", "receiver": "b", "group": "g"}
+SAMPLE: dict[str, object] = {
+    "name": "a",
+    "robot1": "a",
+    "robot2": "b",
+    "sender": "a",
+    "receiver": "b",
+    "group": "g",
+    "query": {"top": 5},
+}
 READ_PREFIXES = ("get_", "list_", "is_")
 
 
@@ -136,7 +146,9 @@ def test_a_pair_unset_again_is_gone_from_list_pairs(system: CommSystem) -> None:
 
 def test_an_op_is_read_only_exactly_when_its_name_says_it_reads() -> None:
     read_only = {name for name, spec in OPS.items() if spec.read_only}
-    reads = {name for name in OPS if name.startswith(READ_PREFIXES) or name == "stats"}
+    reads = {
+        name for name in OPS if name.startswith(READ_PREFIXES) or name in ("stats", "link_stats")
+    }
     assert read_only == reads
     assert {"get_robot_delay", "get_robot_delivery_prob", "list_pairs", "get_config"} <= reads
 
@@ -149,8 +161,21 @@ def test_every_op_is_a_control_client_method_with_the_same_arguments() -> None:
         if not name.startswith("_")
         and name not in {"connect", "close", "request", "send_frame", "reply"}
     }
-    assert methods == set(OPS)
+    # The per-model radio ops (set_/get_ + scope + model) go through set_radio/get_radio,
+    # which name the op from the scope of the names they are given.
+    per_model = {
+        f"{verb}_{prefix}{model}": prefix
+        for verb in ("set", "get")
+        for model in MODELS
+        for prefix in RADIO_SCOPE_PREFIX.values()
+        if f"{verb}_{prefix}{model}" in OPS
+    }
+    assert methods - {"set_radio", "get_radio"} == set(OPS) - set(per_model)
     for name, spec in OPS.items():
+        if name in per_model:
+            where = {arg: "x" for arg, _ in spec.args if arg != "params"}
+            assert radio_scope(where) == per_model[name], name
+            continue
         parameters = list(inspect.signature(getattr(ControlClient, name)).parameters)[1:]
         assert parameters == [arg for arg, _ in spec.args], name
 
@@ -184,6 +209,17 @@ def test_reset_restarts_the_draws_of_a_fresh_server() -> None:
     first = losses(system)
     run_op(system, "reset", {})
     assert losses(system) == first
+
+
+def test_reset_puts_the_radio_models_back_to_their_defaults(system: CommSystem) -> None:
+    before = run_op(system, "get_link_radio", {"sender": "a", "receiver": "b"})
+    run_op(system, "set_path_loss", {"params": {"kind": "log_distance"}})
+    run_op(system, "set_link_jitter", {"sender": "a", "receiver": "b", "params": {"amount": 2}})
+    run_op(system, "set_link_stats", {"enabled": True})
+    system.send("a", Kind.P2P, "b", "x")
+    run_op(system, "reset", {})
+    assert run_op(system, "get_link_radio", {"sender": "a", "receiver": "b"}) == before
+    assert run_op(system, "link_stats", {"query": {"top": 5}}) == {"enabled": False, "links": []}
 
 
 def test_reset_may_remove_every_robot(system: CommSystem) -> None:

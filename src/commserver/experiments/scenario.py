@@ -32,7 +32,6 @@ from commserver.protocol.ops import run_op
 Loc = tuple[str | int, ...]
 Runner = Callable[[str, Mapping[str, Any]], object]
 ARRAYS = ("at", "pairs", "traffic")  # arrays of tables, named by entry number
-RADIO_LOADER = "load_radio_profile"  # CommSystem's loader of a [radio] table, when it has one
 
 
 class ScenarioError(CommServerError):
@@ -94,7 +93,10 @@ def key_name(loc: Sequence[str | int]) -> str:
     if loc and loc[0] in ARRAYS and len(loc) > 1 and isinstance(loc[1], int):
         rest = ".".join(str(p) for p in loc[2:])
         return f"[[{loc[0]}]] entry {loc[1] + 1}" + (f", {rest}" if rest else "")
-    return ".".join(str(p) for p in loc) or "(top level)"
+    text = ""
+    for part in loc:  # nested arrays as the radio loader names them: radio.robot[0].path_loss
+        text += f"[{part}]" if isinstance(part, int) else f"{'.' if text else ''}{part}"
+    return text or "(top level)"
 
 
 # --- loading ------------------------------------------------------------------------
@@ -135,7 +137,6 @@ def from_dict(
     scenario.entries = [
         Entry(i, at.tick, at.op, at.args, at.every, at.until) for i, at in enumerate(table.at)
     ]
-    _check_radio(scenario)
     _check_traffic(scenario)
     _check_named_robots(scenario)
     dry_run(scenario)
@@ -267,14 +268,14 @@ def _table_key(loc: Loc, argument: str) -> Loc:
     return (*loc[:2], argument) if loc[0] == "pairs" else loc
 
 
-def _check_radio(scenario: Scenario) -> None:
-    # The radio models are another part of the core; a build without them refuses a
-    # [radio] table rather than ignore it.
-    if scenario.file.radio and not hasattr(CommSystem, RADIO_LOADER):
-        key = next(iter(scenario.file.radio))
-        raise ScenarioError(
-            f"{scenario.where(('radio', key))}: this build has no radio models to configure"
-        )
+def _radio_path(argument: str) -> Loc:
+    path: list[str | int] = []
+    for part in argument.split("."):
+        name, _, index = part.partition("[")
+        path.append(name)
+        if index.rstrip("]").isdigit():
+            path.append(int(index.rstrip("]")))
+    return tuple(path)
 
 
 def _apply_radio(scenario: Scenario, core: CommSystem) -> None:
@@ -282,10 +283,11 @@ def _apply_radio(scenario: Scenario, core: CommSystem) -> None:
     if not scenario.file.radio:
         return
     try:
-        getattr(core, RADIO_LOADER)(scenario.file.radio)
+        core.load_radio_profile(scenario.file.radio)
     except InvalidArgumentError as exc:
-        # The loader names the value as radio.MODEL.PARAM: that is the key's path.
-        loc = tuple(exc.argument.split(".")) if exc.argument.startswith("radio") else ("radio",)
+        # The loader names the value as radio.MODEL.PARAM or radio.robot[0].MODEL.PARAM:
+        # that is the key's path.
+        loc = _radio_path(exc.argument) if exc.argument.startswith("radio") else ("radio",)
         problem = exc.message.partition(": ")[2] or exc.message
         raise ScenarioError(f"{scenario.where(loc)}: {problem}") from exc
 

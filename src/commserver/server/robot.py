@@ -49,6 +49,7 @@ class RobotSession(Session):
 
     name: str | None = None
     step_markers = False
+    radio_metadata = False
     bucket: TokenBucket | None = None
     # The slow-consumer grace of the current episode (armed when the outbox first
     # refuses a copy); cancelled when it drains, so no earlier episode's timer fires.
@@ -67,6 +68,9 @@ class RobotSession(Session):
         except InvalidArgumentError as exc:  # the hello's own fields: reported as its code
             raise ProtocolError(f"bad hello: {exc.message}", code="bad_hello") from exc
         self.name, self.step_markers = frame.name, frame.step_markers
+        if frame.radio_metadata:
+            self.radio_metadata = True
+            core.enable_metadata()
         self.bucket = (
             TokenBucket(self.config.rate_limit, self.config.rate_burst)
             if self.config.rate_limit

@@ -142,6 +142,19 @@ def _positions(rng: random.Random, pools: Pools) -> dict[str, list[float]]:
     }
 
 
+def _obstructions(rng: random.Random, pools: Pools) -> list[dict[str, object]]:
+    return [
+        {
+            "a": pools.robot_name(rng),
+            "b": pools.robot_name(rng),
+            "blocked": rng.random() < 0.3,
+            "extra_loss_db": rng.choice((0.0, 3.0, 20.0)),
+            "directed": rng.random() < 0.5,
+        }
+        for _ in range(rng.randrange(3))
+    ]
+
+
 # What a valid value of each client frame field looks like.  ``args`` is built per op.
 FIELDS: dict[str, Values] = {
     "name": _names,
@@ -155,6 +168,8 @@ FIELDS: dict[str, Values] = {
     "tick": lambda _r, p: p.next_tick(),
     "distances": _distances,
     "positions": _positions,
+    "obstructions": _obstructions,
+    "radio_metadata": lambda rng, _p: rng.random() < 0.5,
     "op": lambda rng, _p: rng.choice(sorted(OPS)),
     "args": lambda _r, _p: {},
 }
