@@ -43,6 +43,9 @@ def test_run_prints_the_summary_and_writes_json_and_a_trace(
     events = [json.loads(line) for line in trace.read_text().splitlines()]
     assert summary["delivered"] == sum(e["event"] == "deliver" for e in events)
     assert summary["messages"] == sum(e["event"] == "send" for e in events)
+    drops = [e for e in events if e["event"] == "drop"]
+    assert len(drops) == sum(summary["dropped"].values())
+    assert all(e["distance"] > 0 for e in drops if e["reason"] == "out_of_range")
     assert 0 < summary["in_range_delivery_ratio"] <= 1
 
 

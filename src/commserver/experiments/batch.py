@@ -19,6 +19,7 @@ from collections.abc import Callable, Iterator
 from typing import IO, Any
 
 from commserver.core import CommSystem, Copy
+from commserver.core.outcomes import Dropped, Outcome
 from commserver.exceptions import CommServerError
 from commserver.experiments.metrics import summarize
 from commserver.experiments.motion import motion_for
@@ -54,6 +55,8 @@ class BatchRun:
         self.latencies: Counter[int] = Counter()
         self.timeline_errors = 0
         self._trace = trace
+        if trace is not None:  # each dropped copy, with the values that decided it
+            self.core.attach_sink(self._on_outcome)
 
     def run(self) -> dict[str, Any]:
         """Run every tick; the summary adds wall time, ticks/s and copies/s."""
@@ -134,6 +137,22 @@ class BatchRun:
                         "sent_tick": m.sent_tick,
                     }
                 )
+
+    def _on_outcome(self, outcome: Outcome) -> None:
+        if isinstance(outcome, Dropped):
+            record = {
+                "tick": outcome.tick,
+                "event": "drop",
+                "from": outcome.sender,
+                "seq": outcome.seq,
+                "to": outcome.receiver,
+                "reason": str(outcome.reason),
+                "copy": outcome.copy,
+                "distance": outcome.distance,
+                "rx_power_dbm": outcome.rx_power_dbm,
+                "draw": outcome.draw,
+            }
+            self._emit(record)
 
     def _emit(self, record: dict[str, Any]) -> None:
         assert self._trace is not None
