@@ -40,7 +40,7 @@ def add_run(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--trace",
         type=Path,
-        help="write every send, op and delivery as JSON lines (single runs only)",
+        help="write every send, op, delivery and dropped copy as JSON lines (single runs)",
     )
     parser.add_argument(
         "--output", "-o", type=Path, help="write the summary (or the sweep's rows) as .csv or .json"
