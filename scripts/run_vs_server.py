@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import subprocess
 import sys
 import tempfile
@@ -36,11 +37,11 @@ SCENARIO = Path(__file__).parents[1] / "examples" / "scenarios" / "broadcast-100
 WAIT = 120.0  # seconds the server may take to hand out one tick's copies (a loaded machine)
 
 
-def batch(scenario: Scenario, ticks: int) -> dict[str, Any]:
+def batch(scenario: Scenario, ticks: int, tuned: bool = True) -> dict[str, Any]:
     """The headless run, with the CPU time it took (collector tuned as in serve)."""
     run = BatchRun(scenario, ticks=ticks)
     cpu = time.process_time()
-    with tuned_gc():
+    with tuned_gc() if tuned else contextlib.nullcontext():
         summary = run.run()
     summary["cpu_seconds"] = time.process_time() - cpu
     return summary
@@ -118,7 +119,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario", type=Path, default=SCENARIO)
     parser.add_argument("--ticks", type=int, default=20)
     parser.add_argument("--robots", type=int, help="override [fleet] count (quick runs)")
+    parser.add_argument(
+        "--gc", action="store_true", help="only the batch run: default vs tuned collector"
+    )
     args = parser.parse_args(argv)
+    if args.gc:
+        return gc_comparison(load(args.scenario), args.ticks)
     path, scenario = args.scenario, load(args.scenario)
     with tempfile.TemporaryDirectory() as tmp:
         if args.robots is not None:
@@ -147,6 +153,16 @@ def main(argv: list[str] | None = None) -> int:
         f" ({'the same' if same else 'DIFFERENT'})"
     )
     return 0 if same else 1
+
+
+def gc_comparison(scenario: Scenario, ticks: int) -> int:
+    """The batch run's CPU per tick with the default collector settings and with serve's,
+    alternating, twice each."""
+    for tuned in (False, True, False, True):
+        cpu = batch(scenario, ticks, tuned)["cpu_seconds"]
+        label = "tuned  " if tuned else "default"
+        print(f"collector {label}  {cpu / ticks * 1000:6.1f} ms CPU per tick")
+    return 0
 
 
 if __name__ == "__main__":

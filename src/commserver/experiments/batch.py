@@ -174,8 +174,9 @@ def run_scenario(
 def tuned_gc() -> Iterator[None]:
     """The collector settings ``serve`` runs with, for the length of a run: a tick
     allocates tens of thousands of small objects, and default thresholds run full passes
-    over the heap mid-tick (the batch run of the 1,000-robot scenario spends 12-17 %
-    less CPU this way).  Put back afterwards, for a caller in the same process."""
+    over the heap mid-tick (the 1,000-robot scenario's batch run spends about a fifth
+    less CPU this way: ``scripts/run_vs_server.py --gc``).  Put back afterwards, for a
+    caller in the same process."""
     thresholds = gc.get_threshold()
     gc.freeze()
     gc.set_threshold(100_000, 50, 100)
