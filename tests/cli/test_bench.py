@@ -23,7 +23,7 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     rows = json.loads(out.read_text())
     workloads = {row["workload"].split()[0] for row in rows}
-    assert workloads == {"1", "2", "3", "4", "5", "6", "7"}
+    assert workloads == {"1", "2", "3", "4", "5", "6", "7", "8"}
     for row in rows:
         assert math.isfinite(row["commserver"]), row
         assert row["commserver"] >= 0, row
@@ -34,3 +34,41 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
     assert "p2p throughput" in result.stdout
     radio = {row["figure"]: row["commserver"] for row in rows if row["workload"].startswith("7")}
     assert 0 < radio["delivered share"] < 1  # the radio models were on, and let some through
+
+
+def run_bench(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "bench.py"), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
+
+
+def test_quick_instruction_count_is_a_plausible_per_delivery_figure(tmp_path: Path) -> None:
+    # A tiny cachegrind run (300 and 900 p2p deliveries, commserver and the relay) so
+    # --instructions never rots; valgrind makes Python ~50x slower, hence the bound.
+    out = tmp_path / "instructions.json"
+    result = run_bench("--instructions", "--quick", "--only", "1", "--json", str(out), timeout=600)
+    assert result.returncode == 0, result.stderr
+    rows = {row["workload"].split()[0]: row for row in json.loads(out.read_text())}
+    assert sorted(rows) == ["1"]
+    for row in rows.values():
+        assert row["figure"] == "instructions/delivery"
+        # Python needs thousands of instructions to move one frame; a count outside
+        # 1k..1M per delivery would mean the difference of the two runs went wrong.
+        assert 1_000 < row["commserver"] < 1_000_000, row
+        assert 1_000 < row["relay"] < row["commserver"], row  # the relay does less
+    assert "instructions/delivery" in result.stdout
+
+
+def test_against_builds_another_commit_and_runs_it_side_by_side(tmp_path: Path) -> None:
+    out = tmp_path / "against.json"
+    result = run_bench("--quick", "--only", "6", "--against", "HEAD", "--json", str(out),
+                       timeout=600)  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    (row,) = json.loads(out.read_text())
+    assert row["against"] > 0, row  # the other build's own server answered
+    assert row["vs_against"] == row["commserver"] / row["against"], row
+    assert "against " in result.stdout
