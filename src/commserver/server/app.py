@@ -65,7 +65,8 @@ class CommServer:
         self._closed = asyncio.Event()
         self._close_task: asyncio.Future[None] | None = None
         # Called with the new tick after the clock moved, before its deliveries
-        # (``serve --scenario`` runs its timeline here); ``scenario`` is that timeline.
+        # (``serve --scenario`` runs its timeline here); ``scenario`` is that timeline
+        # (typed Any: the server does not import the experiments package above it).
         self.tick_hooks: list[Callable[[int], object]] = []
         self.scenario: Any = None
 
