@@ -1,17 +1,89 @@
-"""The control-panel endpoint: requests naming an op, answered by responses."""
+"""The control-panel endpoint: requests naming an op, answered by responses.
+
+``subscribe`` and ``unsubscribe`` act on the connection, not the model: they start and
+stop a stream of ``event`` frames from the server's EventHub (protocol/control.md).
+"""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import structlog
 
-from commserver.exceptions import CommServerError
+from commserver.exceptions import CommServerError, InvalidArgumentError
 from commserver.protocol import control as frames
+from commserver.protocol.codec import pack
+from commserver.protocol.framing import encode_frame
 from commserver.protocol.ops import OPS, run_op
 from commserver.server.connection import Session
+from commserver.server.subscription import subscribe_options
+
+if TYPE_CHECKING:
+    from commserver.server.app import CommServer
 
 log = structlog.get_logger("commserver")
+STREAM_OPS = ("subscribe", "unsubscribe")  # ops of a connection, not of the model
+
+
+def run_control_op(server: CommServer, op: str, args: dict[str, Any], via: str) -> object:
+    """One model op as the control endpoint and the HTTP API both run it, counted."""
+    label = op if op in OPS else "unknown"  # a bounded label set for the metrics
+    try:
+        result = _run(server, op, args)
+    except CommServerError as exc:
+        server.op_counts[(label, exc.code)] += 1
+        raise
+    server.op_counts[(label, "ok")] += 1
+    if not OPS[op].read_only:
+        log.info("control_op", op=op, args=args, via=via)
+        server.events.control(op, args, via)
+    return result
+
+
+def _run(server: CommServer, op: str, args: dict[str, Any]) -> object:
+    if op in STREAM_OPS:
+        raise CommServerError(f"{op} is a stream op of the control endpoint", code="stream_op")
+    result = run_op(server.core, op, args)
+    if op == "stats":
+        assert isinstance(result, dict)
+        result["server"] = server.server_stats()
+    elif op == "get_config":
+        assert isinstance(result, dict)
+        result.update(server.effective_config())
+    elif op == "remove_robot":
+        server.kick_robot(args["name"], "removed", "the control panel removed this robot")
+    elif op == "reset":
+        assert isinstance(result, dict)
+        for name in result["removed"]:
+            server.kick_robot(name, "removed", "the control panel reset the server")
+    return result
+
+
+class StreamSubscriber:
+    """A control connection's place in the event stream: frames into its outbox."""
+
+    def __init__(self, session: ControlSession, options: dict[str, Any]) -> None:
+        self.session = session
+        self.options = options
+
+    def offer(self, event: dict[str, Any]) -> bool:
+        """Queue an event frame unless the connection is as far behind as its outbox
+        may be (``max_outbox_bytes`` or ``max_outbox_frames`` waiting): it stopped reading."""
+        outbox, config = self.session.outbox, self.session.config
+        if (
+            outbox.queued_bytes >= config.max_outbox_bytes
+            or outbox.unsent() >= config.max_outbox_frames
+        ):
+            return False
+        return outbox.put(encode_frame(pack({"type": "event", "event": event})), force=True)
+
+    def dropped(self) -> None:
+        """The last event frame: why the stream stopped (the connection stays)."""
+        self.session.subscriber = None
+        self.session.server.counters["events.subscribers_dropped"] += 1
+        self.session.send(
+            {"type": "event", "event": {"kind": "unsubscribed", "reason": "slow_subscriber"}}
+        )
 
 
 class ControlSession(Session):
@@ -19,6 +91,7 @@ class ControlSession(Session):
 
     endpoint = "control"
     client_frames = frames.WIRE_FRAMES
+    subscriber: StreamSubscriber | None = None
 
     async def on_hello(self, frame: Any) -> None:
         """Accept the panel if its token is right."""
@@ -34,12 +107,13 @@ class ControlSession(Session):
             self._refuse(exc.request_id, frame.op, exc)
             return
         try:
-            result = self._run(request.op, request.args)
+            if request.op in STREAM_OPS:
+                result = self._stream_op(request.op, request.args)
+            else:
+                result = run_control_op(self.server, request.op, request.args, "control")
         except CommServerError as exc:
             self._refuse(request.id, request.op, exc)
             return
-        if not OPS[request.op].read_only:
-            log.info("control_op", op=request.op, args=request.args)
         self.send({"type": "response", "id": request.id, "ok": True, "result": result})
 
     def _refuse(self, request_id: int | str | None, op: object, exc: CommServerError) -> None:
@@ -49,18 +123,24 @@ class ControlSession(Session):
         error = {"code": exc.code, "message": exc.message}
         self.send({"type": "response", "id": request_id, "ok": False, "error": error})
 
-    def _run(self, op: str, args: dict[str, Any]) -> object:
-        result = run_op(self.server.core, op, args)
-        if op == "stats":
-            assert isinstance(result, dict)
-            result["server"] = self.server.server_stats()
-        elif op == "get_config":
-            assert isinstance(result, dict)
-            result.update(self.server.effective_config())
-        elif op == "remove_robot":
-            self.server.kick_robot(args["name"], "removed", "the control panel removed this robot")
-        elif op == "reset":
-            assert isinstance(result, dict)
-            for name in result["removed"]:
-                self.server.kick_robot(name, "removed", "the control panel reset the server")
-        return result
+    def _stream_op(self, op: str, args: dict[str, Any]) -> object:
+        hub = self.server.events
+        if op == "unsubscribe":
+            if args:
+                raise InvalidArgumentError(sorted(args)[0], "unsubscribe takes no argument")
+            was = self.subscriber is not None and hub.unsubscribe(self.subscriber)
+            self.subscriber = None
+            return {"subscribed": False, "was_subscribed": was}
+        options = subscribe_options(args)
+        if self.subscriber is not None:
+            hub.unsubscribe(self.subscriber)
+        self.subscriber = StreamSubscriber(self, options)
+        hub.subscribe(self.subscriber)
+        log.info("subscribed", **options)
+        return {"subscribed": True, "tick": self.server.core.tick, "options": options}
+
+    def on_close(self) -> None:
+        """Leave the event stream."""
+        if self.subscriber is not None:
+            self.server.events.unsubscribe(self.subscriber)
+            self.subscriber = None
