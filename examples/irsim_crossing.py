@@ -118,7 +118,13 @@ async def episode(range_m: float | None, prob: float, steps: int, seed: int = 0)
     with contextlib.redirect_stdout(io.StringIO()):  # its import prints each GUI backend it
         import irsim  # type: ignore[import-untyped,unused-ignore]  # cannot load, headless
 
-    config = ServerConfig(robot_port=0, environment_port=0, control_port=0, seed=seed)
+    config = ServerConfig(
+        robot_port=0,
+        environment_port=0,
+        control_port=0,
+        http_port=None,
+        seed=seed,  # no panel
+    )
     with tempfile.TemporaryDirectory() as tmp:
         env = irsim.make(
             str(world_file(Path(tmp))), display=False, headless=True, log_level="ERROR"

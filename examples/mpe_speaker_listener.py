@@ -67,7 +67,9 @@ async def episode(prob: float, delay: int, env_seed: int, server_seed: int = 0) 
     env = simple_speaker_listener_v4.parallel_env(max_cycles=STEPS, continuous_actions=True)
     observations, _ = env.reset(seed=env_seed)
     world = env.unwrapped.world
-    config = ServerConfig(robot_port=0, environment_port=0, control_port=0, seed=server_seed)
+    config = ServerConfig(
+        robot_port=0, environment_port=0, control_port=0, http_port=None, seed=server_seed
+    )
     total, word = 0.0, None
     async with CommServer(config) as server, AsyncExitStack() as stack:
         ports = server.ports

@@ -71,6 +71,8 @@ def served(path: Path, scenario: Scenario, ticks: int) -> dict[str, Any]:
         str(16 << 20),
         "--seed",
         str(scenario.file.scenario.seed),
+        "--http-port",
+        "",  # no HTTP endpoint: its default port is a fixed one
     ]
     target = Target("commserver", subprocess.Popen(command), ports[0], ports[1], ports[2])
     try:
