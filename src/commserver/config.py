@@ -122,6 +122,13 @@ class ServerConfig:
         default=None,
         metadata={"help": "a TOML radio profile: its [radio] table sets the radio models"},
     )
+    scenario: str | None = field(
+        default=None,
+        metadata={
+            "help": "a scenario TOML file: its setup before the endpoints listen, "
+            "its [[at]] timeline on the clock"
+        },
+    )
 
     def endpoint_ports(self) -> dict[str, int]:
         """Endpoint name to port."""
