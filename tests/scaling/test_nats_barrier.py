@@ -1,0 +1,49 @@
+"""The sharded tick barrier prototype (scripts/nats_barrier.py) runs a few ticks end to end."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "nats_barrier.py"
+
+
+def run_barrier(*args: str) -> dict[str, object]:
+    if shutil.which("nats-server") is None:
+        pytest.skip("nats-server is not installed (apt-get install nats-server)")
+    # 120 s: the script bounds each step by 30 s itself; this only stops a hung child.
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=120
+    )
+    assert (done.returncode, done.stderr) == (0, "")
+    result: dict[str, object] = json.loads(done.stdout)
+    return result
+
+
+def test_two_shards_deliver_exactly_what_one_process_delivers() -> None:
+    result = run_barrier("--shards", "2", "--ticks", "20", "--robots", "60", "--seed", "3")
+    assert result["same_as_one_shard"] is True
+    assert (result["ticks"], result["shards"]) == (20, 2)
+    # 60 robots, range 30 on a 1000 m line: the border sees 2 senders each way per tick.
+    assert result["border_messages_per_tick"] == 4.0
+    assert isinstance(result["delivered"], int) and result["delivered"] > 0
+
+
+def test_three_shards_agree_too_and_the_barrier_is_timed() -> None:
+    result = run_barrier("--shards", "3", "--ticks", "12", "--robots", "45", "--seed", "11")
+    assert result["same_as_one_shard"] is True
+    barrier = result["barrier_ms_median"]
+    assert isinstance(barrier, float) and barrier > 0
+
+
+def test_fewer_than_two_shards_is_a_usage_error() -> None:
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--shards", "1"], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 2
+    assert "--shards must be at least 2" in done.stderr
