@@ -31,14 +31,16 @@ def test_two_shards_deliver_exactly_what_one_process_delivers() -> None:
     assert (result["ticks"], result["shards"]) == (20, 2)
     # 60 robots, range 30 on a 1000 m line: the border sees 2 senders each way per tick.
     assert result["border_messages_per_tick"] == 4.0
-    assert isinstance(result["delivered"], int) and result["delivered"] > 0
+    assert isinstance(result["delivered"], int)
+    assert result["delivered"] > 0
 
 
 def test_three_shards_agree_too_and_the_barrier_is_timed() -> None:
     result = run_barrier("--shards", "3", "--ticks", "12", "--robots", "45", "--seed", "11")
     assert result["same_as_one_shard"] is True
     barrier = result["barrier_ms_median"]
-    assert isinstance(barrier, float) and barrier > 0
+    assert isinstance(barrier, float)
+    assert barrier > 0
 
 
 def test_fewer_than_two_shards_is_a_usage_error() -> None:

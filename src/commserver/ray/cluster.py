@@ -1,0 +1,137 @@
+"""Finding, starting and placing world hosts in a Ray cluster.
+
+Hosts are detached actors named ``commserver-host-…`` in the ``commserver`` namespace, so
+any job on the cluster sees the same hosts and finds a world by its name.  Call these
+after ``ray.init`` (any namespace: the helpers name theirs explicitly).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import ray
+from ray.util.placement_group import PlacementGroup, get_current_placement_group
+from ray.util.scheduling_strategies import (
+    NodeAffinitySchedulingStrategy,
+    PlacementGroupSchedulingStrategy,
+)
+
+from commserver.ray.host import HOST_PREFIX, NAMESPACE, WorldHost
+from commserver.ray.worlds import (
+    Endpoints,
+    UnknownWorldError,
+    WorldExistsError,
+    WorldLostError,
+    check_name,
+)
+
+Handle = Any  # a Ray ActorHandle of WorldHost (Ray's handles are not generic)
+
+
+def start_host(name: str, *, bind: str = "127.0.0.1", **options: Any) -> Handle:
+    """The host of that name, started if it does not exist yet (``options`` go to Ray)."""
+    return WorldHost.options(
+        name=HOST_PREFIX + name,
+        namespace=NAMESPACE,
+        lifetime="detached",
+        get_if_exists=True,
+        **options,
+    ).remote(bind)
+
+
+def start_hosts(count: int | None = None, *, bind: str = "127.0.0.1") -> list[Handle]:
+    """``count`` hosts (default: one per CPU of the cluster), waiting until each answers."""
+    total = int(ray.cluster_resources().get("CPU", 1)) if count is None else count
+    hosts = [start_host(str(i), bind=bind) for i in range(total)]
+    ray.get([h.info.remote() for h in hosts])
+    return hosts
+
+
+def hosts() -> dict[str, Handle]:
+    """Every world host of the cluster, by actor name."""
+    named = ray.util.list_named_actors(all_namespaces=True)
+    return {
+        a["name"]: ray.get_actor(a["name"], namespace=NAMESPACE)
+        for a in named
+        if isinstance(a, dict) and a["namespace"] == NAMESPACE and a["name"].startswith(HOST_PREFIX)
+    }
+
+
+def list_worlds() -> dict[str, dict[str, Any]]:
+    """Every world on every host (running or lost), by world name."""
+    found: dict[str, dict[str, Any]] = {}
+    for listing in ray.get([h.list_worlds.remote() for h in hosts().values()]):
+        found.update(listing)
+    return dict(sorted(found.items()))
+
+
+def find_world(name: str) -> Endpoints:
+    """A world's endpoints, from any job; UnknownWorldError or WorldLostError if none."""
+    entry = list_worlds().get(name)
+    if entry is None:
+        raise UnknownWorldError(f"no world named {name!r} on any commserver host")
+    if entry["state"] == "lost":
+        raise WorldLostError(f"world {name!r} was lost when its host restarted; create it again")
+    fields = {k: v for k, v in entry.items() if k != "state"}
+    return Endpoints(**fields)
+
+
+def create_world(
+    name: str, seed: int = 0, config: Mapping[str, Any] | None = None, *, host: Handle = None
+) -> Endpoints:
+    """Create a world on ``host``, or on the running host with the fewest worlds."""
+    check_name(name)
+    existing = list_worlds().get(name)
+    if existing is not None and existing["state"] != "lost":
+        raise WorldExistsError(f"a world named {name!r} already exists ({existing['host_actor']})")
+    if host is None:
+        candidates = hosts()
+        if not candidates:
+            raise UnknownWorldError("no commserver world host is running (start_hosts() first)")
+        infos = ray.get([h.info.remote() for h in candidates.values()])
+        host = min(zip(infos, candidates.values(), strict=True), key=lambda p: p[0]["worlds"])[1]
+    endpoints: Endpoints = ray.get(host.create_world.remote(name, seed, config))
+    return endpoints
+
+
+def remove_world(name: str) -> None:
+    """Remove a world wherever it lives (a lost one is forgotten)."""
+    entry = list_worlds().get(name)
+    if entry is None:
+        raise UnknownWorldError(f"no world named {name!r} on any commserver host")
+    owner = next(h for h in hosts().values() if name in ray.get(h.list_worlds.remote()))
+    ray.get(owner.remove_world.remote(name))
+
+
+def create_world_near(
+    name: str,
+    seed: int = 0,
+    config: Mapping[str, Any] | None = None,
+    *,
+    placement_group: PlacementGroup | None = None,
+    bundle_index: int = -1,
+) -> Endpoints:
+    """Create a world next to the calling process and return its endpoints.
+
+    Inside a placement group (the caller's own, or the one given), the world goes to a
+    host scheduled in that group, so the world and its driver are packed as the group
+    says.  Otherwise it goes to a host on the caller's node (node affinity), started
+    there if none runs yet.
+    """
+    pg = placement_group or get_current_placement_group()
+    node = ray.get_runtime_context().get_node_id()
+    infos = {n: ray.get(h.info.remote()) for n, h in hosts().items()}
+    if pg is not None:
+        label = f"pg-{pg.id.hex()[:12]}-{bundle_index}"
+        strategy: Any = PlacementGroupSchedulingStrategy(pg, bundle_index)
+        fits = [n for n, i in infos.items() if i["placement_group_id"] == pg.id.hex()]
+    else:
+        label = f"node-{node[:12]}"
+        strategy = NodeAffinitySchedulingStrategy(node, soft=False)
+        fits = [n for n, i in infos.items() if i["node_id"] == node and not i["placement_group_id"]]
+    if fits:
+        host = ray.get_actor(min(fits, key=lambda n: infos[n]["worlds"]), namespace=NAMESPACE)
+    else:
+        host = start_host(label, scheduling_strategy=strategy)
+    return create_world(name, seed, config, host=host)

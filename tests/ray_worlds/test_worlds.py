@@ -1,0 +1,101 @@
+"""Many worlds on one event loop (the world host's body, without a Ray process)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("ray", reason="the 'ray' extra is not installed")
+
+from commserver.config import ConfigError
+from commserver.exceptions import ModelError
+from commserver.ray import (
+    UnknownWorldError,
+    WorldExistsError,
+    WorldLostError,
+    Worlds,
+)
+from tests.ray_worlds.drive import drive
+
+
+async def test_same_seed_same_deliveries_and_another_seed_differs() -> None:
+    worlds = Worlds()
+    try:
+        a = await worlds.create_world("a", seed=42)
+        b = await worlds.create_world("b", seed=42)
+        c = await worlds.create_world("c", seed=43)
+        assert len({a.robot, b.robot, c.robot, a.control, b.control}) == 5  # own ports
+        got_a, got_b, got_c = await drive(a), await drive(b), await drive(c)
+    finally:
+        await worlds.close()
+    # 5 ticks x 4 robots x 3 receivers = 60 copies at 50 %: equal by chance with p = 2**-60.
+    assert got_a == got_b
+    assert got_a != got_c
+    delivered = sum(len(v) for v in got_a.values())
+    assert 0 < delivered < 60
+
+
+async def test_a_world_gets_its_config_and_the_host_keeps_the_ports() -> None:
+    worlds = Worlds()
+    try:
+        ends = await worlds.create_world("q", seed=1, config={"max_robots": 3})
+        assert worlds.servers["q"].config.max_robots == 3
+        assert worlds.servers["q"].config.seed == 1
+        assert worlds.list_worlds() == {"q": {"state": "running", **ends.as_dict()}}
+        with pytest.raises(ConfigError, match="'robot_port' is set by the world host"):
+            await worlds.create_world("p", config={"robot_port": 7100})
+        with pytest.raises(ConfigError, match="unknown setting 'colour'"):
+            await worlds.create_world("p", config={"colour": "red"})
+        with pytest.raises(ConfigError, match="max_robots: must be at least 1"):
+            await worlds.create_world("p", config={"max_robots": 0})
+        with pytest.raises(WorldExistsError, match="'q' already exists"):
+            await worlds.create_world("q")
+        with pytest.raises(ModelError, match="non-empty printable string"):
+            await worlds.create_world("")
+        with pytest.raises(ModelError, match="seed: expected an integer"):
+            await worlds.create_world("p", seed="7")  # type: ignore[arg-type]
+        assert list(worlds.list_worlds()) == ["q"]  # no failed attempt left anything behind
+    finally:
+        await worlds.close()
+
+
+async def test_remove_world_closes_it_and_forgets_it() -> None:
+    worlds = Worlds()
+    ends = await worlds.create_world("gone", seed=0)
+    await worlds.remove_world("gone")
+    assert worlds.list_worlds() == {}
+    with pytest.raises(UnknownWorldError, match="no world named 'gone'"):
+        worlds.get("gone")
+    with pytest.raises(UnknownWorldError):
+        await worlds.remove_world("gone")
+    with pytest.raises(OSError):  # nothing listens on its robot port any more
+        await drive(ends)
+
+
+async def test_after_a_restart_the_worlds_it_held_are_reported_lost(tmp_path: Path) -> None:
+    spec = tmp_path / "host.json"
+    before = Worlds()
+    before.recover(spec, restarted=False)
+    await before.create_world("kept", seed=5, config={"queue_limit": 9})
+    await before.create_world("dropped", seed=6)
+    await before.remove_world("dropped")
+    await before.close()
+    spec.write_text(
+        json.dumps({"running": {"kept": {"seed": 5, "config": {"queue_limit": 9}}}, "lost": {}})
+    )  # as a killed host leaves it: no orderly close
+    after = Worlds()
+    after.recover(spec, restarted=True)
+    lost = {"state": "lost", "world": "kept", "seed": 5, "config": {"queue_limit": 9}}
+    assert after.list_worlds() == {"kept": lost}
+    with pytest.raises(WorldLostError, match="'kept' was lost when its host restarted"):
+        after.get("kept")
+    again = Worlds()
+    again.recover(spec, restarted=True)  # a second restart still remembers the loss
+    assert again.list_worlds() == {"kept": lost}
+    await again.create_world("kept", seed=5)  # created again: running, no longer lost
+    try:
+        assert again.list_worlds()["kept"]["state"] == "running"
+    finally:
+        await again.close()
