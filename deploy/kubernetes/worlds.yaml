@@ -1,0 +1,106 @@
+# commserver worlds on Kubernetes: an indexed Job with one world host per pod.
+#
+#   docker build -t commserver:0.1.0 .          # the repository's Dockerfile
+#   kubectl apply -f deploy/kubernetes/worlds.yaml
+#
+# Pod i runs `commserver serve` (the image's entrypoint) with seed i, read from the Job's
+# completion index, and is reachable as commserver-worlds-<i>.commserver-worlds:7100-7102
+# through the headless Service below.  Scale by changing completions and parallelism
+# together.  tests/deploy/test_kubernetes.py checks this file against the server and the
+# Dockerfile.  docs/scaling.md says how it changes once a pod hosts many worlds.
+apiVersion: v1
+kind: Service
+metadata:
+  name: commserver-worlds
+  labels:
+    app.kubernetes.io/name: commserver
+    app.kubernetes.io/component: world-host
+spec:
+  clusterIP: None  # headless: one DNS name per pod, no load balancing between worlds
+  selector:
+    app.kubernetes.io/name: commserver
+    app.kubernetes.io/component: world-host
+  ports:
+    - name: robot
+      port: 7100
+      targetPort: robot
+    - name: environment
+      port: 7101
+      targetPort: environment
+    - name: control
+      port: 7102
+      targetPort: control
+---
+apiVersion: batch/v1
+kind: Job
+metadata:
+  name: commserver-worlds
+  labels:
+    app.kubernetes.io/name: commserver
+    app.kubernetes.io/component: world-host
+spec:
+  completionMode: Indexed
+  completions: 8
+  parallelism: 8  # every world runs at once: the robots of world i talk to pod i
+  backoffLimit: 8
+  activeDeadlineSeconds: 86400  # a world serves until deleted, or a day at most
+  ttlSecondsAfterFinished: 3600
+  template:
+    metadata:
+      labels:
+        app.kubernetes.io/name: commserver
+        app.kubernetes.io/component: world-host
+    spec:
+      subdomain: commserver-worlds  # the Service's name: pod DNS commserver-worlds-<i>.commserver-worlds
+      restartPolicy: OnFailure  # the same index comes back with the same seed
+      terminationGracePeriodSeconds: 15  # more than the server's shutdown_timeout (5 s)
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001  # the Dockerfile's commserver user
+        runAsGroup: 10001
+        seccompProfile:
+          type: RuntimeDefault
+      containers:
+        - name: world
+          image: commserver:0.1.0
+          imagePullPolicy: IfNotPresent
+          env:
+            - name: COMMSERVER_SEED  # seed = the completion index (JOB_COMPLETION_INDEX)
+              valueFrom:
+                fieldRef:
+                  fieldPath: metadata.annotations['batch.kubernetes.io/job-completion-index']
+            - name: COMMSERVER_CONTROL_TOKEN  # the control panel can cut every link
+              valueFrom:
+                secretKeyRef:
+                  name: commserver
+                  key: control-token
+                  optional: true
+            - name: COMMSERVER_LOG_FORMAT
+              value: json
+          ports:
+            - name: robot
+              containerPort: 7100
+            - name: environment
+              containerPort: 7101
+            - name: control
+              containerPort: 7102
+          readinessProbe:
+            tcpSocket:
+              port: robot
+            periodSeconds: 5
+          livenessProbe:
+            tcpSocket:
+              port: control
+            initialDelaySeconds: 5
+            periodSeconds: 10
+          resources:
+            requests:
+              cpu: "1"  # one world host per core
+              memory: 128Mi
+            limits:
+              memory: 512Mi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
