@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -39,7 +40,9 @@ class WorldHostActor:
         self.worlds = Worlds(bind, advertise)
         self.name = context.get_actor_name() or ""
         self.worlds.label = self.name
-        self.restarted = context.was_current_actor_reconstructed
+        with warnings.catch_warnings():  # Ray's own property reads its deprecated actor_id
+            warnings.simplefilter("ignore")
+            self.restarted = bool(context.was_current_actor_reconstructed)
         safe = re.sub(r"[^A-Za-z0-9_.-]", "_", self.name or str(context.get_actor_id()))
         spec_dir = Path(context.get_temp_dir()) / "commserver-worlds"
         spec_dir.mkdir(parents=True, exist_ok=True)
