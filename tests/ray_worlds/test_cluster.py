@@ -163,3 +163,7 @@ def test_hosts_report_their_memory(host: Any) -> None:
     info = ray.get(host.info.remote(), timeout=WAIT)
     assert info["rss_bytes"] > 10 << 20  # a Python process with Ray loaded: tens of MB
     assert ray.get_actor("commserver-host-0", namespace=NAMESPACE) is not None
+
+
+def test_the_local_ray_stays_on_loopback(cluster: Any) -> None:
+    assert cluster.address_info["node_ip_address"] == "127.0.0.1"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 from pathlib import Path
 
@@ -20,20 +21,26 @@ from commserver.ray import (
 from tests.ray_worlds.drive import drive
 
 
-async def test_same_seed_same_deliveries_and_another_seed_differs() -> None:
+async def test_same_seed_same_deliveries_alone_or_beside_busy_worlds() -> None:
     worlds = Worlds()
     try:
-        a = await worlds.create_world("a", seed=42)
-        b = await worlds.create_world("b", seed=42)
-        c = await worlds.create_world("c", seed=43)
-        assert len({a.robot, b.robot, c.robot, a.control, b.control}) == 5  # own ports
-        got_a, got_b, got_c = await drive(a), await drive(b), await drive(c)
+        alone = await worlds.create_world("alone", seed=42)
+        got_alone = await drive(alone)
+        twin = await worlds.create_world("twin", seed=42)
+        other = await worlds.create_world("other", seed=43)
+        busy = [await worlds.create_world(f"busy{i}", seed=i) for i in range(3)]
+        ports = {e.robot for e in (alone, twin, other, *busy)} | {alone.control, twin.control}
+        assert len(ports) == 8  # each world listens on its own ports
+        # The twin runs while four other worlds are driven on the same loop at once.
+        got_twin, got_other, *_ = await asyncio.gather(
+            drive(twin), drive(other), *(drive(b, ticks=8, robots=6) for b in busy)
+        )
     finally:
         await worlds.close()
     # 5 ticks x 4 robots x 3 receivers = 60 copies at 50 %: equal by chance with p = 2**-60.
-    assert got_a == got_b
-    assert got_a != got_c
-    delivered = sum(len(v) for v in got_a.values())
+    assert got_twin == got_alone
+    assert got_other != got_alone
+    delivered = sum(len(v) for v in got_alone.values())
     assert 0 < delivered < 60
 
 

@@ -123,7 +123,7 @@ def create_world_near(
     node = ray.get_runtime_context().get_node_id()
     infos = {n: ray.get(h.info.remote()) for n, h in hosts().items()}
     if pg is not None:
-        label = f"pg-{pg.id.hex()[:12]}-{bundle_index}"
+        label = f"pg-{pg.id.hex()[:12]}-{bundle_index if bundle_index >= 0 else 'any'}"
         strategy: Any = PlacementGroupSchedulingStrategy(pg, bundle_index)
         fits = [n for n, i in infos.items() if i["placement_group_id"] == pg.id.hex()]
     else:
