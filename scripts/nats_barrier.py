@@ -12,10 +12,15 @@ depend on the number of shards.  The run checks that: it recomputes the same wor
 process and compares digests.
 
     python scripts/nats_barrier.py --shards 2 --ticks 2000             # the pure barrier
-    python scripts/nats_barrier.py --shards 2 --ticks 500 --robots 2000  # with border traffic
+    python scripts/nats_barrier.py --shards 2 --ticks 200 --robots 1000  # with border traffic
+    python scripts/nats_barrier.py --shards 2 --ticks 2000 --delay 4   # one exchange per 4 ticks
 
-Prints one JSON object: barrier latency per tick (median, p99, in ms), cross-border copies per
-tick, and whether the sharded deliveries equal the single-process ones.  Exits 1 when they
+With ``--delay D`` every copy is due D ticks after it was sent, so the lookahead is D and
+the shards exchange once per window of D ticks instead of once per tick.
+
+Prints one JSON object: barrier latency per exchange (median, p99, in ms) and per tick,
+shard compute and imbalance per exchange, cross-border messages per tick, codec cost per
+cross-border message, and whether the sharded deliveries equal the single-process ones.  Exits 1 when they
 differ, 2 when nats-server or nats-py is missing.  Every wait is bounded; the script stops the
 server and the shards it started on every exit path.
 """
@@ -55,6 +60,7 @@ class World:
     radio_range: float = 30.0
     probability: float = 80.0  # percent, as the thesis's loss parameter
     seed: int = 0
+    delay: int = 1  # ticks; the lookahead, so also the window between two exchanges
 
     def x(self, robot: int) -> float:
         """Robot i stands at a fixed, evenly spread position (index order = position order)."""
@@ -75,7 +81,7 @@ class Shard:
     key: bytes = b""
     owned: list[int] = field(default_factory=list)
     xs: list[float] = field(default_factory=list)
-    pending: list[tuple[int, int, int]] = field(default_factory=list)  # (receiver, sender, seq)
+    pending: list[tuple[int, int, int, int]] = field(default_factory=list)  # due, to, from, seq
     digest: int = 0
     delivered: int = 0
 
@@ -112,13 +118,14 @@ class Shard:
                     receiver != sender
                     and loss_draw(self.key, f"r{sender}", seq, f"r{receiver}") < p
                 ):
-                    self.pending.append((receiver, sender, seq))
+                    self.pending.append((seq + self.world.delay, receiver, sender, seq))
 
     def deliver(self, tick: int) -> None:
-        """Hand out what is due at ``tick`` (sent one tick earlier) into the digest."""
+        """Hand out what is due at ``tick`` (sent ``delay`` ticks earlier) into the digest."""
         by_receiver: dict[int, list[tuple[int, int]]] = defaultdict(list)
-        for receiver, sender, seq in self.pending:
-            by_receiver[receiver].append((sender, seq))
+        for due, receiver, sender, seq in self.pending:
+            if due == tick:
+                by_receiver[receiver].append((sender, seq))
         for receiver, copies in by_receiver.items():
             copies.sort()  # the canonical order at the boundary: arrival order is not part of it
             text = json.dumps([tick, receiver, copies]).encode()
@@ -126,7 +133,7 @@ class Shard:
                 self.digest + int.from_bytes(hashlib.blake2b(text, digest_size=8).digest(), "big")
             ) & MASK
             self.delivered += len(copies)
-        self.pending = []
+        self.pending = [c for c in self.pending if c[0] > tick]
 
 
 def reference(world: World, ticks: int) -> tuple[int, int]:
@@ -135,7 +142,8 @@ def reference(world: World, ticks: int) -> tuple[int, int]:
     for tick in range(ticks):
         shard.deliver(tick)
         shard.send_all(tick)
-    shard.deliver(ticks)
+    for tick in range(ticks, ticks + world.delay):
+        shard.deliver(tick)
     return shard.digest, shard.delivered
 
 
@@ -148,9 +156,9 @@ async def run_shard(url: str, world: World, index: int, shards: int, ticks: int)
     arrived = asyncio.Event()
 
     async def on_batch(msg: Any) -> None:
-        # Subject barrier.<to>.<from>.<tick>: the payload is decoded later, outside the wait.
-        _, _, sender, tick = msg.subject.split(".")
-        inbox[int(tick)][int(sender)] = msg.data
+        # Subject barrier.<to>.<from>.<window>: the payload is decoded later, outside the wait.
+        _, _, sender, window = msg.subject.split(".")
+        inbox[int(window)][int(sender)] = msg.data
         arrived.set()
 
     nc = await nats.connect(url, connect_timeout=WAIT)
@@ -162,31 +170,40 @@ async def run_shard(url: str, world: World, index: int, shards: int, ticks: int)
             asyncio.get_running_loop().run_in_executor(None, sys.stdin.readline), WAIT
         )
         timings: dict[str, list[float]] = {"barrier": [], "compute": [], "codec": []}
-        border = 0
+        border, window = 0, world.delay  # copies sent in a window are due after it ends
+        out: dict[int, list[tuple[int, int, float]]] = defaultdict(list)
+        compute = 0.0
         for tick in range(ticks):
             t0 = time.perf_counter()
             shard.deliver(tick)
-            out = shard.send_all(tick)
+            for peer, batch in shard.send_all(tick).items():
+                out[peer] += batch
+            compute += time.perf_counter() - t0
+            if (tick + 1) % window and tick != ticks - 1:
+                continue
             t1 = time.perf_counter()
-            payloads = {p: msgpack.packb(out.get(p, [])) for p in range(shards) if p != index}
+            payloads = {p: msgpack.packb(out.pop(p, [])) for p in range(shards) if p != index}
             t2 = time.perf_counter()
+            w = tick // window
             for peer, payload in payloads.items():
-                await nc.publish(f"barrier.{peer}.{index}.{tick}", payload)
+                await nc.publish(f"barrier.{peer}.{index}.{w}", payload)
             await nc.flush(timeout=WAIT)
-            while len(inbox[tick]) < shards - 1:  # the barrier: every peer's batch of this tick
+            while len(inbox[w]) < shards - 1:  # the barrier: every peer's batch of this window
                 arrived.clear()
                 await asyncio.wait_for(arrived.wait(), WAIT)
             t3 = time.perf_counter()
-            batches = [msgpack.unpackb(data) for data in inbox.pop(tick).values()]
+            batches = [msgpack.unpackb(data) for data in inbox.pop(w).values()]
             t4 = time.perf_counter()
             for batch in batches:
                 border += len(batch)
                 shard.receive([tuple(m) for m in batch])
             t5 = time.perf_counter()
             timings["barrier"].append(t3 - t2)
-            timings["compute"].append((t1 - t0) + (t5 - t4))
+            timings["compute"].append(compute + (t5 - t4))
             timings["codec"].append((t2 - t1) + (t4 - t3))
-        shard.deliver(ticks)
+            compute = 0.0
+        for tick in range(ticks, ticks + window):
+            shard.deliver(tick)
     finally:
         await nc.close()
     return {**timings, "digest": shard.digest, "delivered": shard.delivered, "border": border}
@@ -230,7 +247,7 @@ def stop(proc: subprocess.Popen[Any]) -> None:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    world = World(args.robots, seed=args.seed)
+    world = World(args.robots, seed=args.seed, delay=args.delay)
     with tempfile.TemporaryDirectory() as tmp:
         server, url = start_nats(Path(tmp))
         workers: list[subprocess.Popen[str]] = []
@@ -239,6 +256,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 cmd = [sys.executable, __file__, "--worker", str(i), "--url", url]
                 cmd += ["--shards", str(args.shards), "--ticks", str(args.ticks)]
                 cmd += ["--robots", str(args.robots), "--seed", str(args.seed)]
+                cmd += ["--delay", str(args.delay)]
                 workers.append(
                     subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
                 )
@@ -263,8 +281,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return summarise(args, world, results)
 
 
-def per_tick(results: list[dict[str, Any]], key: str, combine: Any = max) -> list[float]:
-    """One figure per tick (ms) over the shards, warm-up ticks left out."""
+def per_exchange(results: list[dict[str, Any]], key: str, combine: Any = max) -> list[float]:
+    """One figure per exchange (ms) over the shards, warm-up exchanges left out."""
     rows = [combine(vals) * 1000 for vals in zip(*(r[key] for r in results), strict=True)]
     return rows[WARMUP:] or [0.0]
 
@@ -282,7 +300,8 @@ def summarise(
     args: argparse.Namespace, world: World, results: list[dict[str, Any]]
 ) -> dict[str, Any]:
     # A tick's barrier is over when the slowest shard has every batch: the max over shards.
-    barrier = per_tick(results, "barrier")
+    barrier = per_exchange(results, "barrier")
+    window = world.delay
     codec_s = sum(sum(r["codec"]) for r in results)
     border = sum(r["border"] for r in results)
     digest = sum(r["digest"] for r in results) & MASK
@@ -292,10 +311,13 @@ def summarise(
         "shards": args.shards,
         "ticks": args.ticks,
         "robots": args.robots,
+        "window_ticks": window,
+        "exchanges": len(results[0]["barrier"]),
         "barrier_ms_median": pct(barrier, 0.5),
         "barrier_ms_p99": pct(barrier, 0.99),
-        "compute_ms_median": pct(per_tick(results, "compute"), 0.5),
-        "imbalance_ms_median": pct(per_tick(results, "compute", spread), 0.5),
+        "barrier_ms_per_tick_median": round(pct(barrier, 0.5) / window, 3),
+        "compute_ms_median": pct(per_exchange(results, "compute"), 0.5),
+        "imbalance_ms_median": pct(per_exchange(results, "compute", spread), 0.5),
         "border_messages_per_tick": round(border / args.ticks, 1),
         "codec_us_per_border_message": round(codec_s * 1e6 / border, 2) if border else None,
         "delivered": delivered,
@@ -311,16 +333,19 @@ def main(argv: list[str] | None = None) -> int:
         "--robots", type=int, default=0, help="robots on the line (0: pure barrier)"
     )
     parser.add_argument("--seed", type=int, default=7, help="seed of the loss draws")
+    parser.add_argument(
+        "--delay", type=int, default=1, help="delay in ticks = lookahead = ticks per exchange"
+    )
     parser.add_argument("--worker", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--url", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker is not None:
-        world = World(args.robots, seed=args.seed)
+        world = World(args.robots, seed=args.seed, delay=args.delay)
         result = asyncio.run(run_shard(args.url, world, args.worker, args.shards, args.ticks))
         print(json.dumps(result))
         return 0
-    if args.shards < 2 or args.ticks < 1:
-        parser.error("--shards must be at least 2 and --ticks at least 1")
+    if args.shards < 2 or args.ticks < 1 or args.delay < 1:
+        parser.error("--shards must be at least 2, --ticks and --delay at least 1")
     try:
         import nats  # noqa: F401  (checked here so a missing client is one clear line)
     except ImportError:

@@ -43,6 +43,14 @@ def test_three_shards_agree_too_and_the_barrier_is_timed() -> None:
     assert barrier > 0
 
 
+def test_a_longer_delay_exchanges_once_per_window_and_still_agrees() -> None:
+    args = ("--shards", "2", "--ticks", "13", "--robots", "45", "--delay", "3")
+    result = run_barrier(*args)
+    assert result["same_as_one_shard"] is True
+    # 13 ticks in windows of 3: exchanges after ticks 2, 5, 8, 11 and the last one, 12.
+    assert (result["window_ticks"], result["exchanges"]) == (3, 5)
+
+
 def test_fewer_than_two_shards_is_a_usage_error() -> None:
     done = subprocess.run(
         [sys.executable, str(SCRIPT), "--shards", "1"], capture_output=True, text=True, timeout=60
