@@ -88,11 +88,12 @@ spec:
             tcpSocket:
               port: robot
             periodSeconds: 5
-          livenessProbe:
-            tcpSocket:
-              port: control
+          livenessProbe:  # a request answered, not just a socket accepted: a stuck loop fails it
+            exec:
+              command: ["commserver", "ctl", "get_system", "--port", "7102"]
             initialDelaySeconds: 5
-            periodSeconds: 10
+            periodSeconds: 15
+            timeoutSeconds: 5
           resources:
             requests:
               cpu: "1"  # one world host per core

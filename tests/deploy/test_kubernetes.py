@@ -16,7 +16,9 @@ from typing import Any
 import pytest
 import yaml
 
+from commserver.cli import _parser
 from commserver.config import FIELDS, ServerConfig, env_name, resolve
+from commserver.protocol.ops import OPS
 
 ROOT = Path(__file__).resolve().parents[2]
 MANIFEST = ROOT / "deploy" / "kubernetes" / "worlds.yaml"
@@ -103,11 +105,20 @@ def test_runs_as_the_dockerfiles_non_root_user(job: dict[str, Any]) -> None:
     assert (own["allowPrivilegeEscalation"], own["capabilities"]["drop"]) == (False, ["ALL"])
 
 
-def test_probes_watch_real_ports(job: dict[str, Any]) -> None:
+def test_readiness_waits_for_the_robot_port(job: dict[str, Any]) -> None:
     box = container(job)
-    names = {p["name"] for p in box["ports"]}
-    for probe in ("readinessProbe", "livenessProbe"):
-        assert box[probe]["tcpSocket"]["port"] in names, probe
+    assert box["readinessProbe"]["tcpSocket"]["port"] == "robot"
+    assert "robot" in {p["name"] for p in box["ports"]}
+
+
+def test_liveness_is_a_control_request_the_cli_accepts(job: dict[str, Any]) -> None:
+    command = container(job)["livenessProbe"]["exec"]["command"]
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert command[0] in scripts
+    args = _parser().parse_args(command[1:])
+    assert (args.command, args.op, args.port) == ("ctl", "get_system", 7102)
+    assert args.op in OPS
+    assert args.port == ServerConfig().control_port
 
 
 def test_the_image_tag_is_the_package_version(job: dict[str, Any]) -> None:

@@ -55,6 +55,8 @@ async def test_a_world_gets_its_config_and_the_host_keeps_the_ports() -> None:
             await worlds.create_world("p", config={"robot_port": 7100})
         with pytest.raises(ConfigError, match="unknown setting 'colour'"):
             await worlds.create_world("p", config={"colour": "red"})
+        with pytest.raises(ConfigError, match="did you mean 'queue_limit'"):
+            await worlds.create_world("p", config={"queue_limt": 5})
         with pytest.raises(ConfigError, match="max_robots: must be at least 1"):
             await worlds.create_world("p", config={"max_robots": 0})
         with pytest.raises(WorldExistsError, match="'q' already exists"):

@@ -11,6 +11,7 @@ it alone.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -66,7 +67,9 @@ def world_config(seed: int, host: str, config: Mapping[str, Any] | None) -> Any:
     settings = dict(config or {})
     for name in settings:
         if name not in FIELDS:
-            raise ConfigError(f"unknown setting {name!r} for a world")
+            close = difflib.get_close_matches(name, sorted(FIELDS), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(f"unknown setting {name!r} for a world{hint}")
         if name in HOST_OWNED:
             raise ConfigError(f"{name!r} is set by the world host, not by a world's config")
     ports = {"robot_port": 0, "environment_port": 0, "control_port": 0}
