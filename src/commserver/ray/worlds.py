@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from commserver.config import FIELDS, ConfigError, resolve
+from commserver.config import FIELDS, ConfigError, ServerConfig, resolve
 from commserver.exceptions import ModelError
 from commserver.server import CommServer
 
@@ -62,7 +62,7 @@ class Endpoints:
         return dataclasses.asdict(self)
 
 
-def world_config(seed: int, host: str, config: Mapping[str, Any] | None) -> Any:
+def world_config(seed: int, host: str, config: Mapping[str, Any] | None) -> ServerConfig:
     """A world's ServerConfig: the given settings, ephemeral ports, the host's address."""
     settings = dict(config or {})
     for name in settings:
@@ -106,13 +106,16 @@ class Worlds:
             raise WorldExistsError(f"a world named {name!r} already exists on this host")
         if not isinstance(seed, int) or isinstance(seed, bool):
             raise ModelError(f"seed: expected an integer, got {seed!r:.80}")
-        server = CommServer(world_config(seed, self.bind, config))
+        settings = world_config(seed, self.bind, config)
+        server = CommServer(settings)
         await server.start()
         self.servers[name] = server
         self.lost.pop(name, None)
         ports = server.ports
         self.endpoints[name] = Endpoints(name, seed, self.advertise, **ports, host_actor=self.label)
-        self.specs[name] = {"seed": seed, "config": dict(config or {})}
+        # The resolved values (plain numbers and strings), so the spec file always encodes.
+        given = {key: getattr(settings, key) for key in config or {}}
+        self.specs[name] = {"seed": seed, "config": given}
         self._save()
         return self.endpoints[name]
 
