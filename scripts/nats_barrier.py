@@ -20,9 +20,9 @@ the shards exchange once per window of D ticks instead of once per tick.
 
 Prints one JSON object: barrier latency per exchange (median, p99, in ms) and per tick,
 shard compute and imbalance per exchange, cross-border messages per tick, codec cost per
-cross-border message, and whether the sharded deliveries equal the single-process ones.  Exits 1 when they
-differ, 2 when nats-server or nats-py is missing.  Every wait is bounded; the script stops the
-server and the shards it started on every exit path.
+cross-border message, and whether the sharded deliveries equal the single-process ones.
+Exits 1 when they differ, 2 when nats-server or nats-py is missing.  Every wait is bounded;
+the script stops the server and the shards it started on every exit path.
 """
 
 from __future__ import annotations
