@@ -46,7 +46,7 @@ import msgpack
 
 from commserver.core.draw import loss_draw, seed_key
 
-WAIT = 30.0  # seconds any one step (server start, a shard's barrier) may take before giving up
+WAIT = 30  # seconds any one step (server start, a shard's barrier) may take before giving up
 WARMUP = 5  # first ticks left out of the latency figures (connection set-up, imports warming)
 MASK = (1 << 64) - 1
 
