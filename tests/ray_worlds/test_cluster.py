@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -167,3 +168,15 @@ def test_hosts_report_their_memory(host: Any) -> None:
 
 def test_the_local_ray_stays_on_loopback(cluster: Any) -> None:
     assert cluster.address_info["node_ip_address"] == "127.0.0.1"
+
+
+def test_the_spec_file_is_this_sessions_own(host: Any) -> None:
+    # Two clusters on one machine (two CI runs) must not read each other's lost worlds.
+    context = ray.get_runtime_context()
+    session = Path(context.get_temp_dir()) / context.get_session_name()
+    create_world("listed", seed=3)
+    try:
+        saved = json.loads((session / "commserver-worlds" / "commserver-host-0.json").read_text())
+        assert saved["running"]["listed"] == {"seed": 3, "config": {}}
+    finally:
+        remove_world("listed")

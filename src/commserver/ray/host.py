@@ -44,7 +44,10 @@ class WorldHostActor:
             warnings.simplefilter("ignore")
             self.restarted = bool(context.was_current_actor_reconstructed)
         safe = re.sub(r"[^A-Za-z0-9_.-]", "_", self.name or str(context.get_actor_id()))
-        spec_dir = Path(context.get_temp_dir()) / "commserver-worlds"
+        # In this Ray session's own directory: another cluster on the machine (another
+        # session) may have a host of the same name.
+        session = Path(context.get_temp_dir()) / context.get_session_name()
+        spec_dir = session / "commserver-worlds"
         spec_dir.mkdir(parents=True, exist_ok=True)
         self.worlds.recover(spec_dir / f"{safe}.json", self.restarted)
 
