@@ -154,6 +154,11 @@ def test_a_world_in_the_callers_placement_group(host: Any) -> None:
         info = ray.get(hosts()[ends.host_actor].info.remote(), timeout=WAIT)
         assert info["placement_group_id"] == group_id == group.id.hex()
         assert info["worlds"] == 1
+        # A plain create_world leaves the group's host alone, though host-0 is fuller.
+        fill = [create_world(f"fill{i}") for i in range(2)]
+        assert create_world("free").host_actor == "commserver-host-0"
+        for world in ("free", *(e.world for e in fill)):
+            remove_world(world)
         remove_world("packed")
         ray.kill(hosts()[ends.host_actor])
     finally:

@@ -85,14 +85,21 @@ def create_world(
     existing = list_worlds().get(name)
     if existing is not None and existing["state"] != "lost":
         raise WorldExistsError(f"a world named {name!r} already exists ({existing['host_actor']})")
-    if host is None:
-        candidates = hosts()
-        if not candidates:
-            raise UnknownWorldError("no commserver world host is running (start_hosts() first)")
-        infos = ray.get([h.info.remote() for h in candidates.values()])
-        host = min(zip(infos, candidates.values(), strict=True), key=lambda p: p[0]["worlds"])[1]
+    host = host if host is not None else _least_loaded()
     endpoints: Endpoints = ray.get(host.create_world.remote(name, seed, config))
     return endpoints
+
+
+def _least_loaded() -> Handle:
+    # Hosts inside someone's placement group are kept for that group's worlds.
+    candidates = hosts()
+    if not candidates:
+        raise UnknownWorldError("no commserver world host is running (start_hosts() first)")
+    infos = dict(
+        zip(candidates, ray.get([h.info.remote() for h in candidates.values()]), strict=True)
+    )
+    free = [n for n, i in infos.items() if i["placement_group_id"] is None] or list(infos)
+    return candidates[min(free, key=lambda n: (infos[n]["worlds"], n))]
 
 
 def remove_world(name: str) -> None:
