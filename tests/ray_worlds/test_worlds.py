@@ -10,14 +10,16 @@ import pytest
 
 pytest.importorskip("ray", reason="the 'ray' extra is not installed")
 
-from commserver.config import ConfigError
+from commserver.config import FIELDS, ConfigError
 from commserver.exceptions import ModelError
 from commserver.ray import (
+    Endpoints,
     UnknownWorldError,
     WorldExistsError,
     WorldLostError,
     Worlds,
 )
+from commserver.ray.worlds import world_config
 from tests.ray_worlds.drive import drive
 
 
@@ -108,3 +110,19 @@ async def test_after_a_restart_the_worlds_it_held_are_reported_lost(tmp_path: Pa
         assert again.list_worlds()["kept"]["state"] == "running"
     finally:
         await again.close()
+
+
+def test_every_listener_of_a_world_gets_a_port_the_os_picks() -> None:
+    config = world_config(3, "127.0.0.1", {"queue_limit": 5})
+    ports = {name: getattr(config, name) for name in FIELDS if name.endswith("_port")}
+    assert set(ports) >= {"robot_port", "environment_port", "control_port"}
+    # 0 (ephemeral) for listeners on by default, None for those off: never a fixed port.
+    assert set(ports.values()) <= {0, None}
+    assert (config.seed, config.queue_limit, config.host) == (3, 5, "127.0.0.1")
+
+
+def test_endpoints_keep_other_listeners_apart() -> None:
+    ports = {"robot": 1, "environment": 2, "control": 3, "http": 4}
+    ends = Endpoints.of("w", 9, "127.0.0.1", ports, "host-a")
+    assert (ends.robot, ends.environment, ends.control, ends.extra) == (1, 2, 3, {"http": 4})
+    assert Endpoints(**ends.as_dict()) == ends

@@ -24,7 +24,8 @@ from commserver.server import CommServer
 
 MAX_WORLD_NAME = 64
 # Set by the host, never by a world's config: each world listens on ports the OS picks.
-HOST_OWNED = ("host", "robot_port", "environment_port", "control_port", "seed")
+PORTS = tuple(name for name in FIELDS if name.endswith("_port"))
+HOST_OWNED = ("host", "seed", *PORTS)
 
 
 class WorldExistsError(ModelError):
@@ -56,6 +57,16 @@ class Endpoints:
     environment: int
     control: int
     host_actor: str = ""  # the world host's Ray actor name, "" outside Ray
+    extra: dict[str, int] = dataclasses.field(default_factory=dict)  # other listeners (http)
+
+    @classmethod
+    def of(
+        cls, world: str, seed: int, host: str, ports: Mapping[str, int], actor: str
+    ) -> Endpoints:
+        """From a server's ``ports``: the three endpoints, any other listener in ``extra``."""
+        main = {k: ports[k] for k in ("robot", "environment", "control")}
+        rest = {k: v for k, v in ports.items() if k not in main}
+        return cls(world, seed, host, **main, host_actor=actor, extra=rest)
 
     def as_dict(self) -> dict[str, Any]:
         """Plain data, for JSON and for ``list_worlds``."""
@@ -72,7 +83,8 @@ def world_config(seed: int, host: str, config: Mapping[str, Any] | None) -> Serv
             raise ConfigError(f"unknown setting {name!r} for a world{hint}")
         if name in HOST_OWNED:
             raise ConfigError(f"{name!r} is set by the world host, not by a world's config")
-    ports = {"robot_port": 0, "environment_port": 0, "control_port": 0}
+    # Every listener a world has on by default gets a port the OS picks; the others stay off.
+    ports = {name: 0 for name in PORTS if FIELDS[name].default is not None}
     return resolve({**settings, **ports, "host": host, "seed": seed}, environ={})
 
 
@@ -111,8 +123,7 @@ class Worlds:
         await server.start()
         self.servers[name] = server
         self.lost.pop(name, None)
-        ports = server.ports
-        self.endpoints[name] = Endpoints(name, seed, self.advertise, **ports, host_actor=self.label)
+        self.endpoints[name] = Endpoints.of(name, seed, self.advertise, server.ports, self.label)
         # The resolved values (plain numbers and strings), so the spec file always encodes.
         given = {key: getattr(settings, key) for key in config or {}}
         self.specs[name] = {"seed": seed, "config": given}
