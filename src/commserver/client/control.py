@@ -17,10 +17,11 @@ class ControlClient(BaseClient):
     """A control panel: ``await panel.set_delay(2)``; a failed op raises ServerReplyError."""
 
     server_frames = frames.SERVER_FRAMES
+    endpoint = "control"
     default_port = 7102
 
     def __init__(
-        self, host: str = "127.0.0.1", port: int | None = None, *, token: str | None = None
+        self, host: str | None = None, port: int | None = None, *, token: str | None = None
     ) -> None:
         super().__init__(host, port, token=token)
         self._ids = itertools.count(1)
@@ -39,25 +40,32 @@ class ControlClient(BaseClient):
 
     def route(self, frame: Any) -> None:
         """Responses resolve their request by id; anything else is a reply."""
+        # A future may be resolved already (a response and an error frame can arrive in
+        # one read, before its awaiting request popped it): only unresolved ones are set.
         if isinstance(frame, frames.Response) and frame.id in self._pending:
             future = self._pending[frame.id]
+            if future.done():
+                return
             if frame.ok:
                 future.set_result(frame.result)
             else:
                 assert frame.error is not None
                 future.set_exception(ServerReplyError(frame.error.code, frame.error.message))
         elif isinstance(frame, Error) and self._pending:
-            for future in self._pending.values():  # a fatal error ends every request
-                future.set_exception(ServerReplyError(frame.code, frame.message))
+            self._fail_pending(ServerReplyError(frame.code, frame.message))
         else:
             super().route(frame)
+
+    def _fail_pending(self, error: ServerReplyError) -> None:
+        """Every request still waiting fails with ``error`` (a fatal error ends them all)."""
+        for future in self._pending.values():
+            if not future.done():
+                future.set_exception(error)
 
     def closed(self, error: ServerReplyError) -> None:
         """Every request in flight fails."""
         super().closed(error)
-        for future in self._pending.values():
-            if not future.done():
-                future.set_exception(error)
+        self._fail_pending(error)
 
     # --- system --------------------------------------------------------------------
     async def startup_all_links(self) -> dict[str, Any]:
@@ -69,7 +77,7 @@ class ControlClient(BaseClient):
         return cast("dict[str, Any]", await self.request("shutdown_all_links"))
 
     async def set_range(self, range: float | None) -> dict[str, Any]:
-        """System range; None or -1 = unlimited."""
+        """System range; None or -1: not set (a copy's range is the sum of the set ones)."""
         return cast("dict[str, Any]", await self.request("set_range", range=range))
 
     async def set_delay(self, delay: int) -> dict[str, Any]:
@@ -77,7 +85,7 @@ class ControlClient(BaseClient):
         return cast("dict[str, Any]", await self.request("set_delay", delay=delay))
 
     async def set_delivery_prob(self, prob: float | None) -> dict[str, Any]:
-        """System delivery probability 0-100; None unsets."""
+        """System delivery probability 0-100; None: not set."""
         return cast("dict[str, Any]", await self.request("set_delivery_prob", prob=prob))
 
     async def get_system(self) -> dict[str, Any]:
@@ -126,7 +134,7 @@ class ControlClient(BaseClient):
         return cast("dict[str, Any]", await self.request("disable_multicast", name=name))
 
     async def set_robot_range(self, name: str, range: float | None) -> dict[str, Any]:
-        """A robot's own range; None or -1 = unlimited."""
+        """A robot's own range; None or -1: not set (ranges add up)."""
         return cast("dict[str, Any]", await self.request("set_robot_range", name=name, range=range))
 
     async def get_robot(self, name: str) -> dict[str, Any]:
@@ -191,3 +199,20 @@ class ControlClient(BaseClient):
     async def stats(self) -> dict[str, Any]:
         """The accounting counters."""
         return cast("dict[str, Any]", await self.request("stats"))
+
+    async def list_pairs(self) -> list[dict[str, Any]]:
+        """Every pair with a parameter set."""
+        return cast("list[dict[str, Any]]", await self.request("list_pairs"))
+
+    async def reset(self, remove_robots: bool = False) -> dict[str, Any]:
+        """Parameters, pairs, presets, groups and counters back to defaults; ``removed``
+        lists the robots forgotten (all of them with ``remove_robots``)."""
+        return cast("dict[str, Any]", await self.request("reset", remove_robots=remove_robots))
+
+    async def get_config(self) -> dict[str, Any]:
+        """The seed and every setting the server runs with (tokens only as set or not)."""
+        return cast("dict[str, Any]", await self.request("get_config"))
+
+    async def list_ops(self) -> dict[str, str]:
+        """Every op with its arguments and what it does."""
+        return cast("dict[str, str]", await self.request("list_ops"))

@@ -9,7 +9,7 @@ from commserver.core.queue import DeliveryQueue
 
 @dataclass(slots=True)
 class SystemParams:
-    """System-wide parameters (User Manual table 4); None means unset / unlimited."""
+    """System-wide parameters (User Manual table 4); None means not set."""
 
     link_enabled: bool = True
     range: float | None = None
@@ -17,7 +17,7 @@ class SystemParams:
     delivery_prob: float | None = None
 
 
-@dataclass(slots=True)
+@dataclass(frozen=True, slots=True)
 class PairParams:
     """Parameters of one unordered robot pair (User Manual table 5); None means unset."""
 
@@ -34,7 +34,6 @@ class RobotRecord:
     send_link: bool = True
     receive_link: bool = True
     range: float | None = None
-    connected: bool = False
     groups: set[str] = field(default_factory=set)
     queue: DeliveryQueue = field(default_factory=DeliveryQueue)
     next_seq: int = 0
@@ -45,12 +44,14 @@ class RobotRecord:
         """True when the robot has this capability bit."""
         return bool(self.comm_type & capability)
 
-    def snapshot(self) -> dict[str, object]:
-        """The full record as the get_robot operation returns it."""
+    def snapshot(self, connected: bool, *, registered: bool = True) -> dict[str, object]:
+        """The full record as the get_robot operation returns it (``connected`` is the
+        registry's to say: the record does not hold it)."""
         return {
             "name": self.name,
+            "registered": registered,
             "comm_type": self.comm_type,
-            "connected": self.connected,
+            "connected": connected,
             "send_link": self.send_link,
             "receive_link": self.receive_link,
             "range": self.range,
