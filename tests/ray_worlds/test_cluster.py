@@ -7,6 +7,7 @@ slow part (~6 s here).  Where Ray cannot start, every test skips with one line s
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import time
@@ -185,3 +186,16 @@ def test_the_spec_file_is_this_sessions_own(host: Any) -> None:
         assert saved["running"]["listed"] == {"seed": 3, "config": {}}
     finally:
         remove_world("listed")
+
+
+def test_the_scaling_docs_ray_example_runs() -> None:
+    # docs/scaling.md's python block, as written, in its own interpreter (its own local Ray).
+    text = (Path(__file__).resolve().parents[2] / "docs" / "scaling.md").read_text()
+    blocks = re.findall(r"^```python\n(.*?)^```", text, re.MULTILINE | re.DOTALL)
+    assert len(blocks) == 1
+    done = subprocess.run(
+        [sys.executable, "-c", blocks[0]], capture_output=True, text=True, timeout=WAIT * 2
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    host, *ports = done.stdout.strip().splitlines()[-1].split()  # the example's own print
+    assert (host, len(ports), all(p.isdigit() for p in ports)) == ("127.0.0.1", 3, True)
