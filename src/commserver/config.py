@@ -106,6 +106,10 @@ class ServerConfig:
     log_level: Literal["debug", "info", "warning", "error"] = field(
         default="info", metadata={"help": "debug, info, warning or error"}
     )
+    radio: str | None = field(
+        default=None,
+        metadata={"help": "a TOML radio profile: its [radio] table sets the radio models"},
+    )
 
     def endpoint_ports(self) -> dict[str, int]:
         """Endpoint name to port."""
@@ -183,6 +187,8 @@ def _check(config: ServerConfig) -> ServerConfig:
             raise ConfigError(f"{name}: must be at least {low}, not {value!r}")
         if high is not None and value > high:
             raise ConfigError(f"{name}: must be at most {high}, not {value!r}")
+    if config.radio is not None:
+        load_radio_profile(config.radio)
     return config
 
 
@@ -206,13 +212,34 @@ def load_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"cannot read config file {path}: {exc.strerror or exc}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {path} is not valid TOML: {exc}") from exc
-    table = data.get("commserver", data)
+    table = dict(data.get("commserver", data))
+    if isinstance(table.get("radio"), dict):  # a [radio] profile inside the config file
+        table["radio"] = str(path)
     unknown = sorted(set(table) - set(FIELDS))
     if unknown:
         close = difflib.get_close_matches(unknown[0], sorted(FIELDS), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise ConfigError(f"{path}: unknown setting {unknown[0]!r}{hint}")
-    return dict(table)
+    return table
+
+
+def load_radio_profile(path: str | Path) -> dict[str, Any]:
+    """The ``[radio]`` table of a TOML file, checked against the radio models."""
+    from commserver.core import CommSystem
+    from commserver.exceptions import InvalidArgumentError
+
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"cannot read radio profile {path}: {exc}") from exc
+    profile = data.get("radio")
+    if not isinstance(profile, dict):
+        raise ConfigError(f"{path}: no [radio] table")
+    try:
+        CommSystem().load_radio_profile(profile)  # checks every value, names the bad one
+    except InvalidArgumentError as exc:
+        raise ConfigError(f"{path}: {exc.message}") from exc
+    return profile
 
 
 def resolve(

@@ -11,6 +11,8 @@ import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from commserver.quoting import clip
+
 # What each pydantic error type expects, as words; the ctx values fill the braces.
 EXPECTED = {
     "int_type": "an integer",
@@ -86,4 +88,4 @@ def _path(loc: Sequence[object]) -> str:
             out += f"[{part}]"
         elif not _UNION_TAG.search(str(part)):
             out += f".{part}" if out else str(part)
-    return out
+    return clip(out)  # a part may be a peer's map key (a robot name in positions)

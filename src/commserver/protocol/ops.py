@@ -16,11 +16,12 @@ from typing import Any
 
 from commserver.core import CommSystem
 from commserver.exceptions import InvalidArgumentError, UnknownOpError, did_you_mean
+from commserver.quoting import clip, quote
 
 
 def _string(argument: str, value: object) -> str:
     if not isinstance(value, str):
-        raise InvalidArgumentError(argument, f"must be a string, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be a string, not {quote(value)}")
     return value
 
 
@@ -33,7 +34,7 @@ def _range(argument: str, value: object) -> object:
 
 def _bool(argument: str, value: object) -> bool:
     if not isinstance(value, bool):
-        raise InvalidArgumentError(argument, f"must be true or false, not {value!r}")
+        raise InvalidArgumentError(argument, f"must be true or false, not {quote(value)}")
     return value
 
 
@@ -151,6 +152,67 @@ OPS: dict[str, Op] = {
     ),
     "get_config": _read((), lambda s: s.get_config(), "the seed and every effective setting"),
 }
+# --- radio v2: every model's parameters at every scope (generated from the model table)
+LINK = (("sender", _string), ("receiver", _string))
+PARAMS_ARG = (("params", _value),)
+RADIO_SCOPES: dict[str, tuple[str, tuple[tuple[str, Callable[[str, object], object]], ...]]] = {
+    "": ("system", ()),
+    "robot_": ("robot", NAME),
+    "pair_": ("pair", PAIR),
+    "link_": ("link", LINK),
+}
+
+
+def _radio(model: str, scope: str, names: tuple[tuple[str, Any], ...], setter: bool) -> Op:
+    def run(system: CommSystem, *values: object) -> object:
+        robots = [str(v) for v in values[: len(names)]]
+        if setter:
+            params = values[len(names)]
+            return system.set_radio_params(model, params, scope, *robots)  # type: ignore[arg-type]
+        return system.get_radio_params(model, scope, *robots)  # type: ignore[arg-type]
+
+    where = {
+        "system": "system-wide",
+        "robot": "a robot's own",
+        "pair": "a pair's",
+        "link": "a directed link's",
+    }[scope]
+    doc = f"{where} {model} parameters" + (" (null unsets one)" if setter else "")
+    if setter:
+        return Op((*names, *PARAMS_ARG), run, doc)
+    return _read(names, run, doc)
+
+
+def radio_ops() -> dict[str, Op]:
+    """set_/get_ + [robot_|pair_|link_] + model for every model and scope it has."""
+    from commserver.core.radio import MODELS, ROLE_MODELS
+
+    ops: dict[str, Op] = {}
+    for model in MODELS:
+        for prefix, (scope, names) in RADIO_SCOPES.items():
+            if scope == "robot" and model not in ROLE_MODELS:
+                continue
+            ops[f"set_{prefix}{model}"] = _radio(model, scope, names, setter=True)
+            ops[f"get_{prefix}{model}"] = _radio(model, scope, names, setter=False)
+    ops["get_link_radio"] = _read(
+        LINK,
+        lambda s, a, b: s.effective_radio(a, b),
+        "a directed link's effective radio parameters, each with its source scope",
+    )
+    ops["set_link_stats"] = Op(
+        (("enabled", _value),),
+        lambda s, on: (s.set_link_stats(on), {"enabled": on})[1],
+        "count attempts, deliveries and drops per directed link",
+    )
+    ops["link_stats"] = _read(
+        (("query", _value),),
+        lambda s, q: s.query_link_stats(q),
+        "per-link counters: {sender, receiver}, {robot} or {top}",
+    )
+    return ops
+
+
+OPS.update(radio_ops())
 OPS["list_ops"] = _read((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
 
 
@@ -170,9 +232,11 @@ def run_op(system: CommSystem, op: str, args: Mapping[str, Any]) -> object:
     unexpected = sorted(set(args) - set(expected))
     if unexpected:
         hint = did_you_mean(unexpected[0], expected)
-        raise InvalidArgumentError(unexpected[0], f"{op} takes no argument {unexpected[0]!r}{hint}")
+        raise InvalidArgumentError(
+            clip(unexpected[0]), f"{op} takes no argument {quote(unexpected[0])}{hint}"
+        )
     missing = [arg for arg in expected if arg not in args and arg not in spec.defaults]
     if missing:
-        raise InvalidArgumentError(missing[0], f"{op} needs the argument {missing[0]!r}")
+        raise InvalidArgumentError(missing[0], f"{op} needs the argument {quote(missing[0])}")
     values = [convert(arg, args.get(arg, spec.defaults.get(arg))) for arg, convert in spec.args]
     return spec.run(system, *values)
