@@ -149,3 +149,15 @@ def test_every_radio_op_runs_and_refuses_a_non_object(system: CommSystem, op: st
         assert info.value.argument == "params"
     else:
         assert run_op(system, op, args) == {}
+
+
+def test_reset_turns_the_radio_back_to_its_profile(system: CommSystem) -> None:
+    system.load_radio_profile({"jitter": {"amount": 1.0}})
+    run_op(system, "set_path_loss", {"params": {"kind": "friis"}})
+    run_op(system, "set_link_stats", {"enabled": True})
+    system.update_geometry(obstructions=[{"a": "a", "b": "b", "blocked": True}])
+    run_op(system, "reset", {})
+    assert run_op(system, "get_path_loss", {}) == {}
+    assert run_op(system, "get_jitter", {}) == {"amount": 1.0}  # the profile applies anew
+    assert system.radio.obstructions.links == {}
+    assert run_op(system, "link_stats", {}) == {"enabled": False, "links": []}

@@ -204,10 +204,12 @@ def radio_ops() -> dict[str, Op]:
         lambda s, on: (s.set_link_stats(on), {"enabled": on})[1],
         "count attempts, deliveries and drops per directed link",
     )
-    ops["link_stats"] = _read(
+    ops["link_stats"] = Op(
         (("query", _value),),
         lambda s, q: s.query_link_stats(q),
-        "per-link counters: {sender, receiver}, {robot} or {top}",
+        "per-link counters: {sender, receiver}, {robot} or {top} (default the top 20)",
+        read_only=True,
+        defaults={"query": {"top": 20}},
     )
     return ops
 
