@@ -40,6 +40,13 @@ class Response(Frame):
     error: ResponseError | None = None
 
 
+class Event(Frame):
+    """Server -> a subscribed control panel: one live event (protocol/control.md)."""
+
+    type: Literal["event"] = "event"
+    event: dict[StrictStr, Any]
+
+
 class RawRequest(Frame):
     """A request as read before it is checked: anything in ``id``, ``op`` and ``args``,
     so that even a malformed request is answered by a response (item 9.7)."""
@@ -114,6 +121,6 @@ WIRE_FRAMES: TypeAdapter[Hello | RawRequest] = TypeAdapter(
     Annotated[Hello | RawRequest, Field(discriminator="type")]
 )  # what the server parses; CLIENT_FRAMES is the documented (and schema) form
 ClientFrame = Annotated[Hello | Request, Field(discriminator="type")]
-ServerFrame = Annotated[Welcome | Response | Error, Field(discriminator="type")]
+ServerFrame = Annotated[Welcome | Response | Event | Error, Field(discriminator="type")]
 CLIENT_FRAMES: TypeAdapter[Hello | Request] = TypeAdapter(ClientFrame)
-SERVER_FRAMES: TypeAdapter[Welcome | Response | Error] = TypeAdapter(ServerFrame)
+SERVER_FRAMES: TypeAdapter[Welcome | Response | Event | Error] = TypeAdapter(ServerFrame)

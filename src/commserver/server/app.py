@@ -26,6 +26,7 @@ from commserver.protocol.robot import encode_deliver
 from commserver.server.connection import Session
 from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
+from commserver.server.events import EventHub
 from commserver.server.robot import RobotSession
 
 log = structlog.get_logger("commserver")
@@ -39,12 +40,16 @@ ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are c
 TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
 
 
+def _loopback(host: str) -> bool:
+    return host in ("127.0.0.1", "localhost", "::1")
+
+
 class CommServer:
     """The standalone communication model server (Chapter 11 §4.2)."""
 
     def __init__(self, config: ServerConfig | None = None) -> None:
         self.config = config = config or ServerConfig()
-        self.core = CommSystem(
+        self.core: CommSystem = CommSystem(
             config.seed,
             queue_limit=config.queue_limit,
             max_robots=config.max_robots,
@@ -57,9 +62,16 @@ class CommServer:
         self.environment: EnvironmentSession | None = None
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
+        self.events: EventHub = EventHub(
+            self.core, config.seed
+        )  # subscribe, /api/events, tick logs
+        self.op_counts: Counter[tuple[str, str]] = Counter()  # (op, ok or error code)
+        # Delivery latency in ticks -> copies, counted only while metrics are on.
+        self.latency: Counter[int] | None = Counter() if config.metrics_port is not None else None
         self._open: Counter[str] = Counter()  # open connections per endpoint
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
+        self._runners: list[Any] = []  # aiohttp AppRunners of the HTTP and metrics ports
         self._tasks: set[asyncio.Task[Any]] = set()
         self._clock_task: asyncio.Task[None] | None = None
         self._closed = asyncio.Event()
@@ -85,13 +97,52 @@ class CommServer:
         except OSError:
             await self._stop_listening()
             raise
+        try:
+            await self._start_http()
+        except OSError:
+            await self._stop_listening()
+            raise
         if self.config.clock:
             self._clock_task = asyncio.create_task(self._run_clock(self.config.clock))
+
+    async def _start_http(self) -> None:
+        """The HTTP endpoint and the metrics port, when configured (server/http.py)."""
+        from commserver.server import http
+
+        sites = {"http": (self.config.http_port, http.make_app)}
+        sites["metrics"] = (self.config.metrics_port, http.metrics_app)
+        for endpoint, (port, make) in sites.items():
+            if port is None:
+                continue
+            host = self._http_host(endpoint)
+            try:
+                runner, bound = await http.start_site(make(self), host, port)
+            except OSError as exc:
+                raise ListenError(endpoint, host, port, exc) from exc
+            self._runners.append(runner)
+            self.ports[endpoint] = bound
+            log.info("listening", endpoint=endpoint, host=host, port=bound)
+        if "http" in self.ports:
+            log.info("panel", url=self.panel_url())
+
+    def _http_host(self, endpoint: str) -> str:
+        # The panel can cut every link: with no control token it stays on loopback.
+        host = self.config.host
+        if endpoint == "http" and self.config.control_token is None and not _loopback(host):
+            log.warning("http_loopback_only", host=host, reason="no control token is set")
+            return "127.0.0.1"
+        return host
+
+    def panel_url(self) -> str:
+        """Where the web panel is (the HTTP endpoint's ``/``)."""
+        host = self._http_host("http") if "http" in self.ports else self.config.host
+        shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
+        return f"http://{shown}:{self.ports.get('http')}/"
 
     def warn_if_open(self) -> None:
         """Warn for each endpoint on a non-loopback address without a token (the
         control panel can cut every link: say so when anyone may reach it)."""
-        if self.config.host in ("127.0.0.1", "localhost", "::1"):
+        if _loopback(self.config.host):
             return
         tokens = {
             "robot": self.config.robot_token,
@@ -162,6 +213,11 @@ class CommServer:
                 handed += 1
             if handed:
                 self.core.take_due(name, handed)
+                if self.events.active:
+                    self.events.delivered(batch[:handed])
+                if self.latency is not None:
+                    tick = self.core.tick
+                    self.latency.update(tick - c.message.sent_tick for c in batch[:handed])
                 total += handed
             if handed < len(batch):  # the outbox refused: this robot is not reading
                 self._outbox_full(session)
@@ -199,6 +255,7 @@ class CommServer:
         for session in self.robots.values():
             if session.step_markers and not session.outbox.put(marker):
                 self.counters["markers.dropped"] += 1
+        self.events.end_tick(tick)
         waits = [
             s.outbox.wait_written(s.outbox.enqueued)
             for s in self.robots.values()
@@ -246,6 +303,7 @@ class CommServer:
         return {
             "open_connections": dict(sorted(by_endpoint.items())),
             "counters": dict(sorted(self.counters.items())),
+            "event_subscribers": len(self.events.subscribers),
             "tasks": len(asyncio.all_tasks()),  # a leak shows here first (scripts/soak)
         }
 
@@ -286,6 +344,9 @@ class CommServer:
         for listener in self._listeners.values():
             listener.close()
         self._listeners.clear()
+        runners, self._runners = self._runners, []
+        for runner in runners:  # closes the WebSockets too (shutdown_timeout 1 s)
+            await runner.cleanup()
 
     async def serve_until_closed(self) -> None:
         """Wait until a ``close()`` has finished."""
