@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -23,7 +25,7 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     rows = json.loads(out.read_text())
     workloads = {row["workload"].split()[0] for row in rows}
-    assert workloads == {"1", "2", "3", "4", "5", "6", "7", "8"}
+    assert workloads == {"1", "2", "3", "4", "5", "6", "7", "8", "9"}
     for row in rows:
         assert math.isfinite(row["commserver"]), row
         assert row["commserver"] >= 0, row
@@ -34,6 +36,10 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
     assert "p2p throughput" in result.stdout
     radio = {row["figure"]: row["commserver"] for row in rows if row["workload"].startswith("7")}
     assert 0 < radio["delivered share"] < 1  # the radio models were on, and let some through
+    medium = {row["figure"]: row["commserver"] for row in rows if row["workload"].startswith("9")}
+    assert 0 < medium["in range: delivered"] <= 1  # the medium was on, some got through
+    assert 0 <= medium["in range: collided"] < 1  # a quick run has one sender a tick
+    assert medium["tick ms to ack (median)"] > 0
 
 
 def run_bench(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:
@@ -46,6 +52,7 @@ def run_bench(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:
     )
 
 
+@pytest.mark.timeout(600)  # valgrind: a minute alone, several on a loaded machine
 def test_quick_instruction_count_is_a_plausible_per_delivery_figure(tmp_path: Path) -> None:
     # A tiny cachegrind run (300 and 900 p2p deliveries, commserver and the relay) so
     # --instructions never rots; valgrind makes Python ~50x slower, hence the bound.
@@ -63,6 +70,7 @@ def test_quick_instruction_count_is_a_plausible_per_delivery_figure(tmp_path: Pa
     assert "instructions/delivery" in result.stdout
 
 
+@pytest.mark.timeout(600)  # builds a venv for the other commit first
 def test_against_builds_another_commit_and_runs_it_side_by_side(tmp_path: Path) -> None:
     out = tmp_path / "against.json"
     result = run_bench("--quick", "--only", "6", "--against", "HEAD", "--json", str(out),
