@@ -197,5 +197,8 @@ def test_the_scaling_docs_ray_example_runs() -> None:
         [sys.executable, "-c", blocks[0]], capture_output=True, text=True, timeout=WAIT * 2
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    host, *ports = done.stdout.strip().splitlines()[-1].split()  # the example's own print
+    # The example's own print; Ray forwards the host actors' log lines to the same stdout,
+    # at any moment, prefixed with the actor's name.
+    printed = [line for line in done.stdout.splitlines() if not line.startswith(("\x1b", "("))]
+    host, *ports = printed[-1].split()
     assert (host, len(ports), all(p.isdigit() for p in ports)) == ("127.0.0.1", 3, True)
