@@ -157,3 +157,21 @@ async def test_bad_frame_after_hello_names_the_field_and_keeps_the_session(sim: 
         "'group' in the 'join' frame must be a string, not an integer",
     )
     await asyncio.wait_for(a.ping(), WAIT)
+
+
+async def test_content_with_a_string_that_is_not_utf8_is_refused_at_the_door(
+    sim: Sim, raw: Connect
+) -> None:
+    # Found by scripts/fuzz after content became pass-through bytes: "\xff\xfe" as a str
+    # reached the receivers, whose decoders (RobotClient's too) then dropped the link.
+    port = sim.server.ports["robot"]
+    a, b = await raw(port, "a"), await raw(port, "b")
+    a.send(send_to(b"b", b"\x91\xa2\xff\xfe"))  # [str "\xff\xfe"]
+    error = msgspec.msgpack.decode(await a.next())
+    assert (error["type"], error["code"], error["message"]) == (
+        "error",
+        "not_msgpack",
+        "the frame is not valid msgpack: 'content': a string is not valid UTF-8",
+    )
+    b.send(pack({"type": "ping", "id": 2}))
+    assert msgspec.msgpack.decode(await b.next()) == {"type": "pong", "id": 2}  # nothing came

@@ -36,7 +36,7 @@ def unpack(payload: bytes) -> dict[str, Any]:
     try:
         obj = _decode_any(payload)
     except msgspec.DecodeError as exc:
-        raise not_msgpack(_decode_reason(str(exc))) from None
+        raise not_msgpack(decode_reason(str(exc))) from None
     except (msgspec.MsgspecError, RecursionError, ValueError, TypeError):
         raise not_msgpack("it nests deeper than the server decodes") from None
     if type(obj) is not dict:
@@ -140,7 +140,7 @@ class StructDecoder(Generic[T]):
         if isinstance(exc, RecursionError):
             return not_msgpack("it nests deeper than the server decodes")
         if not isinstance(exc, msgspec.ValidationError):
-            return not_msgpack(_decode_reason(str(exc)))
+            return not_msgpack(decode_reason(str(exc)))
         text = str(exc)
         if " - at `key` in `" in text:
             return not_msgpack("a frame's own keys must be strings (content may use any keys)")
@@ -195,7 +195,7 @@ def _field_reason(what: str, path: str, frame: str) -> str:
     return f"{where} must be {want}, not {got}"
 
 
-def _decode_reason(text: str) -> str:
+def decode_reason(text: str) -> str:
     if "trailing characters" in text:
         return "bytes follow the end of its map"
     if "truncated" in text:

@@ -15,7 +15,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 
 from commserver.core.types import Copy, CopyMeta
-from commserver.protocol.codec import StructDecoder
+from commserver.protocol.codec import StructDecoder, decode_reason, not_msgpack
 from commserver.protocol.common import MAX_TEXT
 from commserver.protocol.framing import DEFAULT_MAX_FRAME_BYTES, HEADER
 
@@ -212,3 +212,19 @@ def encode_deliver(copy: Copy, *, metadata: bool = False) -> bytes:
         frame = _PlainDeliver(m.kind, m.sender, m.to, m.sent_tick, copy.received_tick, m.content)
     payload = _encoder.encode(frame)
     return HEADER.pack(len(payload)) + payload
+
+
+_ANY = msgspec.msgpack.Decoder()
+
+
+def check_content(content: msgspec.Raw) -> None:
+    """Refuse content that is not well-formed msgpack (a string that is not UTF-8): it
+    is passed through as bytes, so every receiver's decoder would refuse it instead.
+    A fatal ``not_msgpack``, as for such a string anywhere else in a frame."""
+    try:
+        _ANY.decode(content)
+    except (msgspec.MsgspecError, RecursionError) as exc:
+        reason = "it nests deeper than the server decodes"
+        if not isinstance(exc, RecursionError):
+            reason = decode_reason(str(exc))
+        raise not_msgpack(f"'content': {reason}") from None

@@ -167,6 +167,7 @@ class RobotSession(Session):
                 f"'content' is {len(content)} bytes; at most {self.max_content} fit"
                 " in a deliver frame"
             )
+        frames.check_content(content)
         result = self.server.core.send(self._name, kind, to, content)
         if self.server.events.active:  # the live events' flashes and per-robot drops
             self.server.events.sent(self._name, kind, to, result)
