@@ -81,6 +81,16 @@ def _add_serve(parser: argparse.ArgumentParser) -> None:
     for name, spec in FIELDS.items():
         allowed = choices(name)
         default = getattr(defaults, name)
+        if default is False:  # a switch: given means on
+            parser.add_argument(
+                "--" + name.replace("_", "-"),
+                dest=name,
+                action="store_const",
+                const=True,
+                default=None,
+                help=f"{spec.metadata['help']} (default off; env {env_name(name)}=true)",
+            )
+            continue
         parser.add_argument(
             "--" + name.replace("_", "-"),
             dest=name,

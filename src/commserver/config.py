@@ -110,6 +110,14 @@ class ServerConfig:
         default=None,
         metadata={"help": "a TOML radio profile: its [radio] table sets the radio models"},
     )
+    trace: str | None = field(
+        default=None,
+        metadata={"help": "write the decision trace to this file (protocol/trace.md)"},
+    )
+    trace_content: bool = field(
+        default=False,
+        metadata={"help": "the trace keeps each message's content, not only its hash"},
+    )
 
     def endpoint_ports(self) -> dict[str, int]:
         """Endpoint name to port."""
@@ -148,11 +156,23 @@ def _coerce(name: str, value: Any) -> Any:
     kinds = _kinds(name)
     if value is None or (value == "" and type(None) in kinds):
         return None
+    if bool in kinds:
+        return _boolean(name, value)
     if int in kinds:
         return _number(name, value, int, "an integer")
     if float in kinds:
         return _number(name, value, float, "a number")
     return value if isinstance(value, str) else _refuse(name, value, "a string")
+
+
+def _boolean(name: str, value: Any) -> bool:
+    # A flag gives True; a variable or TOML may say true/false, 1/0, yes/no.
+    if isinstance(value, bool):
+        return value
+    words = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
+    if isinstance(value, str) and value.lower() in words:
+        return words[value.lower()]
+    _refuse(name, value, "true or false")
 
 
 def _number(name: str, value: Any, kind: type[float], words: str) -> Any:

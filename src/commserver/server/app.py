@@ -27,6 +27,8 @@ from commserver.server.connection import Session
 from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
 from commserver.server.robot import RobotSession
+from commserver.server.trace import TraceWriter, header
+from commserver.trace.recorder import TracedCore
 
 log = structlog.get_logger("commserver")
 P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
@@ -44,15 +46,18 @@ class CommServer:
 
     def __init__(self, config: ServerConfig | None = None) -> None:
         self.config = config = config or ServerConfig()
-        self.core = CommSystem(
-            config.seed,
-            queue_limit=config.queue_limit,
-            max_robots=config.max_robots,
-            max_groups_per_robot=config.max_groups_per_robot,
-            max_name_length=config.max_name_length,
-        )
+        self.limits = {
+            "queue_limit": config.queue_limit,
+            "max_robots": config.max_robots,
+            "max_groups_per_robot": config.max_groups_per_robot,
+            "max_name_length": config.max_name_length,
+        }
+        self.core = (TracedCore if config.trace else CommSystem)(config.seed, **self.limits)
         if config.radio is not None:
             self.core.load_radio_profile(load_radio_profile(config.radio))
+        self.trace: TraceWriter | None = None  # serve --trace: the decision trace's file
+        if isinstance(self.core, TracedCore) and config.trace:
+            self.trace = TraceWriter(self.core, config.trace, config.trace_content)
         self.robots: dict[str, RobotSession] = {}
         self.environment: EnvironmentSession | None = None
         self.sessions: set[Session] = set()
@@ -69,6 +74,10 @@ class CommServer:
     async def start(self) -> None:
         """Listen on the three endpoints (port 0 picks a free one; see ``ports``)."""
         self.warn_if_open()
+        if self.trace is not None:  # first: a path it cannot write fails before listening
+            assert isinstance(self.core, TracedCore)
+            config = self.effective_config()
+            self.trace.start(header(self.core, config, self.config.trace_content, self.limits))
         try:
             for endpoint, port in self.config.endpoint_ports().items():
                 try:
@@ -195,6 +204,8 @@ class CommServer:
     async def run_tick(self, tick: int) -> int:
         """Advance the clock and deliver what is due, then step markers; wait for writes."""
         delivered = self.deliver(self.core.advance(tick))
+        if self.trace is not None:
+            self.trace.flush()  # the tick's records, to the writer's thread
         marker = encode_frame(pack({"type": "tick", "tick": tick}))
         for session in self.robots.values():
             if session.step_markers and not session.outbox.put(marker):
@@ -279,6 +290,8 @@ class CommServer:
                 task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await asyncio.gather(*pending, return_exceptions=True)
+        if self.trace is not None:
+            await self.trace.close()
         log.info("stopped")
         self._closed.set()
 

@@ -1,0 +1,105 @@
+"""The trace file writer at the server's edge: batches encoded and written off the loop.
+
+The core (``trace.recorder.TracedCore``) appends cheap items to a list; at the end of
+each tick, and every ``FLUSH_SECONDS`` when no tick comes, the server hands the list
+to this writer's thread, which encodes the records and writes them.  The event loop
+only swaps a list and puts it on a queue: it never waits for the disk.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import datetime
+import queue
+import threading
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import structlog
+
+from commserver.protocol import trace as fmt
+from commserver.trace.recorder import TracedCore, to_record
+
+log = structlog.get_logger("commserver")
+FLUSH_SECONDS = 0.25
+
+
+def header(
+    core: TracedCore, config: Mapping[str, Any], content: bool, limits: Mapping[str, Any]
+) -> dict[str, Any]:
+    """The first record: what a replay needs to build the same core."""
+    return {
+        "type": "header",
+        "format": fmt.FORMAT,
+        "version": fmt.VERSION,
+        "seed": core.seed,
+        "content": "full" if content else "hash",
+        "config": dict(config),
+        "radio": dict(core.profile) if core.profile is not None else None,
+        "limits": dict(limits),
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+    }
+
+
+class TraceWriter:
+    """One trace file, written by one thread from a queue of batches."""
+
+    def __init__(self, core: TracedCore, path: str | Path, content: bool) -> None:
+        self.core, self.path, self.content = core, Path(path), content
+        self.records = 0
+        self.bytes = 0
+        self.batches = 0
+        self._queue: queue.SimpleQueue[list[object] | None] = queue.SimpleQueue()
+        self._file: BinaryIO | None = None
+        self._thread: threading.Thread | None = None
+        self._timer: asyncio.Task[None] | None = None
+
+    def start(self, first: Mapping[str, Any]) -> None:
+        """Open the file (an OSError names it), write the header, start the thread."""
+        self._file = self.path.open("wb")
+        self._queue.put([dict(first)])
+        self._thread = threading.Thread(target=self._write_all, name="trace-writer", daemon=True)
+        self._thread.start()
+        self._timer = asyncio.get_running_loop().create_task(self._flush_now_and_then())
+
+    def flush(self) -> None:
+        """Hand what the core recorded to the thread (the loop does no I/O here)."""
+        if self.core.trace_records:
+            self._queue.put(self.core.take_records())
+
+    async def close(self) -> None:
+        """Flush, write the ``end`` record, and wait (in a thread) for the file."""
+        if self._timer is not None:
+            self._timer.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._timer
+        self.flush()
+        stats = self.core.snapshot_stats()
+        self._queue.put([{"type": "end", "tick": self.core.tick, "stats": stats}])
+        self._queue.put(None)
+        if self._thread is not None:
+            await asyncio.to_thread(self._thread.join)
+        log.info("trace_written", path=str(self.path), records=self.records, bytes=self.bytes)
+
+    def backlog(self) -> int:
+        """Batches handed over and not yet written."""
+        return self._queue.qsize()
+
+    async def _flush_now_and_then(self) -> None:
+        while True:
+            await asyncio.sleep(FLUSH_SECONDS)
+            self.flush()
+
+    def _write_all(self) -> None:
+        assert self._file is not None
+        content = self.content
+        with self._file as out:
+            while (batch := self._queue.get()) is not None:
+                data = b"".join(fmt.encode_record(to_record(item, content)) for item in batch)
+                out.write(data)
+                out.flush()  # a reader tailing the file sees whole batches
+                self.records += len(batch)
+                self.bytes += len(data)
+                self.batches += 1

@@ -1,0 +1,185 @@
+"""TracedCore: the core, recording every input that changes the model, sans I/O.
+
+Each model-changing call appends its input record to ``trace_records`` *before* the
+core runs it, so the outcomes it causes (appended by the core's outcome feed, whose
+sink is ``trace_records.append``) follow their input, as replay needs them.  A call the
+core refuses is kept with ``failed: true`` (replay expects the same refusal).  Calls
+made from inside a recorded call (an op that joins a group) are not recorded twice.
+
+The list holds cheap items: input dicts and the core's own outcome objects; turning
+them into bytes (``records``) is the writer's job, off the event loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from commserver.core import CommSystem
+from commserver.core.outcomes import Dropped
+from commserver.core.types import Copy, Kind, Reason, SendResult
+from commserver.exceptions import CommServerError
+from commserver.protocol import trace as fmt
+from commserver.protocol.ops import run_op
+
+OUT_OF_RANGE = Reason.OUT_OF_RANGE
+
+
+class TracedCore(CommSystem):
+    """A CommSystem whose inputs and outcomes land in ``trace_records``."""
+
+    def __init__(self, seed: int = 0, **limits: Any) -> None:
+        super().__init__(seed, **limits)
+        self.trace_records: list[object] = []
+        self._depth = 0  # > 0 inside a recorded call
+        self._geometry: dict[str, Any] | None = None  # the last geometry record, to merge
+        self.outcomes.attach(self.trace_records.append)
+
+    def take_records(self) -> list[object]:
+        """The items recorded since the last call (to hand to a writer)."""
+        items = self.trace_records.copy()
+        self.trace_records.clear()  # the same list: the sink stays attached to it
+        return items
+
+    def _run(self, record: dict[str, Any], call: Any, *args: Any) -> Any:
+        if self._depth:
+            return call(*args)
+        self._depth += 1
+        self.trace_records.append(record)
+        try:
+            return call(*args)
+        except CommServerError:
+            record["failed"] = True
+            raise
+        finally:
+            self._depth -= 1
+
+    # --- robots ---------------------------------------------------------------------
+    def register(self, name: str, comm_type: int) -> bool:
+        record = {"type": "register", "name": name, "comm_type": comm_type}
+        return bool(self._run(record, super().register, name, comm_type))
+
+    def disconnect(self, name: str) -> None:
+        self._run({"type": "disconnect", "name": name}, super().disconnect, name)
+
+    def enable_metadata(self) -> None:
+        self._run({"type": "metadata"}, super().enable_metadata)
+
+    def add_to_group(self, group: str, name: str) -> None:
+        record = {"type": "join", "group": group, "name": name}
+        self._run(record, super().add_to_group, group, name)
+
+    def remove_from_group(self, group: str, name: str) -> None:
+        record = {"type": "leave", "group": group, "name": name}
+        self._run(record, super().remove_from_group, group, name)
+
+    def run_op(self, op: str, args: Mapping[str, Any]) -> object:
+        """A control op by name (``protocol/ops.py``), recorded unless it is read-only."""
+        from commserver.protocol.ops import OPS
+
+        spec = OPS.get(op)
+        if spec is not None and spec.read_only:
+            return run_op(self, op, dict(args))
+        return self._run({"type": "op", "op": op, "args": dict(args)}, run_op, self, op, args)
+
+    # --- the hot path: sends and deliveries -------------------------------------------
+    def send(self, sender: str, kind: Kind, to: str, content: object) -> SendResult:
+        if self._depth:
+            return super().send(sender, kind, to, content)
+        records = self.trace_records
+        record = {"type": "send", "tick": self.tick, "sender": sender, "kind": kind.value}
+        record["to"], record["content"] = to, content  # content made bytes by the writer
+        start = len(records)
+        records.append(record)
+        try:
+            result = super().send(sender, kind, to, content)
+        except CommServerError:
+            record["failed"] = True
+            raise
+        skipped = result.dropped.get(OUT_OF_RANGE)
+        if skipped:  # the spatial index's out-of-range copies have no record each
+            listed = sum(
+                1
+                for item in records[start:]
+                if type(item) is Dropped and item.reason is OUT_OF_RANGE
+            )
+            if skipped > listed:
+                record["skipped"] = skipped - listed
+        return result
+
+    def take_due(self, name: str, limit: int | None = None) -> list[Copy]:
+        if self._depth:
+            return super().take_due(name, limit)
+        records = self.trace_records
+        record: dict[str, Any] = {"type": "take", "name": name}
+        records.append(record)
+        copies = super().take_due(name, limit)
+        if not copies:
+            records.pop()  # nothing changed; nothing was emitted after it
+        elif super().has_due(name):
+            record["limit"] = len(copies)  # it took part of what was due
+        return copies
+
+    def drop_due(self, name: str, reason: Reason) -> int:
+        record = {"type": "drop_due", "name": name, "reason": reason.value}
+        return int(self._run(record, super().drop_due, name, reason))
+
+    # --- the world --------------------------------------------------------------------
+    def update_geometry(
+        self,
+        distances: Iterable[Sequence[object]] = (),
+        positions: Mapping[str, object] | None = None,
+        obstructions: Iterable[object] | None = None,
+    ) -> None:
+        distances = distances if isinstance(distances, list | tuple) else list(distances)
+        if obstructions is not None and not isinstance(obstructions, list | tuple):
+            obstructions = list(obstructions)
+        record: dict[str, Any] = {"type": "geometry"}
+        if distances:
+            record["distances"] = distances
+        if positions:
+            record["positions"] = positions
+        if obstructions:
+            record["obstructions"] = obstructions
+        self._geometry = None
+        self._run(record, super().update_geometry, distances, positions, obstructions)
+        self._geometry = record
+
+    def advance(self, tick: int) -> list[str]:
+        if self._depth:
+            return super().advance(tick)
+        records = self.trace_records
+        try:
+            due = super().advance(tick)
+        except CommServerError:
+            records.append({"type": "tick", "tick": tick, "failed": True})
+            raise
+        last = records[-1] if records else None
+        geometry = self._geometry
+        if geometry is not None and last is geometry and "failed" not in geometry:
+            geometry["type"], geometry["tick"] = "tick", tick  # the tick frame's geometry
+        else:
+            records.append({"type": "tick", "tick": tick})
+        self._geometry = None
+        return due
+
+
+def to_record(item: object, content: bool) -> dict[str, Any]:
+    """An item of ``trace_records`` as its trace record (``protocol/trace.md``)."""
+    if isinstance(item, dict):
+        if item.get("type") == "send":
+            return send_record(item, content)
+        return item
+    return fmt.outcome_record(item)  # type: ignore[arg-type]
+
+
+def send_record(item: Mapping[str, Any], content: bool) -> dict[str, Any]:
+    """A send with its content's size and hash, or the content itself."""
+    record = dict(item)
+    data = fmt.content_bytes(record.pop("content"))
+    record["size"] = len(data)
+    if content:
+        record["content"] = data
+    else:
+        record["hash"] = fmt.content_hash(data)
+    return record
