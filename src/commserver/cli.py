@@ -56,6 +56,7 @@ def _parser() -> argparse.ArgumentParser:
         "--ticks", type=_positive, default=16, help="how many ticks to run (default 16)"
     )
     demo.set_defaults(run=_run_demo)
+    _add_trace(commands.add_parser("trace", help="replay, report, export or show a trace"))
     bench = commands.add_parser("bench", help="run the benchmark (see scripts/bench.py)")
     bench.add_argument("bench_args", nargs=argparse.REMAINDER)
     bench.set_defaults(run=_run_bench)
@@ -182,6 +183,13 @@ def _add_ctl(parser: argparse.ArgumentParser) -> None:
 
     ctl.add_arguments(parser)
     parser.set_defaults(run=ctl.run)
+
+
+# --- trace ------------------------------------------------------------------------
+def _add_trace(parser: argparse.ArgumentParser) -> None:
+    from commserver.trace import cli as trace_cli
+
+    trace_cli.add_arguments(parser)
 
 
 # --- demo and bench ---------------------------------------------------------------

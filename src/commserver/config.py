@@ -172,7 +172,7 @@ def _boolean(name: str, value: Any) -> bool:
     words = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
     if isinstance(value, str) and value.lower() in words:
         return words[value.lower()]
-    _refuse(name, value, "true or false")
+    return _refuse(name, value, "true or false")
 
 
 def _number(name: str, value: Any, kind: type[float], words: str) -> Any:

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from commserver.protocol import trace as fmt
-from tests.server.harness import WAIT, running, until_marker
+from tests.server.harness import running
 
 RADIO_OPS: list[tuple[str, dict[str, Any]]] = [
     ("set_delivery_prob", {"prob": 90}),
@@ -62,9 +62,6 @@ async def traced_run(
                 sim.robots["d"] = resumed
             await sim.step(positions=positions(tick))
         stats: dict[str, Any] = await panel.stats()
-        # a last tick, so every robot has read what it was given before the end
-        await until_marker(sim.robots["a"], sim.server.core.tick) if False else None
-    assert WAIT > 0
     return stats
 
 

@@ -46,7 +46,7 @@ RECORDS: dict[str, tuple[str, ...]] = {
     "metadata": (),
     "join": ("group", "name"),
     "leave": ("group", "name"),
-    "send": ("tick", "sender", "kind", "to", "size", "hash", "content", "skipped"),
+    "send": ("tick", "sender", "seq", "kind", "to", "size", "hash", "content", "skipped"),
     "geometry": ("distances", "positions", "obstructions"),
     "tick": ("tick", "distances", "positions", "obstructions"),
     "take": ("name", "limit"),

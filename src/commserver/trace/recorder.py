@@ -65,13 +65,13 @@ class TracedCore(CommSystem):
     def enable_metadata(self) -> None:
         self._run({"type": "metadata"}, super().enable_metadata)
 
-    def add_to_group(self, group: str, name: str) -> None:
+    def add_to_group(self, group: str, name: str) -> bool:
         record = {"type": "join", "group": group, "name": name}
-        self._run(record, super().add_to_group, group, name)
+        return bool(self._run(record, super().add_to_group, group, name))
 
-    def remove_from_group(self, group: str, name: str) -> None:
+    def remove_from_group(self, group: str, name: str) -> bool:
         record = {"type": "leave", "group": group, "name": name}
-        self._run(record, super().remove_from_group, group, name)
+        return bool(self._run(record, super().remove_from_group, group, name))
 
     def run_op(self, op: str, args: Mapping[str, Any]) -> object:
         """A control op by name (``protocol/ops.py``), recorded unless it is read-only."""
@@ -96,6 +96,7 @@ class TracedCore(CommSystem):
         except CommServerError:
             record["failed"] = True
             raise
+        record["seq"] = self._robots[sender].next_seq - 1
         skipped = result.dropped.get(OUT_OF_RANGE)
         if skipped:  # the spatial index's out-of-range copies have no record each
             listed = sum(

@@ -11,7 +11,7 @@ reason the copy was dropped (in the run where it was not delivered) and by link.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,6 +25,7 @@ from commserver.protocol.ops import run_op
 
 Record = dict[str, Any]
 CopyKey = tuple[str, int, str]  # sender, seq, receiver
+VALUE_ARGS = frozenset({"prob", "delay", "range", "params", "enabled"})  # what an op sets
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,6 +40,16 @@ class Change:
     def record(self) -> Record:
         """The op as a trace input record."""
         return {"type": "op", "op": self.op, "args": dict(self.args)}
+
+    def pins(self, record: Record) -> bool:
+        """True when ``record`` sets the value this change set (the same op and target):
+        once the change applies, the trace's own setting of it is left out, so the
+        change holds for the rest of the run."""
+        if record["type"] != "op" or record["op"] != self.op:
+            return False
+        target = {k: v for k, v in self.args.items() if k not in VALUE_ARGS}
+        theirs = {k: v for k, v in record["args"].items() if k not in VALUE_ARGS}
+        return len(target) < len(self.args) and target == theirs
 
 
 def build_core(header: Mapping[str, Any]) -> CommSystem:
@@ -65,7 +76,7 @@ def _tick(core: CommSystem, r: Record) -> None:
     core.advance(r["tick"])
 
 
-APPLY = {
+APPLY: dict[str, Callable[[CommSystem, Record], object]] = {
     "register": lambda c, r: c.register(r["name"], r["comm_type"]),
     "disconnect": lambda c, r: c.disconnect(r["name"]),
     "metadata": lambda c, r: c.enable_metadata(),
@@ -145,9 +156,9 @@ def check(records: Sequence[Record]) -> Check:
         ok, produced = runner.feed(record)
         result.inputs += 1
         result.outcomes += len(expected)
-        same = ok == (not record.get("failed")) and [
-            fmt.encode_record(r) for r in produced
-        ] == [fmt.encode_record(r) for r in expected]
+        same = ok == (not record.get("failed")) and [fmt.encode_record(r) for r in produced] == [
+            fmt.encode_record(r) for r in expected
+        ]
         if not same:
             result.mismatches += 1
             if result.first is None:
@@ -170,6 +181,7 @@ class Difference:
     gained_links: Counter[tuple[str, str]] = field(default_factory=Counter)
     lost_links: Counter[tuple[str, str]] = field(default_factory=Counter)
     refused_inputs: int = 0  # inputs the changed core refused that the original took
+    overridden: int = 0  # the trace's own ops left out: they set what a change pins
     records: list[Record] = field(default_factory=list)  # the counterfactual trace
 
 
@@ -180,7 +192,11 @@ def counterfactual(records: Sequence[Record], changes: Sequence[Change]) -> Diff
     runner, out = Runner(header), Difference(records=[header])
     pending = sorted(changes, key=lambda c: -1 if c.at is None else c.at)
     pending = _apply_due(runner, pending, None, out)
+    applied: list[Change] = [c for c in changes if c.at is None]
     for record, _expected in steps(records[1:]):
+        if any(c.pins(record) for c in applied):
+            out.overridden += 1
+            continue
         ok, produced = runner.feed(record)
         if not ok and not record.get("failed"):
             out.refused_inputs += 1
@@ -188,6 +204,7 @@ def counterfactual(records: Sequence[Record], changes: Sequence[Change]) -> Diff
         out.records.extend(produced)
         if record["type"] == "tick":
             pending = _apply_due(runner, pending, runner.core.tick, out)
+            applied = [c for c in changes if c not in pending]
     after = [r for r in out.records if r["type"] in fmt.OUTCOMES]
     _compare([r for r in records if r["type"] in fmt.OUTCOMES], after, out)
     stats = runner.core.snapshot_stats()
