@@ -56,3 +56,14 @@ def imported_names(path: Path, *, top_level_only: bool) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and node.module:
             names.add(node.module)
     return names
+
+
+@pytest.mark.parametrize(
+    "path",
+    [p for p in sorted((SRC / "trace").glob("*.py")) if p.name != "cli.py"],
+    ids=lambda p: f"trace/{p.name}",
+)
+def test_the_trace_records_and_replay_do_no_io(path: Path) -> None:
+    # The trace's recorder, replay and readers are sans I/O (files are opened by the
+    # CLI); the file writer, with its thread, is at the server's edge.
+    assert imported_modules(path) & FORBIDDEN == set()

@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import datetime
 import functools
 from collections import Counter
 from collections.abc import Iterable
@@ -27,8 +28,8 @@ from commserver.server.connection import Session
 from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
 from commserver.server.robot import RobotSession
-from commserver.server.trace import TraceWriter, header
-from commserver.trace.recorder import TracedCore
+from commserver.server.trace import TraceWriter
+from commserver.trace.recorder import TracedCore, header
 
 log = structlog.get_logger("commserver")
 P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
@@ -77,7 +78,9 @@ class CommServer:
         if self.trace is not None:  # first: a path it cannot write fails before listening
             assert isinstance(self.core, TracedCore)
             config = self.effective_config()
-            self.trace.start(header(self.core, config, self.config.trace_content, self.limits))
+            created = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+            first = header(self.core, config, self.config.trace_content, self.limits, created)
+            self.trace.start(first)
         try:
             for endpoint, port in self.config.endpoint_ports().items():
                 try:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import datetime
 import queue
 import threading
 from collections.abc import Mapping
@@ -24,23 +23,6 @@ from commserver.trace.recorder import TracedCore, to_record
 
 log = structlog.get_logger("commserver")
 FLUSH_SECONDS = 0.25
-
-
-def header(
-    core: TracedCore, config: Mapping[str, Any], content: bool, limits: Mapping[str, Any]
-) -> dict[str, Any]:
-    """The first record: what a replay needs to build the same core."""
-    return {
-        "type": "header",
-        "format": fmt.FORMAT,
-        "version": fmt.VERSION,
-        "seed": core.seed,
-        "content": "full" if content else "hash",
-        "config": dict(config),
-        "radio": dict(core.profile) if core.profile is not None else None,
-        "limits": dict(limits),
-        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-    }
 
 
 class TraceWriter:

@@ -33,7 +33,7 @@ class TracedCore(CommSystem):
         self.trace_records: list[object] = []
         self._depth = 0  # > 0 inside a recorded call
         self._geometry: dict[str, Any] | None = None  # the last geometry record, to merge
-        self.outcomes.attach(self.trace_records.append)
+        self.attach_sink(self.trace_records.append)  # every copy on the per-copy path
 
     def take_records(self) -> list[object]:
         """The items recorded since the last call (to hand to a writer)."""
@@ -184,3 +184,35 @@ def send_record(item: Mapping[str, Any], content: bool) -> dict[str, Any]:
     else:
         record["hash"] = fmt.content_hash(data)
     return record
+
+
+def header(
+    core: CommSystem,
+    config: Mapping[str, Any],
+    content: bool,
+    limits: Mapping[str, Any],
+    created: str | None = None,
+) -> dict[str, Any]:
+    """The first record: what a replay needs to build the same core (``created``: the
+    caller's UTC timestamp; the model keeps no clock)."""
+    record = {
+        "type": "header",
+        "format": fmt.FORMAT,
+        "version": fmt.VERSION,
+        "seed": core.seed,
+        "content": "full" if content else "hash",
+        "config": dict(config),
+        "radio": dict(core.profile) if core.profile is not None else None,
+        "limits": dict(limits),
+    }
+    if created is not None:
+        record["created"] = created
+    return record
+
+
+def records_of(core: TracedCore, first: Mapping[str, Any], content: bool = False) -> list[Any]:
+    """A whole in-memory trace (header, what ``core`` recorded, end), as a reader of the
+    file would get it: for runs without a server (tests, batch runs)."""
+    items = [dict(first), *(to_record(i, content) for i in core.take_records())]
+    items.append({"type": "end", "tick": core.tick, "stats": core.snapshot_stats()})
+    return fmt.decode_records(fmt.encode_records(items))
