@@ -72,3 +72,18 @@ def test_against_builds_another_commit_and_runs_it_side_by_side(tmp_path: Path) 
     assert row["against"] > 0, row  # the other build's own server answered
     assert row["vs_against"] == row["commserver"] / row["against"], row
     assert "against " in result.stdout
+
+
+def test_trace_cost_runs_three_servers_side_by_side() -> None:
+    # The figures of a quick run are noise; this checks the run itself: three servers
+    # (trace off, on, on with content), each measured, and the traced ones wrote a file.
+    import asyncio
+
+    from commserver.bench import trace_cost
+    from commserver.bench.workloads import QUICK
+
+    figures = asyncio.run(trace_cost.measure(QUICK, "asyncio", 1))
+    assert list(figures) == ["off", "on", "on+content"]
+    assert figures["off"]["trace_mb"] == 0.0
+    assert 0 < figures["on"]["trace_mb"] < figures["on+content"]["trace_mb"]
+    assert "on+content" in trace_cost.table(figures)

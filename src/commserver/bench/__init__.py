@@ -222,8 +222,21 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="instructions per delivery under valgrind's cachegrind (p2p and broadcast)",
     )
+    parser.add_argument(
+        "--trace-cost",
+        action="store_true",
+        help="CPU per delivery with serve --trace off, on, and on with content, side by side",
+    )
     args = parser.parse_args(argv)
     sizes = QUICK if args.quick else Sizes()
+    if args.trace_cost:
+        from commserver.bench import trace_cost
+
+        figures = asyncio.run(trace_cost.measure(sizes, args.loop, 2 if args.quick else 5))
+        print(trace_cost.table(figures))
+        if args.json:
+            args.json.write_text(json.dumps(figures, indent=2) + "\n")
+        return 0
     only = [part.strip() for part in args.only.split(",") if part.strip()]
     start = time.perf_counter()
     build = Build(args.against) if args.against else None
