@@ -98,3 +98,21 @@ def test_a_change_from_a_tick_on_gains_only_that_ticks_and_later_copies() -> Non
     diff = counterfactual(records, [change])
     assert diff.gained == {"lost": len(lost_from_20)}
     assert check(diff.records).identical
+
+
+def test_every_model_changing_op_is_recorded_whoever_runs_it() -> None:
+    # protocol.ops.run_op records on a traced core: a panel, a scenario's timeline
+    # or a test calling it directly; read-only ops change nothing and are left out.
+    from commserver.exceptions import InvalidArgumentError
+    from commserver.protocol.ops import run_op
+
+    core = TracedCore()
+    core.register("a", 7)
+    run_op(core, "set_delay", {"delay": 2})
+    run_op(core, "stats", {})
+    with pytest.raises(InvalidArgumentError):
+        run_op(core, "set_delay", {"delay": -1})
+    records = records_of(core, header(core, {}, False, {}))
+    ops = [(r["args"], r.get("failed", False)) for r in records if r["type"] == "op"]
+    assert ops == [({"delay": 2}, False), ({"delay": -1}, True)]
+    assert check(records).identical

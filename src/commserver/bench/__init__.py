@@ -232,7 +232,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.trace_cost:
         from commserver.bench import trace_cost
 
-        figures = asyncio.run(trace_cost.measure(sizes, args.loop, 2 if args.quick else 5))
+        sizes = QUICK if args.quick else trace_cost.SIZES
+        figures = asyncio.run(trace_cost.measure(sizes, args.loop, 2 if args.quick else 3))
         print(trace_cost.table(figures))
         if args.json:
             args.json.write_text(json.dumps(figures, indent=2) + "\n")

@@ -18,6 +18,8 @@ from commserver.bench.targets import Target, launch_commserver, wait_listening
 from commserver.bench.workloads import Sizes, broadcast_fanout, p2p_throughput, tick_cost
 
 MODES = ("off", "on", "on+content")
+# Smaller than the main run's sizes: three servers, several rounds, within minutes.
+SIZES = Sizes(p2p_messages=5_000, broadcasts=500, receivers=100, ticks=5)
 TARGET = 1.30  # the bound: tracing on costs at most 30 % more CPU per delivery
 
 

@@ -241,4 +241,7 @@ def run_op(system: CommSystem, op: str, args: Mapping[str, Any]) -> object:
     if missing:
         raise InvalidArgumentError(missing[0], f"{op} needs the argument {quote(missing[0])}")
     values = [convert(arg, args.get(arg, spec.defaults.get(arg))) for arg, convert in spec.args]
+    record = getattr(system, "record_op", None)  # a traced core (serve --trace) records it
+    if record is not None and not spec.read_only:
+        return record(op, dict(args), lambda: spec.run(system, *values))
     return spec.run(system, *values)

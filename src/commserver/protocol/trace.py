@@ -27,7 +27,8 @@ FORMAT = "commserver-trace"
 VERSION = 1
 MAX_RECORD_BYTES = 64 << 20  # a header or a tick of 100,000 positions fits
 
-# type -> its fields (beyond ``type``); optional fields are left out when null.
+# type -> its fields (beyond ``type``); an input's optional fields are left out when
+# null, an outcome's are always there (null when unused).
 RECORDS: dict[str, tuple[str, ...]] = {
     "header": (
         "format",
@@ -81,15 +82,29 @@ _encoder = msgspec.msgpack.Encoder()
 _decoder = msgspec.msgpack.Decoder()
 
 
+_TYPE_KEYS = {
+    cls: _encoder.encode("type") + _encoder.encode(kind)
+    for cls, (kind, _names) in _OUTCOME_TYPES.items()
+}
+
+
 def outcome_record(outcome: Outcome) -> dict[str, Any]:
-    """The record of one outcome from the core's feed (nulls left out)."""
+    """The record of one outcome from the core's feed: ``type``, then every field of
+    the outcome in order (a value the deciding stage did not use is null)."""
     kind, names = _OUTCOME_TYPES[type(outcome)]
     record: dict[str, Any] = {"type": kind}
     for name in names:
-        value = getattr(outcome, name)
-        if value is not None:
-            record[name] = value
+        record[name] = getattr(outcome, name)
     return record
+
+
+def encode_outcome(outcome: Outcome) -> bytes:
+    """``encode_record(outcome_record(outcome))``, at C speed: msgspec encodes the
+    dataclass as a map of its fields (at most 15: one fixmap byte), and the ``type``
+    pair goes in front of them.  The writer's thread spends most of its time here."""
+    body = _encoder.encode(outcome)
+    payload = bytes((body[0] + 1,)) + _TYPE_KEYS[type(outcome)] + body[1:]
+    return HEADER.pack(len(payload)) + payload
 
 
 def content_hash(content: bytes) -> str:

@@ -10,7 +10,6 @@ from commserver.exceptions import CommServerError
 from commserver.protocol import control as frames
 from commserver.protocol.ops import OPS, run_op
 from commserver.server.connection import Session
-from commserver.trace.recorder import TracedCore
 
 log = structlog.get_logger("commserver")
 
@@ -51,9 +50,7 @@ class ControlSession(Session):
         self.send({"type": "response", "id": request_id, "ok": False, "error": error})
 
     def _run(self, op: str, args: dict[str, Any]) -> object:
-        core = self.server.core
-        # A traced core records the op and its arguments (serve --trace).
-        result = core.run_op(op, args) if isinstance(core, TracedCore) else run_op(core, op, args)
+        result = run_op(self.server.core, op, args)
         if op == "stats":
             assert isinstance(result, dict)
             result["server"] = self.server.server_stats()

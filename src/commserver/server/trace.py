@@ -18,8 +18,7 @@ from typing import Any, BinaryIO
 
 import structlog
 
-from commserver.protocol import trace as fmt
-from commserver.trace.recorder import TracedCore, to_record
+from commserver.trace.recorder import TracedCore, encode_item
 
 log = structlog.get_logger("commserver")
 FLUSH_SECONDS = 0.25
@@ -79,7 +78,7 @@ class TraceWriter:
         content = self.content
         with self._file as out:
             while (batch := self._queue.get()) is not None:
-                data = b"".join(fmt.encode_record(to_record(item, content)) for item in batch)
+                data = b"".join([encode_item(item, content) for item in batch])
                 out.write(data)
                 out.flush()  # a reader tailing the file sees whole batches
                 self.records += len(batch)

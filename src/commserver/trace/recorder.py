@@ -12,7 +12,7 @@ them into bytes (``records``) is the writer's job, off the event loop.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 from commserver.core import CommSystem
@@ -74,13 +74,13 @@ class TracedCore(CommSystem):
         return bool(self._run(record, super().remove_from_group, group, name))
 
     def run_op(self, op: str, args: Mapping[str, Any]) -> object:
-        """A control op by name (``protocol/ops.py``), recorded unless it is read-only."""
-        from commserver.protocol.ops import OPS
+        """A control op by name (``protocol/ops.py``); ``record_op`` records it."""
+        return run_op(self, op, args)
 
-        spec = OPS.get(op)
-        if spec is not None and spec.read_only:
-            return run_op(self, op, dict(args))
-        return self._run({"type": "op", "op": op, "args": dict(args)}, run_op, self, op, args)
+    def record_op(self, op: str, args: dict[str, Any], call: Callable[[], object]) -> object:
+        """Run a checked, model-changing op (``protocol.ops.run_op`` calls this on a
+        traced core, whoever runs the op: a panel, a scenario's timeline, a test)."""
+        return self._run({"type": "op", "op": op, "args": args}, call)
 
     # --- the hot path: sends and deliveries -------------------------------------------
     def send(self, sender: str, kind: Kind, to: str, content: object) -> SendResult:
@@ -165,6 +165,13 @@ class TracedCore(CommSystem):
         return due
 
 
+def encode_item(item: object, content: bool) -> bytes:
+    """An item of ``trace_records`` as its framed record (the writer's thread)."""
+    if isinstance(item, dict):
+        return fmt.encode_record(send_record(item, content) if item["type"] == "send" else item)
+    return fmt.encode_outcome(item)  # type: ignore[arg-type]
+
+
 def to_record(item: object, content: bool) -> dict[str, Any]:
     """An item of ``trace_records`` as its trace record (``protocol/trace.md``)."""
     if isinstance(item, dict):
@@ -213,6 +220,6 @@ def header(
 def records_of(core: TracedCore, first: Mapping[str, Any], content: bool = False) -> list[Any]:
     """A whole in-memory trace (header, what ``core`` recorded, end), as a reader of the
     file would get it: for runs without a server (tests, batch runs)."""
-    items = [dict(first), *(to_record(i, content) for i in core.take_records())]
-    items.append({"type": "end", "tick": core.tick, "stats": core.snapshot_stats()})
-    return fmt.decode_records(fmt.encode_records(items))
+    end = {"type": "end", "tick": core.tick, "stats": core.snapshot_stats()}
+    data = [fmt.encode_record(first), *(encode_item(i, content) for i in core.take_records())]
+    return fmt.decode_records(b"".join([*data, fmt.encode_record(end)]))
