@@ -37,6 +37,18 @@ class ServerConfig:
     control_port: int = field(
         default=7102, metadata={"help": "control-panel endpoint port", "min": 0, "max": 65535}
     )
+    http_port: int | None = field(
+        default=7180,
+        metadata={
+            "help": "HTTP endpoint: web panel, REST API, events (empty = off)",
+            "min": 0,
+            "max": 65535,
+        },
+    )
+    metrics_port: int | None = field(
+        default=None,
+        metadata={"help": "Prometheus /metrics port (off by default)", "min": 0, "max": 65535},
+    )
     seed: int = field(default=0, metadata={"help": "seed of the per-copy loss draws"})
     max_frame_bytes: int = field(
         default=1 << 20, metadata={"help": "largest frame accepted", "min": 64}

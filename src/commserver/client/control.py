@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import itertools
+from collections.abc import Coroutine
 from typing import Any, cast
 
 from commserver.exceptions import ServerReplyError
@@ -26,6 +27,7 @@ class ControlClient(BaseClient):
         super().__init__(host, port, token=token)
         self._ids = itertools.count(1)
         self._pending: dict[int | str, asyncio.Future[Any]] = {}
+        self.events: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue()  # None: closed
 
     async def request(self, op: str, **args: Any) -> Any:
         """Run any op by name and return its result."""
@@ -51,6 +53,8 @@ class ControlClient(BaseClient):
             else:
                 assert frame.error is not None
                 future.set_exception(ServerReplyError(frame.error.code, frame.error.message))
+        elif isinstance(frame, frames.Event):
+            self.events.put_nowait(frame.event)
         elif isinstance(frame, Error) and self._pending:
             self._fail_pending(ServerReplyError(frame.code, frame.message))
         else:
@@ -65,6 +69,7 @@ class ControlClient(BaseClient):
     def closed(self, error: ServerReplyError) -> None:
         """Every request in flight fails."""
         super().closed(error)
+        self.events.put_nowait(None)
         self._fail_pending(error)
 
     # --- system --------------------------------------------------------------------
@@ -199,6 +204,32 @@ class ControlClient(BaseClient):
     async def stats(self) -> dict[str, Any]:
         """The accounting counters."""
         return cast("dict[str, Any]", await self.request("stats"))
+
+    # --- the event stream ----------------------------------------------------------
+    async def subscribe(
+        self, detail: bool = False, links: bool = False, positions: bool = True, sample: int = 200
+    ) -> dict[str, Any]:
+        """Start event frames on this connection (protocol/control.md); see ``next_event``."""
+        options = {"detail": detail, "links": links, "positions": positions, "sample": sample}
+        return cast("dict[str, Any]", await self.request("subscribe", **options))
+
+    async def unsubscribe(self) -> dict[str, Any]:
+        """Stop the event frames."""
+        return cast("dict[str, Any]", await self.request("unsubscribe"))
+
+    def next_event(self) -> Coroutine[Any, Any, dict[str, Any]]:
+        """The next event of a subscription (await it); raises ServerReplyError once closed.
+
+        Not itself a coroutine function: every one of those on this class is an op.
+        """
+        return self._next_event()
+
+    async def _next_event(self) -> dict[str, Any]:
+        event = await self.events.get()
+        if event is None:
+            self.events.put_nowait(None)  # every later call fails the same way
+            raise ServerReplyError("connection_closed", "the server closed the connection")
+        return event
 
     async def list_pairs(self) -> list[dict[str, Any]]:
         """Every pair with a parameter set."""

@@ -106,6 +106,7 @@ class RobotSession(Session):
             else None
         )
         self.server.robots[frame.name] = self
+        self.server.events.robot(frame.name, connected=True)
         log.info("registered", name=frame.name, comm_type=frame.comm_type, resumed=resumed)
         self.send(
             {
@@ -166,9 +167,11 @@ class RobotSession(Session):
                 f"'content' is {len(content)} bytes; at most {self.max_content} fit"
                 " in a deliver frame"
             )
-        due_now = self.server.core.send(self._name, kind, to, content).due_now
-        if due_now:
-            self._due.update(due_now)
+        result = self.server.core.send(self._name, kind, to, content)
+        if self.server.events.active:  # the live events' flashes and per-robot drops
+            self.server.events.sent(self._name, kind, to, result)
+        if result.due_now:
+            self._due.update(result.due_now)
 
     def _on_other(self, frame: frames.ClientFrame) -> None:
         """join, leave, ping and bye (a second hello is refused)."""
@@ -202,5 +205,6 @@ class RobotSession(Session):
         self._end_slow_episode()
         if self.name is not None and self.server.robots.get(self.name) is self:
             del self.server.robots[self.name]
+            self.server.events.robot(self.name, connected=False)
             if self.server.core.is_robot_exist(self.name):
                 self.server.core.disconnect(self.name)
