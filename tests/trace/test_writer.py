@@ -43,3 +43,18 @@ async def test_many_batches_arrive_whole_and_in_order(tmp_path: Path) -> None:
     assert delivered == records[-1]["stats"]["copies"]["delivered"]
     assert stats["copies"]["created"] == records[-1]["stats"]["copies"]["created"]
     assert check(records).identical
+
+
+async def test_a_file_that_fails_mid_run_counts_what_it_lost(tmp_path: Path) -> None:
+    # /dev/full accepts the open and refuses every write (ENOSPC): the run goes on and
+    # every record not written is counted.
+    server = CommServer(make_config(trace="/dev/full"))
+    await server.start()
+    writer = server.trace
+    assert writer is not None
+    server.core.register("a", 7)
+    writer.flush()
+    await server.close()
+    assert writer.error is not None
+    assert "No space left" in writer.error
+    assert (writer.records, writer.lost) == (0, 3)  # header, register, end

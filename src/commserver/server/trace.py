@@ -32,6 +32,8 @@ class TraceWriter:
         self.records = 0
         self.bytes = 0
         self.batches = 0
+        self.lost = 0  # records not written because the file failed
+        self.error: str | None = None
         self._queue: queue.SimpleQueue[list[object] | None] = queue.SimpleQueue()
         self._file: BinaryIO | None = None
         self._thread: threading.Thread | None = None
@@ -62,7 +64,10 @@ class TraceWriter:
         self._queue.put(None)
         if self._thread is not None:
             await asyncio.to_thread(self._thread.join)
-        log.info("trace_written", path=str(self.path), records=self.records, bytes=self.bytes)
+        if self.error is not None:
+            log.error("trace_failed", error=self.error, written=self.records, lost=self.lost)
+        else:
+            log.info("trace_written", path=str(self.path), records=self.records, bytes=self.bytes)
 
     def backlog(self) -> int:
         """Batches handed over and not yet written."""
@@ -75,12 +80,28 @@ class TraceWriter:
 
     def _write_all(self) -> None:
         assert self._file is not None
-        content = self.content
-        with self._file as out:
-            while (batch := self._queue.get()) is not None:
-                data = b"".join([encode_item(item, content) for item in batch])
+        content, out = self.content, self._file
+        try:
+            self._write_batches(out, content)
+        finally:
+            try:
+                out.close()
+            except OSError as exc:  # the last buffered bytes did not fit either
+                self.error = self.error or f"{self.path}: {exc.strerror or exc}"
+
+    def _write_batches(self, out: BinaryIO, content: bool) -> None:
+        while (batch := self._queue.get()) is not None:
+            if self.error is not None:  # the file failed: count what is not written
+                self.lost += len(batch)
+                continue
+            data = b"".join([encode_item(item, content) for item in batch])
+            try:
                 out.write(data)
                 out.flush()  # a reader tailing the file sees whole batches
-                self.records += len(batch)
-                self.bytes += len(data)
-                self.batches += 1
+            except OSError as exc:  # a full disk: the run goes on, the loss is counted
+                self.error = f"{self.path}: {exc.strerror or exc}"
+                self.lost += len(batch)
+                continue
+            self.records += len(batch)
+            self.bytes += len(data)
+            self.batches += 1
