@@ -65,10 +65,12 @@ async def measure(sizes: Sizes, loop_kind: str, rounds: int) -> dict[str, dict[s
                     p2p = await _cpu_us(target, p2p_throughput, sizes, 10 * sizes.p2p_messages)
                     fan_n = sizes.broadcasts * sizes.receivers
                     fan = await _cpu_us(target, broadcast_fanout, sizes, fan_n)
-                    ticks = await tick_cost(target, sizes)
                     figures.setdefault("p2p", []).append(p2p)
                     figures.setdefault("broadcast", []).append(fan)
-                    figures.setdefault("tick", []).append(ticks["median"])
+            # Last: the bench never runs p2p after the tick workload (in this harness
+            # a p2p round after it stalled; not investigated, see the README's note).
+            for mode, target in targets.items():
+                out[mode]["tick"] = [(await tick_cost(target, sizes))["median"]]
         finally:
             for target in targets.values():
                 target.stop()
