@@ -24,3 +24,12 @@ def test_the_demo_is_traced_replayed_and_drawn(tmp_path: Path) -> None:
 def test_the_readme_figure_is_in_the_repository() -> None:
     assert "docs/trace-link-matrix.png" in (ROOT / "README.md").read_text()
     assert (ROOT / "docs" / "trace-link-matrix.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_cost_breakdown_script_runs() -> None:
+    script = [sys.executable, str(ROOT / "scripts" / "trace_cost_breakdown.py")]
+    script += ["--messages", "200", "--rounds", "1"]
+    result = subprocess.run(script, capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 0, result.stderr
+    for name in ("core alone", "core + any sink", "traced (loop)", "writer thread"):
+        assert name in result.stdout
