@@ -59,16 +59,17 @@ async def measure(sizes: Sizes, loop_kind: str, rounds: int) -> dict[str, dict[s
         try:
             for target in targets.values():
                 await wait_listening(target.robot_port)
-            for _ in range(rounds):
-                for mode, target in targets.items():
-                    figures = out[mode]
-                    p2p = await _cpu_us(target, p2p_throughput, sizes, 10 * sizes.p2p_messages)
-                    fan_n = sizes.broadcasts * sizes.receivers
-                    fan = await _cpu_us(target, broadcast_fanout, sizes, fan_n)
-                    figures.setdefault("p2p", []).append(p2p)
-                    figures.setdefault("broadcast", []).append(fan)
-            # Last: the bench never runs p2p after the tick workload (in this harness
-            # a p2p round after it stalled; not investigated, see the README's note).
+            # One workload at a time, rounds alternating between the servers, in the
+            # main bench's order (p2p, broadcast, tick): in this harness a p2p round
+            # after a broadcast or tick round stalled (not investigated; see README).
+            fan_n = sizes.broadcasts * sizes.receivers
+            for name, run, n in (
+                ("p2p", p2p_throughput, 10 * sizes.p2p_messages),
+                ("broadcast", broadcast_fanout, fan_n),
+            ):
+                for _ in range(rounds):
+                    for mode, target in targets.items():
+                        out[mode].setdefault(name, []).append(await _cpu_us(target, run, sizes, n))
             for mode, target in targets.items():
                 out[mode]["tick"] = [(await tick_cost(target, sizes))["median"]]
         finally:
