@@ -50,10 +50,11 @@ def main() -> int:
         best["traced (loop)"] = min(best["traced (loop)"], per_delivery(traced, args.messages))
         items = traced.take_records()
         spent: dict[str, float] = defaultdict(float)
+        size = 0
         for item in items:
             kind = item["type"] if isinstance(item, dict) else type(item).__name__.lower()
             start = time.process_time()
-            encode_item(item, False)
+            size += len(encode_item(item, False))
             spent[kind] += time.process_time() - start
         for kind, seconds in spent.items():
             by_type[kind] = min(by_type[kind], seconds * 1e6 / args.messages)
@@ -65,6 +66,7 @@ def main() -> int:
         + ", ".join(f"{k} {v:.2f}" for k, v in sorted(by_type.items()) if k != "register")
         + ")"
     )
+    print(f"{'trace size':18s} {size / args.messages:6.0f} bytes/delivery")
     return 0
 
 
