@@ -40,6 +40,7 @@ async def traced_demo(trace: Path, ticks: int) -> None:
         robot_port=0,
         environment_port=0,
         control_port=0,
+        http_port=None,  # no panel: the fixed 7180 is never bound
         seed=2004,
         log_level="warning",
         trace=str(trace),

@@ -243,7 +243,7 @@ def test_the_largest_content_fills_a_deliver_frame_exactly(name_limit: int) -> N
     # and radio metadata with every value at its widest.
     cap, name, wide = robot.max_content_bytes(name_limit), "n" * name_limit, 2**64 - 1
     content = msgspec.Raw(b"\xc6" + cap.to_bytes(4, "big") + b"x" * (cap - 5))  # bin32
-    meta = CopyMeta(-1e300, -1e300, -1e300, -1e300, True, wide, wide, wide)
+    meta = CopyMeta(-1e300, -1e300, -1e300, -1e300, True, wide, wide, wide, wide)  # + transmit
     copy = Copy(Message(name, Kind.BROADCAST, name, content, 0, wide), name, wide, meta)
     frame = robot.encode_deliver(copy, metadata=True)
     assert len(frame) - 4 == robot.MAX_SERVER_FRAME_BYTES == 1 << 20

@@ -9,6 +9,7 @@ import pytest
 from commserver.client import ControlClient
 from commserver.client.control import RADIO_SCOPE_PREFIX, radio_scope
 from commserver.core import CommSystem, Kind
+from commserver.core.medium import MODELS as MEDIUM_MODELS
 from commserver.core.radio import MODELS
 from commserver.exceptions import InvalidArgumentError, UnknownOpError, UnknownRobotError
 from commserver.protocol.ops import OPS, op_signature, run_op
@@ -162,11 +163,11 @@ def test_every_op_is_a_control_client_method_with_the_same_arguments() -> None:
         and name not in {"connect", "close", "request", "send_frame", "reply"}
     }
     # The per-model radio ops (set_/get_ + scope + model) go through set_radio/get_radio,
-    # which name the op from the scope of the names they are given.
+    # which name the op from the scope of the names they are given; the medium's too.
     per_model = {
         f"{verb}_{prefix}{model}": prefix
         for verb in ("set", "get")
-        for model in MODELS
+        for model in (*MODELS, *MEDIUM_MODELS)
         for prefix in RADIO_SCOPE_PREFIX.values()
         if f"{verb}_{prefix}{model}" in OPS
     }

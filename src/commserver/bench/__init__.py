@@ -29,6 +29,7 @@ from commserver.bench.workloads import (
     broadcast_fanout,
     idle_memory,
     latency,
+    medium_broadcast,
     p2p_throughput,
     radio_broadcast,
     range_broadcast,
@@ -71,7 +72,7 @@ class Targets:
         return [*self.servers(), self.relay]
 
 
-WORKLOADS = ("1", "2", "3", "4", "5", "6", "7", "8")
+WORKLOADS = ("1", "2", "3", "4", "5", "6", "7", "8", "9")
 
 
 async def run(
@@ -117,6 +118,12 @@ async def _radio_or_none(target: Target, sizes: Sizes) -> dict[str, float] | Non
     """Workload 7 on a build whose op table has the radio models, else None."""
     ops = await control(target, "list_ops")
     return await radio_broadcast(target, sizes) if "set_path_loss" in (ops or {}) else None
+
+
+async def _medium_or_none(target: Target, sizes: Sizes) -> dict[str, float] | None:
+    """Workload 9 on a build whose op table has the medium, else None."""
+    ops = await control(target, "list_ops")
+    return await medium_broadcast(target, sizes) if "set_bandwidth" in (ops or {}) else None
 
 
 def _row(workload: str, figure: str, values: list[float], t: Targets, target: str = "") -> Row:
@@ -175,6 +182,18 @@ async def _measure(t: Targets, sizes: Sizes, only: set[str]) -> list[Row]:
             rows.append(Row(name, figure, values[0], None, against=values[1] if t.other else None))
     if "8" in only:
         rows.extend(await client_rows(t, sizes))
+    if "9" in only:  # the shared medium, on the builds that have it
+        mediums = [await _medium_or_none(target, sizes) for target in t.servers()]
+        name = f"9 medium, {sizes.radio_robots} robots"
+        for key, figure in (
+            ("cpu_us_per_copy", "CPU us/copy"),
+            ("tick_ms", "tick ms to ack (median)"),
+            ("in_range_delivered", "in range: delivered"),
+            ("in_range_collided", "in range: collided"),
+        ):
+            values = [r[key] if r else None for r in mediums]
+            assert values[0] is not None  # this build has it
+            rows.append(Row(name, figure, values[0], None, against=values[1] if t.other else None))
     for row in rows:
         row.ratio = row.commserver / row.relay if row.relay else None
         row.vs_against = row.commserver / row.against if row.against else None
@@ -215,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--only",
         default=",".join(WORKLOADS),
-        help="comma-separated workload numbers (default: all 8)",
+        help="comma-separated workload numbers (default: all 9)",
     )
     parser.add_argument(
         "--instructions",

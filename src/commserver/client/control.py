@@ -275,6 +275,11 @@ class ControlClient(BaseClient):
         args = {} if query is None else {"query": query}
         return cast("dict[str, Any]", await self.request("link_stats", **args))
 
+    async def get_tx_queue(self, name: str) -> dict[str, Any]:
+        """A robot's transmit queue (the medium): depth in messages and bytes, and its
+        rate and bounds.  The medium's models go through set_radio/get_radio too."""
+        return cast("dict[str, Any]", await self.request("get_tx_queue", name=name))
+
 
 RADIO_SCOPE_PREFIX = {
     (): "",

@@ -7,6 +7,7 @@ the per-link counters and the outcome records, copy by copy.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
 
 from commserver.core import fanout
 from commserver.core.draws import loss_draw
@@ -19,9 +20,15 @@ from commserver.core.records import RobotRecord, pair_key
 from commserver.core.rules import ThesisRules
 from commserver.core.types import CAPABILITY_BIT, Copy, CopyMeta, Kind, Message, Reason, SendResult
 
+if TYPE_CHECKING:
+    from commserver.core.medium_path import Slot
+
 
 class RadioPath(ThesisRules, RadioOps):
     """Fan-out through the stages, and the observed purges and deliveries."""
+
+    _slot: Slot | None = None  # the medium's tick being resolved (``medium_path.py``)
+    _ttl_on = False  # some TTL is set: each copy carries its expiry tick
 
     def _fan_out_radio(self, record: RobotRecord, message: Message, result: SendResult) -> None:
         """Every candidate through the stages.  The range index may skip the out-of-range
@@ -60,10 +67,16 @@ class RadioPath(ThesisRules, RadioOps):
         """One candidate through the stages, in the issue's order; queue or drop."""
         name, sender = receiver.name, message.sender
         link = self.radio.link(sender, name)
-        ctx = self.radio.context(link, sender, message.seq, name, message.sent_tick)
+        slot = self._slot
+        sent = message.sent_tick if slot is None else slot.tick  # the medium: on air at
+        ctx = self.radio.context(link, sender, message.seq, name, sent)
         ctx.content = message.content
         self._created(sender, name)
         reason = self._decide(message, receiver, range_limit, link, ctx)
+        if reason is None and slot is not None:
+            reason = slot.reason(sender, name) or slot.overload(name, sender, message.seq)
+            if reason is not None:  # half-duplex, collision, receive capacity
+                self._lost_on_air(name, reason)
         if reason is not None:
             self._drop_copy(result, ctx, reason)
             return
@@ -75,6 +88,10 @@ class RadioPath(ThesisRules, RadioOps):
         for copy in range(self.radio.copies(link, ctx)):
             if copy:
                 self._created(sender, name)
+                if slot is not None and slot.overload(name, sender, message.seq):
+                    self._lost_on_air(name, Reason.RX_OVERLOAD)  # a duplicate's bits too
+                    self._drop_copy(result, ctx, Reason.RX_OVERLOAD, copy)
+                    continue
                 if len(receiver.queue) >= self.queue_limit:  # a duplicate needs room too
                     self._drop_copy(result, ctx, Reason.QUEUE_FULL, copy)
                     continue
@@ -130,6 +147,7 @@ class RadioPath(ThesisRules, RadioOps):
         copy: int,
         placement: Placement,
     ) -> None:
+        slot = self._slot
         meta = None
         if self.metadata:
             meta = CopyMeta(
@@ -141,10 +159,12 @@ class RadioPath(ThesisRules, RadioOps):
                 placement.base,
                 placement.propagation,
                 placement.jitter,
+                None if slot is None else slot.tick - message.sent_tick,
             )
         tick = placement.received_tick
         self._arrival += 1
-        receiver.queue.push(Copy(message, receiver.name, tick, meta), self._arrival)
+        expires = self._expires(message) if self._ttl_on else None
+        receiver.queue.push(Copy(message, receiver.name, tick, meta, expires), self._arrival)
         self.stats.pending += 1
         result.queued.append(receiver.name)
         if tick <= self.tick and receiver.name in self._connected:
@@ -153,6 +173,12 @@ class RadioPath(ThesisRules, RadioOps):
             self.outcomes.emit(
                 Queued(self.tick, message.sender, message.seq, receiver.name, copy, tick)
             )
+
+    def _expires(self, message: Message) -> int | None:
+        return None  # the medium's expiry sets it (``MediumPath``)
+
+    def _lost_on_air(self, receiver: str, reason: Reason) -> None:
+        """Count a copy the medium lost at its receiver (``MediumPath``)."""
 
     def _created(self, sender: str, receiver: str) -> None:
         self.stats.created += 1

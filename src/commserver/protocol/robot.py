@@ -77,6 +77,11 @@ class Ping(Frame, frozen=True, tag="ping"):
     id: int | Text | None = None
 
 
+class GetTxQueue(Frame, frozen=True, tag="get_tx_queue"):
+    """Robot -> server: how deep is my transmit queue (the medium)?  Answered by tx_queue
+    once every earlier frame was handled, so it counts the messages sent before it."""
+
+
 class Bye(Frame, frozen=True, tag="bye"):
     """Robot -> server: close the connection cleanly."""
 
@@ -138,6 +143,18 @@ class Pong(Frame, frozen=True, tag="pong"):
     id: int | str | None = None
 
 
+class TxQueue(Frame, frozen=True, tag="tx_queue"):
+    """Server -> robot: the robot's own transmit queue, in messages and bytes (L + O),
+    at ``tick``; ``tx_bits_per_tick`` 0 = unlimited (nothing waits beyond the tick)."""
+
+    tick: int
+    messages: int
+    bytes: int
+    tx_bits_per_tick: int
+    queue_messages: int
+    queue_bytes: int
+
+
 class Error(Frame, frozen=True, tag="error"):
     """Server -> robot: a request or the connection failed."""
 
@@ -145,8 +162,8 @@ class Error(Frame, frozen=True, tag="error"):
     message: str
 
 
-ClientFrame = Hello | Send | Join | Leave | Ping | Bye
-ServerFrame = Welcome | Deliver | Tick | Joined | Left | Pong | Error
+ClientFrame = Hello | Send | Join | Leave | Ping | GetTxQueue | Bye
+ServerFrame = Welcome | Deliver | Tick | Joined | Left | Pong | TxQueue | Error
 CLIENT_FRAMES: StructDecoder[ClientFrame] = StructDecoder(ClientFrame)  # type: ignore[arg-type]
 SERVER_FRAMES: StructDecoder[ServerFrame] = StructDecoder(ServerFrame)  # type: ignore[arg-type]
 
@@ -162,8 +179,8 @@ def envelope_bytes(max_name_length: int) -> int:
     the ``radio`` metadata with every value at its widest), so it cannot drift from the
     frame's real layout.
     """
-    name, wide = "n" * max_name_length, 2**64 - 1
-    radio = CopyMeta(-1.5e308, -1.5e308, -1.5e308, -1.5e308, False, wide, wide, wide)
+    name, wide = "n" * max_name_length, 2**64 - 1  # transmit too: the medium's part
+    radio = CopyMeta(-1.5e308, -1.5e308, -1.5e308, -1.5e308, False, wide, wide, wide, wide)
     widest = Deliver("broadcast", name, name, wide, wide, NIL, radio.as_dict())
     return len(_encoder.encode(widest)) - len(NIL)
 
