@@ -23,6 +23,13 @@ RADIO_OPS: list[tuple[str, dict[str, Any]]] = [
     ("set_link_jitter", {"sender": "a", "receiver": "c", "params": {"order": "reorder"}}),
     ("set_reorder", {"params": {"prob": 0.2, "gap": 2}}),
 ]
+MEDIUM_OPS: list[tuple[str, dict[str, Any]]] = [  # the shared medium (issue 11)
+    ("set_bandwidth", {"params": {"tx_bits_per_tick": 2000, "overhead_bytes": 28}}),
+    ("set_robot_bandwidth", {"name": "b", "params": {"tx_bits_per_tick": 800}}),
+    ("set_contention", {"params": {"model": "collision", "capture_margin_db": 6}}),
+    ("set_robot_rx_capacity", {"name": "c", "params": {"rx_bits_per_tick": 1600}}),
+    ("set_expiry", {"params": {"ttl_ticks": 4}}),
+]
 NAMES = ("a", "b", "c", "d", "e")
 
 
@@ -32,7 +39,7 @@ def positions(tick: int) -> dict[str, list[float]]:
 
 
 async def traced_run(
-    path: Path, *, radio: bool = True, ticks: int = 12, **config: Any
+    path: Path, *, radio: bool = True, medium: bool = True, ticks: int = 12, **config: Any
 ) -> dict[str, Any]:
     """Run a small mission with ``serve --trace path``; return the final ``stats``."""
     async with running(trace=str(path), **config) as sim:
@@ -40,7 +47,7 @@ async def traced_run(
             await sim.robot(name)
         panel = sim.panel = await sim.control()
         if radio:
-            for op, args in RADIO_OPS:
+            for op, args in RADIO_OPS + (MEDIUM_OPS if medium else []):
                 await panel.request(op, **args)
         await sim.robots["e"].join("team")
         await sim.robots["a"].join("team")

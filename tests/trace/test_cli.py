@@ -36,7 +36,9 @@ async def test_report_writes_each_figure_as_a_valid_png_and_one_page(tmp_path: P
 
 async def test_exported_tables_total_what_stats_says(tmp_path: Path) -> None:
     trace = tmp_path / "run.trace"
-    live = await traced_run(trace)
+    # Without the medium: a message still in a transmit queue has no record yet, so
+    # the tables cannot tell "transmitting" (a stats count of issue 11) from fanned out.
+    live = await traced_run(trace, medium=False)
     out = tmp_path / "csv"
     assert main(["trace", "export", str(trace), "--csv", str(out)]) == 0
     copies, messages = read_csv(out / "copies.csv"), read_csv(out / "messages.csv")

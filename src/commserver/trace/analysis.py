@@ -5,7 +5,8 @@ queued copy's record does not carry, comes from replaying the inputs (the replay
 identical, ``replay.check``), asking the replayed core's geometry as each outcome is
 emitted.  The tables' totals equal the core's ``stats`` (``tests/trace``): a copy the
 spatial index ruled out of range without a record is counted in its message's
-``skipped`` column.
+``skipped`` column.  Not yet: with the shared medium on, a message still waiting in a
+transmit queue (``stats``' ``transmitting``) counts here as fanned out.
 """
 
 from __future__ import annotations

@@ -150,19 +150,24 @@ class TracedCore(CommSystem):
         if self._depth:
             return super().advance(tick)
         records = self.trace_records
-        try:
-            due = super().advance(tick)
-        except CommServerError:
-            records.append({"type": "tick", "tick": tick, "failed": True})
-            raise
-        last = records[-1] if records else None
         geometry = self._geometry
-        if geometry is not None and last is geometry and "failed" not in geometry:
-            geometry["type"], geometry["tick"] = "tick", tick  # the tick frame's geometry
-        else:
-            records.append({"type": "tick", "tick": tick})
         self._geometry = None
-        return due
+        if geometry is not None and records and records[-1] is geometry:
+            geometry["type"], geometry["tick"] = "tick", tick  # the tick frame's geometry
+            record = geometry
+        else:
+            record = {"type": "tick", "tick": tick}
+            records.append(record)
+        # Recorded before it runs: the medium resolves the tick inside advance, and its
+        # outcomes must follow the tick record (replay applies the same geometry first).
+        self._depth += 1
+        try:
+            return super().advance(tick)
+        except CommServerError:
+            record["failed"] = True
+            raise
+        finally:
+            self._depth -= 1
 
 
 def encode_item(item: object, content: bool) -> bytes:
