@@ -10,7 +10,7 @@ import signal
 import sys
 from collections.abc import Callable, Coroutine, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from commserver import __version__
 from commserver.config import (
@@ -22,6 +22,10 @@ from commserver.config import (
     resolve,
     unknown_environment,
 )
+from commserver.exceptions import CommServerError
+
+if TYPE_CHECKING:
+    from commserver.experiments.scenario import Scenario
 
 EXIT_USAGE = 2
 
@@ -61,6 +65,9 @@ def _parser() -> argparse.ArgumentParser:
     bench = commands.add_parser("bench", help="run the benchmark (see scripts/bench.py)")
     bench.add_argument("bench_args", nargs=argparse.REMAINDER)
     bench.set_defaults(run=_run_bench)
+    from commserver.experiments.cli import add_run
+
+    add_run(commands.add_parser("run", help="run a scenario headless, or sweep it"))
     return parser
 
 
@@ -114,9 +121,18 @@ def _run_serve(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"commserver: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    scenario = None
+    if config.scenario is not None:
+        from commserver.experiments.scenario import ScenarioError, load
+
+        try:
+            scenario = load(config.scenario)
+        except ScenarioError as exc:
+            print(f"commserver: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     configure_logging(config.log_format, config.log_level)
     try:
-        _event_loop_runner(config.loop)(serve(config))
+        _event_loop_runner(config.loop)(serve(config, scenario))
     except ImportError:
         print(
             "commserver: --loop uvloop needs the 'fast' extra (pip install 'commserver[fast]')",
@@ -125,6 +141,11 @@ def _run_serve(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     except OSError as exc:
         _log_serve_error(exc)
+        return EXIT_USAGE
+    except CommServerError as exc:  # a scenario's setup this server's limits refuse
+        import structlog
+
+        structlog.get_logger("commserver").error("scenario_refused", error=exc.message)
         return EXIT_USAGE
     return 0
 
@@ -172,11 +193,15 @@ def _announce_panel(config: ServerConfig, url: str) -> None:
         print(f"commserver panel: {url}", flush=True)
 
 
-async def serve(config: ServerConfig) -> None:
+async def serve(config: ServerConfig, scenario: Scenario | None = None) -> None:
     """Run until SIGINT or SIGTERM, then shut down in order."""
     from commserver.server import CommServer
 
     server = CommServer(config)
+    if scenario is not None:
+        from commserver.experiments.serve import LiveScenario
+
+        LiveScenario(server, scenario)  # its setup runs before the endpoints listen
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for signum in (signal.SIGINT, signal.SIGTERM):

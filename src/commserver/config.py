@@ -130,6 +130,13 @@ class ServerConfig:
         default=False,
         metadata={"help": "the trace keeps each message's content, not only its hash"},
     )
+    scenario: str | None = field(
+        default=None,
+        metadata={
+            "help": "a scenario TOML file: its setup before the endpoints listen, "
+            "its [[at]] timeline on the clock"
+        },
+    )
 
     def endpoint_ports(self) -> dict[str, int]:
         """Endpoint name to port."""

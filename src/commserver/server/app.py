@@ -13,7 +13,7 @@ import dataclasses
 import datetime
 import functools
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import structlog
@@ -83,6 +83,11 @@ class CommServer:
         self._clock_task: asyncio.Task[None] | None = None
         self._closed = asyncio.Event()
         self._close_task: asyncio.Future[None] | None = None
+        # Called with the new tick after the clock moved, before its deliveries
+        # (``serve --scenario`` runs its timeline here); ``scenario`` is that timeline
+        # (typed Any: the server does not import the experiments package above it).
+        self.tick_hooks: list[Callable[[int], object]] = []
+        self.scenario: Any = None
 
     # --- start and accept --------------------------------------------------------
     async def start(self) -> None:
@@ -263,7 +268,12 @@ class CommServer:
 
     async def run_tick(self, tick: int) -> int:
         """Advance the clock and deliver what is due, then step markers; wait for writes."""
-        delivered = self.deliver(self.core.advance(tick))
+        due = self.core.advance(tick)
+        if self.tick_hooks:
+            for hook in self.tick_hooks:
+                hook(tick)
+            due = self.core.due_robots()  # a hook may have purged or unblocked copies
+        delivered = self.deliver(due)
         if self.trace is not None:
             self.trace.flush()  # the tick's records, to the writer's thread
         marker = encode_frame(pack({"type": "tick", "tick": tick}))
@@ -310,6 +320,8 @@ class CommServer:
             if name.endswith("_token"):
                 out[name] = "<set>" if out[name] is not None else None
         out["ports"] = dict(self.ports)
+        # serve --scenario: how many of its entries ran, and the next pending one
+        out["timeline"] = None if self.scenario is None else self.scenario.describe()
         return out
 
     def server_stats(self) -> dict[str, object]:
