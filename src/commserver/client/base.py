@@ -40,6 +40,7 @@ class BaseClient:
         *,
         token: str | None = None,
         max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES,
+        world: str | None = None,
     ) -> None:
         # What is not given comes from the variables `commserver serve` reads
         # (COMMSERVER_ROBOT_PORT, COMMSERVER_CONTROL_TOKEN, ...), then the defaults.
@@ -52,10 +53,12 @@ class BaseClient:
         self._reader_task: asyncio.Task[None] | None = None
         self._writer: asyncio.StreamWriter | None = None
         self.welcome: Any = None
+        self.world = world  # which world to join (None: the server's "default")
 
     def hello(self) -> dict[str, Any]:
         """The hello frame of this endpoint."""
-        return {"type": "hello", "token": self.token}
+        world = {"world": self.world} if self.world is not None else {}
+        return {"type": "hello", "token": self.token, **world}
 
     async def connect(self) -> Self:
         """Open the connection and complete the handshake (raises ServerReplyError)."""

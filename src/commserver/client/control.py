@@ -21,9 +21,14 @@ class ControlClient(BaseClient):
     default_port = 7102
 
     def __init__(
-        self, host: str | None = None, port: int | None = None, *, token: str | None = None
+        self,
+        host: str | None = None,
+        port: int | None = None,
+        *,
+        token: str | None = None,
+        world: str | None = None,
     ) -> None:
-        super().__init__(host, port, token=token)
+        super().__init__(host, port, token=token, world=world)
         self._ids = itertools.count(1)
         self._pending: dict[int | str, asyncio.Future[Any]] = {}
 

@@ -42,8 +42,9 @@ class RobotClient(BaseClient):
         token: str | None = None,
         step_markers: bool = False,
         radio_metadata: bool = False,
+        world: str | None = None,
     ) -> None:
-        super().__init__(host, port, token=token)
+        super().__init__(host, port, token=token, world=world)
         self.name = name
         self.comm_type = comm_type
         self.step_markers = step_markers

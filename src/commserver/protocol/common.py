@@ -30,6 +30,7 @@ class ServerHello(Frame):
 
     type: Literal["hello"] = "hello"
     token: Text | None = None
+    world: Text | None = None  # which world to join; None is "default"
 
 
 class ServerWelcome(Frame):

@@ -51,6 +51,7 @@ class Op:
     doc: str
     read_only: bool = False  # changes nothing: not logged as a control change
     defaults: Mapping[str, object] = field(default_factory=dict)  # optional args
+    server: bool = False  # runs on the server's worlds (a WorldHost), not one world's core
 
 
 NAME = (("name", _string),)
@@ -215,6 +216,28 @@ def radio_ops() -> dict[str, Op]:
 
 
 OPS.update(radio_ops())
+# --- worlds: these run on the server's registry of worlds (server/worlds.py), not a core
+OPTIONAL_INT = (("seed", _value), ("radio", _value))
+OPS["create_world"] = Op(
+    (*NAME, *OPTIONAL_INT),
+    lambda host, name, seed, radio: host.create_world(name, seed, radio),
+    "a new isolated world (seed: default the server's; radio: a [radio] table)",
+    defaults={"seed": None, "radio": None},
+    server=True,
+)
+OPS["list_worlds"] = Op(
+    (),
+    lambda host: host.list_worlds(),
+    "every world: its seed, tick, robots, connections (and, in a fleet, its worker)",
+    read_only=True,
+    server=True,
+)
+OPS["remove_world"] = Op(
+    NAME,
+    lambda host, name: host.remove_world(name),
+    "forget a world; its connections are closed with world_removed",
+    server=True,
+)
 OPS["list_ops"] = _read((), lambda s: {name: op_signature(name) for name in OPS}, "every op")
 
 
@@ -225,8 +248,9 @@ def op_signature(name: str) -> str:
     return f"{name}({', '.join(args)}) - {op.doc}"
 
 
-def run_op(system: CommSystem, op: str, args: Mapping[str, Any]) -> object:
-    """Check the args of ``op`` and run it; raises UnknownOpError or a ModelError."""
+def run_op(system: Any, op: str, args: Mapping[str, Any]) -> object:
+    """Check the args of ``op`` and run it on ``system`` (a world's CommSystem, or the
+    server's WorldHost for ``server`` ops); raises UnknownOpError or a ModelError."""
     spec = OPS.get(op)
     if spec is None:
         raise UnknownOpError(op, OPS)

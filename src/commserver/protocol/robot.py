@@ -46,6 +46,7 @@ class Hello(Frame, frozen=True, tag="hello"):
     token: Text | None = None
     step_markers: bool = False
     radio_metadata: bool = False  # radio v2: a ``radio`` field in each deliver
+    world: Text | None = None  # which world to join; None is "default"
 
 
 class Send(Frame, frozen=True, tag="send"):

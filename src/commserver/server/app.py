@@ -17,26 +17,22 @@ from typing import Any
 
 import structlog
 
-from commserver.config import ServerConfig, load_radio_profile
-from commserver.core import CommSystem, Kind, Reason
+from commserver.config import ServerConfig
+from commserver.core import CommSystem
 from commserver.exceptions import ListenError
-from commserver.protocol.codec import pack
-from commserver.protocol.framing import encode_frame
-from commserver.protocol.robot import encode_deliver
 from commserver.server.connection import Session
 from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
 from commserver.server.robot import RobotSession
+from commserver.server.worlds import LocalHost, World, WorldHost, WorldRegistry
 
 log = structlog.get_logger("commserver")
-P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
 SESSIONS: dict[str, type[Session]] = {
     "robot": RobotSession,
     "environment": EnvironmentSession,
     "control": ControlSession,
 }
 ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are cancelled
-TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
 
 
 class CommServer:
@@ -44,24 +40,15 @@ class CommServer:
 
     def __init__(self, config: ServerConfig | None = None) -> None:
         self.config = config = config or ServerConfig()
-        self.core = CommSystem(
-            config.seed,
-            queue_limit=config.queue_limit,
-            max_robots=config.max_robots,
-            max_groups_per_robot=config.max_groups_per_robot,
-            max_name_length=config.max_name_length,
-        )
-        if config.radio is not None:
-            self.core.load_radio_profile(load_radio_profile(config.radio))
-        self.robots: dict[str, RobotSession] = {}
-        self.environment: EnvironmentSession | None = None
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
+        self.worlds = WorldRegistry(config, self.counters)
+        self._started = False
+        self._host: WorldHost | None = None  # a fleet worker puts its front's proxy here
         self._open: Counter[str] = Counter()  # open connections per endpoint
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
         self._tasks: set[asyncio.Task[Any]] = set()
-        self._clock_task: asyncio.Task[None] | None = None
         self._closed = asyncio.Event()
         self._close_task: asyncio.Future[None] | None = None
 
@@ -85,8 +72,10 @@ class CommServer:
         except OSError:
             await self._stop_listening()
             raise
+        self._started = True
         if self.config.clock:
-            self._clock_task = asyncio.create_task(self._run_clock(self.config.clock))
+            for world in self.worlds:
+                world.start_clock(self.config.clock)
 
     def warn_if_open(self) -> None:
         """Warn for each endpoint on a non-loopback address without a token (the
@@ -126,109 +115,49 @@ class CommServer:
             self._open[endpoint] -= 1
             self._tasks.discard(task)
 
-    # --- delivery ----------------------------------------------------------------
+    # --- the default world (what the server was before it hosted many) ------------
+    @property
+    def core(self) -> CommSystem:
+        """The default world's core."""
+        return self.worlds.default.core
+
+    @property
+    def robots(self) -> dict[str, RobotSession]:
+        """The default world's robot sessions by name."""
+        return self.worlds.default.robots
+
+    @property
+    def environment(self) -> EnvironmentSession | None:
+        """The default world's environment connection."""
+        return self.worlds.default.environment
+
     def deliver(self, names: Iterable[str]) -> int:
-        """Hand the due copies of these robots to their connections; return how many."""
-        frames: dict[tuple[int, int], bytes] = {}  # one encoding per (message, received_tick)
-        # The core says who is connected; a session whose robot it no longer holds (just
-        # removed, its connection not yet closed) gets nothing.
-        core, robots = self.core, self.robots
-        return sum(
-            self._deliver_one(robots[n], frames)
-            for n in names
-            if n in robots and core.is_robot_exist(n) and core.is_connected(n)
-        )
-
-    def _deliver_one(self, session: RobotSession, frames: dict[tuple[int, int], bytes]) -> int:
-        assert session.name is not None
-        name, outbox, total = session.name, session.outbox, 0
-        if outbox.sealed:
-            return 0  # closing: its copies stay queued for a resume (not a slow consumer)
-        limit = outbox.max_frames
-        while True:
-            batch = self.core.peek_due(name, limit)
-            handed = 0
-            metadata = session.radio_metadata
-            for copy in batch:
-                if metadata:  # encoded per copy: the metadata is the receiver's own
-                    frame = encode_deliver(copy, metadata=True)
-                elif copy.message.kind is P2P:  # one copy per message: nothing to share
-                    frame = encode_deliver(copy)
-                else:
-                    key = (id(copy.message), copy.received_tick)
-                    frame = frames.get(key) or frames.setdefault(key, encode_deliver(copy))
-                if not outbox.put(frame):
-                    break
-                handed += 1
-            if handed:
-                self.core.take_due(name, handed)
-                total += handed
-            if handed < len(batch):  # the outbox refused: this robot is not reading
-                self._outbox_full(session)
-                return total
-            if len(batch) < limit:
-                return total
-
-    def _outbox_full(self, session: RobotSession) -> None:
-        assert session.name is not None
-        if self.config.slow_consumer == "drop":
-            dropped = self.core.drop_due(session.name, Reason.SLOW_CONSUMER)
-            log.debug("slow_consumer_drop", name=session.name, dropped=dropped)
-            return
-        if session.slow_timer is None:  # a new episode: its own grace, from now
-            self.counters["connections.slow_consumer_episodes"] += 1
-            session.slow_timer = asyncio.get_running_loop().call_later(
-                self.config.slow_consumer_grace, self._check_slow, session
-            )
-
-    def _check_slow(self, session: RobotSession) -> None:
-        # Runs only while the episode that armed it lasts: on_space and on_close cancel it.
-        session.slow_timer = None
-        if (
-            session.name is not None
-            and self.core.is_robot_exist(session.name)
-            and self.core.has_due(session.name)
-        ):
-            self.counters["connections.slow_consumer_closed"] += 1
-            session.kick("slow_consumer", "the robot did not read its deliveries in time")
+        """Deliver in the default world (see ``World.deliver``)."""
+        return self.worlds.default.deliver(names)
 
     async def run_tick(self, tick: int) -> int:
-        """Advance the clock and deliver what is due, then step markers; wait for writes."""
-        delivered = self.deliver(self.core.advance(tick))
-        marker = encode_frame(pack({"type": "tick", "tick": tick}))
-        for session in self.robots.values():
-            if session.step_markers and not session.outbox.put(marker):
-                self.counters["markers.dropped"] += 1
-        waits = [
-            s.outbox.wait_written(s.outbox.enqueued)
-            for s in self.robots.values()
-            if s.outbox.written < s.outbox.enqueued
-        ]
-        if waits:
-            try:
-                async with asyncio.timeout(TICK_ACK_WAIT):
-                    await asyncio.gather(*waits)
-            except TimeoutError:
-                self.counters["ticks.ack_wait_timeout"] += 1
-        return delivered
+        """Advance the default world's clock (see ``World.run_tick``)."""
+        return await self.worlds.default.run_tick(tick)
 
-    async def _run_clock(self, seconds: float) -> None:
-        # The internal clock only runs while no environment owns time.
-        while True:
-            await asyncio.sleep(seconds)
-            if self.environment is None:
-                await self.run_tick(self.core.tick + 1)
-
-    # --- control-panel helpers ---------------------------------------------------
     def kick_robot(self, name: str, code: str, message: str) -> None:
-        """Close a robot's connection, if it has one; from now on it is no robot's
-        session (``robots`` holds only the sessions of robots the core has connected)."""
-        session = self.robots.pop(name, None)
-        if session is None:
-            return
-        if self.core.is_robot_exist(name):
-            self.core.disconnect(name)
-        session.kick(code, message)
+        """Close a robot's connection in the default world."""
+        self.worlds.default.kick_robot(name, code, message)
+
+    # --- worlds ------------------------------------------------------------------
+    def create_world(
+        self, name: str, seed: int | None = None, radio: dict[str, Any] | None = None
+    ) -> World:
+        """A new world (create_world); its clock runs if the server has one."""
+        world = self.worlds.create(name, seed, radio)
+        if self.config.clock and self._started:
+            world.start_clock(self.config.clock)
+        log.info("world_created", world=name, seed=world.seed)
+        return world
+
+    @property
+    def host(self) -> WorldHost:
+        """What the world ops (create_world, list_worlds, remove_world) run on."""
+        return self._host if self._host is not None else LocalHost(self)
 
     def effective_config(self) -> dict[str, object]:
         """Every setting the server runs with (get_config); a token shows only whether
@@ -262,10 +191,12 @@ class CommServer:
 
     async def _shut_down(self) -> None:
         log.info("shutting_down", connections=len(self.sessions))
-        if self._clock_task is not None:
-            self._clock_task.cancel()
+        for world in self.worlds:
+            if world.clock_task is not None:
+                world.clock_task.cancel()
         await self._stop_listening()
-        self.deliver(list(self.robots))
+        for world in self.worlds:
+            world.deliver(list(world.robots))
         for session in list(self.sessions):
             session.kick("shutting_down", "the server is shutting down")
         tasks = list(self._tasks)

@@ -37,6 +37,7 @@ from commserver.server.outbox import Outbox
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer
+    from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
 READ_CHUNK = 65536
@@ -56,6 +57,7 @@ class Session:
     ) -> None:
         self.server = server
         self.config = server.config
+        self.world: World = server.worlds.default  # until hello names another
         self.reader = reader
         self.writer = writer
         self.conn_id = next(_conn_ids)
@@ -113,6 +115,7 @@ class Session:
                 self._send_final("internal_error", "the server failed to handle a frame")
             finally:
                 self.on_close()
+                self.world.sessions.discard(self)
                 await self._close(writer_task)
                 log.info("disconnected")
 
@@ -229,6 +232,12 @@ class Session:
     def send_error(self, code: str, message: str) -> None:
         """Queue an error frame."""
         self.send(error_frame(code, message))
+
+    def bind_world(self, name: str | None) -> World:
+        """Look the hello's world up once (fatal ``unknown_world`` if there is none)."""
+        self.world = self.server.worlds.lookup_for_hello(name)
+        self.world.sessions.add(self)
+        return self.world
 
     def check_token(self, expected: str | None, given: str | None) -> None:
         """Constant-time token check; a missing or wrong token is fatal ``unauthorized``."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Awaitable
 from typing import Any
 
 import structlog
@@ -23,9 +25,10 @@ class ControlSession(Session):
     async def on_hello(self, frame: Any) -> None:
         """Accept the panel if its token is right."""
         self.check_token(self.config.control_token, frame.token)
-        self.send({"type": "welcome", "tick": self.server.core.tick, "endpoint": "control"})
+        self.bind_world(frame.world)
+        self.send({"type": "welcome", "tick": self.world.core.tick, "endpoint": "control"})
 
-    def on_frame(self, frame: Any) -> None:
+    def on_frame(self, frame: Any) -> Awaitable[None] | None:
         """Run one op and answer with the same id; every request gets a response."""
         assert isinstance(frame, frames.RawRequest)
         try:
@@ -37,9 +40,23 @@ class ControlSession(Session):
             result = self._run(request.op, request.args)
         except CommServerError as exc:
             self._refuse(request.id, request.op, exc)
+            return None
+        if inspect.isawaitable(result):  # a fleet worker asks its front (world ops)
+            return self._answer_later(request, result)
+        self._answer(request, result)
+        return None
+
+    async def _answer_later(self, request: frames.Request, pending: Awaitable[object]) -> None:
+        try:
+            result = await pending
+        except CommServerError as exc:
+            self._refuse(request.id, request.op, exc)
             return
+        self._answer(request, result)
+
+    def _answer(self, request: frames.Request, result: object) -> None:
         if not OPS[request.op].read_only:
-            log.info("control_op", op=request.op, args=request.args)
+            log.info("control_op", op=request.op, args=request.args, world=self.world.name)
         self.send({"type": "response", "id": request.id, "ok": True, "result": result})
 
     def _refuse(self, request_id: int | str | None, op: object, exc: CommServerError) -> None:
@@ -50,17 +67,21 @@ class ControlSession(Session):
         self.send({"type": "response", "id": request_id, "ok": False, "error": error})
 
     def _run(self, op: str, args: dict[str, Any]) -> object:
-        result = run_op(self.server.core, op, args)
+        spec = OPS.get(op)
+        if spec is not None and spec.server:
+            return run_op(self.server.host, op, args)
+        result = run_op(self.world.core, op, args)
         if op == "stats":
             assert isinstance(result, dict)
             result["server"] = self.server.server_stats()
+            result["world"] = self.world.name
         elif op == "get_config":
             assert isinstance(result, dict)
             result.update(self.server.effective_config())
         elif op == "remove_robot":
-            self.server.kick_robot(args["name"], "removed", "the control panel removed this robot")
+            self.world.kick_robot(args["name"], "removed", "the control panel removed this robot")
         elif op == "reset":
             assert isinstance(result, dict)
             for name in result["removed"]:
-                self.server.kick_robot(name, "removed", "the control panel reset the server")
+                self.world.kick_robot(name, "removed", "the control panel reset the server")
         return result

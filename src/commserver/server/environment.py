@@ -23,15 +23,16 @@ class EnvironmentSession(Session):
     async def on_hello(self, frame: Any) -> None:
         """Accept one environment; a second gets fatal ``environment_busy``."""
         self.check_token(self.config.environment_token, frame.token)
-        if self.server.environment is not None:
+        self.bind_world(frame.world)
+        if self.world.environment is not None:
             raise ProtocolError("another environment is connected", code="environment_busy")
-        self.server.environment = self
-        log.info("environment_attached", tick=self.server.core.tick)
-        self.send({"type": "welcome", "tick": self.server.core.tick, "endpoint": "environment"})
+        self.world.environment = self
+        log.info("environment_attached", tick=self.world.core.tick)
+        self.send({"type": "welcome", "tick": self.world.core.tick, "endpoint": "environment"})
 
     def on_frame(self, frame: Any) -> Awaitable[None] | None:
         """tick: geometry, clock, deliveries, then tick_ack; update: geometry only."""
-        core = self.server.core
+        core = self.world.core
         if isinstance(frame, frames.Tick):
             if frame.tick <= core.tick:  # checked first: the whole frame is then ignored
                 raise TickNotIncreasingError(frame.tick, core.tick)
@@ -43,11 +44,11 @@ class EnvironmentSession(Session):
         return None
 
     async def _tick(self, tick: int) -> None:
-        delivered = await self.server.run_tick(tick)
+        delivered = await self.world.run_tick(tick)
         self.send({"type": "tick_ack", "tick": tick, "delivered": delivered})
 
     def on_close(self) -> None:
         """Let another environment attach; the clock stays where it is."""
-        if self.server.environment is self:
-            self.server.environment = None
-            log.info("environment_detached", tick=self.server.core.tick)
+        if self.world.environment is self:
+            self.world.environment = None
+            log.info("environment_detached", tick=self.world.core.tick)

@@ -90,7 +90,8 @@ class RobotSession(Session):
     async def on_hello(self, frame: Any) -> None:
         """Register or resume the robot named in hello (a fatal error refuses it)."""
         self.check_token(self.config.robot_token, frame.token)
-        core = self.server.core
+        self.bind_world(frame.world)
+        core = self.world.core
         try:
             resumed = core.register(frame.name, frame.comm_type)
         except InvalidArgumentError as exc:  # the hello's own fields: reported as its code
@@ -105,7 +106,7 @@ class RobotSession(Session):
             if self.config.rate_limit
             else None
         )
-        self.server.robots[frame.name] = self
+        self.world.robots[frame.name] = self
         log.info("registered", name=frame.name, comm_type=frame.comm_type, resumed=resumed)
         self.send(
             {
@@ -116,7 +117,7 @@ class RobotSession(Session):
                 "resumed": resumed,
             }
         )
-        self.server.deliver([frame.name])
+        self.world.deliver([frame.name])
 
     async def _handle_batch(self, payloads: list[bytes]) -> None:
         """The frames of one read, then the deliveries they made due, in one go.
@@ -147,7 +148,7 @@ class RobotSession(Session):
         finally:
             if self._due:
                 due, self._due = self._due, set()
-                self.server.deliver(due)
+                self.world.deliver(due)
 
     def _on_send(self, frame: frames.Send) -> None:
         # The sender is always this connection's name: any 'from' key was ignored.
@@ -166,7 +167,7 @@ class RobotSession(Session):
                 f"'content' is {len(content)} bytes; at most {self.max_content} fit"
                 " in a deliver frame"
             )
-        due_now = self.server.core.send(self._name, kind, to, content).due_now
+        due_now = self.world.core.send(self._name, kind, to, content).due_now
         if due_now:
             self._due.update(due_now)
 
@@ -174,10 +175,10 @@ class RobotSession(Session):
         """join, leave, ping and bye (a second hello is refused)."""
         assert self.name is not None
         if isinstance(frame, frames.Join):
-            self.server.core.add_to_group(frame.group, self.name)
+            self.world.core.add_to_group(frame.group, self.name)
             self.send({"type": "joined", "group": frame.group})
         elif isinstance(frame, frames.Leave):
-            self.server.core.remove_from_group(frame.group, self.name)
+            self.world.core.remove_from_group(frame.group, self.name)
             self.send({"type": "left", "group": frame.group})
         elif isinstance(frame, frames.Ping):
             self.send({"type": "pong", "id": frame.id})
@@ -189,8 +190,8 @@ class RobotSession(Session):
     def on_space(self) -> None:
         """The outbox drained: hand out copies that were waiting for room."""
         self._end_slow_episode()
-        if self.name is not None and not self.closing and self.server.robots.get(self.name) is self:
-            self.server.deliver([self.name])
+        if self.name is not None and not self.closing and self.world.robots.get(self.name) is self:
+            self.world.deliver([self.name])
 
     def _end_slow_episode(self) -> None:
         if self.slow_timer is not None:
@@ -200,7 +201,7 @@ class RobotSession(Session):
     def on_close(self) -> None:
         """Mark the robot disconnected; its record and queue stay for a resume."""
         self._end_slow_episode()
-        if self.name is not None and self.server.robots.get(self.name) is self:
-            del self.server.robots[self.name]
-            if self.server.core.is_robot_exist(self.name):
-                self.server.core.disconnect(self.name)
+        if self.name is not None and self.world.robots.get(self.name) is self:
+            del self.world.robots[self.name]
+            if self.world.core.is_robot_exist(self.name):
+                self.world.core.disconnect(self.name)

@@ -1,0 +1,288 @@
+"""Many isolated worlds in one server: each its own core, clock and sessions.
+
+A world is what one server was before: a ``CommSystem`` (robots, parameters, radio
+profile, seed, queues, counters), the robot sessions by name and the one environment
+connection.  Sessions look their world up once, at ``hello``; nothing a world does reads
+or changes another, so a world's deliveries depend on its own seed and frames only (the
+thesis's reproducibility rule, per world).
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections import Counter
+from collections.abc import Iterable, Iterator
+from typing import TYPE_CHECKING, Any, Protocol
+
+import structlog
+
+from commserver.config import ServerConfig, load_radio_profile
+from commserver.core import CommSystem, Kind, Reason
+from commserver.core.validate import check_name
+from commserver.exceptions import InvalidArgumentError, ModelError, ProtocolError
+from commserver.protocol.codec import pack
+from commserver.protocol.framing import encode_frame
+from commserver.protocol.robot import encode_deliver
+from commserver.quoting import quote
+
+if TYPE_CHECKING:
+    from commserver.server.app import CommServer
+    from commserver.server.connection import Session
+    from commserver.server.environment import EnvironmentSession
+    from commserver.server.robot import RobotSession
+
+log = structlog.get_logger("commserver")
+P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
+DEFAULT_WORLD = "default"
+TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
+
+
+class UnknownWorldError(ModelError):
+    """A hello or an op names a world this server does not host."""
+
+    code = "unknown_world"
+
+
+class WorldExistsError(ModelError):
+    """create_world names a world that already exists."""
+
+    code = "world_exists"
+
+
+class World:
+    """One isolated world: its core, its robots' sessions, its environment, its clock."""
+
+    def __init__(
+        self,
+        name: str,
+        config: ServerConfig,
+        counters: Counter[str],
+        seed: int | None = None,
+        radio: dict[str, Any] | None = None,
+    ) -> None:
+        self.name, self.config, self.counters = name, config, counters
+        self.seed = config.seed if seed is None else seed
+        self.core = CommSystem(
+            self.seed,
+            queue_limit=config.queue_limit,
+            max_robots=config.max_robots,
+            max_groups_per_robot=config.max_groups_per_robot,
+            max_name_length=config.max_name_length,
+        )
+        if radio is not None:
+            self.core.load_radio_profile(radio)
+        elif config.radio is not None:
+            self.core.load_radio_profile(load_radio_profile(config.radio))
+        self.robots: dict[str, RobotSession] = {}
+        self.environment: EnvironmentSession | None = None
+        self.sessions: set[Session] = set()
+        self.clock_task: asyncio.Task[None] | None = None
+
+    def describe(self) -> dict[str, object]:
+        """What list_worlds says about this world."""
+        return {
+            "name": self.name,
+            "seed": self.seed,
+            "tick": self.core.tick,
+            "robots": len(self.core.list_robots()),
+            "connections": len(self.sessions),
+            "environment": self.environment is not None,
+        }
+
+    # --- delivery ----------------------------------------------------------------
+    def deliver(self, names: Iterable[str]) -> int:
+        """Hand the due copies of these robots to their connections; return how many."""
+        frames: dict[tuple[int, int], bytes] = {}  # one encoding per (message, received_tick)
+        # The core says who is connected; a session whose robot it no longer holds (just
+        # removed, its connection not yet closed) gets nothing.
+        core, robots = self.core, self.robots
+        return sum(
+            self._deliver_one(robots[n], frames)
+            for n in names
+            if n in robots and core.is_robot_exist(n) and core.is_connected(n)
+        )
+
+    def _deliver_one(self, session: RobotSession, frames: dict[tuple[int, int], bytes]) -> int:
+        assert session.name is not None
+        name, outbox, total = session.name, session.outbox, 0
+        if outbox.sealed:
+            return 0  # closing: its copies stay queued for a resume (not a slow consumer)
+        limit = outbox.max_frames
+        while True:
+            batch = self.core.peek_due(name, limit)
+            handed = 0
+            metadata = session.radio_metadata
+            for copy in batch:
+                if metadata:  # encoded per copy: the metadata is the receiver's own
+                    frame = encode_deliver(copy, metadata=True)
+                elif copy.message.kind is P2P:  # one copy per message: nothing to share
+                    frame = encode_deliver(copy)
+                else:
+                    key = (id(copy.message), copy.received_tick)
+                    frame = frames.get(key) or frames.setdefault(key, encode_deliver(copy))
+                if not outbox.put(frame):
+                    break
+                handed += 1
+            if handed:
+                self.core.take_due(name, handed)
+                total += handed
+            if handed < len(batch):  # the outbox refused: this robot is not reading
+                self._outbox_full(session)
+                return total
+            if len(batch) < limit:
+                return total
+
+    def _outbox_full(self, session: RobotSession) -> None:
+        assert session.name is not None
+        if self.config.slow_consumer == "drop":
+            dropped = self.core.drop_due(session.name, Reason.SLOW_CONSUMER)
+            log.debug("slow_consumer_drop", name=session.name, dropped=dropped)
+            return
+        if session.slow_timer is None:  # a new episode: its own grace, from now
+            self.counters["connections.slow_consumer_episodes"] += 1
+            session.slow_timer = asyncio.get_running_loop().call_later(
+                self.config.slow_consumer_grace, self._check_slow, session
+            )
+
+    def _check_slow(self, session: RobotSession) -> None:
+        # Runs only while the episode that armed it lasts: on_space and on_close cancel it.
+        session.slow_timer = None
+        if (
+            session.name is not None
+            and self.core.is_robot_exist(session.name)
+            and self.core.has_due(session.name)
+        ):
+            self.counters["connections.slow_consumer_closed"] += 1
+            session.kick("slow_consumer", "the robot did not read its deliveries in time")
+
+    async def run_tick(self, tick: int) -> int:
+        """Advance the clock and deliver what is due, then step markers; wait for writes."""
+        delivered = self.deliver(self.core.advance(tick))
+        marker = encode_frame(pack({"type": "tick", "tick": tick}))
+        for session in self.robots.values():
+            if session.step_markers and not session.outbox.put(marker):
+                self.counters["markers.dropped"] += 1
+        waits = [
+            s.outbox.wait_written(s.outbox.enqueued)
+            for s in self.robots.values()
+            if s.outbox.written < s.outbox.enqueued
+        ]
+        if waits:
+            try:
+                async with asyncio.timeout(TICK_ACK_WAIT):
+                    await asyncio.gather(*waits)
+            except TimeoutError:
+                self.counters["ticks.ack_wait_timeout"] += 1
+        return delivered
+
+    def start_clock(self, seconds: float) -> None:
+        """Run this world's internal clock (only while no environment owns its time)."""
+        self.clock_task = asyncio.create_task(self._run_clock(seconds), name=f"clock-{self.name}")
+
+    async def _run_clock(self, seconds: float) -> None:
+        while True:
+            await asyncio.sleep(seconds)
+            if self.environment is None:
+                await self.run_tick(self.core.tick + 1)
+
+    def kick_robot(self, name: str, code: str, message: str) -> None:
+        """Close a robot's connection, if it has one; from now on it is no robot's
+        session (``robots`` holds only the sessions of robots the core has connected)."""
+        session = self.robots.pop(name, None)
+        if session is None:
+            return
+        if self.core.is_robot_exist(name):
+            self.core.disconnect(name)
+        session.kick(code, message)
+
+    def close(self, code: str, message: str) -> None:
+        """Stop the clock and close every connection bound to this world."""
+        if self.clock_task is not None:
+            self.clock_task.cancel()
+        for session in list(self.sessions):
+            session.kick(code, message)
+
+
+class WorldRegistry:
+    """The worlds one server hosts, by name; ``default`` always exists."""
+
+    def __init__(self, config: ServerConfig, counters: Counter[str]) -> None:
+        self.config, self.counters = config, counters
+        self._worlds: dict[str, World] = {}
+        self.default = self.create(DEFAULT_WORLD)
+
+    def __iter__(self) -> Iterator[World]:
+        return iter(list(self._worlds.values()))
+
+    def __len__(self) -> int:
+        return len(self._worlds)
+
+    def get(self, name: str | None) -> World:
+        """The world named in a hello or an op (None is ``default``)."""
+        world = self._worlds.get(DEFAULT_WORLD if name is None else name)
+        if world is None:
+            raise UnknownWorldError(f"no world named {quote(name)}; create_world makes one")
+        return world
+
+    def lookup_for_hello(self, name: str | None) -> World:
+        """As ``get``, but an unknown world refuses the connection (fatal)."""
+        try:
+            return self.get(name)
+        except UnknownWorldError as exc:
+            raise ProtocolError(exc.message, code=exc.code) from None
+
+    def create(
+        self, name: str, seed: int | None = None, radio: dict[str, Any] | None = None
+    ) -> World:
+        """A new, empty world; its clock starts if the server runs one."""
+        if not isinstance(name, str):
+            raise InvalidArgumentError("name", f"must be a string, not {quote(name)}")
+        check_name(name, "name", self.config.max_name_length)
+        if name in self._worlds:
+            raise WorldExistsError(f"a world named {quote(name)} already exists")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+            raise InvalidArgumentError("seed", f"must be an integer, not {quote(seed)}")
+        if radio is not None and not isinstance(radio, dict):
+            raise InvalidArgumentError("radio", f"must be a [radio] table, not {quote(radio)}")
+        world = World(name, self.config, self.counters, seed, radio)
+        self._worlds[name] = world
+        return world
+
+    def remove(self, name: str) -> World:
+        """Forget a world and close its connections (code ``world_removed``)."""
+        if name == DEFAULT_WORLD:
+            raise InvalidArgumentError("name", "the default world cannot be removed")
+        world = self.get(name)
+        del self._worlds[name]
+        world.close("world_removed", f"the world {quote(name)} was removed")
+        log.info("world_removed", world=name)
+        return world
+
+
+class WorldHost(Protocol):
+    """What the world ops run on: this server's registry, or a fleet's front."""
+
+    def create_world(self, name: str, seed: object, radio: object) -> object: ...
+    def list_worlds(self) -> object: ...
+    def remove_world(self, name: str) -> object: ...
+
+
+class LocalHost:
+    """The world ops of one server: its own registry."""
+
+    def __init__(self, server: CommServer) -> None:
+        self.server = server
+
+    def create_world(self, name: str, seed: object, radio: object) -> dict[str, object]:
+        """create_world: the new world's description."""
+        world = self.server.create_world(name, seed, radio)  # type: ignore[arg-type]
+        return world.describe()
+
+    def list_worlds(self) -> dict[str, object]:
+        """list_worlds: every world by name."""
+        return {"worlds": [w.describe() for w in self.server.worlds]}
+
+    def remove_world(self, name: str) -> dict[str, object]:
+        """remove_world: what the world held when it went."""
+        world = self.server.worlds.remove(name)
+        return {"removed": name, "connections_closed": len(world.sessions)}
