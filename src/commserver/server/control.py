@@ -78,6 +78,7 @@ class ControlSession(Session):
         elif op == "get_config":
             assert isinstance(result, dict)
             result.update(self.server.effective_config())
+            result.update(world=self.world.name, seed=self.world.seed)  # this world's own
         elif op == "remove_robot":
             self.world.kick_robot(args["name"], "removed", "the control panel removed this robot")
         elif op == "reset":
