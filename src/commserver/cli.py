@@ -51,6 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command")
     _add_serve(commands.add_parser("serve", help="run the server in the foreground"))
     _add_ctl(commands.add_parser("ctl", help="send one control-panel op"))
+    _add_fleet(commands.add_parser("fleet", help="run worker processes behind one set of ports"))
     demo = commands.add_parser("demo", help="run an in-process demonstration")
     demo.add_argument(
         "--ticks", type=_positive, default=16, help="how many ticks to run (default 16)"
@@ -164,6 +165,50 @@ async def serve(config: ServerConfig) -> None:
     _tune_gc()
     await stop.wait()
     await server.close()
+
+
+# --- fleet ------------------------------------------------------------------------
+def _add_fleet(parser: argparse.ArgumentParser) -> None:
+    """The serve flags, plus how many worker processes."""
+    _add_serve(parser)
+    parser.add_argument(
+        "--procs",
+        type=_positive,
+        default=os.cpu_count() or 1,
+        help="worker processes (default one per core)",
+    )
+    parser.set_defaults(run=_run_fleet)
+
+
+def _run_fleet(args: argparse.Namespace) -> int:
+    from commserver.logs import configure_logging
+
+    try:
+        config = resolve({name: getattr(args, name) for name in FIELDS}, config_file=args.config)
+    except ConfigError as exc:
+        print(f"commserver: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    configure_logging(config.log_format, config.log_level)
+    try:
+        asyncio.run(fleet(config, args.procs))
+    except OSError as exc:
+        _log_serve_error(exc)
+        return EXIT_USAGE
+    return 0
+
+
+async def fleet(config: ServerConfig, procs: int) -> None:
+    """Run a fleet until SIGINT or SIGTERM, then stop every worker."""
+    from commserver.server.fleet import Fleet
+
+    front = Fleet(config, procs)
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(signum, stop.set)
+    await front.start()
+    await stop.wait()
+    await front.close()
 
 
 # --- ctl --------------------------------------------------------------------------

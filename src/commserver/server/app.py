@@ -11,6 +11,7 @@ import asyncio
 import contextlib
 import dataclasses
 import functools
+import socket
 from collections import Counter
 from collections.abc import Iterable
 from typing import Any
@@ -53,8 +54,12 @@ class CommServer:
         self._close_task: asyncio.Future[None] | None = None
 
     # --- start and accept --------------------------------------------------------
-    async def start(self) -> None:
-        """Listen on the three endpoints (port 0 picks a free one; see ``ports``)."""
+    async def start(self, *, listen: bool = True) -> None:
+        """Listen on the three endpoints (port 0 picks a free one; see ``ports``);
+        a fleet worker does not listen: its front hands it connections (``adopt``)."""
+        if not listen:
+            self._start_clocks()
+            return
         self.warn_if_open()
         try:
             for endpoint, port in self.config.endpoint_ports().items():
@@ -72,10 +77,26 @@ class CommServer:
         except OSError:
             await self._stop_listening()
             raise
+        self._start_clocks()
+
+    def _start_clocks(self) -> None:
         self._started = True
         if self.config.clock:
             for world in self.worlds:
                 world.start_clock(self.config.clock)
+
+    def adopt(self, endpoint: str, sock: socket.socket, prefix: bytes) -> None:
+        """Serve a connection another process accepted; ``prefix`` is what it already
+        read (the hello frame), handed to the session before anything the socket says."""
+        loop = asyncio.get_running_loop()
+        reader = asyncio.StreamReader(loop=loop)
+        reader.feed_data(prefix)
+        protocol = asyncio.StreamReaderProtocol(
+            reader, functools.partial(self._accept, endpoint), loop=loop
+        )
+        task = loop.create_task(loop.connect_accepted_socket(lambda: protocol, sock))
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
 
     def warn_if_open(self) -> None:
         """Warn for each endpoint on a non-loopback address without a token (the

@@ -1,0 +1,299 @@
+"""``commserver fleet``: M worker processes behind one front set of ports.
+
+The front accepts each connection, reads exactly its first frame (the 4-byte header,
+then that many bytes: never more, so nothing after the hello is consumed), finds the
+world the hello names, and hands the socket and those bytes to the worker that owns
+the world (``socket.send_fds``).  From then on the worker talks to the client
+directly: the front adds nothing per message.
+
+Placement: ``default`` lives on worker 0; ``create_world`` puts a world on the worker
+with the fewest worlds (ties: the lowest index).  The front's registry says where each
+world lives (``list_worlds`` shows a ``worker`` per world).  A worker that dies is
+logged as ``worker_lost`` and its worlds are marked ``lost``: list_worlds shows them so
+and a hello naming one is refused with ``world_lost``.  A hello the front cannot read
+goes to worker 0, which answers it exactly as a single server would.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import itertools
+import json
+import socket
+import sys
+from typing import Any
+
+import msgpack
+import structlog
+
+from commserver.config import ServerConfig
+from commserver.exceptions import ListenError
+from commserver.protocol.codec import pack
+from commserver.protocol.common import error_frame
+from commserver.protocol.framing import HEADER, encode_frame
+from commserver.quoting import quote
+from commserver.server.fleet_worker import MAX_MESSAGE
+from commserver.server.worlds import DEFAULT_WORLD
+
+log = structlog.get_logger("commserver")
+STOP_WAIT = 10.0  # seconds a worker has to shut down in order before it is killed
+
+
+class WorkerHandle:
+    """The front's view of one worker process: its channel and pending ops."""
+
+    def __init__(self, index: int, process: asyncio.subprocess.Process, sock: socket.socket):
+        self.index, self.process, self.sock = index, process, sock
+        self.alive = True
+        self.pending: dict[int, asyncio.Future[dict[str, Any]]] = {}
+
+    def send(self, message: dict[str, Any], fd: int | None = None) -> None:
+        """One message on the channel, with the socket to hand over if any."""
+        self.sock.setblocking(True)
+        try:
+            socket.send_fds(self.sock, [msgpack.packb(message)], [] if fd is None else [fd])
+        finally:
+            self.sock.setblocking(False)
+
+
+class Fleet:
+    """The front process: ports, the world registry, the workers."""
+
+    def __init__(self, config: ServerConfig, procs: int) -> None:
+        self.config, self.procs = config, procs
+        self.workers: list[WorkerHandle] = []
+        self.placement: dict[str, int] = {DEFAULT_WORLD: 0}  # world -> worker index
+        self.lost: set[str] = set()
+        self.ports: dict[str, int] = {}
+        self._listeners: list[socket.socket] = []
+        self._tasks: set[asyncio.Task[Any]] = set()
+        self._ids = itertools.count(1)
+        self.closed = asyncio.Event()
+
+    # --- start -------------------------------------------------------------------
+    async def start(self) -> None:
+        """Spawn the workers, then listen on the three endpoints."""
+        for index in range(self.procs):
+            self.workers.append(await self._spawn(index))
+        for endpoint, port in self.config.endpoint_ports().items():
+            listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                listener.bind((self.config.host, port))
+            except OSError as exc:
+                listener.close()
+                await self.close()
+                raise ListenError(endpoint, self.config.host, port, exc) from exc
+            listener.listen(512)
+            listener.setblocking(False)
+            self._listeners.append(listener)
+            self.ports[endpoint] = listener.getsockname()[1]
+            self._spawn_task(self._accept_loop(endpoint, listener))
+            log.info("listening", endpoint=endpoint, host=self.config.host, port=self.ports[endpoint])
+
+    async def _spawn(self, index: int) -> WorkerHandle:
+        front, back = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        settings = json.dumps(dataclasses.asdict(self.config))
+        process = await asyncio.create_subprocess_exec(
+            sys.executable,
+            "-m",
+            "commserver.server.fleet_worker",
+            settings,
+            str(back.fileno()),
+            pass_fds=(back.fileno(),),
+        )
+        back.close()
+        front.setblocking(False)
+        worker = WorkerHandle(index, process, front)
+        asyncio.get_running_loop().add_reader(front.fileno(), self._on_readable, worker)
+        self._spawn_task(self._watch(worker))
+        log.info("worker_started", worker=index, pid=process.pid)
+        return worker
+
+    def _spawn_task(self, coro: Any) -> None:
+        task = asyncio.create_task(coro)
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+
+    # --- accept and hand over ----------------------------------------------------
+    async def _accept_loop(self, endpoint: str, listener: socket.socket) -> None:
+        loop = asyncio.get_running_loop()
+        while True:
+            client, _addr = await loop.sock_accept(listener)
+            self._spawn_task(self._route(endpoint, client))
+
+    async def _route(self, endpoint: str, client: socket.socket) -> None:
+        """Read the first frame, then pass the socket to its world's worker."""
+        try:
+            async with asyncio.timeout(self.config.handshake_timeout):
+                prefix, world = await self._read_hello(client)
+        except TimeoutError:
+            self._refuse(client, "handshake_timeout", "no hello within the handshake timeout")
+            return
+        except OSError:
+            client.close()
+            return
+        if world in self.lost:
+            self._refuse(client, "world_lost", f"the worker of world {quote(world)} died")
+            return
+        index = self.placement.get(world, 0)  # unknown: worker 0 says unknown_world
+        worker = self.workers[index]
+        if not worker.alive:
+            self._refuse(client, "world_lost", f"the worker of world {quote(world)} died")
+            return
+        try:
+            worker.send({"t": "conn", "endpoint": endpoint, "prefix": prefix}, client.fileno())
+        except OSError:
+            self._refuse(client, "world_lost", f"the worker of world {quote(world)} died")
+            return
+        client.close()  # the worker holds its own copy of the socket now
+
+    async def _read_hello(self, client: socket.socket) -> tuple[bytes, str]:
+        """The first frame's bytes exactly, and the world it names (or ``default``)."""
+        header = await self._read_exactly(client, HEADER.size)
+        (length,) = HEADER.unpack(header) if len(header) == HEADER.size else (0,)
+        if not 0 < length <= self.config.max_frame_bytes:
+            return header, DEFAULT_WORLD  # worker 0 refuses it exactly as `serve` would
+        body = await self._read_exactly(client, length)
+        try:
+            hello = msgpack.unpackb(body)
+        except (ValueError, msgpack.UnpackException):
+            hello = None
+        world = hello.get("world") if isinstance(hello, dict) else None
+        return header + body, world if isinstance(world, str) else DEFAULT_WORLD
+
+    @staticmethod
+    async def _read_exactly(client: socket.socket, size: int) -> bytes:
+        loop, data = asyncio.get_running_loop(), b""
+        while len(data) < size:
+            chunk = await loop.sock_recv(client, size - len(data))
+            if not chunk:
+                break
+            data += chunk
+        return data
+
+    def _refuse(self, client: socket.socket, code: str, message: str) -> None:
+        with contextlib.suppress(OSError):
+            client.setblocking(True)
+            client.settimeout(1.0)
+            client.sendall(encode_frame(pack(error_frame(code, message))))
+        client.close()
+
+    # --- the channel: world ops asked by workers, answers to the front's ops ------
+    def _on_readable(self, worker: WorkerHandle) -> None:
+        while True:
+            try:
+                data = worker.sock.recv(MAX_MESSAGE)
+            except BlockingIOError:
+                return
+            except OSError:
+                data = b""
+            if not data:
+                asyncio.get_running_loop().remove_reader(worker.sock.fileno())
+                return
+            message = msgpack.unpackb(data)
+            if message["t"] == "done":
+                future = worker.pending.pop(message["id"], None)
+                if future is not None and not future.done():
+                    future.set_result(message)
+            elif message["t"] == "ask":
+                self._spawn_task(self._answer(worker, message))
+
+    async def _answer(self, worker: WorkerHandle, ask: dict[str, Any]) -> None:
+        reply = await self.world_op(ask["op"], ask["args"])
+        reply = {"ok": False, **reply} if "code" in reply else {"ok": True, "result": reply}
+        with contextlib.suppress(OSError):
+            worker.send({"t": "answer", "id": ask["id"], **reply})
+
+    async def world_op(self, op: str, args: dict[str, Any]) -> dict[str, Any]:
+        """create_world, list_worlds or remove_world across the fleet."""
+        if op == "list_worlds":
+            return {"worlds": await self._list()}
+        name = args["name"]
+        if op == "create_world":
+            if name in self.placement:
+                return {"code": "world_exists", "message": f"a world named {quote(name)} exists"}
+            index = self._least_loaded()
+            done = await self._ask(index, "create_world", args)
+            if done["ok"]:
+                self.placement[name] = index
+                done["result"]["worker"] = index
+        else:
+            if name in self.lost:
+                self.lost.discard(name)
+                self.placement.pop(name, None)
+                return {"removed": name, "connections_closed": 0, "lost": True}
+            done = await self._ask(self.placement.get(name, 0), "remove_world", args)
+            if done["ok"]:
+                self.placement.pop(name, None)
+        if not done["ok"]:
+            return {"code": done["code"], "message": done["message"]}
+        result: dict[str, Any] = done["result"]
+        return result
+
+    def _least_loaded(self) -> int:
+        alive = [w.index for w in self.workers if w.alive]
+        if not alive:
+            return 0
+        load = {i: 0 for i in alive}
+        for index in self.placement.values():
+            if index in load:
+                load[index] += 1
+        return min(alive, key=lambda i: (load[i], i))
+
+    async def _list(self) -> list[dict[str, Any]]:
+        out: list[dict[str, Any]] = []
+        for worker in self.workers:
+            names = [n for n, i in self.placement.items() if i == worker.index and n not in self.lost]
+            if worker.alive and names:
+                done = await self._ask(worker.index, "describe", {"names": names})
+                out += [{**world, "worker": worker.index} for world in done.get("result", [])]
+        out += [{"name": n, "worker": self.placement[n], "lost": True} for n in sorted(self.lost)]
+        return out
+
+    async def _ask(self, index: int, op: str, args: dict[str, Any]) -> dict[str, Any]:
+        worker = self.workers[index]
+        if not worker.alive:
+            return {"ok": False, "code": "world_lost", "message": f"worker {index} died"}
+        request_id = next(self._ids)
+        future: asyncio.Future[dict[str, Any]] = asyncio.get_running_loop().create_future()
+        worker.pending[request_id] = future
+        worker.send({"t": "op", "id": request_id, "op": op, "args": args})
+        return await future
+
+    # --- failure and shutdown -----------------------------------------------------
+    async def _watch(self, worker: WorkerHandle) -> None:
+        code = await worker.process.wait()
+        worker.alive = False
+        if self.closed.is_set() or self._closing:
+            return
+        lost = sorted(n for n, i in self.placement.items() if i == worker.index)
+        self.lost.update(lost)
+        log.error("worker_lost", worker=worker.index, returncode=code, worlds=lost)
+        for future in worker.pending.values():
+            if not future.done():
+                future.set_result({"ok": False, "code": "world_lost", "message": "worker died"})
+
+    _closing = False
+
+    async def close(self) -> None:
+        """Stop accepting, let every worker shut down in order, kill any that hang."""
+        self._closing = True
+        for listener in self._listeners:
+            listener.close()
+        for task in list(self._tasks):
+            task.cancel()
+        for worker in self.workers:
+            with contextlib.suppress(OSError, ValueError):
+                asyncio.get_running_loop().remove_reader(worker.sock.fileno())
+            worker.sock.close()  # the worker sees the end of its channel and shuts down
+        for worker in self.workers:
+            try:
+                await asyncio.wait_for(worker.process.wait(), STOP_WAIT)
+            except TimeoutError:
+                worker.process.kill()
+                await worker.process.wait()
+        log.info("stopped")
+        self.closed.set()

@@ -1,0 +1,168 @@
+"""One fleet worker: a CommServer that listens on nothing and serves what its front hands it.
+
+The front (``server/fleet.py``) accepts each connection, reads its hello frame, and
+passes the socket here with ``socket.send_fds`` over a Unix SOCK_SEQPACKET pair, with
+the hello's bytes; this process then talks to the client directly.  The same channel
+carries the world ops both ways: the front asks this worker to create, describe or
+remove a world it owns, and a control panel connected here asks the front (which
+places worlds and knows where each one lives) for create_world/list_worlds/remove_world.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import json
+import socket
+import sys
+from typing import Any
+
+import msgpack
+import structlog
+
+from commserver.config import ServerConfig
+from commserver.exceptions import CommServerError
+from commserver.server.app import CommServer
+from commserver.server.worlds import LocalHost
+
+log = structlog.get_logger("commserver")
+MAX_MESSAGE = 1 << 20  # bytes of one channel message (a list_worlds answer is the largest)
+
+
+class Channel:
+    """The worker's end of the front's socket pair: messages, each with at most one fd."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        sock.setblocking(False)
+        self.closed = asyncio.Event()
+
+    def send(self, message: dict[str, Any]) -> None:
+        """One message (a SEQPACKET write is all or nothing; the pair is local)."""
+        self.sock.setblocking(True)
+        try:
+            self.sock.sendmsg([msgpack.packb(message)])
+        finally:
+            self.sock.setblocking(False)
+
+    def receive(self) -> tuple[dict[str, Any], socket.socket | None] | None:
+        """The next message and its fd, or None at end of stream."""
+        data, fds, _flags, _addr = socket.recv_fds(self.sock, MAX_MESSAGE, 1)
+        if not data:
+            return None
+        sock = socket.socket(fileno=fds[0]) if fds else None
+        return msgpack.unpackb(data), sock
+
+
+class FrontHost:
+    """The world ops of a fleet: asked of the front, answered when it replies."""
+
+    def __init__(self, channel: Channel) -> None:
+        self.channel = channel
+        self._ids = itertools.count(1)
+        self.pending: dict[int, asyncio.Future[Any]] = {}
+
+    def _ask(self, op: str, **args: object) -> asyncio.Future[Any]:
+        request_id = next(self._ids)
+        future: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
+        self.pending[request_id] = future
+        self.channel.send({"t": "ask", "id": request_id, "op": op, "args": args})
+        return future
+
+    def create_world(self, name: str, seed: object, radio: object) -> object:
+        """create_world, placed by the front."""
+        return self._ask("create_world", name=name, seed=seed, radio=radio)
+
+    def list_worlds(self) -> object:
+        """list_worlds across the fleet."""
+        return self._ask("list_worlds")
+
+    def remove_world(self, name: str) -> object:
+        """remove_world on the worker that owns it."""
+        return self._ask("remove_world", name=name)
+
+    def answered(self, message: dict[str, Any]) -> None:
+        """The front's answer to an ask."""
+        future = self.pending.pop(message["id"], None)
+        if future is None or future.done():
+            return
+        if message["ok"]:
+            future.set_result(message["result"])
+        else:
+            future.set_exception(CommServerError(message["message"], code=message["code"]))
+
+
+class Worker:
+    """Serves what the channel brings until the front closes it."""
+
+    def __init__(self, config: ServerConfig, channel: Channel) -> None:
+        self.server = CommServer(config)
+        self.channel = channel
+        self.front = FrontHost(channel)
+        self.server._host = self.front  # noqa: SLF001 - the one place a host is swapped in
+        self.local = LocalHost(self.server)
+
+    def on_readable(self) -> None:
+        """Handle every message waiting on the channel."""
+        while True:
+            try:
+                got = self.channel.receive()
+            except BlockingIOError:
+                return
+            except OSError:
+                got = None
+            if got is None:
+                self.channel.closed.set()
+                return
+            self.handle(*got)
+
+    def handle(self, message: dict[str, Any], sock: socket.socket | None) -> None:
+        """A connection to serve, a world op from the front, or the answer to an ask."""
+        kind = message["t"]
+        if kind == "conn" and sock is not None:
+            self.server.adopt(message["endpoint"], sock, message["prefix"])
+        elif kind == "answer":
+            self.front.answered(message)
+        elif kind == "op":
+            self.channel.send({"t": "done", "id": message["id"], **self.run(message)})
+
+    def run(self, message: dict[str, Any]) -> dict[str, Any]:
+        """A world op on this worker's own registry."""
+        args = message["args"]
+        try:
+            if message["op"] == "create_world":
+                result: object = self.local.create_world(args["name"], args["seed"], args["radio"])
+            elif message["op"] == "remove_world":
+                result = self.local.remove_world(args["name"])
+            else:  # describe
+                result = [self.server.worlds.get(n).describe() for n in args["names"]]
+        except CommServerError as exc:
+            return {"ok": False, "code": exc.code, "message": exc.message}
+        return {"ok": True, "result": result}
+
+    async def serve(self) -> None:
+        """Run until the front closes the channel, then shut down in order."""
+        loop = asyncio.get_running_loop()
+        await self.server.start(listen=False)
+        loop.add_reader(self.channel.sock.fileno(), self.on_readable)
+        await self.channel.closed.wait()
+        loop.remove_reader(self.channel.sock.fileno())
+        await self.server.close()
+
+
+def main(argv: list[str]) -> int:
+    """``python -m commserver.server.fleet_worker CONFIG_JSON FD``."""
+    import signal
+
+    from commserver.logs import configure_logging
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the front, which stops us
+    config = ServerConfig(**json.loads(argv[0]))
+    configure_logging(config.log_format, config.log_level)
+    channel = Channel(socket.socket(fileno=int(argv[1])))
+    asyncio.run(Worker(config, channel).serve())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,98 @@
+"""commserver fleet: hand-over to the owning worker, the registry, a lost worker, shutdown."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import os
+import signal
+from collections.abc import AsyncIterator
+
+import pytest
+
+from commserver.client import ControlClient, EnvironmentClient, RobotClient
+from commserver.exceptions import ServerReplyError
+from commserver.server.fleet import Fleet
+from tests.server.harness import WAIT, make_config
+
+START_WAIT = 60.0  # seconds: two fresh interpreters importing the package on a loaded box
+
+
+@pytest.fixture
+async def fleet() -> AsyncIterator[Fleet]:
+    front = Fleet(make_config(), procs=2)
+    await asyncio.wait_for(front.start(), START_WAIT)
+    try:
+        yield front
+    finally:
+        await front.close()
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+async def test_worlds_are_placed_and_connections_reach_their_worker(fleet: Fleet) -> None:
+    ports = fleet.ports
+    async with ControlClient(port=ports["control"]) as panel:
+        made = [await panel.request("create_world", name=f"w{i}", seed=i) for i in range(3)]
+        assert [m["worker"] for m in made] == [1, 0, 1]  # least loaded; default is on 0
+        listed = {w["name"]: w["worker"] for w in (await panel.request("list_worlds"))["worlds"]}
+        assert listed == {"default": 0, "w0": 1, "w1": 0, "w2": 1}
+    async with (
+        RobotClient("a", port=ports["robot"], world="w0", step_markers=True) as a,
+        RobotClient("b", port=ports["robot"], world="w0", step_markers=True) as b,
+        EnvironmentClient(port=ports["environment"], world="w0") as env,
+        ControlClient(port=ports["control"], world="w0") as panel0,
+    ):
+        await a.send("b", b"hi")
+        await asyncio.wait_for(a.ping(), WAIT)
+        await asyncio.wait_for(env.tick(1), WAIT)
+        got = await asyncio.wait_for(b.until_tick(1), WAIT)
+        assert [(d.from_, d.content) for d in got] == [("a", b"hi")]
+        assert await panel0.request("list_robots") == ["a", "b"]  # w0's worker answers
+    with pytest.raises(ServerReplyError) as info:
+        await RobotClient("a", port=ports["robot"], world="nowhere").connect()
+    assert info.value.code == "unknown_world"
+
+
+async def test_a_killed_worker_is_reported_and_its_worlds_marked_lost(fleet: Fleet) -> None:
+    ports = fleet.ports
+    async with ControlClient(port=ports["control"]) as panel:
+        await panel.request("create_world", name="doomed")  # on worker 1
+        victim = fleet.workers[1].process
+        os.kill(victim.pid, signal.SIGKILL)
+        await asyncio.wait_for(victim.wait(), WAIT)
+
+        async def marked() -> bool:
+            worlds = (await panel.request("list_worlds"))["worlds"]
+            return {"name": "doomed", "worker": 1, "lost": True} in worlds
+
+        async with asyncio.timeout(WAIT):
+            while not await marked():
+                pass  # each round trip is an acknowledged request, not a sleep
+        with pytest.raises(ServerReplyError) as info:
+            await RobotClient("a", port=ports["robot"], world="doomed").connect()
+        assert info.value.code == "world_lost"
+        # The other worker keeps serving its worlds.
+        assert (await panel.request("create_world", name="fresh"))["worker"] == 0
+
+
+async def test_clean_shutdown_leaves_no_process_behind() -> None:
+    front = Fleet(dataclasses.replace(make_config(), shutdown_timeout=2.0), procs=2)
+    await asyncio.wait_for(front.start(), START_WAIT)
+    pids = [w.process.pid for w in front.workers]
+    robot = RobotClient("a", port=front.ports["robot"])
+    await robot.connect()
+    assert all(alive(pid) for pid in pids)
+    await asyncio.wait_for(front.close(), START_WAIT)
+    assert [w.process.returncode for w in front.workers] == [0, 0]  # exited, not killed
+    assert not any(alive(pid) for pid in pids)
+    with pytest.raises(ServerReplyError) as info:
+        await asyncio.wait_for(robot.until_tick(10**9), WAIT)
+    assert info.value.code == "shutting_down"
+    await robot.close()
