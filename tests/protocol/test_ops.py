@@ -120,7 +120,9 @@ def sample_args(op: str) -> dict[str, object]:
     return {arg: SAMPLE[arg] for arg, _ in OPS[op].args if arg in SAMPLE}
 
 
-@pytest.mark.parametrize("op", sorted(name for name, spec in OPS.items() if spec.read_only))
+@pytest.mark.parametrize(
+    "op", sorted(name for name, spec in OPS.items() if spec.read_only and not spec.server)
+)  # the server ops (worlds) run on a WorldHost: tests/server/test_worlds.py
 def test_a_read_only_op_changes_nothing(system: CommSystem, op: str) -> None:
     # Item 9.5: get_robot_delay and get_robot_delivery_prob used to store an empty
     # pair record, which list_pairs then showed and which took sends off their fast path.

@@ -222,7 +222,18 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="instructions per delivery under valgrind's cachegrind (p2p and broadcast)",
     )
+    parser.add_argument(
+        "--worlds",
+        type=int,
+        help="many-worlds mode: 1 world/1 process, N worlds/1 process, N worlds/--procs",
+    )
+    parser.add_argument("--procs", type=int, default=2, help="fleet workers with --worlds")
     args = parser.parse_args(argv)
+    if args.worlds:
+        from commserver.bench.worlds import report
+
+        print(report(args.worlds, args.procs, args.quick))
+        return 0
     sizes = QUICK if args.quick else Sizes()
     only = [part.strip() for part in args.only.split(",") if part.strip()]
     start = time.perf_counter()

@@ -218,6 +218,21 @@ class ControlClient(BaseClient):
         """The seed and every setting the server runs with (tokens only as set or not)."""
         return cast("dict[str, Any]", await self.request("get_config"))
 
+    async def create_world(
+        self, name: str, seed: int | None = None, radio: dict[str, Any] | None = None
+    ) -> dict[str, Any]:
+        """A new isolated world (seed: default the server's; radio: a [radio] table)."""
+        answer = await self.request("create_world", name=name, seed=seed, radio=radio)
+        return cast("dict[str, Any]", answer)
+
+    async def list_worlds(self) -> list[dict[str, Any]]:
+        """Every world the server (or fleet) hosts."""
+        return cast("list[dict[str, Any]]", (await self.request("list_worlds"))["worlds"])
+
+    async def remove_world(self, name: str) -> dict[str, Any]:
+        """Forget a world; its connections are closed with ``world_removed``."""
+        return cast("dict[str, Any]", await self.request("remove_world", name=name))
+
     async def list_ops(self) -> dict[str, str]:
         """Every op with its arguments and what it does."""
         return cast("dict[str, str]", await self.request("list_ops"))
