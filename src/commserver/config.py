@@ -110,6 +110,10 @@ class ServerConfig:
         default=None,
         metadata={"help": "a TOML radio profile: its [radio] table sets the radio models"},
     )
+    max_worlds: int = field(
+        default=1_000,
+        metadata={"help": "worlds one server (or fleet worker) hosts at most", "min": 1},
+    )
 
     def endpoint_ports(self) -> dict[str, int]:
         """Endpoint name to port."""

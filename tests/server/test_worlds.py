@@ -8,6 +8,7 @@ from contextlib import AsyncExitStack
 import pytest
 
 from commserver.client import ControlClient, EnvironmentClient, RobotClient
+from commserver.client.base import BaseClient
 from commserver.exceptions import ServerReplyError
 from tests.server.harness import WAIT, Sim, running, until_marker
 
@@ -63,9 +64,7 @@ async def test_a_worlds_deliveries_do_not_depend_on_other_worlds() -> None:
         for i in range(63):
             await panel.request("create_world", name=f"busy{i}", seed=i)
         stop = asyncio.Event()
-        busy = [
-            asyncio.create_task(busy_world(sim, f"busy{i}", stop, stack)) for i in range(63)
-        ]
+        busy = [asyncio.create_task(busy_world(sim, f"busy{i}", stop, stack)) for i in range(63)]
         beside = await drive_world(sim, "beside", stack)
         stop.set()
         sent = await asyncio.wait_for(asyncio.gather(*busy), WAIT * 4)
@@ -86,11 +85,13 @@ async def test_hello_without_world_joins_default(sim: Sim) -> None:
 @pytest.mark.parametrize("endpoint", ["robot", "environment", "control"])
 async def test_unknown_world_is_a_clear_fatal_error(sim: Sim, endpoint: str) -> None:
     port = sim.server.ports[endpoint]
-    client: RobotClient | EnvironmentClient | ControlClient = {
-        "robot": lambda: RobotClient("a", port=port, world="nowhere"),
-        "environment": lambda: EnvironmentClient(port=port, world="nowhere"),
-        "control": lambda: ControlClient(port=port, world="nowhere"),
-    }[endpoint]()
+    client: BaseClient
+    if endpoint == "robot":
+        client = RobotClient("a", port=port, world="nowhere")
+    elif endpoint == "environment":
+        client = EnvironmentClient(port=port, world="nowhere")
+    else:
+        client = ControlClient(port=port, world="nowhere")
     with pytest.raises(ServerReplyError) as info:
         await client.connect()
     assert info.value.code == "unknown_world"
@@ -114,7 +115,8 @@ async def test_worlds_keep_robots_and_environments_apart(sim: Sim) -> None:
         assert (await panel1.request("get_config"))["seed"] == 7
         listed = {w["name"]: w for w in (await panel.request("list_worlds"))["worlds"]}
         assert (listed["w1"]["tick"], listed["default"]["tick"]) == (5, 0)
-        assert listed["w1"]["environment"] and listed["default"]["environment"]
+        assert listed["w1"]["environment"]
+        assert listed["default"]["environment"]
 
 
 async def test_world_op_errors(sim: Sim) -> None:
@@ -152,3 +154,15 @@ async def test_remove_world_closes_its_connections_only(sim: Sim) -> None:
     await asyncio.wait_for(keep.ping(), WAIT)  # the default world's robot still answers
     assert await panel.request("list_robots") == ["a"]
     assert [w["name"] for w in (await panel.request("list_worlds"))["worlds"]] == ["default"]
+
+
+async def test_the_number_of_worlds_is_bounded() -> None:
+    async with running(max_worlds=2) as sim:  # default and one more
+        panel = await sim.control()
+        await panel.request("create_world", name="w1")
+        with pytest.raises(ServerReplyError) as info:
+            await panel.request("create_world", name="w2")
+        assert info.value.code == "too_many_worlds"
+        assert "--max-worlds" in info.value.message
+        await panel.request("remove_world", name="w1")
+        assert (await panel.request("create_world", name="w2"))["name"] == "w2"

@@ -67,7 +67,7 @@ def children(pid: int) -> list[int]:
     return out
 
 
-class _gone_ok:  # noqa: N801 - used as a context manager like contextlib.suppress
+class _gone_ok:
     def __enter__(self) -> None:
         return None
 
@@ -191,8 +191,8 @@ def report(worlds: int, procs: int, quick: bool) -> str:
     ]
     lines += [
         "",
-        f"CPU/delivery, {worlds} worlds vs 1: {many.cpu_us_per_delivery / base.cpu_us_per_delivery:.2f}"
-        " (target <= 1.10)",
+        f"CPU/delivery, {worlds} worlds vs 1: "
+        f"{many.cpu_us_per_delivery / base.cpu_us_per_delivery:.2f} (target <= 1.10)",
         f"aggregate, {procs} procs vs 1: {fleet.deliveries_per_s / many.deliveries_per_s:.2f}"
         " (target >= 1.6)",
         f"idle world: {mb:.4f} MB RSS each (target <= 0.1 MB)",

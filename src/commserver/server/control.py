@@ -35,7 +35,7 @@ class ControlSession(Session):
             request = frames.check_request(frame)
         except frames.BadRequest as exc:
             self._refuse(exc.request_id, frame.op, exc)
-            return
+            return None
         try:
             result = self._run(request.op, request.args)
         except CommServerError as exc:

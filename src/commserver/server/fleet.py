@@ -91,7 +91,9 @@ class Fleet:
             self._listeners.append(listener)
             self.ports[endpoint] = listener.getsockname()[1]
             self._spawn_task(self._accept_loop(endpoint, listener))
-            log.info("listening", endpoint=endpoint, host=self.config.host, port=self.ports[endpoint])
+            log.info(
+                "listening", endpoint=endpoint, host=self.config.host, port=self.ports[endpoint]
+            )
 
     async def _spawn(self, index: int) -> WorkerHandle:
         front, back = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
@@ -237,7 +239,7 @@ class Fleet:
         alive = [w.index for w in self.workers if w.alive]
         if not alive:
             return 0
-        load = {i: 0 for i in alive}
+        load = dict.fromkeys(alive, 0)
         for index in self.placement.values():
             if index in load:
                 load[index] += 1
@@ -246,7 +248,9 @@ class Fleet:
     async def _list(self) -> list[dict[str, Any]]:
         out: list[dict[str, Any]] = []
         for worker in self.workers:
-            names = [n for n, i in self.placement.items() if i == worker.index and n not in self.lost]
+            names = [
+                n for n, i in self.placement.items() if i == worker.index and n not in self.lost
+            ]
             if worker.alive and names:
                 done = await self._ask(worker.index, "describe", {"names": names})
                 out += [{**world, "worker": worker.index} for world in done.get("result", [])]

@@ -99,7 +99,7 @@ class Worker:
         self.server = CommServer(config)
         self.channel = channel
         self.front = FrontHost(channel)
-        self.server._host = self.front  # noqa: SLF001 - the one place a host is swapped in
+        self.server._host = self.front
         self.local = LocalHost(self.server)
 
     def on_readable(self) -> None:

@@ -19,7 +19,12 @@ import structlog
 from commserver.config import ServerConfig, load_radio_profile
 from commserver.core import CommSystem, Kind, Reason
 from commserver.core.validate import check_name
-from commserver.exceptions import InvalidArgumentError, ModelError, ProtocolError
+from commserver.exceptions import (
+    InvalidArgumentError,
+    LimitExceededError,
+    ModelError,
+    ProtocolError,
+)
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 from commserver.protocol.robot import encode_deliver
@@ -240,6 +245,11 @@ class WorldRegistry:
         check_name(name, "name", self.config.max_name_length)
         if name in self._worlds:
             raise WorldExistsError(f"a world named {quote(name)} already exists")
+        if len(self._worlds) >= self.config.max_worlds:
+            raise LimitExceededError(
+                f"this server hosts {self.config.max_worlds} worlds, its --max-worlds",
+                code="too_many_worlds",
+            )
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
             raise InvalidArgumentError("seed", f"must be an integer, not {quote(seed)}")
         if radio is not None and not isinstance(radio, dict):

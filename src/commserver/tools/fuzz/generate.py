@@ -171,6 +171,7 @@ FIELDS: dict[str, Values] = {
     "positions": _positions,
     "obstructions": _obstructions,
     "radio_metadata": lambda rng, _p: rng.random() < 0.5,
+    "world": lambda rng, _p: rng.choice((None, "default")),  # the one world that always exists
     "op": lambda rng, _p: rng.choice(sorted(OPS)),
     "args": lambda _r, _p: {},
 }
