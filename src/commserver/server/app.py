@@ -24,6 +24,7 @@ from commserver.exceptions import ListenError
 from commserver.server.connection import Session
 from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
+from commserver.server.events import EventHub
 from commserver.server.robot import RobotSession
 from commserver.server.worlds import LocalHost, World, WorldHost, WorldRegistry
 
@@ -36,6 +37,10 @@ SESSIONS: dict[str, type[Session]] = {
 ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are cancelled
 
 
+def _loopback(host: str) -> bool:
+    return host in ("127.0.0.1", "localhost", "::1")
+
+
 class CommServer:
     """The standalone communication model server (Chapter 11 §4.2)."""
 
@@ -46,9 +51,16 @@ class CommServer:
         self.worlds = WorldRegistry(config, self.counters)
         self._started = False
         self._host: WorldHost | None = None  # a fleet worker puts its front's proxy here
+        # The live events, the panel and the metrics show the default world (its core).
+        self.events: EventHub = EventHub(self.core, config.seed)  # subscribe, /api/events
+        self.op_counts: Counter[tuple[str, str]] = Counter()  # (op, ok or error code)
+        # Delivery latency in ticks -> copies, counted only while metrics are on.
+        self.latency: Counter[int] | None = Counter() if config.metrics_port is not None else None
+        self.worlds.default.events, self.worlds.default.latency = self.events, self.latency
         self._open: Counter[str] = Counter()  # open connections per endpoint
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
+        self._runners: list[Any] = []  # aiohttp AppRunners of the HTTP and metrics ports
         self._tasks: set[asyncio.Task[Any]] = set()
         self._closed = asyncio.Event()
         self._close_task: asyncio.Future[None] | None = None
@@ -77,6 +89,11 @@ class CommServer:
         except OSError:
             await self._stop_listening()
             raise
+        try:
+            await self._start_http()
+        except OSError:
+            await self._stop_listening()
+            raise
         self._start_clocks()
 
     def _start_clocks(self) -> None:
@@ -98,10 +115,44 @@ class CommServer:
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
 
+    async def _start_http(self) -> None:
+        """The HTTP endpoint and the metrics port, when configured (server/http.py)."""
+        from commserver.server import http
+
+        sites = {"http": (self.config.http_port, http.make_app)}
+        sites["metrics"] = (self.config.metrics_port, http.metrics_app)
+        for endpoint, (port, make) in sites.items():
+            if port is None:
+                continue
+            host = self._http_host(endpoint)
+            try:
+                runner, bound = await http.start_site(make(self), host, port)
+            except OSError as exc:
+                raise ListenError(endpoint, host, port, exc) from exc
+            self._runners.append(runner)
+            self.ports[endpoint] = bound
+            log.info("listening", endpoint=endpoint, host=host, port=bound)
+        if "http" in self.ports:
+            log.info("panel", url=self.panel_url())
+
+    def _http_host(self, endpoint: str) -> str:
+        # The panel can cut every link: with no control token it stays on loopback.
+        host = self.config.host
+        if endpoint == "http" and self.config.control_token is None and not _loopback(host):
+            log.warning("http_loopback_only", host=host, reason="no control token is set")
+            return "127.0.0.1"
+        return host
+
+    def panel_url(self) -> str:
+        """Where the web panel is (the HTTP endpoint's ``/``)."""
+        host = self._http_host("http") if "http" in self.ports else self.config.host
+        shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
+        return f"http://{shown}:{self.ports.get('http')}/"
+
     def warn_if_open(self) -> None:
         """Warn for each endpoint on a non-loopback address without a token (the
         control panel can cut every link: say so when anyone may reach it)."""
-        if self.config.host in ("127.0.0.1", "localhost", "::1"):
+        if _loopback(self.config.host):
             return
         tokens = {
             "robot": self.config.robot_token,
@@ -196,6 +247,7 @@ class CommServer:
         return {
             "open_connections": dict(sorted(by_endpoint.items())),
             "counters": dict(sorted(self.counters.items())),
+            "event_subscribers": len(self.events.subscribers),
             "tasks": len(asyncio.all_tasks()),  # a leak shows here first (scripts/soak)
         }
 
@@ -238,6 +290,9 @@ class CommServer:
         for listener in self._listeners.values():
             listener.close()
         self._listeners.clear()
+        runners, self._runners = self._runners, []
+        for runner in runners:  # closes the WebSockets too (shutdown_timeout 1 s)
+            await runner.cleanup()
 
     async def serve_until_closed(self) -> None:
         """Wait until a ``close()`` has finished."""

@@ -1,19 +1,120 @@
-"""The control-panel endpoint: requests naming an op, answered by responses."""
+"""The control-panel endpoint: requests naming an op, answered by responses.
+
+``subscribe`` and ``unsubscribe`` act on the connection, not the model: they start and
+stop a stream of ``event`` frames from the server's EventHub (protocol/control.md).
+"""
 
 from __future__ import annotations
 
 import inspect
 from collections.abc import Awaitable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import structlog
 
-from commserver.exceptions import CommServerError
+from commserver.exceptions import CommServerError, InvalidArgumentError
 from commserver.protocol import control as frames
+from commserver.protocol.codec import pack
+from commserver.protocol.framing import encode_frame
 from commserver.protocol.ops import OPS, run_op
 from commserver.server.connection import Session
+from commserver.server.subscription import subscribe_options
+
+if TYPE_CHECKING:
+    from commserver.server.app import CommServer
+    from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
+STREAM_OPS = ("subscribe", "unsubscribe")  # ops of a connection, not of the model
+
+
+def run_control_op(
+    server: CommServer, op: str, args: dict[str, Any], via: str, world: World | None = None
+) -> object:
+    """One model op as the control endpoint and the HTTP API both run it, counted; on
+    ``world`` (default: the default world).  A fleet worker's world ops return an
+    awaitable (the front answers them)."""
+    label = op if op in OPS else "unknown"  # a bounded label set for the metrics
+    world = world or server.worlds.default
+    try:
+        result = _run(server, world, op, args)
+    except CommServerError as exc:
+        server.op_counts[(label, exc.code)] += 1
+        raise
+    if inspect.isawaitable(result):
+        return _counted_later(server, label, result)
+    _done(server, world, label, op, args, via)
+    return result
+
+
+async def _counted_later(server: CommServer, label: str, pending: Awaitable[object]) -> object:
+    try:
+        result = await pending
+    except CommServerError as exc:
+        server.op_counts[(label, exc.code)] += 1
+        raise
+    server.op_counts[(label, "ok")] += 1
+    return result
+
+
+def _done(
+    server: CommServer, world: World, label: str, op: str, args: dict[str, Any], via: str
+) -> None:
+    server.op_counts[(label, "ok")] += 1
+    if not OPS[op].read_only:
+        log.info("control_op", op=op, args=args, via=via, world=world.name)
+        server.events.control(op, args, via)
+
+
+def _run(server: CommServer, world: World, op: str, args: dict[str, Any]) -> object:
+    if op in STREAM_OPS:
+        raise CommServerError(f"{op} is a stream op of the control endpoint", code="stream_op")
+    spec = OPS.get(op)
+    if spec is not None and spec.server:  # the worlds themselves: create, list, remove
+        return run_op(server.host, op, args)
+    result = run_op(world.core, op, args)
+    if op == "stats":
+        assert isinstance(result, dict)
+        result["server"] = server.server_stats()
+        result["world"] = world.name
+    elif op == "get_config":
+        assert isinstance(result, dict)
+        result.update(server.effective_config())
+        result.update(world=world.name, seed=world.seed)  # this world's own
+    elif op == "remove_robot":
+        world.kick_robot(args["name"], "removed", "the control panel removed this robot")
+    elif op == "reset":
+        assert isinstance(result, dict)
+        for name in result["removed"]:
+            world.kick_robot(name, "removed", "the control panel reset the server")
+    return result
+
+
+class StreamSubscriber:
+    """A control connection's place in the event stream: frames into its outbox."""
+
+    def __init__(self, session: ControlSession, options: dict[str, Any]) -> None:
+        self.session = session
+        self.options = options
+
+    def offer(self, event: dict[str, Any]) -> bool:
+        """Queue an event frame unless the connection is as far behind as its outbox
+        may be (``max_outbox_bytes`` or ``max_outbox_frames`` waiting): it stopped reading."""
+        outbox, config = self.session.outbox, self.session.config
+        if (
+            outbox.queued_bytes >= config.max_outbox_bytes
+            or outbox.unsent() >= config.max_outbox_frames
+        ):
+            return False
+        return outbox.put(encode_frame(pack({"type": "event", "event": event})), force=True)
+
+    def dropped(self) -> None:
+        """The last event frame: why the stream stopped (the connection stays)."""
+        self.session.subscriber = None
+        self.session.server.counters["events.subscribers_dropped"] += 1
+        self.session.send(
+            {"type": "event", "event": {"kind": "unsubscribed", "reason": "slow_subscriber"}}
+        )
 
 
 class ControlSession(Session):
@@ -21,6 +122,7 @@ class ControlSession(Session):
 
     endpoint = "control"
     client_frames = frames.WIRE_FRAMES
+    subscriber: StreamSubscriber | None = None
 
     async def on_hello(self, frame: Any) -> None:
         """Accept the panel if its token is right."""
@@ -37,13 +139,17 @@ class ControlSession(Session):
             self._refuse(exc.request_id, frame.op, exc)
             return None
         try:
-            result = self._run(request.op, request.args)
+            if request.op in STREAM_OPS:
+                result = self._stream_op(request.op, request.args)
+            else:
+                args, world = request.args, self.world
+                result = run_control_op(self.server, request.op, args, "control", world)
         except CommServerError as exc:
             self._refuse(request.id, request.op, exc)
             return None
         if inspect.isawaitable(result):  # a fleet worker asks its front (world ops)
             return self._answer_later(request, result)
-        self._answer(request, result)
+        self.send({"type": "response", "id": request.id, "ok": True, "result": result})
         return None
 
     async def _answer_later(self, request: frames.Request, pending: Awaitable[object]) -> None:
@@ -52,11 +158,6 @@ class ControlSession(Session):
         except CommServerError as exc:
             self._refuse(request.id, request.op, exc)
             return
-        self._answer(request, result)
-
-    def _answer(self, request: frames.Request, result: object) -> None:
-        if not OPS[request.op].read_only:
-            log.info("control_op", op=request.op, args=request.args, world=self.world.name)
         self.send({"type": "response", "id": request.id, "ok": True, "result": result})
 
     def _refuse(self, request_id: int | str | None, op: object, exc: CommServerError) -> None:
@@ -66,23 +167,27 @@ class ControlSession(Session):
         error = {"code": exc.code, "message": exc.message}
         self.send({"type": "response", "id": request_id, "ok": False, "error": error})
 
-    def _run(self, op: str, args: dict[str, Any]) -> object:
-        spec = OPS.get(op)
-        if spec is not None and spec.server:
-            return run_op(self.server.host, op, args)
-        result = run_op(self.world.core, op, args)
-        if op == "stats":
-            assert isinstance(result, dict)
-            result["server"] = self.server.server_stats()
-            result["world"] = self.world.name
-        elif op == "get_config":
-            assert isinstance(result, dict)
-            result.update(self.server.effective_config())
-            result.update(world=self.world.name, seed=self.world.seed)  # this world's own
-        elif op == "remove_robot":
-            self.world.kick_robot(args["name"], "removed", "the control panel removed this robot")
-        elif op == "reset":
-            assert isinstance(result, dict)
-            for name in result["removed"]:
-                self.world.kick_robot(name, "removed", "the control panel reset the server")
-        return result
+    def _stream_op(self, op: str, args: dict[str, Any]) -> object:
+        hub = self.server.events
+        if op == "subscribe" and self.world is not self.server.worlds.default:
+            # The event hub watches the default world's core (server/events.py).
+            raise InvalidArgumentError("world", "live events cover the default world only")
+        if op == "unsubscribe":
+            if args:
+                raise InvalidArgumentError(sorted(args)[0], "unsubscribe takes no argument")
+            was = self.subscriber is not None and hub.unsubscribe(self.subscriber)
+            self.subscriber = None
+            return {"subscribed": False, "was_subscribed": was}
+        options = subscribe_options(args)
+        if self.subscriber is not None:
+            hub.unsubscribe(self.subscriber)
+        self.subscriber = StreamSubscriber(self, options)
+        hub.subscribe(self.subscriber)
+        log.info("subscribed", **options)
+        return {"subscribed": True, "tick": self.server.core.tick, "options": options}
+
+    def on_close(self) -> None:
+        """Leave the event stream."""
+        if self.subscriber is not None:
+            self.server.events.unsubscribe(self.subscriber)
+            self.subscriber = None

@@ -107,6 +107,8 @@ class RobotSession(Session):
             else None
         )
         self.world.robots[frame.name] = self
+        if self.world.events is not None:
+            self.world.events.robot(frame.name, connected=True)
         log.info("registered", name=frame.name, comm_type=frame.comm_type, resumed=resumed)
         self.send(
             {
@@ -167,9 +169,12 @@ class RobotSession(Session):
                 f"'content' is {len(content)} bytes; at most {self.max_content} fit"
                 " in a deliver frame"
             )
-        due_now = self.world.core.send(self._name, kind, to, content).due_now
-        if due_now:
-            self._due.update(due_now)
+        world = self.world
+        result = world.core.send(self._name, kind, to, content)
+        if world.events is not None and world.events.active:  # live flashes and drops
+            world.events.sent(self._name, kind, to, result)
+        if result.due_now:
+            self._due.update(result.due_now)
 
     def _on_other(self, frame: frames.ClientFrame) -> None:
         """join, leave, ping and bye (a second hello is refused)."""
@@ -203,5 +208,7 @@ class RobotSession(Session):
         self._end_slow_episode()
         if self.name is not None and self.world.robots.get(self.name) is self:
             del self.world.robots[self.name]
+            if self.world.events is not None:
+                self.world.events.robot(self.name, connected=False)
             if self.world.core.is_robot_exist(self.name):
                 self.world.core.disconnect(self.name)

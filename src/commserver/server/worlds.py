@@ -34,6 +34,7 @@ if TYPE_CHECKING:
     from commserver.server.app import CommServer
     from commserver.server.connection import Session
     from commserver.server.environment import EnvironmentSession
+    from commserver.server.events import EventHub
     from commserver.server.robot import RobotSession
 
 log = structlog.get_logger("commserver")
@@ -82,6 +83,9 @@ class World:
         self.environment: EnvironmentSession | None = None
         self.sessions: set[Session] = set()
         self.clock_task: asyncio.Task[None] | None = None
+        # The server's live events and latency metrics (the default world only).
+        self.events: EventHub | None = None
+        self.latency: Counter[int] | None = None
 
     def describe(self) -> dict[str, object]:
         """What list_worlds says about this world."""
@@ -130,6 +134,11 @@ class World:
                 handed += 1
             if handed:
                 self.core.take_due(name, handed)
+                if self.events is not None and self.events.active:
+                    self.events.delivered(batch[:handed])
+                if self.latency is not None:
+                    tick = self.core.tick
+                    self.latency.update(tick - c.message.sent_tick for c in batch[:handed])
                 total += handed
             if handed < len(batch):  # the outbox refused: this robot is not reading
                 self._outbox_full(session)
@@ -167,6 +176,8 @@ class World:
         for session in self.robots.values():
             if session.step_markers and not session.outbox.put(marker):
                 self.counters["markers.dropped"] += 1
+        if self.events is not None:
+            self.events.end_tick(tick)
         waits = [
             s.outbox.wait_written(s.outbox.enqueued)
             for s in self.robots.values()
