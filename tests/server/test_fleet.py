@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import json
 import os
 import signal
+import sys
 from collections.abc import AsyncIterator
 
 import pytest
 
 from commserver.client import ControlClient, EnvironmentClient, RobotClient
 from commserver.exceptions import ServerReplyError
+from commserver.protocol.codec import pack, unpack
+from commserver.protocol.framing import FrameDecoder, encode_frame
 from commserver.server.fleet import Fleet
 from tests.server.harness import WAIT, make_config
 
@@ -96,3 +100,56 @@ async def test_clean_shutdown_leaves_no_process_behind() -> None:
         await asyncio.wait_for(robot.until_tick(10**9), WAIT)
     assert info.value.code == "shutting_down"
     await robot.close()
+
+
+async def test_the_front_consumes_only_the_hello(fleet: Fleet) -> None:
+    # hello and a ping in one write: the front reads the hello's bytes exactly, so
+    # the ping reaches the worker through the socket itself.
+    reader, writer = await asyncio.open_connection("127.0.0.1", fleet.ports["robot"])
+    hello = {"type": "hello", "name": "raw", "comm_type": 7}
+    writer.write(encode_frame(pack(hello)) + encode_frame(pack({"type": "ping", "id": 5})))
+    decoder = FrameDecoder()
+    frames: list[dict[str, object]] = []
+    async with asyncio.timeout(WAIT):
+        while len(frames) < 2:
+            decoder.receive_data(await reader.read(65536))
+            frames += [unpack(f) for f in decoder.frames_received()]
+    writer.close()
+    assert [f["type"] for f in frames] == ["welcome", "pong"]
+    assert frames[1]["id"] == 5
+
+
+async def test_fleet_command_stops_every_worker_on_sigterm() -> None:
+    process = await asyncio.create_subprocess_exec(
+        sys.executable,
+        "-m",
+        "commserver",
+        "fleet",
+        "--procs",
+        "2",
+        "--robot-port",
+        "0",
+        "--environment-port",
+        "0",
+        "--control-port",
+        "0",
+        "--log-format",
+        "json",
+        stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.PIPE,
+    )
+    assert process.stderr is not None  # structlog writes to stderr
+    workers: list[int] = []
+    async with asyncio.timeout(START_WAIT):
+        while True:
+            event = json.loads(await process.stderr.readline())
+            if event["event"] == "worker_started":
+                workers.append(event["pid"])
+            if event["event"] == "listening" and event["endpoint"] == "control":
+                break
+    assert len(workers) == 2
+    assert all(alive(pid) for pid in workers)
+    process.send_signal(signal.SIGTERM)
+    await asyncio.wait_for(process.communicate(), START_WAIT)
+    assert process.returncode == 0
+    assert not any(alive(pid) for pid in workers)
