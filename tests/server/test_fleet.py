@@ -19,7 +19,7 @@ from commserver.protocol.framing import FrameDecoder, encode_frame
 from commserver.server.fleet import Fleet
 from tests.server.harness import WAIT, make_config
 
-START_WAIT = 60.0  # seconds: two fresh interpreters importing the package on a loaded box
+START_WAIT = 100.0  # seconds: fresh interpreters importing the package on a loaded box
 
 
 @pytest.fixture
@@ -119,6 +119,7 @@ async def test_the_front_consumes_only_the_hello(fleet: Fleet) -> None:
     assert frames[1]["id"] == 5
 
 
+@pytest.mark.timeout(300)  # three interpreters start and stop; the suite ran at load 14
 async def test_fleet_command_stops_every_worker_on_sigterm() -> None:
     process = await asyncio.create_subprocess_exec(
         sys.executable,
