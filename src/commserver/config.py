@@ -126,6 +126,13 @@ class ServerConfig:
         default=1_000,
         metadata={"help": "worlds one server (or fleet worker) hosts at most", "min": 1},
     )
+    scenario: str | None = field(
+        default=None,
+        metadata={
+            "help": "a scenario TOML file: its setup before the endpoints listen, "
+            "its [[at]] timeline on the clock"
+        },
+    )
 
     def endpoint_ports(self) -> dict[str, int]:
         """Endpoint name to port."""

@@ -25,7 +25,7 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     rows = json.loads(out.read_text())
     workloads = {row["workload"].split()[0] for row in rows}
-    assert workloads == {"1", "2", "3", "4", "5", "6", "7", "8"}
+    assert workloads == {"1", "2", "3", "4", "5", "6", "7", "8", "9"}
     for row in rows:
         assert math.isfinite(row["commserver"]), row
         assert row["commserver"] >= 0, row
@@ -36,6 +36,10 @@ def test_quick_bench_completes_with_sane_figures(tmp_path: Path) -> None:
     assert "p2p throughput" in result.stdout
     radio = {row["figure"]: row["commserver"] for row in rows if row["workload"].startswith("7")}
     assert 0 < radio["delivered share"] < 1  # the radio models were on, and let some through
+    medium = {row["figure"]: row["commserver"] for row in rows if row["workload"].startswith("9")}
+    assert 0 < medium["in range: delivered"] <= 1  # the medium was on, some got through
+    assert 0 <= medium["in range: collided"] < 1  # a quick run has one sender a tick
+    assert medium["tick ms to ack (median)"] > 0
 
 
 def run_bench(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 from commserver.core import CommSystem
 from commserver.exceptions import InvalidArgumentError, UnknownOpError, did_you_mean
@@ -238,6 +238,48 @@ OPS["remove_world"] = Op(
     "forget a world; its connections are closed with world_removed",
     server=True,
 )
+
+
+# --- radio v2 part 2: the shared medium, at system and robot scope (from its model table)
+def _medium(model: str, robot: bool, setter: bool) -> Op:
+    names = NAME if robot else ()
+
+    def run(system: CommSystem, *values: object) -> object:
+        scope: Literal["system", "robot"] = "robot" if robot else "system"
+        robots = [str(v) for v in values[: len(names)]]
+        if setter:
+            params = values[len(names)]
+            return system.set_medium_params(model, params, scope, *robots)  # type: ignore[arg-type]
+        return system.get_medium_params(model, scope, *robots)
+
+    where = "a robot's own" if robot else "system-wide"
+    doc = f"{where} {model} parameters (the medium)" + (" (null unsets one)" if setter else "")
+    if setter:
+        return Op((*names, *PARAMS_ARG), run, doc)
+    return _read(names, run, doc)
+
+
+def medium_ops() -> dict[str, Op]:
+    """set_/get_ + [robot_] + model for every medium model, and get_tx_queue."""
+    from commserver.core.medium import MODELS, ROBOT_MODELS
+
+    ops: dict[str, Op] = {}
+    for model in MODELS:
+        for robot in (False, True) if model in ROBOT_MODELS else (False,):
+            prefix = "robot_" if robot else ""
+            ops[f"set_{prefix}{model}"] = _medium(model, robot, setter=True)
+            ops[f"get_{prefix}{model}"] = _medium(model, robot, setter=False)
+    ops["get_tx_queue"] = _read(
+        NAME,
+        lambda s, name: s.get_tx_queue(name),
+        "a robot's transmit queue: depth in messages and bytes, rate and bounds",
+    )
+    return ops
+
+
+OPS.update(medium_ops())
+
+
 # Stream ops act on the control connection, not the model: the control endpoint runs
 # them itself (server/control.py, server/subscription.py checks the options).
 OPS["subscribe"] = Op(

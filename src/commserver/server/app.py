@@ -13,7 +13,7 @@ import dataclasses
 import functools
 import socket
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import structlog
@@ -64,6 +64,11 @@ class CommServer:
         self._tasks: set[asyncio.Task[Any]] = set()
         self._closed = asyncio.Event()
         self._close_task: asyncio.Future[None] | None = None
+        # Called with the new tick after the clock moved, before its deliveries
+        # (``serve --scenario`` runs its timeline here); ``scenario`` is that timeline
+        # (typed Any: the server does not import the experiments package above it).
+        self.tick_hooks: list[Callable[[int], object]] = self.worlds.default.tick_hooks
+        self.scenario: Any = None
 
     # --- start and accept --------------------------------------------------------
     async def start(self, *, listen: bool = True) -> None:
@@ -239,6 +244,8 @@ class CommServer:
             if name.endswith("_token"):
                 out[name] = "<set>" if out[name] is not None else None
         out["ports"] = dict(self.ports)
+        # serve --scenario: how many of its entries ran, and the next pending one
+        out["timeline"] = None if self.scenario is None else self.scenario.describe()
         return out
 
     def server_stats(self) -> dict[str, object]:

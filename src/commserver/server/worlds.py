@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import asyncio
 from collections import Counter
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import TYPE_CHECKING, Any, Protocol
 
 import structlog
@@ -86,6 +86,9 @@ class World:
         # The server's live events and latency metrics (the default world only).
         self.events: EventHub | None = None
         self.latency: Counter[int] | None = None
+        # Called with the new tick after the clock moved, before its deliveries
+        # (``serve --scenario`` runs its timeline on the default world here).
+        self.tick_hooks: list[Callable[[int], object]] = []
 
     def describe(self) -> dict[str, object]:
         """What list_worlds says about this world."""
@@ -171,7 +174,12 @@ class World:
 
     async def run_tick(self, tick: int) -> int:
         """Advance the clock and deliver what is due, then step markers; wait for writes."""
-        delivered = self.deliver(self.core.advance(tick))
+        due = self.core.advance(tick)
+        if self.tick_hooks:
+            for hook in self.tick_hooks:
+                hook(tick)
+            due = self.core.due_robots()  # a hook may have purged or unblocked copies
+        delivered = self.deliver(due)
         marker = encode_frame(pack({"type": "tick", "tick": tick}))
         for session in self.robots.values():
             if session.step_markers and not session.outbox.put(marker):
