@@ -169,6 +169,7 @@ class RobotSession(Session):
                 f"'content' is {len(content)} bytes; at most {self.max_content} fit"
                 " in a deliver frame"
             )
+        frames.check_content(content)
         world = self.world
         result = world.core.send(self._name, kind, to, content)
         if world.events is not None and world.events.active:  # live flashes and drops
