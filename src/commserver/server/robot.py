@@ -189,7 +189,7 @@ class RobotSession(Session):
         elif isinstance(frame, frames.Ping):
             self.send({"type": "pong", "id": frame.id})
         elif isinstance(frame, frames.GetTxQueue):
-            view = self.server.core.get_tx_queue(self.name)
+            view = self.world.core.get_tx_queue(self.name)
             del view["name"]
             self.send({"type": "tx_queue", **view})
         elif isinstance(frame, frames.Bye):
