@@ -130,6 +130,10 @@ class ServerConfig:
         default=False,
         metadata={"help": "the trace keeps each message's content, not only its hash"},
     )
+    max_worlds: int = field(
+        default=1_000,
+        metadata={"help": "worlds one server (or fleet worker) hosts at most", "min": 1},
+    )
     scenario: str | None = field(
         default=None,
         metadata={

@@ -22,9 +22,14 @@ class ControlClient(BaseClient):
     default_port = 7102
 
     def __init__(
-        self, host: str | None = None, port: int | None = None, *, token: str | None = None
+        self,
+        host: str | None = None,
+        port: int | None = None,
+        *,
+        token: str | None = None,
+        world: str | None = None,
     ) -> None:
-        super().__init__(host, port, token=token)
+        super().__init__(host, port, token=token, world=world)
         self._ids = itertools.count(1)
         self._pending: dict[int | str, asyncio.Future[Any]] = {}
         self.events: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue()  # None: closed
@@ -243,6 +248,21 @@ class ControlClient(BaseClient):
     async def get_config(self) -> dict[str, Any]:
         """The seed and every setting the server runs with (tokens only as set or not)."""
         return cast("dict[str, Any]", await self.request("get_config"))
+
+    async def create_world(
+        self, name: str, seed: int | None = None, radio: dict[str, Any] | None = None
+    ) -> dict[str, Any]:
+        """A new isolated world (seed: default the server's; radio: a [radio] table)."""
+        answer = await self.request("create_world", name=name, seed=seed, radio=radio)
+        return cast("dict[str, Any]", answer)
+
+    async def list_worlds(self) -> list[dict[str, Any]]:
+        """Every world the server (or fleet) hosts."""
+        return cast("list[dict[str, Any]]", (await self.request("list_worlds"))["worlds"])
+
+    async def remove_world(self, name: str) -> dict[str, Any]:
+        """Forget a world; its connections are closed with ``world_removed``."""
+        return cast("dict[str, Any]", await self.request("remove_world", name=name))
 
     async def list_ops(self) -> dict[str, str]:
         """Every op with its arguments and what it does."""

@@ -6,6 +6,8 @@ stop a stream of ``event`` frames from the server's EventHub (protocol/control.m
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Awaitable
 from typing import TYPE_CHECKING, Any
 
 import structlog
@@ -20,42 +22,71 @@ from commserver.server.subscription import subscribe_options
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer
+    from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
 STREAM_OPS = ("subscribe", "unsubscribe")  # ops of a connection, not of the model
 
 
-def run_control_op(server: CommServer, op: str, args: dict[str, Any], via: str) -> object:
-    """One model op as the control endpoint and the HTTP API both run it, counted."""
+def run_control_op(
+    server: CommServer, op: str, args: dict[str, Any], via: str, world: World | None = None
+) -> object:
+    """One model op as the control endpoint and the HTTP API both run it, counted; on
+    ``world`` (default: the default world).  A fleet worker's world ops return an
+    awaitable (the front answers them)."""
     label = op if op in OPS else "unknown"  # a bounded label set for the metrics
+    world = world or server.worlds.default
     try:
-        result = _run(server, op, args)
+        result = _run(server, world, op, args)
+    except CommServerError as exc:
+        server.op_counts[(label, exc.code)] += 1
+        raise
+    if inspect.isawaitable(result):
+        return _counted_later(server, label, result)
+    _done(server, world, label, op, args, via)
+    return result
+
+
+async def _counted_later(server: CommServer, label: str, pending: Awaitable[object]) -> object:
+    try:
+        result = await pending
     except CommServerError as exc:
         server.op_counts[(label, exc.code)] += 1
         raise
     server.op_counts[(label, "ok")] += 1
-    if not OPS[op].read_only:
-        log.info("control_op", op=op, args=args, via=via)
-        server.events.control(op, args, via)
     return result
 
 
-def _run(server: CommServer, op: str, args: dict[str, Any]) -> object:
+def _done(
+    server: CommServer, world: World, label: str, op: str, args: dict[str, Any], via: str
+) -> None:
+    server.op_counts[(label, "ok")] += 1
+    if not OPS[op].read_only:
+        log.info("control_op", op=op, args=args, via=via, world=world.name)
+        server.events.control(op, args, via)
+
+
+def _run(server: CommServer, world: World, op: str, args: dict[str, Any]) -> object:
     if op in STREAM_OPS:
         raise CommServerError(f"{op} is a stream op of the control endpoint", code="stream_op")
-    result = run_op(server.core, op, args)
+    spec = OPS.get(op)
+    if spec is not None and spec.server:  # the worlds themselves: create, list, remove
+        return run_op(server.host, op, args)
+    result = run_op(world.core, op, args)
     if op == "stats":
         assert isinstance(result, dict)
         result["server"] = server.server_stats()
+        result["world"] = world.name
     elif op == "get_config":
         assert isinstance(result, dict)
         result.update(server.effective_config())
+        result.update(world=world.name, seed=world.seed)  # this world's own
     elif op == "remove_robot":
-        server.kick_robot(args["name"], "removed", "the control panel removed this robot")
+        world.kick_robot(args["name"], "removed", "the control panel removed this robot")
     elif op == "reset":
         assert isinstance(result, dict)
         for name in result["removed"]:
-            server.kick_robot(name, "removed", "the control panel reset the server")
+            world.kick_robot(name, "removed", "the control panel reset the server")
     return result
 
 
@@ -96,21 +127,34 @@ class ControlSession(Session):
     async def on_hello(self, frame: Any) -> None:
         """Accept the panel if its token is right."""
         self.check_token(self.config.control_token, frame.token)
-        self.send({"type": "welcome", "tick": self.server.core.tick, "endpoint": "control"})
+        self.bind_world(frame.world)
+        self.send({"type": "welcome", "tick": self.world.core.tick, "endpoint": "control"})
 
-    def on_frame(self, frame: Any) -> None:
+    def on_frame(self, frame: Any) -> Awaitable[None] | None:
         """Run one op and answer with the same id; every request gets a response."""
         assert isinstance(frame, frames.RawRequest)
         try:
             request = frames.check_request(frame)
         except frames.BadRequest as exc:
             self._refuse(exc.request_id, frame.op, exc)
-            return
+            return None
         try:
             if request.op in STREAM_OPS:
                 result = self._stream_op(request.op, request.args)
             else:
-                result = run_control_op(self.server, request.op, request.args, "control")
+                args, world = request.args, self.world
+                result = run_control_op(self.server, request.op, args, "control", world)
+        except CommServerError as exc:
+            self._refuse(request.id, request.op, exc)
+            return None
+        if inspect.isawaitable(result):  # a fleet worker asks its front (world ops)
+            return self._answer_later(request, result)
+        self.send({"type": "response", "id": request.id, "ok": True, "result": result})
+        return None
+
+    async def _answer_later(self, request: frames.Request, pending: Awaitable[object]) -> None:
+        try:
+            result = await pending
         except CommServerError as exc:
             self._refuse(request.id, request.op, exc)
             return
@@ -125,6 +169,9 @@ class ControlSession(Session):
 
     def _stream_op(self, op: str, args: dict[str, Any]) -> object:
         hub = self.server.events
+        if op == "subscribe" and self.world is not self.server.worlds.default:
+            # The event hub watches the default world's core (server/events.py).
+            raise InvalidArgumentError("world", "live events cover the default world only")
         if op == "unsubscribe":
             if args:
                 raise InvalidArgumentError(sorted(args)[0], "unsubscribe takes no argument")

@@ -90,7 +90,8 @@ class RobotSession(Session):
     async def on_hello(self, frame: Any) -> None:
         """Register or resume the robot named in hello (a fatal error refuses it)."""
         self.check_token(self.config.robot_token, frame.token)
-        core = self.server.core
+        self.bind_world(frame.world)
+        core = self.world.core
         try:
             resumed = core.register(frame.name, frame.comm_type)
         except InvalidArgumentError as exc:  # the hello's own fields: reported as its code
@@ -105,8 +106,9 @@ class RobotSession(Session):
             if self.config.rate_limit
             else None
         )
-        self.server.robots[frame.name] = self
-        self.server.events.robot(frame.name, connected=True)
+        self.world.robots[frame.name] = self
+        if self.world.events is not None:
+            self.world.events.robot(frame.name, connected=True)
         log.info("registered", name=frame.name, comm_type=frame.comm_type, resumed=resumed)
         self.send(
             {
@@ -117,7 +119,7 @@ class RobotSession(Session):
                 "resumed": resumed,
             }
         )
-        self.server.deliver([frame.name])
+        self.world.deliver([frame.name])
 
     async def _handle_batch(self, payloads: list[bytes]) -> None:
         """The frames of one read, then the deliveries they made due, in one go.
@@ -148,7 +150,7 @@ class RobotSession(Session):
         finally:
             if self._due:
                 due, self._due = self._due, set()
-                self.server.deliver(due)
+                self.world.deliver(due)
 
     def _on_send(self, frame: frames.Send) -> None:
         # The sender is always this connection's name: any 'from' key was ignored.
@@ -168,9 +170,10 @@ class RobotSession(Session):
                 " in a deliver frame"
             )
         frames.check_content(content)
-        result = self.server.core.send(self._name, kind, to, content)
-        if self.server.events.active:  # the live events' flashes and per-robot drops
-            self.server.events.sent(self._name, kind, to, result)
+        world = self.world
+        result = world.core.send(self._name, kind, to, content)
+        if world.events is not None and world.events.active:  # live flashes and drops
+            world.events.sent(self._name, kind, to, result)
         if result.due_now:
             self._due.update(result.due_now)
 
@@ -178,15 +181,15 @@ class RobotSession(Session):
         """join, leave, ping, get_tx_queue and bye (a second hello is refused)."""
         assert self.name is not None
         if isinstance(frame, frames.Join):
-            self.server.core.add_to_group(frame.group, self.name)
+            self.world.core.add_to_group(frame.group, self.name)
             self.send({"type": "joined", "group": frame.group})
         elif isinstance(frame, frames.Leave):
-            self.server.core.remove_from_group(frame.group, self.name)
+            self.world.core.remove_from_group(frame.group, self.name)
             self.send({"type": "left", "group": frame.group})
         elif isinstance(frame, frames.Ping):
             self.send({"type": "pong", "id": frame.id})
         elif isinstance(frame, frames.GetTxQueue):
-            view = self.server.core.get_tx_queue(self.name)
+            view = self.world.core.get_tx_queue(self.name)
             del view["name"]
             self.send({"type": "tx_queue", **view})
         elif isinstance(frame, frames.Bye):
@@ -197,8 +200,8 @@ class RobotSession(Session):
     def on_space(self) -> None:
         """The outbox drained: hand out copies that were waiting for room."""
         self._end_slow_episode()
-        if self.name is not None and not self.closing and self.server.robots.get(self.name) is self:
-            self.server.deliver([self.name])
+        if self.name is not None and not self.closing and self.world.robots.get(self.name) is self:
+            self.world.deliver([self.name])
 
     def _end_slow_episode(self) -> None:
         if self.slow_timer is not None:
@@ -208,8 +211,9 @@ class RobotSession(Session):
     def on_close(self) -> None:
         """Mark the robot disconnected; its record and queue stay for a resume."""
         self._end_slow_episode()
-        if self.name is not None and self.server.robots.get(self.name) is self:
-            del self.server.robots[self.name]
-            self.server.events.robot(self.name, connected=False)
-            if self.server.core.is_robot_exist(self.name):
-                self.server.core.disconnect(self.name)
+        if self.name is not None and self.world.robots.get(self.name) is self:
+            del self.world.robots[self.name]
+            if self.world.events is not None:
+                self.world.events.robot(self.name, connected=False)
+            if self.world.core.is_robot_exist(self.name):
+                self.world.core.disconnect(self.name)
