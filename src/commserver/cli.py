@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from commserver import __version__
+from commserver.argtypes import positive
 from commserver.config import (
     FIELDS,
     ConfigError,
@@ -58,7 +59,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_watch(commands.add_parser("watch", help="a live terminal view of a running server"))
     demo = commands.add_parser("demo", help="run an in-process demonstration")
     demo.add_argument(
-        "--ticks", type=_positive, default=16, help="how many ticks to run (default 16)"
+        "--ticks", type=positive, default=16, help="how many ticks to run (default 16)"
     )
     demo.set_defaults(run=_run_demo)
     bench = commands.add_parser("bench", help="run the benchmark (see scripts/bench.py)")
@@ -68,17 +69,6 @@ def _parser() -> argparse.ArgumentParser:
 
     add_run(commands.add_parser("run", help="run a scenario headless, or sweep it"))
     return parser
-
-
-def _positive(text: str) -> int:
-    """An argparse type: an integer of at least 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, not {value}")
-    return value
 
 
 # --- serve ------------------------------------------------------------------------

@@ -6,22 +6,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-
-def _positive(text: str) -> int:
-    """An argparse type: an integer of at least 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, not {value}")
-    return value
+from commserver.argtypes import positive
 
 
 def add_run(parser: argparse.ArgumentParser) -> None:
     """The flags of ``commserver run``."""
     parser.add_argument("scenario", type=Path, help="a scenario TOML file")
-    parser.add_argument("--ticks", type=_positive, help="ticks to run (default: [scenario] ticks)")
+    parser.add_argument("--ticks", type=positive, help="ticks to run (default: [scenario] ticks)")
     parser.add_argument(
         "--seed",
         type=int,
@@ -44,8 +35,8 @@ def add_run(parser: argparse.ArgumentParser) -> None:
         help="sweep a setting (repeatable): delay, prob, range, robots, "
         "ticks, or a dotted path such as traffic.0.every",
     )
-    parser.add_argument("--seeds", type=_positive, default=1, help="seeds per setting (sweeps)")
-    parser.add_argument("--jobs", type=_positive, help="worker processes (default: every core)")
+    parser.add_argument("--seeds", type=positive, default=1, help="seeds per setting (sweeps)")
+    parser.add_argument("--jobs", type=positive, help="worker processes (default: every core)")
     parser.add_argument(
         "--plot",
         type=Path,
