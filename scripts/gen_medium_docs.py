@@ -9,11 +9,12 @@ fails while the section is stale.  ``--check`` only compares.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 from typing import Any
+
+import doc_section
 
 from commserver.core import CommSystem, Kind
 from commserver.core.medium import MODELS, ROBOT_MODELS
@@ -92,25 +93,5 @@ def section() -> str:
     return "\n".join(out) + "\n"
 
 
-def updated(text: str) -> str:
-    """control.md with the section replaced (or appended when missing)."""
-    if START in text:
-        head, _, rest = text.partition(START)
-        _, _, tail = rest.partition(END + "\n")
-        return head + section() + tail
-    return text.rstrip("\n") + "\n\n" + section()
-
-
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--check", action="store_true", help="only compare")
-    args = parser.parse_args()
-    text = DOC.read_text()
-    if args.check:
-        return 0 if updated(text) == text else 1
-    DOC.write_text(updated(text))
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(doc_section.main(DOC, START, END, section, __doc__))

@@ -9,11 +9,12 @@ compares.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 from typing import Any
+
+import doc_section
 
 from commserver.core import CommSystem
 from commserver.core.radio import MODELS, ROLE_MODELS
@@ -114,25 +115,5 @@ def _is_radio(op: str) -> bool:
     )
 
 
-def updated(text: str) -> str:
-    """control.md with the section replaced (or appended when missing)."""
-    if START in text:
-        head, _, rest = text.partition(START)
-        _, _, tail = rest.partition(END + "\n")
-        return head + section() + tail
-    return text.rstrip("\n") + "\n\n" + section()
-
-
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--check", action="store_true", help="only compare")
-    args = parser.parse_args()
-    text = DOC.read_text()
-    if args.check:
-        return 0 if updated(text) == text else 1
-    DOC.write_text(updated(text))
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(doc_section.main(DOC, START, END, section, __doc__))
