@@ -16,6 +16,8 @@ import argparse
 import random
 from pathlib import Path
 
+import figures
+
 from commserver.core import BROADCAST_ADDRESS, CommSystem, Kind
 from commserver.core.radio.reception import content_bytes
 
@@ -63,11 +65,7 @@ def aloha(senders: int, q: float, ticks: int, seed: int = 7) -> float:
 
 def draw(out: Path, ticks: int, loads: list[int], counts: list[int], qs: list[float]) -> None:
     """Both panels side by side."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = figures.pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=110)
     offered = [n * BITS for n in loads]
     left.plot(offered, [throughput(n, ticks) for n in loads], "o-", label="measured")
@@ -87,10 +85,7 @@ def draw(out: Path, ticks: int, loads: list[int], counts: list[int], qs: list[fl
     right.set_title(f"contention (collision), {ticks} ticks per point")
     right.legend(fontsize=8)
     right.grid(alpha=0.3)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
+    figures.save(fig, out)
 
 
 def main() -> int:

@@ -15,6 +15,8 @@ import argparse
 from collections.abc import Callable
 from pathlib import Path
 
+import figures
+
 from commserver.core import CommSystem, Kind
 
 OUT = Path(__file__).resolve().parent.parent / "docs" / "radio-delivery.png"
@@ -63,11 +65,7 @@ def curves(count: int, distances: list[float]) -> dict[str, list[float]]:
 
 def draw(data: dict[str, list[float]], distances: list[float], count: int, out: Path) -> None:
     """The figure: one line per model."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = figures.pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.5), dpi=110)
     for name, shares in data.items():
         ax.plot(distances, shares, marker=".", linewidth=1.2, label=name)
@@ -77,10 +75,7 @@ def draw(data: dict[str, list[float]], distances: list[float], count: int, out: 
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower left")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    plt.close(fig)
+    figures.save(fig, out)
 
 
 def main() -> int:

@@ -2,35 +2,21 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import subprocess
-import sys
 from pathlib import Path
-from types import ModuleType
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def plot_module() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("plot_radio", ROOT / "scripts" / "plot_radio.py")
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from tests.cli.plot_script import plot_module, run_quick
 
 
 def test_quick_plot_writes_a_png(tmp_path: Path) -> None:
     out = tmp_path / "radio.png"
-    script = [sys.executable, str(ROOT / "scripts" / "plot_radio.py"), "--quick", "--out", str(out)]
-    result = subprocess.run(script, capture_output=True, text=True, timeout=120, check=False)
+    result = run_quick("plot_radio", out)
     assert result.returncode == 0, result.stderr
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_the_curves_are_the_models_own() -> None:
-    plot = plot_module()
+    plot = plot_module("plot_radio")
     n = 2000
     thesis = plot.MODELS["thesis: range 500, probability 80"]
     share = plot.delivered_share(thesis, 100.0, n)
