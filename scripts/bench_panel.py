@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import aiohttp
 
 from commserver.bench.peers import Peer, barrier, control, push_tick, send_frame
-from commserver.bench.targets import Target, free_port, wait_listening
+from commserver.bench.targets import Target, free_port, serve_command, wait_listening
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 
@@ -65,28 +65,8 @@ def launch(scenario: str) -> tuple[Target, int, int | None]:
     """A commserver process for the scenario; its target, HTTP port and metrics port."""
     robot, env, ctl, http = (free_port() for _ in range(4))
     metrics = free_port() if scenario.startswith("metrics") else None
-    cmd = [
-        sys.executable,
-        "-m",
-        "commserver",
-        "serve",
-        "--robot-port",
-        str(robot),
-        "--environment-port",
-        str(env),
-        "--control-port",
-        str(ctl),
-        "--http-port",
-        str(http),
-        "--metrics-port",
-        "" if metrics is None else str(metrics),
-        "--log-level",
-        "warning",
-        "--max-outbox-frames",
-        "100000",
-        "--max-frame-bytes",
-        str(16 << 20),
-    ]
+    flags = ("--http-port", str(http), "--metrics-port", "" if metrics is None else str(metrics))
+    cmd = serve_command(robot, env, ctl, *flags)
     process = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
     return Target(scenario, process, robot, env, ctl), http, metrics
 

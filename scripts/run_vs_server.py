@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from commserver.bench.peers import Peer, barrier, read_frames, send_frame
-from commserver.bench.targets import Target, free_port, wait_listening
+from commserver.bench.targets import Target, free_port, serve_command, wait_listening
 from commserver.experiments.batch import BatchRun, tuned_gc
 from commserver.experiments.motion import motion_for
 from commserver.experiments.scenario import Scenario, load, loads
@@ -50,30 +50,10 @@ def batch(scenario: Scenario, ticks: int, tuned: bool = True) -> dict[str, Any]:
 def served(path: Path, scenario: Scenario, ticks: int) -> dict[str, Any]:
     """The same scenario through ``commserver serve --scenario``; its deliveries and speed."""
     ports = [free_port() for _ in range(3)]
-    command = [
-        sys.executable,
-        "-m",
-        "commserver",
-        "serve",
-        "--scenario",
-        str(path),
-        "--robot-port",
-        str(ports[0]),
-        "--environment-port",
-        str(ports[1]),
-        "--control-port",
-        str(ports[2]),
-        "--log-level",
-        "warning",
-        "--max-outbox-frames",
-        "100000",
-        "--max-frame-bytes",
-        str(16 << 20),
-        "--seed",
-        str(scenario.file.scenario.seed),
-        "--http-port",
-        "",  # no HTTP endpoint: its default port is a fixed one
-    ]
+    seed = str(scenario.file.scenario.seed)
+    # no HTTP endpoint: its default port is a fixed one
+    flags = ("--scenario", str(path), "--seed", seed, "--http-port", "")
+    command = serve_command(*ports, *flags)
     target = Target("commserver", subprocess.Popen(command), ports[0], ports[1], ports[2])
     try:
         return asyncio.run(_drive(scenario, target, ticks))

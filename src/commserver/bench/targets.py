@@ -68,6 +68,24 @@ async def wait_listening(port: int, deadline: float = 20.0) -> None:
             await asyncio.sleep(0.05)  # a child process start-up; nothing to await on
 
 
+def serve_command(
+    robot: int,
+    environment: int,
+    control: int,
+    *flags: str,
+    python: str = sys.executable,
+    python_args: tuple[str, ...] = (),
+) -> list[str]:
+    """``python -m commserver serve`` on these ports with room for every workload (big
+    outboxes and frames, warnings only), then ``flags``: the command line the benchmark,
+    scripts/bench_panel.py and scripts/run_vs_server.py start their server with."""
+    ports = ["--robot-port", str(robot), "--environment-port", str(environment)]
+    ports += ["--control-port", str(control)]
+    room = ["--log-level", "warning", "--max-outbox-frames", "100000"]
+    room += ["--max-frame-bytes", str(16 << 20)]
+    return [python, *python_args, "-m", "commserver", "serve", *ports, *room, *flags]
+
+
 def launch_commserver(
     loop_kind: str,
     python_args: tuple[str, ...] = (),
@@ -82,32 +100,15 @@ def launch_commserver(
     cProfile that way); ``python`` is another build's interpreter (``--against``);
     ``prefix`` runs the interpreter under a tool (``valgrind`` for ``--instructions``).
     """
-    ports = [free_port() for _ in range(3)]
+    robot, environment, control = (free_port() for _ in range(3))
+    # HTTP off: the benchmark measures the robot path (scripts/bench_panel.py the panel).
+    flags = ("--http-port", "")
     cmd = [
         *prefix,
-        python,
-        *python_args,
-        "-m",
-        "commserver",
-        "serve",
-        "--robot-port",
-        str(ports[0]),
-        "--environment-port",
-        str(ports[1]),
-        "--control-port",
-        str(ports[2]),
-        "--http-port",
-        "",  # off: the benchmark measures the robot path (scripts/bench_panel.py the panel)
-        "--log-level",
-        "warning",
-        "--max-outbox-frames",
-        "100000",
-        "--max-frame-bytes",
-        str(16 << 20),
+        *serve_command(robot, environment, control, *flags, python=python, python_args=python_args),
     ]
     # A fixed hash seed makes the instruction count of a run repeatable.
     env = dict(os.environ, COMMSERVER_LOOP=loop_kind, PYTHONHASHSEED="0")
-    robot, environment, control = ports
     # Run from / so another build's interpreter never imports this checkout's sources.
     process = subprocess.Popen(cmd, env=env, cwd="/")
     return Target(name, process, robot, environment, control)
