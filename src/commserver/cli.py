@@ -62,6 +62,7 @@ def _parser() -> argparse.ArgumentParser:
         "--ticks", type=positive, default=16, help="how many ticks to run (default 16)"
     )
     demo.set_defaults(run=_run_demo)
+    _add_trace(commands.add_parser("trace", help="replay, report, export or show a trace"))
     bench = commands.add_parser("bench", help="run the benchmark (see scripts/bench.py)")
     bench.add_argument("bench_args", nargs=argparse.REMAINDER)
     bench.set_defaults(run=_run_bench)
@@ -79,6 +80,16 @@ def _add_serve(parser: argparse.ArgumentParser) -> None:
     for name, spec in FIELDS.items():
         allowed = choices(name)
         default = getattr(defaults, name)
+        if default is False:  # a switch: given means on
+            parser.add_argument(
+                "--" + name.replace("_", "-"),
+                dest=name,
+                action="store_const",
+                const=True,
+                default=None,
+                help=f"{spec.metadata['help']} (default off; env {env_name(name)}=true)",
+            )
+            continue
         parser.add_argument(
             "--" + name.replace("_", "-"),
             dest=name,
@@ -201,6 +212,13 @@ def _add_ctl(parser: argparse.ArgumentParser) -> None:
 
     ctl.add_arguments(parser)
     parser.set_defaults(run=ctl.run)
+
+
+# --- trace ------------------------------------------------------------------------
+def _add_trace(parser: argparse.ArgumentParser) -> None:
+    from commserver.trace import cli as trace_cli
+
+    trace_cli.add_arguments(parser)
 
 
 # --- watch ------------------------------------------------------------------------
