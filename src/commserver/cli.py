@@ -213,7 +213,7 @@ def _add_fleet(parser: argparse.ArgumentParser) -> None:
     _add_serve(parser)
     parser.add_argument(
         "--procs",
-        type=_positive,
+        type=positive,
         default=os.cpu_count() or 1,
         help="worker processes (default one per core)",
     )

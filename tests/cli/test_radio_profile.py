@@ -71,6 +71,8 @@ def test_serve_radio_profile_and_nested_ctl_arguments_end_to_end(tmp_path: Path)
             *ports,
             "--control-port",
             str(control),
+            "--http-port",
+            "",  # no panel: the fixed 7180 may be held by another server on the machine
             "--log-format",
             "json",
         ],

@@ -96,7 +96,10 @@ def launch(
     """
     cmd = [sys.executable, "-m", "commserver", "serve", "--log-format", "json"]
     cmd += [arg for endpoint in ENDPOINTS for arg in (f"--{endpoint}-port", "0")]
-    env = dict(os.environ)
+    # No HTTP face: it is not fuzzed yet, and its default port 7180 is fixed (a second
+    # server on the machine would make this one fail to start).  An environment variable,
+    # not a flag, so a --server-source older than the HTTP endpoint starts too.
+    env = dict(os.environ, COMMSERVER_HTTP_PORT="")
     if source is not None:
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(source), env.get("PYTHONPATH")]))
     log_file = log_path.open("wb")
