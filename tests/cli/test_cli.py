@@ -16,6 +16,7 @@ import pytest
 
 from commserver.ctl import parse_ctl_args
 from commserver.render import render
+from tests.flags import EPHEMERAL_PORTS
 
 PYTHON = [sys.executable, "-m", "commserver"]
 WAIT = 20
@@ -210,12 +211,7 @@ def test_serve_prints_the_panel_url() -> None:
         [
             *PYTHON,
             "serve",
-            "--robot-port",
-            "0",
-            "--environment-port",
-            "0",
-            "--control-port",
-            "0",
+            *EPHEMERAL_PORTS,
             "--http-port",
             "0",
             "--log-level",
@@ -243,9 +239,8 @@ def test_serve_prints_the_panel_url() -> None:
 def test_serve_with_json_logs_announces_the_panel_as_a_json_event() -> None:
     # The container's log (stderr) must stay one JSON event per line, the panel's URL
     # included, and nothing else is printed.
-    flags = ["--robot-port", "0", "--environment-port", "0", "--control-port", "0"]
     process = subprocess.Popen(
-        [*PYTHON, "serve", *flags, "--http-port", "0", "--log-format", "json"],
+        [*PYTHON, "serve", *EPHEMERAL_PORTS, "--http-port", "0", "--log-format", "json"],
         stderr=subprocess.PIPE,
         stdout=subprocess.PIPE,
         text=True,

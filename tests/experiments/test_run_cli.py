@@ -10,6 +10,7 @@ import pytest
 import structlog
 
 from commserver.cli import main
+from tests.flags import EPHEMERAL_NO_HTTP
 
 EXAMPLE = Path(__file__).parents[2] / "examples" / "scenarios" / "relay-failure.toml"
 
@@ -96,16 +97,7 @@ def test_a_bad_scenario_is_refused_with_its_line_by_run_and_by_serve(
     bad = tmp_path / "bad.toml"
     bad.write_text('[robots.a]\n\n[[at]]\ntick = 2\nop = "set_delay"\nargs = { delay = -3 }\n')
     assert main(["run", str(bad)]) == 2
-    ports = [
-        "--robot-port",
-        "0",
-        "--environment-port",
-        "0",
-        "--control-port",
-        "0",
-        "--http-port",
-        "",
-    ]
+    ports = EPHEMERAL_NO_HTTP
     assert main(["serve", "--scenario", str(bad), *ports]) == 2  # refused before listening
     err = capsys.readouterr().err.splitlines()
     assert err == [
@@ -137,16 +129,7 @@ def test_serve_refuses_a_scenario_its_limits_cannot_hold(
 ) -> None:
     crowd = tmp_path / "crowd.toml"
     crowd.write_text("[fleet]\ncount = 5\n")
-    ports = [
-        "--robot-port",
-        "0",
-        "--environment-port",
-        "0",
-        "--control-port",
-        "0",
-        "--http-port",
-        "",
-    ]
+    ports = EPHEMERAL_NO_HTTP
     assert main(["serve", "--scenario", str(crowd), "--max-robots", "2", *ports]) == 2
     err = capsys.readouterr().err
     assert "scenario_refused" in err

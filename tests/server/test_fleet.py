@@ -17,6 +17,7 @@ from commserver.exceptions import ServerReplyError
 from commserver.protocol.codec import pack, unpack
 from commserver.protocol.framing import FrameDecoder, encode_frame
 from commserver.server.fleet import Fleet
+from tests.flags import EPHEMERAL_PORTS
 from tests.server.harness import WAIT, make_config
 
 START_WAIT = 100.0  # seconds: fresh interpreters importing the package on a loaded box
@@ -128,12 +129,7 @@ async def test_fleet_command_stops_every_worker_on_sigterm() -> None:
         "fleet",
         "--procs",
         "2",
-        "--robot-port",
-        "0",
-        "--environment-port",
-        "0",
-        "--control-port",
-        "0",
+        *EPHEMERAL_PORTS,
         "--log-format",
         "json",
         stdout=asyncio.subprocess.PIPE,
