@@ -28,7 +28,7 @@ from commserver.bench.targets import Target, launch_commserver, wait_listening
 from commserver.bench.workloads import Sizes, p2p_throughput
 from commserver.core import CommSystem
 from commserver.protocol import environment
-from commserver.protocol.codec import decode, pack
+from commserver.protocol.codec import pack
 from commserver.protocol.framing import HEADER, encode_frame
 
 
@@ -58,8 +58,8 @@ def tick_times(tuned: bool, ticks: int = 10, robots: int = 10_000) -> list[float
         positions = {f"t{i}": [rng.uniform(0, 1000), rng.uniform(0, 1000)] for i in range(robots)}
         payload = pack({"type": "tick", "tick": tick, "positions": positions})
         start = time.perf_counter()
-        frame = decode(environment.CLIENT_FRAMES, payload)
-        system.update_geometry((), frame.positions)  # type: ignore[union-attr]
+        frame = environment.CLIENT_FRAMES(payload)
+        system.update_geometry((), frame.positions)
         times.append((time.perf_counter() - start) * 1000)
     del heap
     return times

@@ -94,10 +94,10 @@ def test_content_bytes_come_back_untouched(encoded: bytes) -> None:
     ),
 )
 def test_tick_round_trips(tick: int, positions: dict[str, list[float]]) -> None:
-    frame = decode(
-        environment.CLIENT_FRAMES, pack({"type": "tick", "tick": tick, "positions": positions})
-    )
-    assert (frame.type, frame.tick, frame.positions) == ("tick", tick, positions)  # type: ignore[union-attr]
+    frame = environment.CLIENT_FRAMES(pack({"type": "tick", "tick": tick, "positions": positions}))
+    assert frame.positions is not None
+    as_lists = {name: list(p) for name, p in frame.positions.items()}
+    assert (frame.type, frame.tick, as_lists) == ("tick", tick, positions)
 
 
 def test_unknown_keys_are_ignored() -> None:
@@ -208,10 +208,7 @@ def test_invalid_robot_frames_name_the_field(frame: dict[str, object], message: 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, "1"])
 def test_tick_distance_must_be_a_finite_number(bad: object) -> None:
     with pytest.raises(ProtocolError, match="distances"):
-        decode(
-            environment.CLIENT_FRAMES,
-            pack({"type": "tick", "tick": 1, "distances": [["a", "b", bad]]}),
-        )
+        environment.CLIENT_FRAMES(pack({"type": "tick", "tick": 1, "distances": [["a", "b", bad]]}))
 
 
 def test_request_args_default_to_empty() -> None:

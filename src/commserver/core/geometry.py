@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from collections.abc import Container, Iterable
+from collections.abc import Container, Iterable, Mapping, Set
 
 Position = tuple[float, ...]
 _Cell = tuple[int, int]
@@ -91,9 +91,11 @@ class Geometry:
         self._strangers.discard(name)
 
     def set_positions(
-        self, positions: Iterable[tuple[str, Position]], registered: Container[str] = ()
+        self,
+        positions: Mapping[str, Position] | Iterable[tuple[str, Position]],
+        registered: Container[str] = (),
     ) -> None:
-        """Place many robots (one inlined loop: a tick may carry 10,000 positions).
+        """Place many robots (a tick may carry 10,000 positions).
 
         An update that moves more than 1/``REBUILD_SHARE`` of the held robots (a tick
         of the whole fleet) only stores the positions and marks the grid stale; the
@@ -101,18 +103,30 @@ class Geometry:
         robot between cells, and no tick waits for it.  A small update (unless the
         grid is stale anyway) moves its robots within the grid.
         """
-        positions = list(positions)
-        where, admit = self._position, self._admit
-        if self._stale or len(positions) * REBUILD_SHARE > len(where):
-            for name, position in positions:
-                if name not in where and not admit(name, registered):
-                    continue  # counted in dropped
-                # held in 3-D: distances need no conversion
-                where[name] = position if len(position) == 3 else (*position[:2], 0.0)
+        if not isinstance(positions, dict):
+            positions = dict(positions)
+        if self._stale or len(positions) * REBUILD_SHARE > len(self._position):
+            self._store(positions, registered)
             self._stale = True
             return
+        self._move(positions, registered)
+
+    def _store(self, positions: dict[str, Position], registered: Container[str]) -> None:
+        # Set operations and dict.update run in C: per position, no Python-level step
+        # unless it is new (the unregistered bound) or 2-D (held in 3-D).
+        where = self._position
+        if new := positions.keys() - where.keys():
+            refused = {n for n in positions if n in new and not self._admit(n, registered)}
+            if refused:  # counted in dropped
+                positions = {n: p for n, p in positions.items() if n not in refused}
+        if set(map(len, positions.values())) - {3}:
+            positions = {n: p if len(p) == 3 else (*p[:2], 0.0) for n, p in positions.items()}
+        where.update(positions)
+
+    def _move(self, positions: dict[str, Position], registered: Container[str]) -> None:
+        where, admit = self._position, self._admit
         size, cell_of, cells = self.cell_size, self._cell_of, self._cells
-        for name, position in positions:
+        for name, position in positions.items():
             if len(position) == 2:
                 position = (position[0], position[1], 0.0)
             old = cell_of.get(name)
@@ -149,6 +163,10 @@ class Geometry:
         members.discard(name)
         if not members:
             del self._cells[cell]
+
+    def held(self) -> Set[str]:
+        """The names a position is held for (a live view)."""
+        return self._position.keys()
 
     def knows(self, name: str) -> bool:
         """True when a position is held for this name."""

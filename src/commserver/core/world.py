@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+import math
+from collections.abc import Iterable, Mapping, Sequence, Set
+from itertools import chain, repeat
+from operator import add
+from typing import Any
 
 from commserver.core.geometry import Position
 from commserver.core.state import ModelState
@@ -32,28 +36,59 @@ class WorldOps(ModelState):
             self.geometry.set_distance(a, b, d, self._robots)
         self.geometry.set_positions(checked_positions, self._robots)
 
-    def _check_positions(self, positions: Mapping[str, object]) -> list[tuple[str, Position]]:
-        # One tight loop: a tick may carry 10,000 positions.  Names the model already
-        # holds were checked when they arrived; a chained comparison is False for NaN,
-        # so it checks the bound and finiteness at once.  Anything else (ints, 3-D, bad
-        # values) takes the full check, which names what is wrong.
-        known, held, bound = self._robots, self.geometry.knows, MAX_MAGNITUDE
-        out: list[tuple[str, Position]] = []
-        append = out.append
+    def _check_positions(self, positions: Mapping[str, object]) -> dict[str, Position]:
+        """Every position checked and held in 3-D; the first fault raises, naming it."""
+        checked = self._all_plain(positions)
+        return checked if checked is not None else self._check_each(positions)
+
+    def _all_plain(self, positions: Mapping[str, object]) -> dict[str, Position] | None:
+        # The common case in a few passes that run in C (a tick may carry 10,000
+        # positions): names already held or valid, [x, y] or [x, y, z] of floats within
+        # the bound.  None when anything else is there: _check_each then names it.
+        values: list[Any] = list(positions.values())
+        types = set(map(type, values))
+        if not values or types - {list, tuple}:
+            return None
+        lengths = set(map(len, values))
+        flat = list(chain.from_iterable(values))
+        if lengths - {2, 3} or set(map(type, flat)) != {float}:
+            return None
+        bound = MAX_MAGNITUDE  # sum(): NaN or an infinity anywhere makes it not finite
+        if not (-bound <= min(flat) and max(flat) <= bound and math.isfinite(sum(flat))):
+            return None
+        if not self._names_plain(positions.keys()):
+            return None
+        if lengths == {2}:  # (x, y) + (0.0,): the 3-D tuple, built in C
+            tuples = values if types == {tuple} else map(tuple, values)
+            points: Iterable[Position] = map(add, tuples, repeat((0.0,)))
+        elif lengths == {3} and types == {tuple}:
+            points = values  # as held already
+        else:
+            points = (tuple(p) if len(p) == 3 else (p[0], p[1], 0.0) for p in values)
+        return dict(zip(positions.keys(), points, strict=True))
+
+    def _names_plain(self, names: Set[object]) -> bool:
+        # Names the model holds were checked when they arrived; only new ones are.
+        held = self.geometry.held()
+        if names <= held:  # every name placed before: one pass of lookups in C
+            return True
+        new = (names - held) - self._robots.keys()
+        try:
+            for name in new:
+                check_name(name, "positions", self.max_name_length)
+        except InvalidArgumentError:
+            return False
+        return True
+
+    def _check_each(self, positions: Mapping[str, object]) -> dict[str, Position]:
+        known, held = self._robots, self.geometry.knows
+        out: dict[str, Position] = {}
         for name, p in positions.items():
             if not (isinstance(name, str) and (name in known or held(name))):
                 check_name(name, "positions", self.max_name_length)
-            if (
-                type(p) is list
-                and len(p) == 2
-                and type(p[0]) is float
-                and type(p[1]) is float
-                and -bound <= p[0] <= bound
-                and -bound <= p[1] <= bound
-            ):
-                append((name, (p[0], p[1], 0.0)))  # the common case, held in 3-D
-            else:
-                append((name, check_position(p, f"positions.{name}")))
+            out[name] = check_position(p, f"positions.{name}")
+            if len(out[name]) == 2:
+                out[name] = (*out[name], 0.0)  # held in 3-D
         return out
 
     def _check_distance_row(self, row: Sequence[object]) -> tuple[str, str, float | None]:

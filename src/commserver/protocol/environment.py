@@ -1,38 +1,76 @@
-"""Frames of the environment endpoint (default port 7101)."""
+"""Frames of the environment endpoint (default port 7101).
+
+The environment's frames (hello, tick, update) are decoded and validated in one pass
+by msgspec, as the robot's are: a 10,000-position tick is the endpoint's hot path.
+The server's answers are pydantic models, validated only by the Python client.
+Errors read as they always did (``environment_errors``): one sentence naming the field.
+"""
 
 from __future__ import annotations
 
+import sys
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, StrictFloat, StrictInt, StrictStr, TypeAdapter
+import msgspec
+from pydantic import Field, StrictInt, TypeAdapter
 
-from commserver.protocol.common import Error, Frame, ServerHello, ServerWelcome
+from commserver.protocol.codec import StructDecoder
+from commserver.protocol.common import MAX_TEXT, Error, Frame, ServerWelcome
+from commserver.protocol.environment_errors import describe_error
 
-DistanceRow = Annotated[
-    tuple[StrictStr, StrictStr, StrictFloat | None], Field(strict=False)
-]  # [a, b, d]: a msgpack array, so the tuple must accept a list
-Position = Annotated[list[StrictFloat], Field(min_length=2, max_length=3)]
+Text = Annotated[str, msgspec.Meta(max_length=MAX_TEXT)]
+# Finite: NaN fails both bounds, an infinity one (pydantic's allow_inf_nan=False before).
+Finite = Annotated[float, msgspec.Meta(ge=-sys.float_info.max, le=sys.float_info.max)]
+Position = Annotated[tuple[Finite, ...], msgspec.Meta(min_length=2, max_length=3)]  # as held
+DistanceRow = tuple[str, str, Finite | None]  # [a, b, d]
 # {a, b, blocked, extra_loss_db, directed}: checked field by field by the core (radio v2)
-ObstructionRow = dict[StrictStr, Any]
+ObstructionRow = dict[str, Any]
 
 
-class Tick(Frame):
+class ClientFrame(msgspec.Struct, frozen=True, tag_field="type", gc=False):
+    """Base of the environment's frames: strict types, unknown keys ignored.
+
+    ``gc=False``: a frame never holds itself (see ``protocol.robot.Frame``).
+    """
+
+    @property
+    def type(self) -> str:
+        """The frame's ``type`` on the wire (its tag)."""
+        tag: str = self.__struct_config__.tag  # type: ignore[assignment]
+        return tag
+
+
+class Hello(ClientFrame, frozen=True, tag="hello"):
+    """Environment -> server, first frame: the token and the world to join."""
+
+    token: Text | None = None
+    world: Text | None = None  # which world to join; None is "default"
+
+
+class Tick(ClientFrame, frozen=True, tag="tick"):
     """Environment -> server: apply geometry, advance the clock, deliver what is due."""
 
-    type: Literal["tick"] = "tick"
-    tick: StrictInt
+    tick: int
     distances: list[DistanceRow] | None = None
-    positions: dict[StrictStr, Position] | None = None
+    positions: dict[str, Position] | None = None
     obstructions: list[ObstructionRow] | None = None
 
 
-class Update(Frame):
+class Update(ClientFrame, frozen=True, tag="update"):
     """Environment -> server: geometry only, the clock stays."""
 
-    type: Literal["update"] = "update"
     distances: list[DistanceRow] | None = None
-    positions: dict[StrictStr, Position] | None = None
+    positions: dict[str, Position] | None = None
     obstructions: list[ObstructionRow] | None = None
+
+
+class EnvironmentDecoder(StructDecoder[Any]):
+    """msgspec's decoder of the three frames, its errors in the endpoint's words."""
+
+    @staticmethod
+    def error(exc: Exception, payload: bytes) -> Any:
+        """One ProtocolError for what msgspec raised on ``payload``."""
+        return describe_error(exc, payload, StructDecoder.error, Position)
 
 
 class TickAck(Frame):
@@ -49,9 +87,7 @@ class UpdateAck(Frame):
     type: Literal["update_ack"] = "update_ack"
 
 
-Hello = ServerHello
 Welcome = ServerWelcome
-ClientFrame = Annotated[Hello | Tick | Update, Field(discriminator="type")]
+CLIENT_FRAMES: EnvironmentDecoder = EnvironmentDecoder(Hello | Tick | Update)  # type: ignore[arg-type]
 ServerFrame = Annotated[Welcome | TickAck | UpdateAck | Error, Field(discriminator="type")]
-CLIENT_FRAMES: TypeAdapter[Hello | Tick | Update] = TypeAdapter(ClientFrame)
 SERVER_FRAMES: TypeAdapter[Welcome | TickAck | UpdateAck | Error] = TypeAdapter(ServerFrame)
