@@ -161,11 +161,7 @@ async def _measure(t: Targets, sizes: Sizes, only: set[str]) -> list[Row]:
             rows.append(_row("4 range broadcast", f"CPU ms/msg, {n} robots", cpu, t, target))
             rows.append(_row("4 range broadcast", f"receivers/msg, {n} robots", receivers, t))
     if "5" in only:
-        ticks = await _each(tick_cost, t.servers(), sizes)
-        workload = f"5 tick, {sizes.tick_positions} positions"
-        median = [figures["median"] for figures in ticks]
-        rows.append(_row(workload, "ms to ack (median)", median, t, "<= 15 ms"))
-        rows.append(_row(workload, "ms to ack (max)", [f["max"] for f in ticks], t))
+        rows.extend(await _tick_rows(t, sizes))
     if "6" in only:
         mem = await _each(idle_memory, t.all(), sizes)
         rows.append(_row(f"6 {sizes.idle_robots} idle robots", "RSS MB", mem, t, "<= 300 MB"))
@@ -197,6 +193,21 @@ async def _measure(t: Targets, sizes: Sizes, only: set[str]) -> list[Row]:
     for row in rows:
         row.ratio = row.commserver / row.relay if row.relay else None
         row.vs_against = row.commserver / row.against if row.against else None
+    return rows
+
+
+async def _tick_rows(t: Targets, sizes: Sizes) -> list[Row]:
+    """Workload 5: the smaller ticks (each size's own robots), then the big one."""
+    rows = []
+    for n in (*sizes.tick_smaller, sizes.tick_positions):
+        ticks = [await tick_cost(target, sizes, n, f"t{n}_") for target in t.servers()]
+        workload = f"5 tick, {n} positions"
+        target = "<= 15 ms" if n == sizes.tick_positions else ""
+        median = [figures["median"] for figures in ticks]
+        rows.append(_row(workload, "ms to ack (median)", median, t, target))
+        if n == sizes.tick_positions:
+            rows.append(_row(workload, "ms to ack (max)", [f["max"] for f in ticks], t))
+        rows.append(_row(workload, "server CPU ms/tick", [f["cpu_ms"] for f in ticks], t))
     return rows
 
 
@@ -300,7 +311,7 @@ async def instruction_rows(
     quick: bool,
     only: Iterable[str] = WORKLOADS,
 ) -> list[Row]:
-    """Instructions per delivery of each workload, this build (and the other one)."""
+    """Instructions per delivery (per tick) of each workload, this build (and the other)."""
     valgrind()  # fail at once, with the package to install, if it is missing
     rows = []
     for workload in workloads(sizes, 30 if quick else 1000):
@@ -308,10 +319,11 @@ async def instruction_rows(
             continue
         this = await per_delivery(sys.executable, workload, loop_kind)
         other = await per_delivery(other_python, workload, loop_kind) if other_python else None
-        relay = await per_delivery(None, workload, loop_kind)
+        has_relay = not workload.name.startswith("5")  # the relay has no environment
+        relay = await per_delivery(None, workload, loop_kind) if has_relay else None
         target = "<= 45k" if workload.name.startswith("1") else ""
-        row = Row(workload.name, "instructions/delivery", this, relay, target, against=other)
-        row.ratio = this / relay
+        row = Row(workload.name, workload.figure, this, relay, target, against=other)
+        row.ratio = this / relay if relay else None
         row.vs_against = this / other if other else None
         rows.append(row)
     return rows

@@ -1,4 +1,5 @@
-"""``--instructions``: instructions the server executes per delivery, from cachegrind.
+"""``--instructions``: instructions the server executes per delivery (and per tick), from
+cachegrind.
 
 Wall-clock and CPU figures on a shared machine move from run to run; the number of
 instructions a process executes barely does.  The bare relay is counted the same way,
@@ -18,8 +19,9 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from commserver.bench.peers import forget_environment
 from commserver.bench.targets import Target, launch_commserver, launch_relay, wait_listening
-from commserver.bench.workloads import Sizes, broadcast_fanout, p2p_throughput
+from commserver.bench.workloads import Sizes, broadcast_fanout, p2p_throughput, tick_cost
 
 VALGRIND_START = 300.0  # seconds: Python's start-up under valgrind on a loaded machine
 VALGRIND_STOP = 300.0
@@ -31,14 +33,17 @@ class Workload:
     """A workload at two sizes; ``deliveries`` says how many one size makes."""
 
     name: str
-    run: Callable[[Target, Sizes], Awaitable[float]]
+    run: Callable[[Target, Sizes], Awaitable[object]]
     small: Sizes
     large: Sizes
     deliveries: Callable[[Sizes], int]
+    figure: str = "instructions/delivery"
 
 
 def workloads(sizes: Sizes, scale: int) -> list[Workload]:
-    """p2p and broadcast, each at ``scale`` and 3 x ``scale`` units of work."""
+    """p2p and broadcast, each at ``scale`` and 3 x ``scale`` units of work; the tick
+    of ``sizes.tick_positions`` positions, 2 and 6 times (its first tick, which places
+    every robot anew, is in both counts and cancels out)."""
     one = replace(sizes, repeats=1)
     return [
         Workload(
@@ -54,6 +59,14 @@ def workloads(sizes: Sizes, scale: int) -> list[Workload]:
             replace(one, broadcasts=max(1, scale // 10)),
             replace(one, broadcasts=max(3, 3 * scale // 10)),
             lambda s: s.broadcasts * s.receivers,
+        ),
+        Workload(
+            f"5 tick, {sizes.tick_positions} positions",
+            tick_cost,
+            replace(one, ticks=2),
+            replace(one, ticks=6),
+            lambda s: s.ticks,
+            "instructions/tick",
         ),
     ]
 
@@ -90,6 +103,7 @@ async def count(python: str | None, workload: Workload, sizes: Sizes, loop_kind:
             await wait_listening(target.robot_port, VALGRIND_START)
             await workload.run(target, sizes)
         finally:
+            forget_environment(target)
             target.stop(VALGRIND_STOP)
         match = SUMMARY.search(out.read_bytes()) if out.exists() else None
         if match is None:

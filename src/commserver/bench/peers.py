@@ -152,6 +152,13 @@ async def environment(target: Target) -> tuple[asyncio.StreamReader, asyncio.Str
     return _environments[target.environment_port]
 
 
+def forget_environment(target: Target) -> None:
+    """Close a stopped target's environment connection (a later server may get its port)."""
+    held = _environments.pop(target.environment_port or -1, None)
+    if held is not None:
+        held[1].close()
+
+
 async def push_tick(target: Target, positions: dict[str, list[float]]) -> float:
     """One tick frame with positions; seconds until its tick_ack."""
     reader, writer = await environment(target)

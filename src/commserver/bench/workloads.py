@@ -42,6 +42,7 @@ class Sizes:
     scale_cpu_seconds: float = 1.0  # rounds go on until the server spent this much CPU
     scale_max_messages: int = 200_000
     tick_positions: int = 10_000
+    tick_smaller: tuple[int, ...] = (100, 1000)  # smaller ticks, measured first
     ticks: int = 10
     idle_robots: int = 1000
     repeats: int = 3  # throughput runs per target; the best is reported
@@ -61,6 +62,7 @@ QUICK = Sizes(
     scale_cpu_seconds=0.05,
     scale_max_messages=2_000,
     tick_positions=500,
+    tick_smaller=(50,),
     ticks=3,
     idle_robots=50,
     repeats=1,
@@ -310,17 +312,21 @@ async def medium_broadcast(target: Target, sizes: Sizes) -> dict[str, float]:
     }
 
 
-async def tick_cost(target: Target, sizes: Sizes) -> dict[str, float]:
-    """Positions of many robots in one tick frame; ms until tick_ack (median, max)."""
+async def tick_cost(
+    target: Target, sizes: Sizes, positions: int | None = None, prefix: str = "t"
+) -> dict[str, float]:
+    """Positions of many robots (``positions``, default ``sizes.tick_positions``) in one
+    tick frame, all moving; ms until tick_ack (median, max) and the server's CPU ms per
+    tick (on a loaded machine the wall-clock figure also holds the time it waited)."""
+    count = sizes.tick_positions if positions is None else positions
     rng = random.Random(7)
     times = []
+    cpu = target.cpu_seconds()
     for _ in range(sizes.ticks):
-        positions = {
-            f"t{i}": [rng.uniform(0, 1000), rng.uniform(0, 1000)]
-            for i in range(sizes.tick_positions)
-        }
-        times.append(await push_tick(target, positions) * 1000)
-    return {"median": statistics.median(times), "max": max(times)}
+        frame = {f"{prefix}{i}": [rng.uniform(0, 1000), rng.uniform(0, 1000)] for i in range(count)}
+        times.append(await push_tick(target, frame) * 1000)
+    cpu_ms = (target.cpu_seconds() - cpu) * 1000 / sizes.ticks
+    return {"median": statistics.median(times), "max": max(times), "cpu_ms": cpu_ms}
 
 
 async def idle_memory(target: Target, sizes: Sizes) -> float:
