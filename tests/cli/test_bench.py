@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import re
+import select
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -95,3 +99,54 @@ def test_trace_cost_runs_three_servers_side_by_side() -> None:
     assert figures["off"]["trace_mb"] == 0.0
     assert 0 < figures["on"]["trace_mb"] < figures["on+content"]["trace_mb"]
     assert "on+content" in trace_cost.table(figures)
+
+
+def children_reported(bench: subprocess.Popen[str], count: int) -> list[int]:
+    """The pids of the first ``count`` children the bench reports starting (stderr)."""
+    assert bench.stderr is not None
+    pids = []
+    for line in bench.stderr:  # blocks until the bench has started the next child
+        if match := re.match(r"bench: started \S+ \(pid (\d+)\)", line):
+            pids.append(int(match[1]))
+            if len(pids) == count:
+                return pids
+    raise AssertionError(f"the bench ended after starting {pids}")
+
+
+def gone_within(pid: int, seconds: float) -> bool:
+    """Wait on the process itself (a pidfd becomes readable when it exits)."""
+    try:
+        fd = os.pidfd_open(pid)
+    except ProcessLookupError:
+        return True  # already exited and reaped
+    try:
+        readable, _, _ = select.select([fd], [], [], seconds)
+        return bool(readable)
+    finally:
+        os.close(fd)
+
+
+@pytest.mark.timeout(300)  # --instructions: valgrind's start-up on a loaded machine
+@pytest.mark.parametrize(
+    ("args", "children"),
+    [
+        (("--quick", "--only", "6"), 2),  # commserver and the relay
+        (("--instructions", "--quick", "--only", "1"), 2),  # two servers under valgrind
+    ],
+)
+def test_a_terminated_bench_leaves_no_child_running(args: tuple[str, ...], children: int) -> None:
+    bench = subprocess.Popen(
+        [sys.executable, str(ROOT / "scripts" / "bench.py"), *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        pids = children_reported(bench, children)
+        bench.send_signal(signal.SIGTERM)
+        _out, err = bench.communicate(timeout=120)  # it stops its children first
+    finally:
+        bench.kill()
+    assert bench.returncode == 128 + signal.SIGTERM, err  # it unwound, not died
+    # Generous: a server under valgrind needs a while to act on its SIGTERM when loaded.
+    assert [pid for pid in pids if not gone_within(pid, 60)] == []

@@ -11,7 +11,9 @@ import argparse
 import asyncio
 import json
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Awaitable, Callable, Iterable
 from dataclasses import dataclass, field
@@ -22,7 +24,13 @@ from commserver.bench.against import Build
 from commserver.bench.client import client_rows
 from commserver.bench.instructions import per_delivery, valgrind, workloads
 from commserver.bench.peers import control
-from commserver.bench.targets import Target, launch_commserver, launch_relay, wait_listening
+from commserver.bench.targets import (
+    Target,
+    launch_commserver,
+    launch_relay,
+    stop_all,
+    wait_listening,
+)
 from commserver.bench.workloads import (
     QUICK,
     Sizes,
@@ -230,7 +238,26 @@ def _cell(value: float | None, width: int, digits: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the benchmark and print the table (and write JSON with --json)."""
+    """Run the benchmark and print the table (and write JSON with --json).
+
+    Killed (SIGTERM) or interrupted (Ctrl-C), it unwinds: every workload stops its
+    servers, and whatever child is left is reaped before it exits (no orphans).
+    """
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    try:
+        return _main(argv)
+    finally:
+        stop_all()
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminated(signum: int, _frame: object) -> None:
+    raise SystemExit(128 + signum)  # unwinds like Ctrl-C: finally blocks stop the children
+
+
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(prog="commserver bench", description=__doc__)
     parser.add_argument("--quick", action="store_true", help="a tiny run in seconds")
     parser.add_argument("--json", type=Path, help="also write the rows as JSON here")

@@ -3,16 +3,57 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
+import signal
 import socket
 import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 PAGE = os.sysconf("SC_PAGE_SIZE")
+_live: set[subprocess.Popen[bytes]] = set()  # children started and not yet reaped
+
+
+def spawn(cmd: list[str], **options: Any) -> subprocess.Popen[bytes]:
+    """Start a child in its own process group, kept in a registry until it is reaped.
+
+    Its own group: a Ctrl-C in the terminal reaches only the benchmark, which stops
+    its children in order, and stopping a child stops what it started in turn (a
+    fleet's workers; valgrind's guest is the child itself).  ``stop_all`` reaps
+    whatever is left when the benchmark ends, however it ends.
+    """
+    process = subprocess.Popen(cmd, process_group=0, **options)
+    _live.add(process)
+    print(f"bench: started {Path(cmd[0]).name} (pid {process.pid})", file=sys.stderr, flush=True)
+    return process
+
+
+def reap(process: subprocess.Popen[bytes], timeout: float) -> None:
+    """SIGTERM to the child's group, ``timeout`` seconds for a clean exit, then SIGKILL."""
+    _signal_group(process, signal.SIGTERM)
+    try:
+        process.wait(timeout)
+    except subprocess.TimeoutExpired:
+        _signal_group(process, signal.SIGKILL)
+        process.wait()
+    _signal_group(process, signal.SIGKILL)  # anything it started that outlived it
+    _live.discard(process)
+
+
+def stop_all(timeout: float = 5.0) -> None:
+    """Reap every child still running (the benchmark was interrupted)."""
+    for process in list(_live):
+        reap(process, timeout)
+
+
+def _signal_group(process: subprocess.Popen[bytes], signum: int) -> None:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(process.pid, signum)  # the group's id is the child's pid
 
 
 def free_port() -> int:
@@ -46,12 +87,7 @@ class Target:
 
     def stop(self, timeout: float = 10.0) -> None:
         """Terminate and reap (``timeout`` seconds for a clean exit, then kill)."""
-        self.process.terminate()
-        try:
-            self.process.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
+        reap(self.process, timeout)
 
 
 async def wait_listening(port: int, deadline: float = 20.0) -> None:
@@ -110,14 +146,14 @@ def launch_commserver(
     # A fixed hash seed makes the instruction count of a run repeatable.
     env = dict(os.environ, COMMSERVER_LOOP=loop_kind, PYTHONHASHSEED="0")
     # Run from / so another build's interpreter never imports this checkout's sources.
-    process = subprocess.Popen(cmd, env=env, cwd="/")
+    process = spawn(cmd, env=env, cwd="/")
     return Target(name, process, robot, environment, control)
 
 
 def launch_relay(loop_kind: str, prefix: tuple[str, ...] = ()) -> Target:
     """The bare relay in its own process, on the same kind of event loop."""
     port = free_port()
-    process = subprocess.Popen(
+    process = spawn(
         [*prefix, sys.executable, "-m", "commserver.relay", str(port), loop_kind],
         stdout=subprocess.DEVNULL,
         env=dict(os.environ, PYTHONHASHSEED="0"),

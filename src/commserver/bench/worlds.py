@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from commserver.bench.peers import PAYLOAD, Peer, control_many, send_frame
-from commserver.bench.targets import CLK_TCK, PAGE, Target, free_port, wait_listening
+from commserver.bench.targets import CLK_TCK, PAGE, Target, free_port, spawn, wait_listening
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 
@@ -46,7 +46,7 @@ def launch_fleet(procs: int) -> tuple[subprocess.Popen[bytes], dict[str, int]]:
     for endpoint, port in ports.items():
         cmd += [f"--{endpoint}-port", str(port)]
     cmd += ["--log-level", "warning", "--max-outbox-frames", "100000"]
-    return subprocess.Popen(cmd, cwd="/"), ports
+    return spawn(cmd, cwd="/"), ports
 
 
 def tree_cpu(pid: int) -> float:
