@@ -4,7 +4,9 @@
 scripts/profile.py p2p     cProfile of a server process under the p2p workload:
                            the top functions by own time
 scripts/profile.py tick    a 10,000-position tick decoded and applied in-process,
-                           ms per tick with the default GC and with the serve tuning
+                           CPU ms per tick (process time: on a loaded machine wall
+                           time also counts the waits) with the default GC and with
+                           the serve tuning
 scripts/profile.py client  CPU per delivery of RobotClient's receive path (read loop,
                            decode, receive()) against the bench's lean peer's count
                            loop, in-process on the same bytes: no server, no socket
@@ -23,6 +25,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from commserver.bench.targets import Target, launch_commserver, wait_listening
 from commserver.bench.workloads import Sizes, p2p_throughput
@@ -46,6 +49,17 @@ async def profile_p2p(out: Path) -> float:
     return rate
 
 
+def decode_env(payload: bytes) -> Any:
+    """An environment frame decoded as this build's server does (msgspec in one pass,
+    or, with PYTHONPATH at a build before it, pydantic after the untyped unpack)."""
+    frames: Any = environment.CLIENT_FRAMES
+    if callable(frames):
+        return frames(payload)
+    from commserver.protocol.codec import decode
+
+    return decode(frames, payload)
+
+
 def tick_times(tuned: bool, ticks: int = 10, robots: int = 10_000) -> list[float]:
     if tuned:
         gc.freeze()
@@ -57,10 +71,10 @@ def tick_times(tuned: bool, ticks: int = 10, robots: int = 10_000) -> list[float
     for tick in range(1, ticks + 1):
         positions = {f"t{i}": [rng.uniform(0, 1000), rng.uniform(0, 1000)] for i in range(robots)}
         payload = pack({"type": "tick", "tick": tick, "positions": positions})
-        start = time.perf_counter()
-        frame = environment.CLIENT_FRAMES(payload)
+        start = time.process_time()
+        frame = decode_env(payload)
         system.update_geometry((), frame.positions)
-        times.append((time.perf_counter() - start) * 1000)
+        times.append((time.process_time() - start) * 1000)
     del heap
     return times
 
@@ -134,12 +148,12 @@ def main() -> int:
                 subprocess.run([sys.executable, __file__, "tick-tuned"], check=True)
             else:
                 t = tick_times(False)
-                print(f"default GC: median {statistics.median(t):.1f} ms, max {max(t):.1f} ms")
+                print(f"default GC: median {statistics.median(t):.1f} CPU ms, max {max(t):.1f}")
     elif mode == "client":
         client_figures()
     elif mode == "tick-tuned":
         t = tick_times(True)
-        print(f"serve's GC tuning: median {statistics.median(t):.1f} ms, max {max(t):.1f} ms")
+        print(f"serve's GC tuning: median {statistics.median(t):.1f} CPU ms, max {max(t):.1f}")
     return 0
 
 

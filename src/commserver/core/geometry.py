@@ -16,6 +16,11 @@ from collections import defaultdict
 from collections.abc import Container, Iterable, Mapping, Set
 
 Position = tuple[float, ...]
+
+
+class Positions3D(dict[str, Position]):
+    """Positions already held in 3-D, from the model's check: stored as they are."""
+
 _Cell = tuple[int, int]
 DEFAULT_MAX_UNREGISTERED = 10_000  # names held that are not registered robots, at most
 REBUILD_SHARE = 8  # an update moving more than 1/8 of the held robots rebuilds the grid
@@ -115,13 +120,19 @@ class Geometry:
         # Set operations and dict.update run in C: per position, no Python-level step
         # unless it is new (the unregistered bound) or 2-D (held in 3-D).
         where = self._position
-        if new := positions.keys() - where.keys():
+        if not positions.keys() <= where.keys():
+            new = positions.keys() - where.keys()
             refused = {n for n in positions if n in new and not self._admit(n, registered)}
             if refused:  # counted in dropped
                 positions = {n: p for n, p in positions.items() if n not in refused}
-        if set(map(len, positions.values())) - {3}:
+        if not self._all_3d(positions):
             positions = {n: p if len(p) == 3 else (*p[:2], 0.0) for n, p in positions.items()}
         where.update(positions)
+
+    @staticmethod
+    def _all_3d(positions: dict[str, Position]) -> bool:
+        # The model's own check hands over 3-D tuples only (WorldOps._check_positions).
+        return type(positions) is Positions3D or set(map(len, positions.values())) == {3}
 
     def _move(self, positions: dict[str, Position], registered: Container[str]) -> None:
         where, admit = self._position, self._admit

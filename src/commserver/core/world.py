@@ -8,7 +8,7 @@ from itertools import chain, repeat
 from operator import add
 from typing import Any
 
-from commserver.core.geometry import Position
+from commserver.core.geometry import Position, Positions3D
 from commserver.core.state import ModelState
 from commserver.core.validate import (
     MAX_MAGNITUDE,
@@ -36,12 +36,12 @@ class WorldOps(ModelState):
             self.geometry.set_distance(a, b, d, self._robots)
         self.geometry.set_positions(checked_positions, self._robots)
 
-    def _check_positions(self, positions: Mapping[str, object]) -> dict[str, Position]:
+    def _check_positions(self, positions: Mapping[str, object]) -> Positions3D:
         """Every position checked and held in 3-D; the first fault raises, naming it."""
         checked = self._all_plain(positions)
         return checked if checked is not None else self._check_each(positions)
 
-    def _all_plain(self, positions: Mapping[str, object]) -> dict[str, Position] | None:
+    def _all_plain(self, positions: Mapping[str, object]) -> Positions3D | None:
         # The common case in a few passes that run in C (a tick may carry 10,000
         # positions): names already held or valid, [x, y] or [x, y, z] of floats within
         # the bound.  None when anything else is there: _check_each then names it.
@@ -50,11 +50,9 @@ class WorldOps(ModelState):
         if not values or types - {list, tuple}:
             return None
         lengths = set(map(len, values))
-        flat = list(chain.from_iterable(values))
-        if lengths - {2, 3} or set(map(type, flat)) != {float}:
+        if lengths - {2, 3} or set(map(type, chain.from_iterable(values))) != {float}:
             return None
-        bound = MAX_MAGNITUDE  # sum(): NaN or an infinity anywhere makes it not finite
-        if not (-bound <= min(flat) and max(flat) <= bound and math.isfinite(sum(flat))):
+        if not _within_bound(values):
             return None
         if not self._names_plain(positions.keys()):
             return None
@@ -65,7 +63,7 @@ class WorldOps(ModelState):
             points = values  # as held already
         else:
             points = (tuple(p) if len(p) == 3 else (p[0], p[1], 0.0) for p in values)
-        return dict(zip(positions.keys(), points, strict=True))
+        return Positions3D(zip(positions.keys(), points, strict=True))
 
     def _names_plain(self, names: Set[object]) -> bool:
         # Names the model holds were checked when they arrived; only new ones are.
@@ -80,9 +78,9 @@ class WorldOps(ModelState):
             return False
         return True
 
-    def _check_each(self, positions: Mapping[str, object]) -> dict[str, Position]:
+    def _check_each(self, positions: Mapping[str, object]) -> Positions3D:
         known, held = self._robots, self.geometry.knows
-        out: dict[str, Position] = {}
+        out = Positions3D()
         for name, p in positions.items():
             if not (isinstance(name, str) and (name in known or held(name))):
                 check_name(name, "positions", self.max_name_length)
@@ -109,3 +107,15 @@ class WorldOps(ModelState):
     def due_robots(self) -> list[str]:
         """Connected robots with at least one copy due at the current tick."""
         return [n for n in sorted(self._connected) if self._robots[n].queue.has_due(self.tick)]
+
+
+def _within_bound(values: list[Any]) -> bool:
+    """Every coordinate finite and within +-MAX_MAGNITUDE (values: sequences of floats)."""
+    # Each coordinate is at most their hypot in magnitude, which C computes on doubles
+    # in one pass: within the bound, all are; NaN or an infinity makes it not finite.
+    # A fleet far out may exceed it while each coordinate is within: min and max say.
+    total = math.hypot(*chain.from_iterable(values))
+    if total <= MAX_MAGNITUDE:
+        return True
+    flat = list(chain.from_iterable(values))
+    return math.isfinite(total) and min(flat) >= -MAX_MAGNITUDE and max(flat) <= MAX_MAGNITUDE
