@@ -56,21 +56,30 @@ def run_bench(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:
     )
 
 
-@pytest.mark.timeout(600)  # valgrind: a minute alone, several on a loaded machine
+@pytest.mark.timeout(900)  # valgrind: a minute alone, several on a loaded machine
 def test_quick_instruction_count_is_a_plausible_per_delivery_figure(tmp_path: Path) -> None:
-    # A tiny cachegrind run (300 and 900 p2p deliveries, commserver and the relay) so
-    # --instructions never rots; valgrind makes Python ~50x slower, hence the bound.
+    # A tiny cachegrind run (300 and 900 p2p deliveries, commserver and the relay; 2
+    # and 6 ticks of 500 positions) so --instructions never rots; valgrind makes
+    # Python ~50x slower, hence the bound.
     out = tmp_path / "instructions.json"
-    result = run_bench("--instructions", "--quick", "--only", "1", "--json", str(out), timeout=600)
+    result = run_bench(
+        "--instructions", "--quick", "--only", "1,5", "--json", str(out), timeout=900
+    )
     assert result.returncode == 0, result.stderr
     rows = {row["workload"].split()[0]: row for row in json.loads(out.read_text())}
-    assert sorted(rows) == ["1"]
-    for row in rows.values():
-        assert row["figure"] == "instructions/delivery"
-        # Python needs thousands of instructions to move one frame; a count outside
-        # 1k..1M per delivery would mean the difference of the two runs went wrong.
-        assert 1_000 < row["commserver"] < 1_000_000, row
-        assert 1_000 < row["relay"] < row["commserver"], row  # the relay does less
+    assert sorted(rows) == ["1", "5"]
+    p2p = rows["1"]
+    assert p2p["figure"] == "instructions/delivery"
+    # Python needs thousands of instructions to move one frame; a count outside
+    # 1k..1M per delivery would mean the difference of the two runs went wrong.
+    assert 1_000 < p2p["commserver"] < 1_000_000, p2p
+    assert 1_000 < p2p["relay"] < p2p["commserver"], p2p  # the relay does less
+    tick = rows["5"]
+    # 500 positions decoded, checked and stored: tens of instructions each at the
+    # least, and under 1M each unless the difference of the runs went wrong.
+    assert tick["figure"] == "instructions/tick"
+    assert 500 * 10 < tick["commserver"] < 500 * 1_000_000, tick
+    assert tick["relay"] is None, tick  # the relay has no environment endpoint
     assert "instructions/delivery" in result.stdout
 
 

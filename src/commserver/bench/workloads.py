@@ -317,15 +317,25 @@ async def tick_cost(
 ) -> dict[str, float]:
     """Positions of many robots (``positions``, default ``sizes.tick_positions``) in one
     tick frame, all moving; ms until tick_ack (median, max) and the server's CPU ms per
-    tick (on a loaded machine the wall-clock figure also holds the time it waited)."""
+    tick (on a loaded machine the wall-clock figure also holds the time it waited).
+
+    One tick places the robots first, unmeasured (their names are new then).  A smaller
+    tick runs more often, so its CPU time is above the clock's 10 ms resolution.
+    """
     count = sizes.tick_positions if positions is None else positions
+    ticks = sizes.ticks * max(1, min(10, sizes.tick_positions // max(count, 1)))
     rng = random.Random(7)
+
+    def frame() -> dict[str, list[float]]:
+        return {f"{prefix}{i}": [rng.uniform(0, 1000), rng.uniform(0, 1000)] for i in range(count)}
+
+    await push_tick(target, frame())
+    frames = [frame() for _ in range(ticks)]
     times = []
     cpu = target.cpu_seconds()
-    for _ in range(sizes.ticks):
-        frame = {f"{prefix}{i}": [rng.uniform(0, 1000), rng.uniform(0, 1000)] for i in range(count)}
-        times.append(await push_tick(target, frame) * 1000)
-    cpu_ms = (target.cpu_seconds() - cpu) * 1000 / sizes.ticks
+    for positions_now in frames:
+        times.append(await push_tick(target, positions_now) * 1000)
+    cpu_ms = (target.cpu_seconds() - cpu) * 1000 / ticks
     return {"median": statistics.median(times), "max": max(times), "cpu_ms": cpu_ms}
 
 
