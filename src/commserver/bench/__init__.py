@@ -41,7 +41,7 @@ from commserver.bench.workloads import (
     p2p_throughput,
     radio_broadcast,
     range_broadcast,
-    tick_cost,
+    tick_series,
 )
 
 
@@ -205,10 +205,11 @@ async def _measure(t: Targets, sizes: Sizes, only: set[str]) -> list[Row]:
 
 
 async def _tick_rows(t: Targets, sizes: Sizes) -> list[Row]:
-    """Workload 5: the smaller ticks (each size's own robots), then the big one."""
+    """Workload 5: the smaller ticks (each size's own robots), then the big one; the
+    builds' ticks alternate."""
     rows = []
     for n in (*sizes.tick_smaller, sizes.tick_positions):
-        ticks = [await tick_cost(target, sizes, n, f"t{n}_") for target in t.servers()]
+        ticks = await tick_series(t.servers(), sizes, n, f"t{n}_")
         workload = f"5 tick, {n} positions"
         target = "<= 15 ms" if n == sizes.tick_positions else ""
         median = [figures["median"] for figures in ticks]

@@ -317,7 +317,15 @@ async def tick_cost(
 ) -> dict[str, float]:
     """Positions of many robots (``positions``, default ``sizes.tick_positions``) in one
     tick frame, all moving; ms until tick_ack (median, max) and the server's CPU ms per
-    tick (on a loaded machine the wall-clock figure also holds the time it waited).
+    tick (on a loaded machine the wall-clock figure also holds the time it waited)."""
+    return (await tick_series([target], sizes, positions, prefix))[0]
+
+
+async def tick_series(
+    targets: list[Target], sizes: Sizes, positions: int | None = None, prefix: str = "t"
+) -> list[dict[str, float]]:
+    """``tick_cost`` of several targets, their ticks alternating (a neighbour's burst
+    of load then falls on all of them alike).
 
     One tick places the robots first, unmeasured (their names are new then).  A smaller
     tick runs more often, so its CPU time is above the clock's 10 ms resolution.
@@ -329,14 +337,22 @@ async def tick_cost(
     def frame() -> dict[str, list[float]]:
         return {f"{prefix}{i}": [rng.uniform(0, 1000), rng.uniform(0, 1000)] for i in range(count)}
 
-    await push_tick(target, frame())
-    frames = [frame() for _ in range(ticks)]
-    times = []
-    cpu = target.cpu_seconds()
-    for positions_now in frames:
-        times.append(await push_tick(target, positions_now) * 1000)
-    cpu_ms = (target.cpu_seconds() - cpu) * 1000 / ticks
-    return {"median": statistics.median(times), "max": max(times), "cpu_ms": cpu_ms}
+    frames = [frame() for _ in range(ticks + 1)]
+    for target in targets:
+        await push_tick(target, frames[0])
+    times: list[list[float]] = [[] for _ in targets]
+    cpu = [target.cpu_seconds() for target in targets]
+    for positions_now in frames[1:]:
+        for index, target in enumerate(targets):
+            times[index].append(await push_tick(target, positions_now) * 1000)
+    return [
+        {
+            "median": statistics.median(times[index]),
+            "max": max(times[index]),
+            "cpu_ms": (target.cpu_seconds() - cpu[index]) * 1000 / ticks,
+        }
+        for index, target in enumerate(targets)
+    ]
 
 
 async def idle_memory(target: Target, sizes: Sizes) -> float:
