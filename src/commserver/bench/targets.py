@@ -34,14 +34,15 @@ def spawn(cmd: list[str], **options: Any) -> subprocess.Popen[bytes]:
 
 
 def reap(process: subprocess.Popen[bytes], timeout: float) -> None:
-    """SIGTERM to the child's group, ``timeout`` seconds for a clean exit, then SIGKILL."""
-    _signal_group(process, signal.SIGTERM)
+    """SIGTERM, ``timeout`` seconds for a clean exit, then SIGKILL; to the child's whole
+    group if ``spawn`` started it (another script's own Popen gets the signals alone)."""
+    _signal(process, signal.SIGTERM)
     try:
         process.wait(timeout)
     except subprocess.TimeoutExpired:
-        _signal_group(process, signal.SIGKILL)
+        _signal(process, signal.SIGKILL)
         process.wait()
-    _signal_group(process, signal.SIGKILL)  # anything it started that outlived it
+    _signal(process, signal.SIGKILL)  # anything it started that outlived it
     _live.discard(process)
 
 
@@ -51,9 +52,12 @@ def stop_all(timeout: float = 5.0) -> None:
         reap(process, timeout)
 
 
-def _signal_group(process: subprocess.Popen[bytes], signum: int) -> None:
+def _signal(process: subprocess.Popen[bytes], signum: int) -> None:
     with contextlib.suppress(ProcessLookupError, PermissionError):
-        os.killpg(process.pid, signum)  # the group's id is the child's pid
+        if process in _live:
+            os.killpg(process.pid, signum)  # the group's id is the child's pid
+        elif process.poll() is None:
+            process.send_signal(signum)
 
 
 def free_port() -> int:
