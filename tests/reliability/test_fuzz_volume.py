@@ -2,7 +2,9 @@
 
 ``scripts/fuzz --per-endpoint 100000`` is the same run at volume (README, Reliability).
 Run against the code before issue 18's fixes, this quick mode finds its findings 1
-and 2 (``internal_error`` from ``int(nan)`` in the grid and from RecursionError).
+and 2 (``internal_error`` from ``int(nan)`` in the grid and from RecursionError); run
+against the HTTP face before its fixes (test_http_findings.py), 2 ``internal_error``
+and 259 tracebacks in the server log.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ def test_a_quick_fuzz_of_every_endpoint_finds_nothing(tmp_path: Path) -> None:
         "robot": PER_ENDPOINT,
         "environment": PER_ENDPOINT,
         "control": PER_ENDPOINT,
+        "http": PER_ENDPOINT,
     }
     assert set(report.kinds) == {"frame", "first", "raw"}
     assert summary["checks"] == PER_ENDPOINT // CHECK_EVERY + 1
@@ -37,4 +40,5 @@ def test_a_quick_fuzz_of_every_endpoint_finds_nothing(tmp_path: Path) -> None:
         0,
     )
     assert "errors.internal_error" not in summary["error_counters"]
+    assert all(c.http_ms is not None for c in report.checks)  # the HTTP face checked too
     assert exit_code == 0  # and it still shut down in order

@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import hmac
 import json
+import logging
 from collections.abc import Awaitable, Callable
 from importlib import resources
 from typing import TYPE_CHECKING, Any
 
 import structlog
 from aiohttp import web
+from aiohttp.http_exceptions import HttpProcessingError
 
 from commserver.core.radio import MODELS
 from commserver.exceptions import CommServerError
@@ -66,6 +68,8 @@ async def json_errors(request: web.Request, handler: Handler) -> web.StreamRespo
         return error_response("too_large", f"a request body is {MAX_BODY} bytes at most")
     except web.HTTPException as exc:
         return error_response(exc.reason.lower().replace(" ", "_"), exc.text or exc.reason)
+    except ConnectionError:  # the peer left mid-request: aiohttp drops it quietly, no 500
+        raise
     except Exception:
         log.exception("http_internal_error", path=request.path)
         return error_response("internal_error", "the server failed to handle the request")
@@ -135,6 +139,8 @@ async def _json_args(request: web.Request) -> dict[str, Any] | web.Response:
         args = json.loads(raw)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         return error_response("bad_json", f"the body is not JSON: {exc}")
+    except RecursionError:  # json's decoder recurses per level: 100,000 brackets raise
+        return error_response("bad_json", "the body is not JSON this server reads: nested too deep")
     if not isinstance(args, dict):
         return error_response("bad_json", "the body must be a JSON object of arguments")
     return args
@@ -192,6 +198,26 @@ async def panel_file(request: web.Request) -> web.Response:
         return error_response("not_found", f"no panel file {name!r}")
     body = resources.files("commserver.panel").joinpath(name).read_bytes()
     return web.Response(body=body, content_type=PANEL_FILES[name], charset="utf-8")
+
+
+class PeerFaults(logging.Filter):
+    """aiohttp logs a malformed request (answered ``400`` before any route runs) and a
+    peer that left mid-answer with their tracebacks at ERROR: the peer's doing, so one
+    line each instead, no traceback."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if isinstance(exc, HttpProcessingError):
+            first_line = next(iter(str(exc.message).splitlines()), "")
+            log.warning("http_bad_request", status=exc.code, error=first_line[:200])
+            return False
+        if isinstance(exc, ConnectionError):
+            log.info("http_peer_gone", error=str(exc)[:200])
+            return False
+        return True
+
+
+logging.getLogger("aiohttp.server").addFilter(PeerFaults())
 
 
 def make_app(server: CommServer) -> web.Application:

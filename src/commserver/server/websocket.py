@@ -109,6 +109,9 @@ def _subscribe_message(message: Any) -> tuple[dict[str, Any], str | None, bool]:
         body = json.loads(message.data)
     except json.JSONDecodeError as exc:
         raise CommServerError(f"the subscribe message is not JSON: {exc}", code="bad_json") from exc
+    except RecursionError as exc:  # 64 KiB of brackets: deeper than json's decoder goes
+        message = "the subscribe message is not JSON this server reads: nested too deep"
+        raise CommServerError(message, code="bad_json") from exc
     if not isinstance(body, dict) or body.pop("type", None) != "subscribe":
         raise CommServerError('the first message must be {"type": "subscribe"}', code="bad_json")
     token = body.pop("token", None)

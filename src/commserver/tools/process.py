@@ -54,6 +54,8 @@ class ServerProcess:
     process: subprocess.Popen[bytes]
     log: LogWatch
     ports: dict[str, int]
+    trace_dir: Path | None = None  # where memtrace snapshots go (None: not traced)
+    snapshots: int = 0
 
     @property
     def pid(self) -> int:
@@ -67,6 +69,20 @@ class ServerProcess:
     def fds(self) -> int:
         """Open file descriptors."""
         return len(os.listdir(f"/proc/{self.pid}/fd"))
+
+    def snapshot(self, collect: bool = False, timeout: float = 120.0) -> Path:
+        """A tracemalloc snapshot of a server started with ``trace_dir`` (its JSON's path);
+        after a full ``gc.collect()`` in the server if ``collect``."""
+        assert self.trace_dir is not None, "launch(..., trace_dir=DIR) first"
+        path = self.trace_dir / f"snap-{self.snapshots}.json"
+        self.snapshots += 1
+        self.process.send_signal(signal.SIGUSR2 if collect else signal.SIGUSR1)
+        deadline = time.monotonic() + timeout
+        while not path.exists():  # the server pickles its heap: seconds on a loaded machine
+            if time.monotonic() > deadline or not self.alive():
+                raise RuntimeError(f"no snapshot {path} from the server")
+            time.sleep(0.1)
+        return path
 
     def alive(self) -> bool:
         return self.process.poll() is None
@@ -87,29 +103,44 @@ def stop_on_sigterm() -> None:
 
 
 def launch(
-    log_path: Path, extra: tuple[str, ...] = (), source: Path | None = None
+    log_path: Path,
+    extra: tuple[str, ...] = (),
+    source: Path | None = None,
+    trace_dir: Path | None = None,
+    *,
+    http: bool = True,
 ) -> ServerProcess:
     """Start ``commserver serve`` on ephemeral ports; return once all three listen.
 
     ``source``: another ``src`` directory to run (an older commit, to show that the
-    fuzzer finds what it should).
+    fuzzer finds what it should).  ``trace_dir``: run it under tracemalloc, snapshots
+    on demand there (``commserver.tools.memtrace``; ``ServerProcess.snapshot``).
     """
     cmd = [sys.executable, "-m", "commserver", "serve", "--log-format", "json"]
     cmd += [arg for endpoint in ENDPOINTS for arg in (f"--{endpoint}-port", "0")]
-    # No HTTP face: it is not fuzzed yet, and its default port 7180 is fixed (a second
-    # server on the machine would make this one fail to start).  An environment variable,
-    # not a flag, so a --server-source older than the HTTP endpoint starts too.
-    env = dict(os.environ, COMMSERVER_HTTP_PORT="")
+    # The HTTP face on an ephemeral port (its default, 7180, is fixed: a second server on
+    # the machine would fail to start), with metrics on so /metrics renders; or off
+    # (``http=False``).  An environment variable, not a flag, so a --server-source older
+    # than the HTTP endpoint starts too.
+    env = dict(os.environ, COMMSERVER_HTTP_PORT="0" if http else "")
+    if http:
+        env["COMMSERVER_METRICS_PORT"] = "0"
+    required = (*ENDPOINTS, "http") if http else ENDPOINTS
     if source is not None:
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(source), env.get("PYTHONPATH")]))
+    if trace_dir is not None:
+        cmd[1:3] = ["-m", "commserver.tools.memtrace", str(trace_dir)]
+        env["PYTHONTRACEMALLOC"] = "1"  # one frame per allocation: file:line sites
     log_file = log_path.open("wb")
     process = subprocess.Popen([*cmd, *extra], stderr=log_file, stdout=subprocess.DEVNULL, env=env)
     log_file.close()
-    ports = _wait_for_ports(log_path, process)
-    return ServerProcess(process, LogWatch(log_path), ports)
+    ports = _wait_for_ports(log_path, process, required)
+    return ServerProcess(process, LogWatch(log_path), ports, trace_dir)
 
 
-def _wait_for_ports(log_path: Path, process: subprocess.Popen[bytes]) -> dict[str, int]:
+def _wait_for_ports(
+    log_path: Path, process: subprocess.Popen[bytes], required: tuple[str, ...]
+) -> dict[str, int]:
     deadline = time.monotonic() + START_TIMEOUT
     while time.monotonic() < deadline:
         ports = {}
@@ -117,7 +148,7 @@ def _wait_for_ports(log_path: Path, process: subprocess.Popen[bytes]) -> dict[st
             if '"listening"' in line:
                 event = json.loads(line)
                 ports[event["endpoint"]] = int(event["port"])
-        if set(ENDPOINTS) <= set(ports):
+        if set(required) <= set(ports):
             return ports
         if process.poll() is not None:
             raise RuntimeError(f"the server exited with {process.returncode}: see {log_path}")

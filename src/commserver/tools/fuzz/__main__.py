@@ -14,6 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from commserver.tools.fuzz.http_wire import HttpConn, half_close_and_read
 from commserver.tools.fuzz.run import Fuzzer
 from commserver.tools.fuzz.wire import ANSWER_TIMEOUT, Answer, Conn
 from commserver.tools.process import launch, stop_on_sigterm
@@ -28,9 +29,18 @@ def main(argv: list[str] | None = None) -> int:
     workdir = Path(args.out)
     workdir.mkdir(parents=True, exist_ok=True)
     source = Path(args.server_source) if args.server_source else None
-    server = launch(workdir / "server.log", tuple(args.server_arg), source)
+    trace_dir = workdir / "tracemalloc" if args.tracemalloc else None
+    http = not args.no_http  # --no-http: a --server-source older than the HTTP face
+    server = launch(workdir / "server.log", tuple(args.server_arg), source, trace_dir, http=http)
     try:
-        fuzzer = Fuzzer(server, workdir, seed=args.seed, check_every=args.check_every)
+        fuzzer = Fuzzer(
+            server,
+            workdir,
+            seed=args.seed,
+            check_every=args.check_every,
+            trace=args.tracemalloc,
+            progress=not args.quiet,
+        )
         report = fuzzer.run(args.per_endpoint)
     finally:
         code = server.stop()
@@ -52,6 +62,13 @@ def parser() -> argparse.ArgumentParser:
         "--server-source", help="a src/ directory to run the server from (e.g. an old commit)"
     )
     p.add_argument("--replay", metavar="FINDING.bin", help="replay one saved finding")
+    p.add_argument("--no-http", action="store_true", help="the three TCP endpoints only")
+    p.add_argument("--quiet", action="store_true", help="no line per check on stderr")
+    p.add_argument(
+        "--tracemalloc",
+        action="store_true",
+        help="trace the server's allocations; print the sites that grew after the first check",
+    )
     return p
 
 
@@ -59,14 +76,13 @@ def replay(path: Path, source: str | None = None) -> int:
     """Send a finding's bytes to a fresh server; print what came back and any traceback."""
     note = json.loads(path.with_suffix(".json").read_text())
     with tempfile.TemporaryDirectory() as tmp:
-        server = launch(Path(tmp) / "server.log", source=Path(source) if source else None)
+        server = launch(
+            Path(tmp) / "server.log",
+            source=Path(source) if source else None,
+            http=note["endpoint"] == "http",
+        )
         try:
-            conn = Conn(server.ports[note["endpoint"]])
-            conn.send(path.read_bytes())
-            conn.sock.shutdown(socket.SHUT_WR)
-            answer = Answer()
-            conn.read_until(lambda f: False, answer, ANSWER_TIMEOUT)
-            conn.close()
+            answer = _send_and_read(server.ports[note["endpoint"]], note["endpoint"], path)
             for frame in answer.frames:
                 print(frame)
             print(f"closed={answer.closed} reset={answer.reset} timed_out={answer.timed_out}")
@@ -77,6 +93,23 @@ def replay(path: Path, source: str | None = None) -> int:
             print(line)
         print(f"tracebacks in the server log: {server.log.tracebacks}")
     return 1 if server.log.tracebacks else 0
+
+
+def _send_and_read(port: int, endpoint: str, path: Path) -> Answer:
+    """The finding's bytes, a half-close, and everything the server says until it closes."""
+    answer = Answer()
+    if endpoint == "http":
+        http_conn = HttpConn(port)
+        http_conn.send(path.read_bytes())
+        half_close_and_read(http_conn, answer)
+        http_conn.close()
+        return answer
+    conn = Conn(port)
+    conn.send(path.read_bytes())
+    conn.sock.shutdown(socket.SHUT_WR)
+    conn.read_until(lambda f: False, answer, ANSWER_TIMEOUT)
+    conn.close()
+    return answer
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from commserver.tools.fuzz.generate import HEALTH_NAMES
+from commserver.tools.fuzz.http_fuzz import http_health
 from commserver.tools.fuzz.wire import ANSWER_TIMEOUT, Answer, Conn
 from commserver.tools.process import ServerProcess
 
@@ -39,6 +40,7 @@ class Check:
     problems: list[str] = field(default_factory=list)
     robots: int = 0  # registered (records stay for a resume)
     pending: int = 0  # copies queued (bounded per robot by the queue limit)
+    http_ms: float | None = None  # GET /api/system, when the HTTP face is on
 
 
 def identities_hold(stats: dict[str, Any]) -> bool:
@@ -73,6 +75,12 @@ class Health:
             stats = self.request("stats", {})
         except HealthError as exc:
             problems.append(str(exc))
+        http_ms = None
+        if "http" in self.server.ports:
+            try:
+                http_ms = http_health(self.server.ports["http"])
+            except RuntimeError as exc:
+                problems.append(str(exc))
         errors = stats.get("server", {}).get("counters", {})
         errors = {k: v for k, v in errors.items() if k.startswith("errors.")}
         identities = identities_hold(stats) if stats else None
@@ -92,6 +100,7 @@ class Health:
         check = Check(inputs, latency, identities, errors, rss, fds, tracebacks, problems)
         if stats:
             check.robots, check.pending = stats["robots"], stats["copies"]["pending"]
+        check.http_ms = http_ms
         return check
 
     def request(self, op: str, args: dict[str, Any]) -> Any:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import random
 import statistics
+import sys
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -20,8 +21,10 @@ from pathlib import Path
 from typing import Any
 
 from commserver.protocol.framing import DEFAULT_MAX_FRAME_BYTES
+from commserver.tools import memtrace
 from commserver.tools.fuzz.generate import FuzzInput, Generator, Pools
 from commserver.tools.fuzz.health import Check, Health
+from commserver.tools.fuzz.http_fuzz import HttpGenerator, HttpSession
 from commserver.tools.fuzz.wire import Answer, Conn, Session
 from commserver.tools.process import ServerProcess
 
@@ -34,8 +37,8 @@ class Endpoint:
     """One fuzzed endpoint: how inputs are made and sent."""
 
     name: str
-    generator: Generator
-    session: Session
+    generator: Generator | HttpGenerator
+    session: Session | HttpSession
     conn: Conn | None = None
 
 
@@ -44,15 +47,21 @@ def framed(name: str, rng: random.Random, pools: Pools, port: int, max_frame: in
     return Endpoint(name, Generator(name, rng, pools, max_frame), Session(name, port))
 
 
-# The endpoints fuzzed, in turn.  Adding one (issue 13's HTTP endpoint, say) is one row:
-# its name as the server logs it when listening, and a factory whose generator makes
-# its inputs and whose session sends them (an HTTP session would answer a 5xx status
-# as an error frame with code internal_error, so the same findings apply); and its
-# name in ``server.ENDPOINTS`` so the launcher gives it an ephemeral port.
+def http(name: str, rng: random.Random, pools: Pools, port: int, _max_frame: int) -> Endpoint:
+    """The HTTP endpoint: requests, raw bytes and WebSocket exchanges (http_fuzz.py)."""
+    return Endpoint(name, HttpGenerator(name, rng, pools), HttpSession(name, port))
+
+
+# The endpoints fuzzed, in turn: one row each, its name as the server logs it when
+# listening, and a factory whose generator makes its inputs and whose session sends
+# them (the HTTP session turns a 500 into a frame with code internal_error, so the
+# same findings apply).  An endpoint the server does not listen on is skipped (an
+# older --server-source without the HTTP face).
 ENDPOINTS: dict[str, Callable[[str, random.Random, Pools, int, int], Endpoint]] = {
     "robot": framed,
     "environment": framed,
     "control": framed,
+    "http": http,
 }
 
 
@@ -90,6 +99,7 @@ class Report:
     connections: int = 0
     seconds: float = 0.0
     saved: list[str] = field(default_factory=list)
+    memory: dict[str, Any] = field(default_factory=dict)  # --tracemalloc's snapshots
 
     def summary(self) -> dict[str, Any]:
         """The figures a person reads (the README quotes these)."""
@@ -119,7 +129,7 @@ class Report:
             ],
             "error_counters": last.errors if last else {},
             "saved": self.saved[:10],
-        }
+        } | ({"tracemalloc": self.memory} if self.memory else {})
 
 
 def _first_last_max(values: list[float]) -> list[float]:
@@ -136,6 +146,9 @@ class Fuzzer:
         seed: int = 0,
         check_every: int = 1000,
         max_frame: int = DEFAULT_MAX_FRAME_BYTES,
+        *,
+        trace: bool = False,
+        progress: bool = False,
     ) -> None:
         self.server = server
         self.out = out
@@ -143,10 +156,14 @@ class Fuzzer:
         self.report = Report()
         self.health = Health(server)
         self.recent: list[str] = []  # labels of the last inputs (suspects of a traceback)
+        self.progress = progress
+        self.trace = trace  # snapshots after the first check, at the end, and collected
+        self.snapshots: list[Path] = []
         self.pools = pools = Pools()
         self.endpoints = [
             factory(name, random.Random(f"{seed}-{name}"), pools, server.ports[name], max_frame)
             for name, factory in ENDPOINTS.items()
+            if name in server.ports
         ]
 
     def run(self, per_endpoint: int) -> Report:
@@ -159,6 +176,9 @@ class Fuzzer:
                 self.step(endpoint, endpoint.generator.next())
             if i % self.check_every == 0 or i == per_endpoint:
                 self.checkpoint(i * len(self.endpoints))
+        if self.trace:
+            self.snapshots += [self.server.snapshot(), self.server.snapshot(collect=True)]
+            self.report.memory = memtrace.summary(self.snapshots)
         self.report.connections = sum(e.session.connections for e in self.endpoints)
         self.report.seconds = time.monotonic() - start
         self.health.close()
@@ -215,6 +235,10 @@ class Fuzzer:
 
     def checkpoint(self, inputs: int) -> None:
         check = self.health.check(inputs)
+        if self.progress:  # one line per check as it happens: the RSS curve of a long run
+            print(json.dumps(_progress(check)), file=sys.stderr, flush=True)
+        if self.trace and inputs == self.check_every * len(self.endpoints):
+            self.snapshots.append(self.server.snapshot())  # warmed up: the baseline
         self.report.checks.append(check)
         for problem in check.problems:
             self.found(f"health: {problem}", None, None, None)
@@ -244,6 +268,18 @@ class Fuzzer:
             note["server_log_excerpts"] = self.server.log.excerpts[-5:]
         stem.with_suffix(".json").write_text(json.dumps(note, indent=2, default=repr))
         self.report.saved.append(str(stem.with_suffix(".json")))
+
+
+def _progress(check: Check) -> dict[str, Any]:
+    return {
+        "inputs": check.inputs,
+        "rss_mb": round(check.rss_mb, 1),
+        "fds": check.fds,
+        "robots": check.robots,
+        "pair_ms": None if check.latency_ms is None else round(check.latency_ms, 2),
+        "http_ms": None if check.http_ms is None else round(check.http_ms, 2),
+        "problems": check.problems,
+    }
 
 
 def _printable(frame: dict[Any, Any]) -> dict[str, Any]:
