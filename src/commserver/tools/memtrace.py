@@ -56,6 +56,7 @@ class Snapshots:
             "gc_count": gc.get_count(),
             "gc_threshold": gc.get_threshold(),
             "gc_objects": len(gc.get_objects()),
+            "allocated_blocks": sys.getallocatedblocks(),
             "collected": collected,
         }
         partial = stem.with_suffix(".json.part")

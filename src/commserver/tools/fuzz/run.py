@@ -238,7 +238,9 @@ class Fuzzer:
         if self.progress:  # one line per check as it happens: the RSS curve of a long run
             print(json.dumps(_progress(check)), file=sys.stderr, flush=True)
         if self.trace and inputs == self.check_every * len(self.endpoints):
-            self.snapshots.append(self.server.snapshot())  # warmed up: the baseline
+            # Warmed up: the baseline, after a full collection so that only what is
+            # held counts (the end is taken both ways: garbage waiting, and held).
+            self.snapshots.append(self.server.snapshot(collect=True))
         self.report.checks.append(check)
         for problem in check.problems:
             self.found(f"health: {problem}", None, None, None)

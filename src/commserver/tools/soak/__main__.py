@@ -9,6 +9,7 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
+from commserver.tools import memtrace
 from commserver.tools.process import launch, stop_on_sigterm
 from commserver.tools.soak import __doc__ as DOC
 from commserver.tools.soak.load import Load, Soak
@@ -26,15 +27,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--server-arg", action="append", default=[], help="an extra flag for commserver serve"
     )
+    p.add_argument(
+        "--tracemalloc",
+        action="store_true",
+        help="trace the server's allocations; print the sites that grew after the first sample",
+    )
     args = p.parse_args(argv)
     stop_on_sigterm()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    server = launch(out / "server.log", tuple(args.server_arg))
+    trace_dir = out / "tracemalloc" if args.tracemalloc else None
+    server = launch(out / "server.log", tuple(args.server_arg), trace_dir=trace_dir)
     try:
-        soak = Soak(server, Load(robots=args.robots), args.seed, verbose=True)
+        load = Load(robots=args.robots)
+        soak = Soak(server, load, args.seed, verbose=True, trace=args.tracemalloc)
         samples = asyncio.run(soak.run(args.minutes, args.interval))
         summary = verdict(soak, samples)
+        if soak.snapshots:
+            summary["tracemalloc"] = memtrace.summary(soak.snapshots)
     finally:
         summary_exit = server.stop()
     summary["server_exit_code"] = summary_exit

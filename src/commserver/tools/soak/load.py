@@ -9,6 +9,7 @@ import random
 import time
 from collections import Counter
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 from commserver.client import ControlClient, EnvironmentClient, RobotClient
@@ -50,7 +51,13 @@ class Soak:
     """The load's tasks and the sampler, against one server process."""
 
     def __init__(
-        self, server: ServerProcess, load: Load, seed: int = 0, *, verbose: bool = False
+        self,
+        server: ServerProcess,
+        load: Load,
+        seed: int = 0,
+        *,
+        verbose: bool = False,
+        trace: bool = False,
     ) -> None:
         self.server = server
         self.verbose = verbose
@@ -61,6 +68,8 @@ class Soak:
         self.names = [f"r{i}" for i in range(load.robots * 2)]
         self.samples: list[Sample] = []
         self.probes_received = 0
+        self.trace = trace  # tracemalloc snapshots (the server runs under memtrace)
+        self.snapshots: list[Path] = []
 
     def port(self, endpoint: str) -> int:
         return self.server.ports[endpoint]
@@ -86,8 +95,14 @@ class Soak:
                 while (elapsed := time.monotonic() - start) < minutes * 60:
                     await asyncio.sleep(min(interval, minutes * 60 - elapsed))
                     self.samples.append(await self.sample(panel, start))
+                    if self.trace and len(self.samples) == 1:  # warmed up: the baseline
+                        self.snapshots.append(await asyncio.to_thread(self.server.snapshot))
                     if self.verbose:  # one line a minute, as it happens
                         print(json.dumps(asdict(self.samples[-1])), flush=True)
+                if self.trace:  # under load still, then after a full collection
+                    for collect in (False, True):
+                        path = await asyncio.to_thread(self.server.snapshot, collect)
+                        self.snapshots.append(path)
             finally:
                 for task in tasks:
                     task.cancel()
