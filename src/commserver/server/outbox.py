@@ -104,6 +104,11 @@ class Outbox:
         finally:
             self.closed = True
             self._progress.set()
+            # No room is reported after the writer ends; dropping the callback breaks the
+            # session -> outbox -> bound method -> session cycle, so a closed connection
+            # is freed at once instead of waiting (with its socket, streams and task)
+            # for a full collection, which the server's gc tuning makes rare (issue 18).
+            self._on_space = None
 
     def _write_queued(self) -> None:
         if self._frames:
