@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import linecache
 import tracemalloc
 from pathlib import Path
 
 from commserver.tools import memtrace
+from commserver.tools.process import launch
+from tests.reliability.live import robot as robot_conn
 
 
 def test_the_site_that_grew_is_named_with_its_size(tmp_path: Path) -> None:
@@ -20,6 +23,23 @@ def test_the_site_that_grew_is_named_with_its_size(tmp_path: Path) -> None:
     summary = memtrace.summary([first, second])
     assert [s["collected"] is None for s in summary["snapshots"]] == [True, False]
     top = summary["growth"]["0->1"][0]
-    assert "test_memtrace.py:16" in top, summary["growth"]
+    where, line = top.split()[-1].rsplit(":", 1)
+    assert where.endswith("test_memtrace.py"), summary["growth"]
+    assert "held = " in linecache.getline(__file__, int(line))
     assert float(top.split()[0]) >= 500  # kB
     assert len(held) == 500
+
+
+def test_a_traced_server_process_writes_snapshots_on_demand(tmp_path: Path) -> None:
+    server = launch(tmp_path / "server.log", http=False, trace_dir=tmp_path / "tm")
+    try:
+        first = server.snapshot(collect=True)
+        with robot_conn(server.ports["robot"], "traced"):
+            pass
+        second = server.snapshot()
+    finally:
+        assert server.stop() == 0  # the signal handlers left the orderly shutdown alone
+    summary = memtrace.summary([first, second])
+    assert [s["collected"] is None for s in summary["snapshots"]] == [False, True]
+    assert summary["snapshots"][0]["traced_mb"] > 1  # the server's heap, traced from start
+    assert len(summary["growth"]["0->1"]) == 15
