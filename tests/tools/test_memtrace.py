@@ -8,7 +8,6 @@ from pathlib import Path
 
 from commserver.tools import memtrace
 from commserver.tools.process import launch
-from tests.reliability.live import robot as robot_conn
 
 
 def test_the_site_that_grew_is_named_with_its_size(tmp_path: Path) -> None:
@@ -34,8 +33,6 @@ def test_a_traced_server_process_writes_snapshots_on_demand(tmp_path: Path) -> N
     server = launch(tmp_path / "server.log", http=False, trace_dir=tmp_path / "tm")
     try:
         first = server.snapshot(collect=True)
-        with robot_conn(server.ports["robot"], "traced"):
-            pass
         second = server.snapshot()
     finally:
         assert server.stop() == 0  # the signal handlers left the orderly shutdown alone
