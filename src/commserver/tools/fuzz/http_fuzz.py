@@ -338,7 +338,7 @@ class HttpSession:
         if conn.send(data):
             frame = read_response(conn, answer, head, time.monotonic() + ANSWER_TIMEOUT)
             if frame is not None and frame.get("connection") == "close":
-                conn.open = False  # asked or told to close: the next input reconnects
+                conn.close()  # asked or told to close: the next input reconnects
         else:
             answer.closed = True
         return answer
