@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Iterable
+from typing import Any
 
 from commserver.quoting import quote
 
@@ -51,6 +52,18 @@ class CommServerError(Exception):
     def message(self) -> str:
         """The human sentence sent to the peer."""
         return str(self)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Picklable whatever a subclass's __init__ takes (Ray hands a world host's errors
+        # to the caller's process): rebuilt from its args and attributes, no __init__ call.
+        return (_rebuild, (type(self), self.args), self.__dict__)
+
+
+def _rebuild(cls: type[CommServerError], args: tuple[object, ...]) -> CommServerError:
+    """An unpickled error: its class, message and (set after) attributes, as raised."""
+    error = cls.__new__(cls, *args)
+    error.args = args
+    return error
 
 
 class PeerError(CommServerError):

@@ -1,4 +1,5 @@
-"""Drive one world with the real clients over TCP and record what every robot received."""
+"""Drive one world with the real clients over TCP (its host's shared ports, ``world=`` in
+every hello) and record what every robot received."""
 
 from __future__ import annotations
 
@@ -16,12 +17,18 @@ async def drive(ends: Endpoints, ticks: int = 5, robots: int = 4, prob: float = 
     """Every robot broadcasts every tick with delivery probability ``prob``; who got what."""
     got: Received = {}
     async with AsyncExitStack() as stack:
-        panel = await stack.enter_async_context(ControlClient(ends.host, ends.control))
+        panel = await stack.enter_async_context(
+            ControlClient(ends.host, ends.control, world=ends.world)
+        )
         await asyncio.wait_for(panel.set_delivery_prob(prob), WAIT)
-        env = await stack.enter_async_context(EnvironmentClient(ends.host, ends.environment))
+        env = await stack.enter_async_context(
+            EnvironmentClient(ends.host, ends.environment, world=ends.world)
+        )
         clients = [
             await stack.enter_async_context(
-                RobotClient(f"r{i}", host=ends.host, port=ends.robot, step_markers=True)
+                RobotClient(
+                    f"r{i}", host=ends.host, port=ends.robot, world=ends.world, step_markers=True
+                )
             )
             for i in range(robots)
         ]

@@ -1,4 +1,5 @@
-"""commserver on Ray (extra ``ray``): world-host actors, one per core, each holding many worlds.
+"""commserver on Ray (extra ``ray``): world-host actors, one per core, each one server
+holding many worlds.
 
 ::
 
@@ -8,7 +9,7 @@
     ray.init()
     start_hosts()                          # one host per CPU, detached, restarted on failure
     ends = create_world("env-0", seed=7)   # any job: find_world("env-0") gives the same ends
-    # RobotClient("r1", host=ends.host, port=ends.robot) ...
+    # RobotClient("r1", host=ends.host, port=ends.robot, world=ends.world) ...
 
 Absolute imports only: this package is named ``commserver.ray`` and must import the real
 ``ray`` package, never itself.
@@ -25,13 +26,8 @@ from commserver.ray.cluster import (
     start_hosts,
 )
 from commserver.ray.host import HOST_PREFIX, NAMESPACE, WorldHost, WorldHostActor
-from commserver.ray.worlds import (
-    Endpoints,
-    UnknownWorldError,
-    WorldExistsError,
-    WorldLostError,
-    Worlds,
-)
+from commserver.ray.worlds import Endpoints, WorldLostError, Worlds
+from commserver.server.worlds import UnknownWorldError, WorldExistsError
 
 __all__ = [
     "HOST_PREFIX",

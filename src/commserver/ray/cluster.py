@@ -1,7 +1,9 @@
 """Finding, starting and placing world hosts in a Ray cluster.
 
 Hosts are detached actors named ``commserver-host-…`` in the ``commserver`` namespace, so
-any job on the cluster sees the same hosts and finds a world by its name.  Call these
+any job on the cluster sees the same hosts and finds a world by its name.  Each host is
+one server (one set of ports) holding many worlds; a world's :class:`Endpoints` are its
+host's ports and its name, which clients pass as ``world=`` in their hello.  Call these
 after ``ray.init`` (any namespace: the helpers name theirs explicitly).
 """
 
@@ -17,33 +19,45 @@ from ray.util.scheduling_strategies import (
     PlacementGroupSchedulingStrategy,
 )
 
+from commserver.quoting import quote
 from commserver.ray.host import HOST_PREFIX, NAMESPACE, WorldHost
-from commserver.ray.worlds import (
-    Endpoints,
-    UnknownWorldError,
-    WorldExistsError,
-    WorldLostError,
-    check_name,
-)
+from commserver.ray.worlds import Endpoints, WorldLostError, host_config
+from commserver.server.worlds import UnknownWorldError, WorldExistsError
 
 Handle = Any  # a Ray ActorHandle of WorldHost (Ray's handles are not generic)
 
 
-def start_host(name: str, *, bind: str = "127.0.0.1", **options: Any) -> Handle:
-    """The host of that name, started if it does not exist yet (``options`` go to Ray)."""
+def start_host(
+    name: str,
+    *,
+    bind: str = "127.0.0.1",
+    config: Mapping[str, Any] | None = None,
+    **options: Any,
+) -> Handle:
+    """The host of that name, started if it does not exist yet (``options`` go to Ray).
+
+    ``config``: server settings for every world of the host (``queue_limit``, ``clock``,
+    ...), checked here so a wrong one is a ConfigError naming it, not a dead actor.
+    """
+    host_config(bind, config)
     return WorldHost.options(
         name=HOST_PREFIX + name,
         namespace=NAMESPACE,
         lifetime="detached",
         get_if_exists=True,
         **options,
-    ).remote(bind)
+    ).remote(bind, None, dict(config or {}))
 
 
-def start_hosts(count: int | None = None, *, bind: str = "127.0.0.1") -> list[Handle]:
-    """``count`` hosts (default: one per CPU of the cluster), waiting until each answers."""
+def start_hosts(
+    count: int | None = None,
+    *,
+    bind: str = "127.0.0.1",
+    config: Mapping[str, Any] | None = None,
+) -> list[Handle]:
+    """``count`` hosts (default: one per CPU of the cluster), waiting until each listens."""
     total = int(ray.cluster_resources().get("CPU", 1)) if count is None else count
-    hosts = [start_host(str(i), bind=bind) for i in range(total)]
+    hosts = [start_host(str(i), bind=bind, config=config) for i in range(total)]
     ray.get([h.info.remote() for h in hosts])
     return hosts
 
@@ -70,23 +84,28 @@ def find_world(name: str) -> Endpoints:
     """A world's endpoints, from any job; UnknownWorldError or WorldLostError if none."""
     entry = list_worlds().get(name)
     if entry is None:
-        raise UnknownWorldError(f"no world named {name!r} on any commserver host")
+        raise UnknownWorldError(f"no world named {quote(name)} on any commserver host")
     if entry["state"] == "lost":
-        raise WorldLostError(f"world {name!r} was lost when its host restarted; create it again")
-    fields = {k: v for k, v in entry.items() if k != "state"}
-    return Endpoints(**fields)
+        raise WorldLostError(
+            f"world {quote(name)} was lost when its host restarted; create it again"
+        )
+    return Endpoints.from_listing(entry)
 
 
 def create_world(
-    name: str, seed: int = 0, config: Mapping[str, Any] | None = None, *, host: Handle = None
+    name: str, seed: int = 0, radio: Mapping[str, Any] | None = None, *, host: Handle = None
 ) -> Endpoints:
-    """Create a world on ``host``, or on the running host with the fewest worlds."""
-    check_name(name)
-    existing = list_worlds().get(name)
+    """Create a world on ``host``, or on the running host with the fewest worlds.
+
+    ``radio`` is the world's own radio profile (a ``[radio]`` table, as in
+    ``create_world`` over the control port); server settings are the host's.
+    """
+    existing = list_worlds().get(name) if isinstance(name, str) else None
     if existing is not None and existing["state"] != "lost":
-        raise WorldExistsError(f"a world named {name!r} already exists ({existing['host_actor']})")
+        where = existing["host_actor"]
+        raise WorldExistsError(f"a world named {quote(name)} already exists (on {where})")
     host = host if host is not None else _least_loaded()
-    endpoints: Endpoints = ray.get(host.create_world.remote(name, seed, config))
+    endpoints: Endpoints = ray.get(host.create_world.remote(name, seed, radio))
     return endpoints
 
 
@@ -102,19 +121,23 @@ def _least_loaded() -> Handle:
     return candidates[min(free, key=lambda n: (infos[n]["worlds"], n))]
 
 
-def remove_world(name: str) -> None:
-    """Remove a world wherever it lives (a lost one is forgotten)."""
-    entry = list_worlds().get(name)
-    if entry is None:
-        raise UnknownWorldError(f"no world named {name!r} on any commserver host")
-    owner = next(h for h in hosts().values() if name in ray.get(h.list_worlds.remote()))
-    ray.get(owner.remove_world.remote(name))
+def remove_world(name: str) -> dict[str, Any]:
+    """Remove a world wherever it lives: its connections are closed with
+    ``world_removed`` (a lost one is forgotten)."""
+    every = hosts()
+    for actor, listing in zip(
+        every, ray.get([h.list_worlds.remote() for h in every.values()]), strict=True
+    ):
+        if name in listing:
+            answer: dict[str, Any] = ray.get(every[actor].remove_world.remote(name))
+            return answer
+    raise UnknownWorldError(f"no world named {quote(name)} on any commserver host")
 
 
 def create_world_near(
     name: str,
     seed: int = 0,
-    config: Mapping[str, Any] | None = None,
+    radio: Mapping[str, Any] | None = None,
     *,
     placement_group: PlacementGroup | None = None,
     bundle_index: int = -1,
@@ -141,4 +164,4 @@ def create_world_near(
         host = ray.get_actor(min(fits, key=lambda n: infos[n]["worlds"]), namespace=NAMESPACE)
     else:
         host = start_host(label, scheduling_strategy=strategy)
-    return create_world(name, seed, config, host=host)
+    return create_world(name, seed, radio, host=host)

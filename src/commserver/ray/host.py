@@ -1,9 +1,10 @@
-"""The world-host actor: one per core, each holding many worlds on its asyncio loop.
+"""The world-host actor: one per core, one CommServer each, many worlds in it.
 
 Every method is ``async``, so Ray runs the actor as an async actor: one event loop, on
-which the worlds' listeners and sessions keep running between calls.  The actor is
-restarted by Ray when its process dies (``max_restarts``); the restarted host comes back
-empty and reports the worlds it held as lost (their specs are kept in a file in the Ray
+which the host's listeners and sessions keep running between calls.  The server starts
+listening on the first call (the constructor cannot await).  The actor is restarted by
+Ray when its process dies (``max_restarts``); the restarted host comes back with an empty
+server and reports the worlds it held as lost (their specs are kept in a file in the Ray
 session's directory on that node), never silently.
 """
 
@@ -33,11 +34,16 @@ def rss_bytes() -> int:
 class WorldHostActor:
     """The actor's body; :data:`WorldHost` is the Ray actor class made from it."""
 
-    def __init__(self, bind: str = "127.0.0.1", advertise: str | None = None) -> None:
+    def __init__(
+        self,
+        bind: str = "127.0.0.1",
+        advertise: str | None = None,
+        config: Mapping[str, Any] | None = None,
+    ) -> None:
         context = ray.get_runtime_context()
         if advertise is None and bind in ("0.0.0.0", "::"):
             advertise = str(ray.util.get_node_ip_address())  # type: ignore[no-untyped-call]
-        self.worlds = Worlds(bind, advertise)
+        self.worlds = Worlds(bind, advertise, config)
         self.name = context.get_actor_name() or ""
         self.worlds.label = self.name
         with warnings.catch_warnings():  # Ray's own property reads its deprecated actor_id
@@ -52,10 +58,10 @@ class WorldHostActor:
         self.worlds.recover(spec_dir / f"{safe}.json", self.restarted)
 
     async def create_world(
-        self, name: str, seed: int = 0, config: Mapping[str, Any] | None = None
+        self, name: str, seed: int = 0, radio: Mapping[str, Any] | None = None
     ) -> Endpoints:
-        """Start a world with its own ephemeral ports and seed; return its endpoints."""
-        return await self.worlds.create_world(name, seed, config)
+        """A new world in this host's server: the shared ports and the world's name."""
+        return await self.worlds.create_world(name, seed, radio)
 
     async def list_worlds(self) -> dict[str, dict[str, Any]]:
         """Every world of this host: running ones with endpoints, lost ones marked lost."""
@@ -65,12 +71,14 @@ class WorldHostActor:
         """One world's endpoints (UnknownWorldError, or WorldLostError after a restart)."""
         return self.worlds.get(name)
 
-    async def remove_world(self, name: str) -> None:
-        """Shut one world down in order."""
-        await self.worlds.remove_world(name)
+    async def remove_world(self, name: str) -> dict[str, Any]:
+        """Remove one world; its connections are closed with ``world_removed``."""
+        return await self.worlds.remove_world(name)
 
     async def info(self) -> dict[str, Any]:
-        """Who and where this host is: name, node, placement group, restart, pid, memory."""
+        """Who and where this host is: name, node, placement group, restart, pid, memory,
+        its ports (one set for all its worlds) and how many worlds it holds."""
+        await self.worlds.start()
         context = ray.get_runtime_context()
         return {
             "name": self.name,
@@ -79,11 +87,12 @@ class WorldHostActor:
             "restarted": self.restarted,
             "pid": os.getpid(),
             "rss_bytes": rss_bytes(),
-            "worlds": len(self.worlds.servers),
+            "ports": dict(self.worlds.server.ports),
+            "worlds": len(self.worlds.endpoints),
         }
 
     async def shutdown(self) -> None:
-        """Close every world (before ``ray.kill``, for an orderly end)."""
+        """Close the host's server (before ``ray.kill``, for an orderly end)."""
         await self.worlds.close()
 
 

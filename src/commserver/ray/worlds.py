@@ -1,15 +1,16 @@
-"""Many worlds in one process: the world-host interface, without Ray.
+"""Many worlds in one server: the world-host interface, without Ray.
 
-A world today is one :class:`~commserver.server.CommServer` with its own ephemeral ports, its
-own seed and its own core, run on the caller's event loop.  The interface (``create_world``,
-``list_worlds``, ``remove_world``, endpoints returned) is the one the in-server worlds of
-``hello.world`` will answer later, so callers do not change when a world stops being a
-whole server.  Ray wraps this class as an actor (:mod:`commserver.ray.host`); tests can drive
-it alone.
+A world host is ONE :class:`~commserver.server.CommServer` (one set of ephemeral ports)
+holding many in-server worlds (``server/worlds.py``): ``create_world`` goes to the server's
+world registry, and the :class:`Endpoints` it returns are the host's shared ports plus the
+world's name, which clients put in their hello (``world=``).  Removing a world closes its
+connections with ``world_removed``.  Ray wraps this class as an actor
+(:mod:`commserver.ray.host`); tests can drive it alone.
 """
 
 from __future__ import annotations
 
+import asyncio
 import dataclasses
 import difflib
 import json
@@ -19,38 +20,31 @@ from pathlib import Path
 from typing import Any
 
 from commserver.config import FIELDS, ConfigError, ServerConfig, resolve
-from commserver.exceptions import ModelError
+from commserver.exceptions import InvalidArgumentError
+from commserver.quoting import quote
 from commserver.server import CommServer
+from commserver.server.worlds import DEFAULT_WORLD, UnknownWorldError, WorldExistsError
 
-MAX_WORLD_NAME = 64
-# Set by the host, never by a world's config: each world listens on ports the OS picks.
+# Set by the host, never by its config: every listener gets a port the OS picks, and each
+# world has its own seed.
 PORTS = tuple(name for name in FIELDS if name.endswith("_port"))
 HOST_OWNED = ("host", "seed", *PORTS)
 
-
-class WorldExistsError(ModelError):
-    """A world of that name already exists (on this host, or on another one)."""
-
-    code = "world_exists"
-
-
-class UnknownWorldError(ModelError):
-    """No world of that name exists."""
-
-    code = "unknown_world"
+__all__ = ["Endpoints", "UnknownWorldError", "WorldExistsError", "WorldLostError", "Worlds"]
 
 
 class WorldLostError(UnknownWorldError):
-    """The world's host restarted, so the world and its state are gone; create it again."""
+    """The world's host restarted, so the world and its state are gone; create it again
+    (the same code, ``world_lost``, as a fleet's hello naming a dead worker's world)."""
 
     code = "world_lost"
 
 
 @dataclass(frozen=True)
 class Endpoints:
-    """Where a world's three endpoints listen, and which host holds it."""
+    """Where a world is: its host's shared ports, and the name clients put in ``hello``."""
 
-    world: str
+    world: str  # pass as world= to RobotClient, EnvironmentClient and ControlClient
     seed: int
     host: str  # the address clients connect to
     robot: int
@@ -68,71 +62,85 @@ class Endpoints:
         rest = {k: v for k, v in ports.items() if k not in main}
         return cls(world, seed, host, **main, host_actor=actor, extra=rest)
 
+    @classmethod
+    def from_listing(cls, entry: Mapping[str, Any]) -> Endpoints:
+        """From one ``list_worlds`` entry (which also says the world's state and load)."""
+        return cls(**{f.name: entry[f.name] for f in dataclasses.fields(cls)})
+
     def as_dict(self) -> dict[str, Any]:
         """Plain data, for JSON and for ``list_worlds``."""
         return dataclasses.asdict(self)
 
 
-def world_config(seed: int, host: str, config: Mapping[str, Any] | None) -> ServerConfig:
-    """A world's ServerConfig: the given settings, ephemeral ports, the host's address."""
+def host_config(host: str, config: Mapping[str, Any] | None) -> ServerConfig:
+    """A host's ServerConfig: the given server-wide settings, ephemeral ports, the address.
+
+    Settings such as ``queue_limit``, ``max_robots`` or ``clock`` apply to every world of
+    the host (they are the server's); what differs per world is its seed and radio profile.
+    """
     settings = dict(config or {})
     for name in settings:
         if name not in FIELDS:
             close = difflib.get_close_matches(name, sorted(FIELDS), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ConfigError(f"unknown setting {name!r} for a world{hint}")
+            raise ConfigError(f"unknown setting {name!r} for a world host{hint}")
         if name in HOST_OWNED:
-            raise ConfigError(f"{name!r} is set by the world host, not by a world's config")
-    # Every listener a world has on by default gets a port the OS picks; the others stay off.
+            raise ConfigError(f"{name!r} is set by the world host itself, not by its config")
+    # Every listener on by default gets a port the OS picks; the others stay off.
     ports = {name: 0 for name in PORTS if FIELDS[name].default is not None}
-    return resolve({**settings, **ports, "host": host, "seed": seed}, environ={})
-
-
-def check_name(name: object) -> str:
-    """A world name: a non-empty string of printable characters, at most 64 long."""
-    if not isinstance(name, str) or not name or not name.isprintable():
-        raise ModelError(f"a world name must be a non-empty printable string, not {name!r:.80}")
-    if len(name) > MAX_WORLD_NAME:
-        raise ModelError(f"a world name is at most {MAX_WORLD_NAME} characters, got {len(name)}")
-    return name
+    return resolve({**settings, **ports, "host": host}, environ={})
 
 
 class Worlds:
-    """The worlds of one host, each a running CommServer on this event loop."""
+    """The worlds of one host: one CommServer on this event loop, many worlds in it."""
 
-    def __init__(self, bind: str = "127.0.0.1", advertise: str | None = None) -> None:
-        self.bind, self.advertise = bind, advertise or bind
+    def __init__(
+        self,
+        bind: str = "127.0.0.1",
+        advertise: str | None = None,
+        config: Mapping[str, Any] | None = None,
+    ) -> None:
+        self.advertise = advertise or bind
+        self.server = CommServer(host_config(bind, config))
         self.label = ""  # the owning actor's name, put into every Endpoints
-        self.servers: dict[str, CommServer] = {}
         self.endpoints: dict[str, Endpoints] = {}
-        self.specs: dict[str, dict[str, Any]] = {}  # name -> seed and config, of running worlds
+        self.specs: dict[str, dict[str, Any]] = {}  # name -> seed and radio, of running worlds
         self.lost: dict[str, dict[str, Any]] = {}  # name -> spec, worlds a restart took
         self.spec_file: Path | None = None  # where both are kept, so a loss is never silent
+        self._listening: asyncio.Future[None] | None = None
+
+    async def start(self) -> None:
+        """Listen on the host's ports (each picked by the OS), shared by all its worlds;
+        calls after the first (even concurrent ones) wait for that one."""
+        if self._listening is None:
+            self._listening = asyncio.ensure_future(self.server.start())
+        await asyncio.shield(self._listening)
 
     async def create_world(
-        self, name: str, seed: int = 0, config: Mapping[str, Any] | None = None
+        self, name: str, seed: int = 0, radio: Mapping[str, Any] | None = None
     ) -> Endpoints:
-        """Start a world; its endpoints listen on fresh ephemeral ports."""
-        name = check_name(name)
-        if name in self.servers:
-            raise WorldExistsError(f"a world named {name!r} already exists on this host")
-        if not isinstance(seed, int) or isinstance(seed, bool):
-            raise ModelError(f"seed: expected an integer, got {seed!r:.80}")
-        settings = world_config(seed, self.bind, config)
-        server = CommServer(settings)
-        await server.start()
-        self.servers[name] = server
+        """A new world in the host's server (its registry checks name, seed and radio)."""
+        if name == DEFAULT_WORLD:
+            raise InvalidArgumentError(
+                "name", f"{quote(name)} is every host's own world; give yours another name"
+            )
+        await self.start()
+        radio_table: Any = dict(radio) if isinstance(radio, Mapping) else radio
+        self.server.create_world(name, seed, radio_table)
         self.lost.pop(name, None)
-        self.endpoints[name] = Endpoints.of(name, seed, self.advertise, server.ports, self.label)
-        # The resolved values (plain numbers and strings), so the spec file always encodes.
-        given = {key: getattr(settings, key) for key in config or {}}
-        self.specs[name] = {"seed": seed, "config": given}
+        ports = self.server.ports
+        self.endpoints[name] = Endpoints.of(name, seed, self.advertise, ports, self.label)
+        self.specs[name] = {"seed": seed, "radio": radio_table}
         self._save()
         return self.endpoints[name]
 
     def list_worlds(self) -> dict[str, dict[str, Any]]:
-        """Every world: running ones with their endpoints, lost ones marked ``lost``."""
-        out = {n: {"state": "running", **e.as_dict()} for n, e in self.endpoints.items()}
+        """Every world: running ones with endpoints and load, lost ones marked ``lost``."""
+        out: dict[str, dict[str, Any]] = {}
+        for name, ends in self.endpoints.items():
+            world = self.server.worlds.get(name).describe()
+            load = {k: world[k] for k in ("tick", "robots", "connections")}
+            out[name] = {"state": "running", **ends.as_dict(), **load}
         out.update({n: {"state": "lost", "world": n, **spec} for n, spec in self.lost.items()})
         return dict(sorted(out.items()))
 
@@ -142,26 +150,29 @@ class Worlds:
             return self.endpoints[name]
         if name in self.lost:
             raise WorldLostError(
-                f"world {name!r} was lost when its host restarted; create it again"
+                f"world {quote(name)} was lost when its host restarted; create it again"
             )
-        raise UnknownWorldError(f"no world named {name!r} on this host")
+        raise UnknownWorldError(f"no world named {quote(name)} on this host")
 
-    async def remove_world(self, name: str) -> None:
-        """Shut a world down in order (its clients are told ``shutting_down``)."""
+    async def remove_world(self, name: str) -> dict[str, Any]:
+        """Remove a world: its connections close with ``world_removed``; a lost one is
+        forgotten."""
         if self.lost.pop(name, None) is not None:
             self._save()
-            return
-        server = self.servers.pop(name, None)
-        if server is None:
-            raise UnknownWorldError(f"no world named {name!r} on this host")
+            return {"removed": name, "connections_closed": 0}
+        if name not in self.endpoints:
+            raise UnknownWorldError(f"no world named {quote(name)} on this host")
+        world = self.server.worlds.remove(name)
         del self.endpoints[name], self.specs[name]
         self._save()
-        await server.close()
+        return {"removed": name, "connections_closed": len(world.sessions)}
 
     async def close(self) -> None:
-        """Shut every world down."""
-        for name in list(self.servers):
-            await self.remove_world(name)
+        """Shut the host's server down (every connection is told ``shutting_down``)."""
+        self.endpoints.clear()
+        self.specs.clear()
+        self._save()
+        await self.server.close()
 
     # --- what survives a restart: the specs, so a lost world is reported, never silent
     def _save(self) -> None:
