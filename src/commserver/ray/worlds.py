@@ -126,11 +126,11 @@ class Worlds:
             )
         await self.start()
         radio_table: Any = dict(radio) if isinstance(radio, Mapping) else radio
-        self.server.create_world(name, seed, radio_table)
+        world = self.server.create_world(name, seed, radio_table)
         self.lost.pop(name, None)
         ports = self.server.ports
-        self.endpoints[name] = Endpoints.of(name, seed, self.advertise, ports, self.label)
-        self.specs[name] = {"seed": seed, "radio": radio_table}
+        self.endpoints[name] = Endpoints.of(name, world.seed, self.advertise, ports, self.label)
+        self.specs[name] = {"seed": world.seed, "radio": radio_table}
         self._save()
         return self.endpoints[name]
 
