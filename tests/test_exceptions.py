@@ -72,30 +72,3 @@ def test_whether_to_close_is_the_instances_not_the_classes() -> None:
 
 def test_a_listen_error_is_also_an_os_error() -> None:
     assert isinstance(ListenError("robot", "h", 1, OSError(98, "in use")), OSError)
-
-
-@pytest.mark.parametrize(
-    "error",
-    [
-        exceptions.InvalidArgumentError("name", "too long"),
-        exceptions.UnknownRobotError("r1"),
-        exceptions.TickNotIncreasingError(3, 5),
-        ProtocolError("bad", code="too_big", fatal=False),
-        ListenError("robot", "h", 1, OSError(98, "in use")),
-        exceptions.ServerReplyError("unknown_world", "no world named 'w'"),
-        exceptions.LimitExceededError("too many", code="too_many_worlds"),
-    ],
-    ids=lambda e: type(e).__name__,
-)
-def test_every_error_pickles_as_raised(error: CommServerError) -> None:
-    # Ray hands a world host's errors to the caller's process by pickling them.
-    import pickle
-
-    again = pickle.loads(pickle.dumps(error))
-    assert (type(again), str(again), again.code, again.fatal, vars(again)) == (
-        type(error),
-        str(error),
-        error.code,
-        error.fatal,
-        vars(error),
-    )

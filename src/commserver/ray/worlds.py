@@ -23,6 +23,7 @@ from commserver.config import FIELDS, ConfigError, ServerConfig, resolve
 from commserver.exceptions import InvalidArgumentError
 from commserver.quoting import quote
 from commserver.server import CommServer
+from commserver.server import worlds as server_worlds
 from commserver.server.worlds import DEFAULT_WORLD, UnknownWorldError, WorldExistsError
 
 # Set by the host, never by its config: every listener gets a port the OS picks, and each
@@ -33,11 +34,16 @@ HOST_OWNED = ("host", "seed", *PORTS)
 __all__ = ["Endpoints", "UnknownWorldError", "WorldExistsError", "WorldLostError", "Worlds"]
 
 
-class WorldLostError(UnknownWorldError):
+class _WorldLostError(UnknownWorldError):
     """The world's host restarted, so the world and its state are gone; create it again
     (the same code, ``world_lost``, as a fleet's hello naming a dead worker's world)."""
 
     code = "world_lost"
+
+
+# The server's own class where ``exceptions.py`` holds one (re-exported by server/worlds);
+# until then the class above, with the same code and parent.
+WorldLostError: type[UnknownWorldError] = getattr(server_worlds, "WorldLostError", _WorldLostError)
 
 
 @dataclass(frozen=True)
