@@ -12,6 +12,8 @@ from typing import Any
 
 import msgpack
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from commserver.exceptions import ProtocolError
 from commserver.protocol import environment
@@ -193,3 +195,28 @@ def test_positions_decode_as_tuples_of_floats() -> None:
     frame = environment.CLIENT_FRAMES(payload)
     assert frame == environment.Tick(tick=2, positions={"a": (1.0, 2.5), "b": (0.0, 1.0, 2.0)})
     assert [type(c) for p in frame.positions.values() for c in p] == [float] * 5
+
+
+values = st.recursive(
+    st.none() | st.booleans() | st.integers(-(2**63), 2**64 - 1) | st.floats() | st.text()
+    | st.binary(max_size=4),
+    lambda inner: st.lists(inner, max_size=4)
+    | st.dictionaries(st.text(max_size=3) | st.integers(0, 3), inner, max_size=4),
+    max_leaves=12,
+)  # fmt: skip
+FIELDS = ("tick", "positions", "distances", "obstructions", "token", "world")
+frames = st.fixed_dictionaries(
+    {"type": st.sampled_from(["hello", "tick", "update"])}, optional=dict.fromkeys(FIELDS, values)
+)
+
+
+@given(frames)
+def test_any_frame_is_decoded_or_refused_with_a_protocol_error(frame: dict[str, Any]) -> None:
+    message = ""
+    try:
+        environment.CLIENT_FRAMES(msgpack.packb(frame, use_bin_type=True))
+        message = "decoded"
+    except ProtocolError as exc:  # anything else (an internal error) fails the test
+        message = exc.message
+    assert message
+    assert "Expected" not in message  # msgspec's own words never reach a peer

@@ -58,12 +58,16 @@ def describe_error(exc: Exception, payload: bytes, fallback: Fallback, entry: An
     if match is None:
         assert missing is not None
         return invalid(f"{frame} needs the field {quote(missing['field'])}")
-    loc, value = _locate(whole, match["path"], entry)
-    if match["key"]:
-        key = next(k for k in value if type(k) is not str)
-        loc.append(key)
-        return invalid(f"{_where(loc, frame)} must be a string, not {_word(key)}")
-    return invalid(_sentence(match["what"], loc, value, frame))
+    try:
+        loc, value = _locate(whole, match["path"], entry)
+        if match["key"]:
+            key = next(k for k in value if type(k) is not str)
+            loc.append(key)
+            return invalid(f"{_where(loc, frame)} must be a string, not {_word(key)}")
+        return invalid(_sentence(match["what"], loc, value, frame))
+    except (LookupError, TypeError, AttributeError, StopIteration, ValueError):
+        # msgspec and the untyped decode disagree on where: say less, never fail.
+        return invalid(f"{frame} is not valid")
 
 
 def _locate(whole: Any, path: str, entry: Any) -> tuple[list[Any], Any]:
