@@ -27,7 +27,7 @@ DistanceRow = tuple[str, str, Finite | None]  # [a, b, d]
 ObstructionRow = dict[str, Any]
 
 
-class ClientFrame(msgspec.Struct, frozen=True, tag_field="type", gc=False):
+class EnvironmentFrame(msgspec.Struct, frozen=True, tag_field="type", gc=False):
     """Base of the environment's frames: strict types, unknown keys ignored.
 
     ``gc=False``: a frame never holds itself (see ``protocol.robot.Frame``).
@@ -40,14 +40,14 @@ class ClientFrame(msgspec.Struct, frozen=True, tag_field="type", gc=False):
         return tag
 
 
-class Hello(ClientFrame, frozen=True, tag="hello"):
+class Hello(EnvironmentFrame, frozen=True, tag="hello"):
     """Environment -> server, first frame: the token and the world to join."""
 
     token: Text | None = None
     world: Text | None = None  # which world to join; None is "default"
 
 
-class Tick(ClientFrame, frozen=True, tag="tick"):
+class Tick(EnvironmentFrame, frozen=True, tag="tick"):
     """Environment -> server: apply geometry, advance the clock, deliver what is due."""
 
     tick: int
@@ -56,7 +56,7 @@ class Tick(ClientFrame, frozen=True, tag="tick"):
     obstructions: list[ObstructionRow] | None = None
 
 
-class Update(ClientFrame, frozen=True, tag="update"):
+class Update(EnvironmentFrame, frozen=True, tag="update"):
     """Environment -> server: geometry only, the clock stays."""
 
     distances: list[DistanceRow] | None = None
@@ -88,6 +88,7 @@ class UpdateAck(Frame):
 
 
 Welcome = ServerWelcome
-CLIENT_FRAMES: EnvironmentDecoder = EnvironmentDecoder(Hello | Tick | Update)  # type: ignore[arg-type]
+ClientFrame = Hello | Tick | Update
+CLIENT_FRAMES: EnvironmentDecoder = EnvironmentDecoder(ClientFrame)  # type: ignore[arg-type]
 ServerFrame = Annotated[Welcome | TickAck | UpdateAck | Error, Field(discriminator="type")]
 SERVER_FRAMES: TypeAdapter[Welcome | TickAck | UpdateAck | Error] = TypeAdapter(ServerFrame)
