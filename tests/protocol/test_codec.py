@@ -249,3 +249,26 @@ def test_the_largest_content_fills_a_deliver_frame_exactly(name_limit: int) -> N
     assert len(frame) - 4 == robot.MAX_SERVER_FRAME_BYTES == 1 << 20
     assert len(robot.encode_deliver(copy)) < len(frame)  # without metadata: smaller
     assert len(content) == cap
+
+
+@given(ANY_KEYS, st.integers(0, 2**40), st.integers(0, 2**40))
+def test_a_batch_encodes_each_p2p_copy_as_encode_deliver_does(
+    content: object, sent: int, received: int
+) -> None:
+    raw = msgspec.Raw(msgpack.packb(content, use_bin_type=True))
+    messages = [Message("a", Kind.P2P, f"b{i}", raw, i, sent) for i in (1, 2)]
+    copies = [Copy(m, m.to, received) for m in messages]
+    assert robot.encode_delivers(copies, {}) == [robot.encode_deliver(c) for c in copies]
+
+
+def test_a_batch_encodes_a_broadcast_once_per_received_tick() -> None:
+    message = Message("a", Kind.BROADCAST, "broadcast", robot.NIL, 0, 3)
+    copies = [Copy(message, "b", 4), Copy(message, "c", 4), Copy(message, "d", 5)]
+    shared: dict[tuple[int, int], bytes] = {}
+    first, second, later = robot.encode_delivers(copies, shared)
+    assert (first is second, first == robot.encode_deliver(copies[0]), len(shared)) == (
+        True,
+        True,
+        2,
+    )
+    assert later == robot.encode_deliver(copies[2])

@@ -74,3 +74,20 @@ def test_decoder_refuses_data_after_a_failure() -> None:
 def test_any_split_gives_the_same_frames(payloads: list[bytes], step: int) -> None:
     stream = b"".join(encode_frame(p) for p in payloads)
     assert feed(FrameDecoder(), stream, step) == payloads
+
+
+def test_an_oversize_header_split_across_reads_is_refused_at_its_last_byte() -> None:
+    decoder = FrameDecoder(max_frame_bytes=100)
+    header = HEADER.pack(101)
+    decoder.receive_data(encode_frame(b"ok") + header[:2])
+    decoder.receive_data(header[2:3])
+    assert (decoder.frames_received(), decoder.buffered) == ([b"ok"], 3)
+    with pytest.raises(ProtocolError) as info:
+        decoder.receive_data(header[3:])
+    assert (info.value.code, decoder.buffered) == ("frame_too_large", 0)
+
+
+def test_frames_are_bytes_whichever_read_completes_them() -> None:
+    stream = encode_frame(b"first") + encode_frame(b"second")
+    frames = feed(FrameDecoder(), stream, 7)
+    assert [type(f) for f in frames] == [bytes, bytes]

@@ -25,9 +25,9 @@ class FrameDecoder:
 
     def __init__(self, max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES) -> None:
         self.max_frame_bytes = max_frame_bytes
-        self._buffer = bytearray()
+        self._buffer = bytearray()  # an incomplete frame, from its header on
         self._frames: list[bytes] = []
-        self._need: int | None = None  # body length once the header is read
+        self._wanted = HEADER.size  # bytes the buffered frame needs before it can be parsed
         self._failed: ProtocolError | None = None
 
     def receive_data(self, data: bytes) -> None:
@@ -37,11 +37,12 @@ class FrameDecoder:
         try:
             if self._buffer:
                 self._buffer += data
-                del self._buffer[: self._parse(self._buffer)]
-            else:
-                # The common case: parse straight from the chunk, keep only its tail.
-                consumed = self._parse(data)
-                self._buffer += data[consumed:]
+                if len(self._buffer) < self._wanted:
+                    return  # still inside one header or body: nothing to parse yet
+                data, self._buffer = bytes(self._buffer), bytearray()
+            consumed = self._parse(data)
+            if consumed < len(data):
+                self._buffer += memoryview(data)[consumed:]
         except ProtocolError as exc:
             self._failed = exc
             self._buffer.clear()
@@ -55,34 +56,27 @@ class FrameDecoder:
     @property
     def buffered(self) -> int:
         """Bytes of an incomplete frame held, its header included (0 between frames)."""
-        return len(self._buffer) + (HEADER.size if self._need is not None else 0)
+        return len(self._buffer)
 
-    def _parse(self, buffer: bytes | bytearray) -> int:
-        """Emit the complete frames in ``buffer``; return how many bytes were used."""
+    def _parse(self, data: bytes) -> int:
+        """Emit the complete frames in ``data`` (which starts at a header); return how
+        many bytes were used, and note what the incomplete rest still wants."""
         # The hot loop of every endpoint: locals only, one length check per frame, and
         # a slice of a bytes chunk is already the frame (no second copy).
-        offset, size, append = 0, len(buffer), self._frames.append
+        offset, size, append = 0, len(data), self._frames.append
         unpack_from, limit = HEADER.unpack_from, self.max_frame_bytes
-        copy = type(buffer) is not bytes
-        need = self._need
-        try:
-            while True:
-                if need is None:
-                    if size - offset < 4:
-                        return offset
-                    (length,) = unpack_from(buffer, offset)
-                    if length == 0 or length > limit:
-                        self._check_length(length)
-                    offset += 4
-                    need = length
-                if size - offset < need:
-                    return offset
-                frame = buffer[offset : offset + need]
-                append(bytes(frame) if copy else frame)  # type: ignore[arg-type]
-                offset += need
-                need = None
-        finally:
-            self._need = need
+        while size - offset >= 4:
+            (length,) = unpack_from(data, offset)
+            if length == 0 or length > limit:
+                self._check_length(length)  # before any of the body is buffered
+            end = offset + 4 + length
+            if end > size:
+                self._wanted = end - offset
+                return offset
+            append(data[offset + 4 : end])
+            offset = end
+        self._wanted = HEADER.size
+        return offset
 
     def _check_length(self, length: int) -> None:
         if length == 0:

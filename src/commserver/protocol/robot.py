@@ -14,7 +14,8 @@ from typing import Annotated, Any, Literal
 
 import msgspec
 
-from commserver.core.types import Copy, CopyMeta
+from commserver.core.types import Copy, CopyMeta, Kind
+from commserver.exceptions import ProtocolError
 from commserver.protocol.codec import StructDecoder, decode_reason, not_msgpack
 from commserver.protocol.common import MAX_TEXT
 from commserver.protocol.framing import DEFAULT_MAX_FRAME_BYTES, HEADER
@@ -215,7 +216,37 @@ def encode_deliver(copy: Copy, *, metadata: bool = False) -> bytes:
     return HEADER.pack(len(payload)) + payload
 
 
+_P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
+
+
+def encode_delivers(copies: list[Copy], shared: dict[tuple[int, int], bytes]) -> list[bytes]:
+    """The ``deliver`` frames of copies without ``radio`` metadata, length prefixes
+    included (the hot path: one loop, on locals, for a whole batch).
+
+    A p2p message has one copy, so its frame is encoded here; a broadcast or multicast
+    message is encoded once per received tick and kept in ``shared`` for its other
+    receivers.
+    """
+    encode, pack, plain, p2p = _encoder.encode, HEADER.pack, _PlainDeliver, _P2P
+    out: list[bytes] = []
+    append = out.append
+    for copy in copies:
+        m = copy.message
+        if m.kind is p2p:  # "p2p": a plain string encodes without the enum's lookups
+            frame = plain("p2p", m.sender, m.to, m.sent_tick, copy.received_tick, m.content)
+            payload = encode(frame)
+            append(pack(len(payload)) + payload)
+            continue
+        key = (id(m), copy.received_tick)
+        done = shared.get(key)
+        if done is None:
+            done = shared[key] = encode_deliver(copy)
+        append(done)
+    return out
+
+
 _ANY = msgspec.msgpack.Decoder()
+decode_content = _ANY.decode  # the session's inline form of check_content
 
 
 def check_content(content: msgspec.Raw) -> None:
@@ -225,7 +256,12 @@ def check_content(content: msgspec.Raw) -> None:
     try:
         _ANY.decode(content)
     except (msgspec.MsgspecError, RecursionError) as exc:
-        reason = "it nests deeper than the server decodes"
-        if not isinstance(exc, RecursionError):
-            reason = decode_reason(str(exc))
-        raise not_msgpack(f"'content': {reason}") from None
+        raise content_error(exc) from None
+
+
+def content_error(exc: Exception) -> ProtocolError:
+    """The fatal ``not_msgpack`` of content that ``decode_content`` refused with ``exc``."""
+    reason = "it nests deeper than the server decodes"
+    if not isinstance(exc, RecursionError):
+        reason = decode_reason(str(exc))
+    return not_msgpack(f"'content': {reason}")

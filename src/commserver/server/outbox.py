@@ -76,6 +76,31 @@ class Outbox:
         self._wakeup.set()
         return True
 
+    def put_many(self, frames: list[bytes]) -> int:
+        """Queue frames in order, as ``put`` one by one would; return how many were
+        queued (the rest were refused: sealed, or full and congested).
+
+        A batch that fits the bounds whole is queued in one step, with one wake-up.
+        """
+        count = len(frames)
+        if self.closed or self.sealed or not count:
+            return 0
+        size = sum(map(len, frames))
+        queue = self._frames
+        if len(queue) + count > self.max_frames or self._bytes + size > self.max_bytes:
+            return self._put_each(frames)  # at a bound: refusals and early writes as put's
+        queue.extend(frames)
+        self._bytes += size
+        self.enqueued += count
+        self._wakeup.set()
+        return count
+
+    def _put_each(self, frames: list[bytes]) -> int:
+        for index, frame in enumerate(frames):
+            if not self.put(frame):
+                return index
+        return len(frames)
+
     async def wait_written(self, target: int) -> None:
         """Until ``target`` frames were handed to the transport, or the peer stalls."""
         while self.written < target and not self.congested and not self.closed:

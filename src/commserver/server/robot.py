@@ -23,6 +23,7 @@ from commserver.exceptions import (
 )
 from commserver.protocol import robot as frames
 from commserver.protocol.codec import frame_type, invalid
+from commserver.protocol.robot import decode_content
 from commserver.server.connection import Session
 
 log = structlog.get_logger("commserver")
@@ -169,13 +170,17 @@ class RobotSession(Session):
                 f"'content' is {len(content)} bytes; at most {self.max_content} fit"
                 " in a deliver frame"
             )
-        frames.check_content(content)
+        try:  # frames.check_content, inline: a call less per send
+            decode_content(content)
+        except (msgspec.MsgspecError, RecursionError) as exc:
+            raise frames.content_error(exc) from None
         world = self.world
         result = world.core.send(self._name, kind, to, content)
-        if world.events is not None and world.events.active:  # live flashes and drops
-            world.events.sent(self._name, kind, to, result)
-        if result.due_now:
-            self._due.update(result.due_now)
+        events = world.events
+        if events is not None and events.active:  # live flashes and drops
+            events.sent(self._name, kind, to, result)
+        if due := result.due_now:
+            self._due.update(due)
 
     def _on_other(self, frame: frames.ClientFrame) -> None:
         """join, leave, ping, get_tx_queue and bye (a second hello is refused)."""

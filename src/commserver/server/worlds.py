@@ -27,7 +27,7 @@ from commserver.exceptions import (
 )
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
-from commserver.protocol.robot import encode_deliver
+from commserver.protocol.robot import encode_deliver, encode_delivers
 from commserver.quoting import quote
 from commserver.trace.recorder import TracedCore
 
@@ -127,19 +127,11 @@ class World:
         limit = outbox.max_frames
         while True:
             batch = self.core.peek_due(name, limit)
-            handed = 0
-            metadata = session.radio_metadata
-            for copy in batch:
-                if metadata:  # encoded per copy: the metadata is the receiver's own
-                    frame = encode_deliver(copy, metadata=True)
-                elif copy.message.kind is P2P:  # one copy per message: nothing to share
-                    frame = encode_deliver(copy)
-                else:
-                    key = (id(copy.message), copy.received_tick)
-                    frame = frames.get(key) or frames.setdefault(key, encode_deliver(copy))
-                if not outbox.put(frame):
-                    break
-                handed += 1
+            if session.radio_metadata:  # encoded per copy: the metadata is the receiver's own
+                encoded = [encode_deliver(copy, metadata=True) for copy in batch]
+            else:
+                encoded = encode_delivers(batch, frames)
+            handed = outbox.put_many(encoded)
             if handed:
                 self.core.take_due(name, handed)
                 if self.events is not None and self.events.active:
