@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import structlog
 
 from commserver.config import ServerConfig, load_radio_profile
-from commserver.core import CommSystem, Kind, Reason
+from commserver.core import CommSystem, Reason
 from commserver.core.validate import check_name
 from commserver.exceptions import (
     InvalidArgumentError,
@@ -40,7 +40,6 @@ if TYPE_CHECKING:
     from commserver.server.trace import TraceWriter
 
 log = structlog.get_logger("commserver")
-P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
 DEFAULT_WORLD = "default"
 TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
 
