@@ -18,7 +18,12 @@ refusal closes whatever its class).
     │       ├── NameInUseError          name_in_use: the name is held by a live connection
     │       ├── TickNotIncreasingError  tick_not_increasing: the clock only moves forward
     │       ├── LimitExceededError      too_many_groups: the peer asked for more than allowed
-    │       └── RateLimitedError        rate_limited: more messages per second than allowed
+    │       │   └── TooManyWorldsError  too_many_worlds: create_world past --max-worlds
+    │       ├── RateLimitedError        rate_limited: more messages per second than allowed
+    │       ├── WorldExistsError        world_exists: create_world of a name in use
+    │       └── UnknownWorldError       unknown_world: a hello or an op names no hosted world
+    │           ├── WorldRemovedError   world_removed: remove_world closed the world's connections
+    │           └── WorldLostError      world_lost: the process holding the world died
     ├── CapacityError               server_full: the server is at a limit; nobody's fault
     ├── ConfigError                 the operator's settings (``serve`` exits 2)
     ├── ListenError                 an endpoint cannot listen (also an OSError)
@@ -120,6 +125,36 @@ class RateLimitedError(ModelError):
     """A robot sent more messages per second than ``--rate-limit``; not accepted."""
 
     code = "rate_limited"
+
+
+class TooManyWorldsError(LimitExceededError):
+    """create_world past the server's ``--max-worlds``."""
+
+    code = "too_many_worlds"
+
+
+class WorldExistsError(ModelError):
+    """create_world names a world that already exists."""
+
+    code = "world_exists"
+
+
+class UnknownWorldError(ModelError):
+    """A hello or an op names a world this server does not host."""
+
+    code = "unknown_world"
+
+
+class WorldRemovedError(UnknownWorldError):
+    """The world was removed (remove_world): its connections close with this code."""
+
+    code = "world_removed"
+
+
+class WorldLostError(UnknownWorldError):
+    """The process that held the world died (a fleet worker, a Ray host): it is gone."""
+
+    code = "world_lost"
 
 
 class CapacityError(CommServerError):

@@ -18,6 +18,7 @@ class Listener:
         self.full = full
         self.got: list[dict[str, Any]] = []
         self.told = 0
+        self.reasons: list[str] = []
 
     def offer(self, event: dict[str, Any]) -> bool:
         if self.full:
@@ -25,8 +26,9 @@ class Listener:
         self.got.append(event)
         return True
 
-    def dropped(self) -> None:
+    def dropped(self, reason: str = "slow_subscriber") -> None:
         self.told += 1
+        self.reasons.append(reason)
 
 
 def hub_with(*names: str) -> tuple[CommSystem, EventHub]:

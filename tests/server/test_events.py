@@ -34,6 +34,7 @@ async def test_subscribe_answers_with_its_options(sim: Sim) -> None:
     result = await panel.subscribe(detail=True, sample=5)
     assert result == {
         "subscribed": True,
+        "world": "default",
         "tick": 0,
         "options": {"detail": True, "links": False, "positions": True, "sample": 5},
     }

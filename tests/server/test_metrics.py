@@ -10,7 +10,7 @@ import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
 from commserver.exceptions import ServerReplyError
-from commserver.server.metrics import METRICS
+from commserver.server.metrics import METRICS, SERVER_METRICS, WORLD_METRICS
 from tests.server.harness import Sim, running
 
 README = Path(__file__).resolve().parents[2] / "README.md"
@@ -58,7 +58,7 @@ async def test_a_scrape_equals_stats() -> None:
     assert isinstance(messages, dict)
 
     def one(name: str) -> float:
-        return metrics[name][()]
+        return metrics[name][(("world", "default"),)]
 
     def by(name: str, label: str) -> dict[str, float]:
         return {dict(k)[label]: v for k, v in metrics[name].items()}
@@ -88,7 +88,8 @@ async def test_a_scrape_equals_stats() -> None:
         dict(k)["le"]: v for k, v in metrics["commserver_delivery_latency_ticks_bucket"].items()
     }
     assert (latency["1.0"], latency["2.0"], latency["+Inf"]) == (0, 1, 1)
-    assert metrics["commserver_delivery_latency_ticks_sum"][()] == 2
+    assert metrics["commserver_delivery_latency_ticks_sum"][(("world", "default"),)] == 2
+    assert by("commserver_messages_rejected_total", "world") == {"default": 1}
 
 
 async def test_the_http_endpoint_serves_the_same_metrics() -> None:
@@ -102,6 +103,10 @@ async def test_the_http_endpoint_serves_the_same_metrics() -> None:
 
 
 def test_every_metric_is_in_the_readme_table() -> None:
-    documented = set(re.findall(r"^\| `(commserver_[a-z_]+)`", README.read_text(), re.M))
+    rows = re.findall(r"^\| `(commserver_[a-z_]+)` \|[^|]*\|([^|]*)\|", README.read_text(), re.M)
     # The table names counters with their _total, as Prometheus shows them.
-    assert {d.removesuffix("_total") for d in documented} == set(METRICS)
+    assert {d.removesuffix("_total") for d, _labels in rows} == set(METRICS)
+    # Its labels column names `world` exactly for the per-world metrics.
+    labelled = {d.removesuffix("_total") for d, labels in rows if "`world`" in labels}
+    assert labelled == set(WORLD_METRICS)
+    assert WORLD_METRICS | SERVER_METRICS == set(METRICS)

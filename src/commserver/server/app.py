@@ -21,14 +21,14 @@ import structlog
 
 from commserver.config import ServerConfig
 from commserver.core import CommSystem
-from commserver.exceptions import ListenError
+from commserver.exceptions import CommServerError, ListenError
 from commserver.server.connection import Session
 from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
 from commserver.server.events import EventHub
 from commserver.server.robot import RobotSession
 from commserver.server.trace import TraceWriter
-from commserver.server.worlds import LocalHost, World, WorldHost, WorldRegistry
+from commserver.server.worlds import LocalHost, World, WorldHost, WorldRegistry, trace_path
 from commserver.trace.recorder import TracedCore, header
 
 log = structlog.get_logger("commserver")
@@ -58,19 +58,14 @@ class CommServer:
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
         self.worlds = WorldRegistry(config, self.counters)
-        # serve --trace: the decision trace's file, of the default world (a TracedCore).
-        self.trace: TraceWriter | None = None
+        # serve --trace: one decision trace per world (worlds.trace_path), each its
+        # world's TracedCore's; the default world's is made here, the others' as created.
         if isinstance(self.core, TracedCore) and config.trace:
-            self.trace = TraceWriter(self.core, config.trace, config.trace_content)
-        self.worlds.default.trace = self.trace
+            self.worlds.default.trace = TraceWriter(self.core, config.trace, config.trace_content)
+        self._closing_traces: set[asyncio.Task[None]] = set()  # of removed worlds
         self._started = False
         self._host: WorldHost | None = None  # a fleet worker puts its front's proxy here
-        # The live events, the panel and the metrics show the default world (its core).
-        self.events: EventHub = EventHub(self.core, config.seed)  # subscribe, /api/events
         self.op_counts: Counter[tuple[str, str]] = Counter()  # (op, ok or error code)
-        # Delivery latency in ticks -> copies, counted only while metrics are on.
-        self.latency: Counter[int] | None = Counter() if config.metrics_port is not None else None
-        self.worlds.default.events, self.worlds.default.latency = self.events, self.latency
         self._open: Counter[str] = Counter()  # open connections per endpoint
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
@@ -78,10 +73,8 @@ class CommServer:
         self._tasks: set[asyncio.Task[Any]] = set()
         self._closed = asyncio.Event()
         self._close_task: asyncio.Future[None] | None = None
-        # Called with the new tick after the clock moved, before its deliveries
-        # (``serve --scenario`` runs its timeline here); ``scenario`` is that timeline
-        # (typed Any: the server does not import the experiments package above it).
-        self.tick_hooks: list[Callable[[int], object]] = self.worlds.default.tick_hooks
+        # ``serve --scenario``'s timeline (typed Any: the server does not import the
+        # experiments package above it); it runs on its world's ``tick_hooks``.
         self.scenario: Any = None
 
     # --- start and accept --------------------------------------------------------
@@ -92,12 +85,8 @@ class CommServer:
             self._start_clocks()
             return
         self.warn_if_open()
-        if self.trace is not None:  # first: a path it cannot write fails before listening
-            assert isinstance(self.core, TracedCore)
-            config = self.effective_config()
-            created = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-            first = header(self.core, config, self.config.trace_content, self.limits, created)
-            self.trace.start(first)
+        for world in self.worlds:  # first: a path it cannot write fails before listening
+            self._start_trace(world)
         try:
             for endpoint, port in self.config.endpoint_ports().items():
                 try:
@@ -120,6 +109,16 @@ class CommServer:
             await self._stop_listening()
             raise
         self._start_clocks()
+
+    def _start_trace(self, world: World) -> None:
+        """Open a world's trace file and write its header (its own seed and radio)."""
+        if world.trace is None:
+            return
+        assert isinstance(world.core, TracedCore)
+        config = {**self.effective_config(), "seed": world.seed, "world": world.name}
+        created = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+        first = header(world.core, config, self.config.trace_content, self.limits, created)
+        world.trace.start(first)
 
     def _start_clocks(self) -> None:
         self._started = True
@@ -214,6 +213,21 @@ class CommServer:
 
     # --- the default world (what the server was before it hosted many) ------------
     @property
+    def events(self) -> EventHub:
+        """The default world's live events (each world has its own: ``World.events``)."""
+        return self.worlds.default.events
+
+    @property
+    def trace(self) -> TraceWriter | None:
+        """The default world's trace writer, with ``serve --trace``."""
+        return self.worlds.default.trace
+
+    @property
+    def tick_hooks(self) -> list[Callable[[int], object]]:
+        """The default world's tick hooks (see ``World.tick_hooks``)."""
+        return self.worlds.default.tick_hooks
+
+    @property
     def core(self) -> CommSystem:
         """The default world's core."""
         return self.worlds.default.core
@@ -246,9 +260,30 @@ class CommServer:
     ) -> World:
         """A new world (create_world); its clock runs if the server has one."""
         world = self.worlds.create(name, seed, radio)
+        if world.trace is None and isinstance(world.core, TracedCore) and self.config.trace:
+            path = trace_path(self.config.trace, name)
+            world.trace = TraceWriter(world.core, path, self.config.trace_content)
+            if self._started and self._listeners:  # a worker that never listened: no files
+                try:
+                    self._start_trace(world)
+                except OSError as exc:
+                    self.worlds.remove(name)
+                    reason = exc.strerror or str(exc)
+                    raise CommServerError(
+                        f"cannot write the world's trace {path}: {reason}", code="trace_failed"
+                    ) from None
         if self.config.clock and self._started:
             world.start_clock(self.config.clock)
         log.info("world_created", world=name, seed=world.seed)
+        return world
+
+    def remove_world(self, name: str) -> World:
+        """Forget a world (remove_world); its trace, if any, is finished in the background."""
+        world = self.worlds.remove(name)
+        if world.trace is not None and world.trace.started:
+            task = asyncio.ensure_future(world.trace.close())
+            self._closing_traces.add(task)
+            task.add_done_callback(self._closing_traces.discard)
         return world
 
     @property
@@ -274,7 +309,7 @@ class CommServer:
         return {
             "open_connections": dict(sorted(by_endpoint.items())),
             "counters": dict(sorted(self.counters.items())),
-            "event_subscribers": len(self.events.subscribers),
+            "event_subscribers": sum(len(w.events.subscribers) for w in self.worlds),
             "tasks": len(asyncio.all_tasks()),  # a leak shows here first (scripts/soak)
         }
 
@@ -310,8 +345,11 @@ class CommServer:
                 task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await asyncio.gather(*pending, return_exceptions=True)
-        if self.trace is not None:
-            await self.trace.close()
+        for world in self.worlds:
+            if world.trace is not None and world.trace.started:
+                await world.trace.close()
+        if self._closing_traces:  # of worlds removed while running
+            await asyncio.gather(*self._closing_traces)
         log.info("stopped")
         self._closed.set()
 

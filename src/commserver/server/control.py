@@ -63,7 +63,7 @@ def _done(
     server.op_counts[(label, "ok")] += 1
     if not OPS[op].read_only:
         log.info("control_op", op=op, args=args, via=via, world=world.name)
-        server.events.control(op, args, via)
+        world.events.control(op, args, via)
 
 
 def _run(server: CommServer, world: World, op: str, args: dict[str, Any]) -> object:
@@ -108,13 +108,13 @@ class StreamSubscriber:
             return False
         return outbox.put(encode_frame(pack({"type": "event", "event": event})), force=True)
 
-    def dropped(self) -> None:
-        """The last event frame: why the stream stopped (the connection stays)."""
+    def dropped(self, reason: str = "slow_subscriber") -> None:
+        """The last event frame: why the stream stopped (the connection stays, unless
+        its world was removed)."""
         self.session.subscriber = None
-        self.session.server.counters["events.subscribers_dropped"] += 1
-        self.session.send(
-            {"type": "event", "event": {"kind": "unsubscribed", "reason": "slow_subscriber"}}
-        )
+        if reason == "slow_subscriber":
+            self.session.server.counters["events.subscribers_dropped"] += 1
+        self.session.send({"type": "event", "event": {"kind": "unsubscribed", "reason": reason}})
 
 
 class ControlSession(Session):
@@ -168,10 +168,7 @@ class ControlSession(Session):
         self.send({"type": "response", "id": request_id, "ok": False, "error": error})
 
     def _stream_op(self, op: str, args: dict[str, Any]) -> object:
-        hub = self.server.events
-        if op == "subscribe" and self.world is not self.server.worlds.default:
-            # The event hub watches the default world's core (server/events.py).
-            raise InvalidArgumentError("world", "live events cover the default world only")
+        hub = self.world.events  # the world this panel said hello to, its events only
         if op == "unsubscribe":
             if args:
                 raise InvalidArgumentError(sorted(args)[0], "unsubscribe takes no argument")
@@ -184,10 +181,15 @@ class ControlSession(Session):
         self.subscriber = StreamSubscriber(self, options)
         hub.subscribe(self.subscriber)
         log.info("subscribed", **options)
-        return {"subscribed": True, "tick": self.server.core.tick, "options": options}
+        return {
+            "subscribed": True,
+            "world": self.world.name,
+            "tick": self.world.core.tick,
+            "options": options,
+        }
 
     def on_close(self) -> None:
         """Leave the event stream."""
         if self.subscriber is not None:
-            self.server.events.unsubscribe(self.subscriber)
+            self.world.events.unsubscribe(self.subscriber)
             self.subscriber = None

@@ -1,10 +1,11 @@
 """The live event source: what the radio did, per tick, to every subscriber at once.
 
-One ``EventHub`` per server feeds the control endpoint's ``subscribe`` and the HTTP
-``/api/events`` WebSocket (and so ``commserver watch`` and the web panel).  It never
-waits: a subscriber's ``offer`` either takes an event at once or refuses it, and a
-subscriber that refuses (it stopped reading) is dropped from the stream and told so,
-so a slow panel never slows a tick.
+One ``EventHub`` per world feeds the control endpoint's ``subscribe`` and the HTTP
+``/api/events`` WebSocket (and so ``commserver watch`` and the web panel) of the panels
+that joined that world: a subscriber sees its own world's ticks only, and every event
+names its ``world``.  It never waits: a subscriber's ``offer`` either takes an event at
+once or refuses it, and a subscriber that refuses (it stopped reading) is dropped from
+the stream and told so, so a slow panel never slows a tick.
 
 The per-tick summary is built from the core's counters (deltas since the last tick).
 Per-copy ``detail`` records come from the core's outcomes feed (``core/outcomes.py``),
@@ -52,8 +53,8 @@ class TickWindow:
 class EventHub:
     """Subscribers, and the per-tick window the hooks fill while any are subscribed."""
 
-    def __init__(self, core: CommSystem, seed: int = 0) -> None:
-        self.core = core
+    def __init__(self, core: CommSystem, seed: int = 0, world: str = "default") -> None:
+        self.core, self.world = core, world
         self.subscribers: list[Subscriber] = []
         self.active = False  # any subscriber: the hooks' one test
         self.per_copy = False  # a subscriber wants links or detail: follow every copy
@@ -115,9 +116,16 @@ class EventHub:
                 draw=outcome.draw,
             )
 
+    def close(self) -> None:
+        """The world is gone: tell each subscriber, as if dropped, and forget them all."""
+        for subscriber in list(self.subscribers):
+            self.unsubscribe(subscriber)
+            subscriber.dropped("world_removed")
+
     def publish(self, event: dict[str, Any]) -> None:
         """Offer one event to every subscriber; drop the ones that cannot take it."""
         self.published += 1
+        event["world"] = self.world
         for subscriber in list(self.subscribers):
             if not subscriber.offer(event):
                 self.unsubscribe(subscriber)
@@ -193,6 +201,7 @@ class EventHub:
         self._last = now
         log.debug(
             "tick",
+            world=self.world,
             tick=tick,
             delivered=summary["delivered"],
             dropped=summary["dropped"],
@@ -213,7 +222,7 @@ class EventHub:
 
     def _publish_tick(self, summary: dict[str, Any]) -> None:
         window, wants = self._window, self._wants()
-        event: dict[str, Any] = {"kind": "tick", **summary}
+        event: dict[str, Any] = {"kind": "tick", "world": self.world, **summary}
         event["robots"] = self._robot_rows(window)
         event["messages"] = window.messages
         event["messages_total"] = window.message_count

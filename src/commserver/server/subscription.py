@@ -1,7 +1,8 @@
 """What a subscriber to the live events is, and the options it may ask for.
 
 Shared by the control endpoint's ``subscribe`` and the ``/api/events`` WebSocket
-(protocol/control.md, "Live events").
+(protocol/control.md, "Live events").  A subscriber belongs to one world: the one its
+control connection said hello to, or the WebSocket's ``?world=`` (default ``default``).
 """
 
 from __future__ import annotations
@@ -27,8 +28,9 @@ class Subscriber(Protocol):
     def offer(self, event: dict[str, Any]) -> bool:
         """Take one event now, or return False (this subscriber is then dropped)."""
 
-    def dropped(self) -> None:
-        """Tell the subscriber it was dropped from the stream for not keeping up."""
+    def dropped(self, reason: str = "slow_subscriber") -> None:
+        """Tell the subscriber it was dropped from the stream: for not keeping up, or
+        ``world_removed`` when its world went (remove_world)."""
 
 
 def subscribe_options(args: dict[str, Any]) -> dict[str, Any]:

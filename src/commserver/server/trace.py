@@ -47,6 +47,11 @@ class TraceWriter:
         self._thread.start()
         self._timer = asyncio.get_running_loop().create_task(self._flush_now_and_then())
 
+    @property
+    def started(self) -> bool:
+        """Whether ``start`` opened the file (a fleet worker never does)."""
+        return self._file is not None
+
     def flush(self) -> None:
         """Hand what the core recorded to the thread (the loop does no I/O here)."""
         if self.core.trace_records:

@@ -3,9 +3,10 @@
 The first message from the client is ``{"type": "subscribe", "token": ..., options}``
 (a browser cannot set an Authorization header on a WebSocket; the header works too);
 ``"format": "msgpack"`` asks for binary msgpack event frames instead of JSON text.
-Events are queued, never awaited, by the hub; a writer task sends them.  When the
-queue is full the client has stopped reading: it is dropped and the socket closed
-with 1013 ``slow_subscriber``.
+``?world=NAME`` picks the world whose events it carries (default ``default``; an
+unknown one is refused with ``unknown_world``).  Events are queued, never awaited, by
+the hub; a writer task sends them.  When the queue is full the client has stopped
+reading: it is dropped and the socket closed with 1013 ``slow_subscriber``.
 """
 
 from __future__ import annotations
@@ -20,10 +21,12 @@ from aiohttp import WSCloseCode, WSMsgType, web
 
 from commserver.exceptions import CommServerError
 from commserver.protocol.codec import pack
+from commserver.quoting import quote
 from commserver.server.subscription import subscribe_options
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer
+    from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
 SOCKETS: web.AppKey[set[web.WebSocketResponse]] = web.AppKey("sockets")
@@ -39,6 +42,7 @@ class SocketSubscriber:
         self.binary = binary
         self.queue: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue(WS_BACKLOG)
         self.slow = False
+        self.gone: str | None = None  # why the hub dropped it, when not for being slow
 
     def offer(self, event: dict[str, Any]) -> bool:
         """Queue the event, or refuse when the socket is that far behind."""
@@ -47,9 +51,10 @@ class SocketSubscriber:
         self.queue.put_nowait(event)
         return True
 
-    def dropped(self) -> None:
+    def dropped(self, reason: str = "slow_subscriber") -> None:
         """Stop the writer: the handler closes the socket."""
-        self.slow = True
+        self.slow = reason == "slow_subscriber"
+        self.gone = None if self.slow else reason
         with contextlib.suppress(asyncio.QueueFull):
             self.queue.put_nowait(None)
         if self.queue.full():  # make room for the stop marker: the backlog is lost anyway
@@ -80,6 +85,7 @@ async def events_socket(request: web.Request) -> web.WebSocketResponse:
         options, token, binary = _subscribe_message(first)
         if not token_ok(server.config.control_token, token or header):
             raise CommServerError("a valid control token is required", code="unauthorized")
+        world = _world(server, request.query.getall("world", []))
     except (CommServerError, TimeoutError) as exc:
         code = exc.code if isinstance(exc, CommServerError) else "handshake_timeout"
         message = exc.message if isinstance(exc, CommServerError) else "no subscribe message"
@@ -89,7 +95,7 @@ async def events_socket(request: web.Request) -> web.WebSocketResponse:
     sockets = request.app[SOCKETS]
     sockets.add(ws)
     try:
-        await _stream(server, ws, SocketSubscriber(options, binary))
+        await _stream(server, world, ws, SocketSubscriber(options, binary))
     finally:
         sockets.discard(ws)
     return ws
@@ -119,25 +125,43 @@ def _subscribe_message(message: Any) -> tuple[dict[str, Any], str | None, bool]:
     return options, token if isinstance(token, str) else None, encoding == "msgpack"
 
 
-async def _stream(server: CommServer, ws: web.WebSocketResponse, sub: SocketSubscriber) -> None:
-    await ws.send_str(
-        json.dumps({"type": "subscribed", "tick": server.core.tick, "options": sub.options})
-    )
-    server.events.subscribe(sub)
+def _world(server: CommServer, names: list[str]) -> World:
+    """The world of ``?world=NAME`` (none: ``default``); unknown_world when not hosted."""
+    if len(names) > 1:
+        raise CommServerError("world: give one ?world= parameter, not several", code="invalid_args")
+    return server.worlds.get(names[0] if names else None)
+
+
+async def _stream(
+    server: CommServer, world: World, ws: web.WebSocketResponse, sub: SocketSubscriber
+) -> None:
+    hello = {"type": "subscribed", "world": world.name, "tick": world.core.tick}
+    await ws.send_str(json.dumps({**hello, "options": sub.options}))
+    world.events.subscribe(sub)
     writer = asyncio.create_task(sub.write(ws))
     reader = asyncio.create_task(_drain(ws))
     try:
         await asyncio.wait({writer, reader}, return_when=asyncio.FIRST_COMPLETED)
     finally:
-        server.events.unsubscribe(sub)
+        world.events.unsubscribe(sub)
         for task in (writer, reader):
             task.cancel()
         await asyncio.gather(writer, reader, return_exceptions=True)
         if sub.slow:
             server.counters["events.subscribers_dropped"] += 1
         with contextlib.suppress(ConnectionError, asyncio.CancelledError):
-            code = WSCloseCode.TRY_AGAIN_LATER if sub.slow else WSCloseCode.GOING_AWAY
-            await ws.close(code=code, message=b"slow_subscriber" if sub.slow else b"")
+            await _close(ws, world, sub)
+
+
+async def _close(ws: web.WebSocketResponse, world: World, sub: SocketSubscriber) -> None:
+    """1013 slow_subscriber; after remove_world an error, then 1001 world_removed."""
+    if sub.gone is not None:
+        gone = {"code": sub.gone, "message": f"the world {quote(world.name)} was removed"}
+        await ws.send_str(json.dumps({"type": "error", **gone}))
+        await ws.close(code=WSCloseCode.GOING_AWAY, message=sub.gone.encode())
+        return
+    code = WSCloseCode.TRY_AGAIN_LATER if sub.slow else WSCloseCode.GOING_AWAY
+    await ws.close(code=code, message=b"slow_subscriber" if sub.slow else b"")
 
 
 async def _drain(ws: web.WebSocketResponse) -> None:

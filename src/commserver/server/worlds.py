@@ -19,23 +19,26 @@ import structlog
 from commserver.config import ServerConfig, load_radio_profile
 from commserver.core import CommSystem, Kind, Reason
 from commserver.core.validate import check_name
-from commserver.exceptions import (
+from commserver.exceptions import (  # the world errors are re-exported from here
     InvalidArgumentError,
-    LimitExceededError,
-    ModelError,
     ProtocolError,
+    TooManyWorldsError,
+    UnknownWorldError,
+    WorldExistsError,
+    WorldLostError,
+    WorldRemovedError,
 )
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 from commserver.protocol.robot import encode_deliver
 from commserver.quoting import quote
+from commserver.server.events import EventHub
 from commserver.trace.recorder import TracedCore
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer
     from commserver.server.connection import Session
     from commserver.server.environment import EnvironmentSession
-    from commserver.server.events import EventHub
     from commserver.server.robot import RobotSession
     from commserver.server.trace import TraceWriter
 
@@ -43,18 +46,18 @@ log = structlog.get_logger("commserver")
 P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
 DEFAULT_WORLD = "default"
 TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
-
-
-class UnknownWorldError(ModelError):
-    """A hello or an op names a world this server does not host."""
-
-    code = "unknown_world"
-
-
-class WorldExistsError(ModelError):
-    """create_world names a world that already exists."""
-
-    code = "world_exists"
+__all__ = [
+    "DEFAULT_WORLD",
+    "LocalHost",
+    "TooManyWorldsError",
+    "UnknownWorldError",
+    "World",
+    "WorldExistsError",
+    "WorldHost",
+    "WorldLostError",
+    "WorldRegistry",
+    "WorldRemovedError",
+]
 
 
 class World:
@@ -70,8 +73,8 @@ class World:
     ) -> None:
         self.name, self.config, self.counters = name, config, counters
         self.seed = config.seed if seed is None else seed
-        # serve --trace records the default world: its core records what it is given.
-        traced = name == DEFAULT_WORLD and config.trace is not None
+        # serve --trace records every world, each in its own file (trace_path).
+        traced = config.trace is not None
         self.core: CommSystem = (TracedCore if traced else CommSystem)(
             self.seed,
             queue_limit=config.queue_limit,
@@ -87,13 +90,14 @@ class World:
         self.environment: EnvironmentSession | None = None
         self.sessions: set[Session] = set()
         self.clock_task: asyncio.Task[None] | None = None
-        # The server's live events and latency metrics (the default world only).
-        self.events: EventHub | None = None
-        self.latency: Counter[int] | None = None
+        # This world's live events and per-tick log line (its own subscribers only).
+        self.events: EventHub = EventHub(self.core, self.seed, name)
+        # Delivery latency in ticks -> copies, counted only while metrics are on.
+        self.latency: Counter[int] | None = Counter() if config.metrics_port is not None else None
         # Called with the new tick after the clock moved, before its deliveries
-        # (``serve --scenario`` runs its timeline on the default world here).
+        # (``serve --scenario`` runs its timeline here, on the world it names).
         self.tick_hooks: list[Callable[[int], object]] = []
-        self.trace: TraceWriter | None = None  # the default world's, with serve --trace
+        self.trace: TraceWriter | None = None  # with serve --trace: its file (trace_path)
 
     def describe(self) -> dict[str, object]:
         """What list_worlds says about this world."""
@@ -142,7 +146,7 @@ class World:
                 handed += 1
             if handed:
                 self.core.take_due(name, handed)
-                if self.events is not None and self.events.active:
+                if self.events.active:
                     self.events.delivered(batch[:handed])
                 if self.latency is not None:
                     tick = self.core.tick
@@ -191,8 +195,7 @@ class World:
         for session in self.robots.values():
             if session.step_markers and not session.outbox.put(marker):
                 self.counters["markers.dropped"] += 1
-        if self.events is not None:
-            self.events.end_tick(tick)
+        self.events.end_tick(tick)
         waits = [
             s.outbox.wait_written(s.outbox.enqueued)
             for s in self.robots.values()
@@ -227,11 +230,20 @@ class World:
         session.kick(code, message)
 
     def close(self, code: str, message: str) -> None:
-        """Stop the clock and close every connection bound to this world."""
+        """Stop the clock and close every connection bound to this world, and its
+        event subscribers (a panel's WebSocket on it too)."""
         if self.clock_task is not None:
             self.clock_task.cancel()
         for session in list(self.sessions):
             session.kick(code, message)
+        self.events.close()
+
+
+def trace_path(path: str, world: str) -> str:
+    """Where ``serve --trace PATH`` writes a world's trace: PATH for ``default`` (as
+    before worlds), ``PATH.<world>`` beside it for any other (a world name holds no
+    ``/``: letters, digits, '_', '.' and '-')."""
+    return path if world == DEFAULT_WORLD else f"{path}.{world}"
 
 
 class WorldRegistry:
@@ -272,9 +284,8 @@ class WorldRegistry:
         if name in self._worlds:
             raise WorldExistsError(f"a world named {quote(name)} already exists")
         if len(self._worlds) >= self.config.max_worlds:
-            raise LimitExceededError(
-                f"this server hosts {self.config.max_worlds} worlds, its --max-worlds",
-                code="too_many_worlds",
+            raise TooManyWorldsError(
+                f"this server hosts {self.config.max_worlds} worlds, its --max-worlds"
             )
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
             raise InvalidArgumentError("seed", f"must be an integer, not {quote(seed)}")
@@ -290,7 +301,8 @@ class WorldRegistry:
             raise InvalidArgumentError("name", "the default world cannot be removed")
         world = self.get(name)
         del self._worlds[name]
-        world.close("world_removed", f"the world {quote(name)} was removed")
+        gone = WorldRemovedError(f"the world {quote(name)} was removed")
+        world.close(gone.code, gone.message)
         log.info("world_removed", world=name)
         return world
 
@@ -320,5 +332,5 @@ class LocalHost:
 
     def remove_world(self, name: str) -> dict[str, object]:
         """remove_world: what the world held when it went."""
-        world = self.server.worlds.remove(name)
+        world = self.server.remove_world(name)
         return {"removed": name, "connections_closed": len(world.sessions)}
