@@ -11,12 +11,18 @@ from commserver.exceptions import (
     CapacityError,
     CommServerError,
     ConfigError,
+    LimitExceededError,
     ListenError,
     ModelError,
     PeerError,
     ProtocolError,
     RateLimitedError,
+    TooManyWorldsError,
     UnknownOpError,
+    UnknownWorldError,
+    WorldExistsError,
+    WorldLostError,
+    WorldRemovedError,
 )
 from commserver.protocol.control import BadRequest
 
@@ -55,6 +61,11 @@ def test_the_drawing_matches_the_classes() -> None:
         (ProtocolError("bad"), PeerError),
         (CapacityError("full"), CommServerError),
         (ConfigError("bad setting"), CommServerError),
+        (UnknownWorldError("nowhere"), ModelError),
+        (WorldExistsError("twice"), ModelError),
+        (TooManyWorldsError("full"), LimitExceededError),
+        (WorldRemovedError("removed"), UnknownWorldError),
+        (WorldLostError("its worker died"), UnknownWorldError),
     ],
 )
 def test_every_deliberate_error_is_in_the_tree(error: CommServerError, fault: type) -> None:
@@ -72,3 +83,23 @@ def test_whether_to_close_is_the_instances_not_the_classes() -> None:
 
 def test_a_listen_error_is_also_an_os_error() -> None:
     assert isinstance(ListenError("robot", "h", 1, OSError(98, "in use")), OSError)
+
+
+def test_each_world_error_has_its_wire_code() -> None:
+    codes = [
+        cls("x").code
+        for cls in (
+            UnknownWorldError,
+            WorldExistsError,
+            TooManyWorldsError,
+            WorldRemovedError,
+            WorldLostError,
+        )
+    ]
+    assert codes == [
+        "unknown_world",
+        "world_exists",
+        "too_many_worlds",
+        "world_removed",
+        "world_lost",
+    ]

@@ -141,6 +141,13 @@ class ServerConfig:
             "its [[at]] timeline on the clock"
         },
     )
+    scenario_world: str | None = field(
+        default=None,
+        metadata={
+            "help": "the world --scenario runs on (created at start when it is not "
+            "'default'); default: the default world"
+        },
+    )
 
     def endpoint_ports(self) -> dict[str, int]:
         """Endpoint name to port."""

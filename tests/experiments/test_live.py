@@ -8,7 +8,7 @@ import io
 import json
 from typing import Any
 
-from commserver.client import RobotClient
+from commserver.client import EnvironmentClient, RobotClient
 from commserver.experiments.batch import BatchRun
 from commserver.experiments.motion import motion_for
 from commserver.experiments.scenario import Scenario, loads
@@ -160,8 +160,39 @@ async def test_get_config_shows_the_scenario_and_its_next_pending_entry() -> Non
         assert (await panel.get_system())["delay"] == 2
     assert config["timeline"] == {
         "name": "",
+        "world": "default",
         "entries": 1,
         "applied": 1,
         "errors": 0,
         "next": {"tick": 5, "op": "set_delay", "args": {"delay": 2}, "entry": 1},
     }
+
+
+async def test_a_scenario_runs_on_the_world_scenario_world_names() -> None:
+    text = (
+        "[system]\ndelay = 1\n[robots.a]\n[robots.b]\n"
+        '[[at]]\ntick = 2\nop = "shutdown_receive_link"\nargs = { name = "b" }\n'
+    )
+    async with running(scenario_world="env-3", seed=5) as sim:
+        live = LiveScenario(sim.server, loads(text))  # creates env-3, its setup there
+        port = sim.server.ports
+        env3 = sim.server.worlds.get("env-3")
+        assert (env3.seed, sorted(env3.core.list_robots())) == (5, ["a", "b"])
+        assert sim.server.core.list_robots() == []  # the default world is untouched
+        async with (
+            RobotClient("a", port=port["robot"], world="env-3") as a,
+            RobotClient("b", port=port["robot"], world="env-3", step_markers=True) as b,
+            EnvironmentClient(port=port["environment"], world="env-3") as env,
+        ):
+            await env.tick(1)
+            await a.send("b", "cut before delivery")  # due at tick 2, when b's link goes
+            await a.ping()
+            await env.tick(2)
+            assert await until_marker(b, 2) == []
+            assert b.welcome.resumed is True  # the record the scenario prepared
+        await sim.step()  # the default world's clock moves on its own: no entry runs there
+        await sim.step()
+        assert (live.applied, live.errors, live.describe()["world"]) == (1, 0, "env-3")
+        stats = env3.core.snapshot_stats()["copies"]
+        assert isinstance(stats, dict)
+        assert stats["dropped"] == {"receive_link_down": 1}

@@ -14,7 +14,7 @@ import msgpack
 import pytest
 from structlog.testing import capture_logs
 
-from commserver.client import ControlClient
+from commserver.client import ControlClient, EnvironmentClient, RobotClient
 from commserver.exceptions import ServerReplyError
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
@@ -322,3 +322,107 @@ async def test_detail_attributes_a_broadcasts_drops_to_their_receivers(sim: Sim)
         ("b", "lost"),
         ("c", "delivered"),
     ]
+
+
+# --- worlds: a subscription belongs to the world its panel joined ----------------------
+async def own_ticks(panel: ControlClient, world: str) -> list[dict[str, Any]]:
+    """The tick events before this panel's own control change (its end marker)."""
+    await panel.set_delay(0)
+    got: list[dict[str, Any]] = []
+    while (event := await asyncio.wait_for(panel.next_event(), WAIT))["kind"] != "control":
+        got.append(event)
+    assert event["world"] == world
+    return [e for e in got if e["kind"] == "tick"]
+
+
+async def test_each_subscriber_sees_only_its_own_worlds_ticks(sim: Sim) -> None:
+    port = sim.server.ports
+    await (await sim.control()).request("create_world", name="env-3", seed=3)
+    panels, envs = {}, {}
+    for world in ("default", "env-3"):
+        panels[world] = await sim.stack.enter_async_context(
+            ControlClient(port=port["control"], world=world)
+        )
+        assert (await panels[world].subscribe())["world"] == world
+        envs[world] = await sim.stack.enter_async_context(
+            EnvironmentClient(port=port["environment"], world=world)
+        )
+    a = await sim.stack.enter_async_context(RobotClient("a", port=port["robot"], world="env-3"))
+    await sim.stack.enter_async_context(RobotClient("b", port=port["robot"], world="env-3"))
+    for tick in (1, 2, 3):  # both worlds tick, interleaved; only env-3 carries traffic
+        await a.send("b", tick)
+        await a.ping()
+        await envs["env-3"].tick(tick)
+        if tick < 3:
+            await envs["default"].tick(10 * tick)
+    mine = {world: await own_ticks(panel, world) for world, panel in panels.items()}
+    assert [(e["world"], e["tick"], e["sent"]) for e in mine["default"]] == [
+        ("default", 10, 0),
+        ("default", 20, 0),
+    ]
+    assert [(e["world"], e["tick"], e["sent"]) for e in mine["env-3"]] == [
+        ("env-3", 1, 1),
+        ("env-3", 2, 1),
+        ("env-3", 3, 1),
+    ]
+    assert sum(e["delivered"] for e in mine["env-3"]) == 3
+
+
+async def test_the_websocket_takes_its_world_from_the_query() -> None:
+    async with running(http_port=0) as sim, aiohttp.ClientSession() as session:
+        await (await sim.control()).request("create_world", name="env-3")
+        env3 = await sim.stack.enter_async_context(
+            EnvironmentClient(port=sim.server.ports["environment"], world="env-3")
+        )
+        url = f"http://127.0.0.1:{sim.server.ports['http']}/api/events"
+        async with session.ws_connect(f"{url}?world=env-3") as ws:
+            await ws.send_str(json.dumps({"type": "subscribe"}))
+            subscribed = json.loads((await ws.receive(WAIT)).data)
+            await sim.step()  # a default-world tick: not this socket's
+            await env3.tick(7)
+            while (frame := json.loads((await ws.receive(WAIT)).data))["event"]["kind"] != "tick":
+                pass
+    assert (subscribed["type"], subscribed["world"]) == ("subscribed", "env-3")
+    assert (frame["event"]["world"], frame["event"]["tick"]) == ("env-3", 7)
+
+
+async def test_the_websocket_refuses_an_unknown_world() -> None:
+    async with running(http_port=0) as sim, aiohttp.ClientSession() as session:
+        url = f"http://127.0.0.1:{sim.server.ports['http']}/api/events?world=nowhere"
+        async with session.ws_connect(url) as ws:
+            await ws.send_str(json.dumps({"type": "subscribe"}))
+            error = json.loads((await ws.receive(WAIT)).data)
+            closing = await ws.receive(WAIT)
+    assert (error["type"], error["code"]) == ("error", "unknown_world")
+    assert "no world named 'nowhere'" in error["message"]
+    assert (closing.type, closing.data) == (aiohttp.WSMsgType.CLOSE, 1008)
+
+
+async def test_removing_a_world_ends_its_event_sockets_saying_why() -> None:
+    async with running(http_port=0) as sim, aiohttp.ClientSession() as session:
+        panel = await sim.control()
+        await panel.request("create_world", name="env-3")
+        url = f"http://127.0.0.1:{sim.server.ports['http']}/api/events?world=env-3"
+        async with session.ws_connect(url) as ws:
+            await ws.send_str(json.dumps({"type": "subscribe"}))
+            assert json.loads((await ws.receive(WAIT)).data)["type"] == "subscribed"
+            await panel.request("remove_world", name="env-3")
+            while (message := await ws.receive(WAIT)).type is aiohttp.WSMsgType.TEXT:
+                last = json.loads(message.data)
+        assert sim.server.events.subscribers == []  # nothing left behind anywhere
+    assert (last["type"], last["code"]) == ("error", "world_removed")
+    assert (message.type, message.data, message.extra) == (
+        aiohttp.WSMsgType.CLOSE,
+        1001,
+        "world_removed",
+    )
+
+
+async def test_each_worlds_tick_logs_its_own_debug_line(sim: Sim) -> None:
+    await (await sim.control()).request("create_world", name="env-3")
+    env3 = await sim.environment(world="env-3")
+    with capture_logs() as logs:
+        await sim.step()
+        await env3.tick(5)
+    ticks = [(e["world"], e["tick"]) for e in logs if e["event"] == "tick"]
+    assert ticks == [("default", 1), ("env-3", 5)]

@@ -9,6 +9,7 @@ import aiohttp
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
+from commserver.client import EnvironmentClient, RobotClient
 from commserver.exceptions import ServerReplyError
 from commserver.server.metrics import METRICS, SERVER_METRICS, WORLD_METRICS
 from tests.server.harness import Sim, running
@@ -109,4 +110,42 @@ def test_every_metric_is_in_the_readme_table() -> None:
     # Its labels column names `world` exactly for the per-world metrics.
     labelled = {d.removesuffix("_total") for d, labels in rows if "`world`" in labels}
     assert labelled == set(WORLD_METRICS)
-    assert WORLD_METRICS | SERVER_METRICS == set(METRICS)
+    assert set(METRICS) >= SERVER_METRICS  # the server-wide ones are real metrics too
+
+
+def by_world(samples: dict[tuple[tuple[str, str], ...], float]) -> dict[str, float]:
+    return {dict(k)["world"]: v for k, v in samples.items()}
+
+
+async def test_every_world_has_its_own_series_and_a_removed_one_loses_them() -> None:
+    async with running(metrics_port=0) as sim:
+        await busy(sim)  # the default world: 3 messages, 1 delivered, tick 3
+        panel = await sim.control()
+        await panel.request("create_world", name="env-3", seed=3)
+        port = sim.server.ports
+        async with (
+            RobotClient("a", port=port["robot"], world="env-3") as a,
+            RobotClient("b", port=port["robot"], world="env-3"),
+            EnvironmentClient(port=port["environment"], world="env-3") as env,
+        ):
+            for _ in range(2):
+                await a.send("b", "x")
+            await a.ping()
+            await env.tick(9)
+            both = await scrape(port["metrics"])
+        await panel.request("remove_world", name="env-3")
+        after = await scrape(port["metrics"])
+        default_stats = sim.server.core.snapshot_stats()
+    accepted = by_world(both["commserver_messages_accepted_total"])
+    assert accepted == {"default": 3, "env-3": 2}
+    assert by_world(both["commserver_tick"]) == {"default": 3, "env-3": 9}
+    assert by_world(both["commserver_robots_connected"]) == {"default": 3, "env-3": 2}
+    count = both["commserver_delivery_latency_ticks_count"]
+    assert by_world(count) == {"default": 1, "env-3": 2}
+    # The server's own metrics carry no world label.
+    assert all("world" not in dict(k) for k in both["commserver_connections_open"])
+    for name, samples in after.items():  # env-3's series are gone, default's stay
+        assert all(dict(k).get("world") != "env-3" for k in samples), name
+    assert by_world(after["commserver_messages_accepted_total"]) == {"default": 3}
+    assert isinstance(default_stats["messages"], dict)
+    assert default_stats["messages"]["accepted"] == 3

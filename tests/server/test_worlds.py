@@ -166,3 +166,13 @@ async def test_the_number_of_worlds_is_bounded() -> None:
         assert "--max-worlds" in info.value.message
         await panel.request("remove_world", name="w1")
         assert (await panel.request("create_world", name="w2"))["name"] == "w2"
+
+
+def test_the_world_errors_are_the_exceptions_modules_re_exported_here() -> None:
+    from commserver import exceptions
+    from commserver.server import worlds
+
+    names = ["UnknownWorldError", "WorldExistsError", "TooManyWorldsError"]
+    names += ["WorldRemovedError", "WorldLostError"]
+    assert [getattr(worlds, n) for n in names] == [getattr(exceptions, n) for n in names]
+    assert set(names) <= set(worlds.__all__)

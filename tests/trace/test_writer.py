@@ -8,10 +8,12 @@ from pathlib import Path
 import pytest
 
 from commserver.cli import _parser
+from commserver.client import ControlClient, EnvironmentClient, RobotClient
 from commserver.config import ConfigError, resolve
+from commserver.exceptions import ServerReplyError
 from commserver.server import CommServer
 from commserver.trace.replay import check
-from tests.server.harness import make_config
+from tests.server.harness import Sim, make_config, running
 from tests.trace.runs import load, traced_run
 
 
@@ -58,3 +60,60 @@ async def test_a_file_that_fails_mid_run_counts_what_it_lost(tmp_path: Path) -> 
     assert writer.error is not None
     assert "No space left" in writer.error
     assert (writer.records, writer.lost) == (0, 3)  # header, register, end
+
+
+async def lossy_world_run(sim: Sim, world: str, ticks: int) -> None:
+    """A lossy broadcast in ``world``: seeded draws the replay must make again."""
+    port = sim.server.ports
+    async with (
+        ControlClient(port=port["control"], world=world) as panel,
+        RobotClient("s", port=port["robot"], world=world) as sender,
+        RobotClient("r", port=port["robot"], world=world),
+        RobotClient("q", port=port["robot"], world=world),
+        EnvironmentClient(port=port["environment"], world=world) as env,
+    ):
+        await panel.set_delivery_prob(50)
+        for tick in range(1, ticks + 1):
+            await sender.broadcast(tick)
+            await sender.ping()
+            await env.tick(tick)
+
+
+async def test_every_world_has_its_own_trace_that_replays(tmp_path: Path) -> None:
+    path = tmp_path / "run.trace"
+    async with running(trace=str(path), seed=1) as sim:
+        panel = await sim.control()
+        await panel.request("create_world", name="env-3", seed=3)
+        await panel.request("create_world", name="gone", seed=4)
+        await lossy_world_run(sim, "default", 6)
+        await lossy_world_run(sim, "env-3", 8)
+        await lossy_world_run(sim, "gone", 2)
+        await panel.request("remove_world", name="gone")  # its file is finished now
+    check_world_traces(tmp_path)
+
+
+WORLD_FILES = {"default": "run.trace", "env-3": "run.trace.env-3", "gone": "run.trace.gone"}
+
+
+def check_world_traces(folder: Path) -> None:
+    """One file per world, each its world's (header seed, end tick), each replaying."""
+    assert sorted(p.name for p in folder.iterdir()) == sorted(WORLD_FILES.values())
+    traces = {w: load(folder / n) for w, n in WORLD_FILES.items()}
+    for world, records in traces.items():
+        first, last = records[0], records[-1]
+        assert (first["type"], first["config"]["world"], last["type"]) == ("header", world, "end")
+        assert check(records).identical, world
+    assert [traces[w][0]["seed"] for w in WORLD_FILES] == [1, 3, 4]
+    assert [traces[w][-1]["tick"] for w in WORLD_FILES] == [6, 8, 2]
+
+
+async def test_a_world_whose_trace_cannot_be_written_is_not_created(tmp_path: Path) -> None:
+    path = tmp_path / "run.trace"
+    async with running(trace=str(path)) as sim:
+        (tmp_path / "run.trace.env-3").mkdir()  # a directory where the file would go
+        panel = await sim.control()
+        with pytest.raises(ServerReplyError) as info:
+            await panel.request("create_world", name="env-3")
+        assert info.value.code == "trace_failed"
+        assert "run.trace.env-3" in info.value.message
+        assert [w["name"] for w in await panel.list_worlds()] == ["default"]

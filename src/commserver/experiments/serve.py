@@ -1,7 +1,9 @@
 """``serve --scenario``: a scenario's setup before the server listens, its timeline on
 the server's clock.
 
-The robots it declares are registered and left disconnected, so a robot that connects
+It runs on one world: ``default``, or the one ``--scenario-world`` names (created
+before the server listens, with the server's seed, unless it exists).  The robots it
+declares are registered and left disconnected, so a robot that connects
 under a declared name resumes that record with its settings (its hello's comm_type
 then replaces the scenario's).  Timeline entries run through the control op table as
 the clock reaches them, before that tick's deliveries (see ``timeline``); an entry
@@ -22,6 +24,7 @@ from commserver.protocol.ops import run_op
 
 if TYPE_CHECKING:
     from commserver.server import CommServer
+    from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
 
@@ -31,24 +34,25 @@ class LiveScenario:
 
     def __init__(self, server: CommServer, scenario: Scenario) -> None:
         self.server, self.scenario = server, scenario
-        apply_setup(scenario, server.core, connected=False, runner=self.run)
-        self.timeline = Timeline(scenario.entries, after=server.core.tick)
+        self.world = _world(server, server.config.scenario_world)
+        apply_setup(scenario, self.world.core, connected=False, runner=self.run)
+        self.timeline = Timeline(scenario.entries, after=self.world.core.tick)
         self.applied = 0
         self.errors = 0
-        server.tick_hooks.append(self.on_tick)
+        self.world.tick_hooks.append(self.on_tick)
         server.scenario = self
 
     def run(self, op: str, args: Mapping[str, Any]) -> object:
         """One op, with the server-side effect the control endpoint adds: a robot the op
         removes (``remove_robot``, or ``reset`` with its list of removed) is kicked."""
-        result = run_op(self.server.core, op, args)
+        result = run_op(self.world.core, op, args)
         removed: list[str] = []
         if op == "remove_robot":
             removed = [args["name"]]
         elif op == "reset" and isinstance(result, dict):
             removed = list(result.get("removed", ()))
         for name in removed:
-            self.server.kick_robot(name, "removed", "the scenario removed this robot")
+            self.world.kick_robot(name, "removed", "the scenario removed this robot")
         return result
 
     def on_tick(self, tick: int) -> None:
@@ -77,8 +81,16 @@ class LiveScenario:
         pending = self.timeline.next_pending()
         return {
             "name": self.scenario.file.scenario.name,
+            "world": self.world.name,
             "entries": len(self.scenario.entries),
             "applied": self.applied,
             "errors": self.errors,
             "next": None if pending is None else pending.entry.view(pending.tick),
         }
+
+
+def _world(server: CommServer, name: str | None) -> World:
+    """The scenario's world: ``default`` (None), an existing one, or a new one."""
+    if name is None or name in {w.name for w in server.worlds}:
+        return server.worlds.get(name)
+    return server.create_world(name)
