@@ -272,6 +272,7 @@ def _add_watch(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", type=int, default=7102, help="the control endpoint")
     parser.add_argument("--token", default=None, help=f"or env {env_name('control_token')}")
     parser.add_argument("--ticks", type=int, default=None, help="stop after this many ticks")
+    parser.add_argument("--world", default=None, help="the world to watch (default: default)")
     parser.set_defaults(run=_run_watch)
 
 
@@ -286,7 +287,7 @@ def _run_watch(args: argparse.Namespace) -> int:
     token = args.token or os.environ.get(env_name("control_token"))
 
     async def run() -> None:
-        async with ControlClient(args.host, args.port, token=token) as panel:
+        async with ControlClient(args.host, args.port, token=token, world=args.world) as panel:
             await watch(panel, Console(), args.ticks)
 
     try:

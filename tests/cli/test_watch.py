@@ -99,3 +99,14 @@ async def test_ctrl_c_ends_watch_with_status_0() -> None:
         process.send_signal(signal.SIGINT)
         _out, err = await asyncio.wait_for(process.communicate(), WAIT)
     assert (process.returncode, err.decode()) == (0, "")
+
+
+async def test_watch_refuses_a_world_the_server_does_not_host() -> None:
+    async with running() as sim:
+        port = str(sim.server.ports["control"])
+        process = await asyncio.create_subprocess_exec(
+            *PYTHON, "watch", "--port", port, "--world", "nowhere", stderr=subprocess.PIPE
+        )
+        _out, err = await asyncio.wait_for(process.communicate(), WAIT * 4)
+    assert process.returncode == 1
+    assert "unknown_world: no world named 'nowhere'" in err.decode()
