@@ -130,6 +130,13 @@ class ServerConfig:
         default=False,
         metadata={"help": "the trace keeps each message's content, not only its hash"},
     )
+    scenario_world: str | None = field(
+        default=None,
+        metadata={
+            "help": "the world --scenario runs on (created at start when it is not "
+            "'default'); default: the default world"
+        },
+    )
     max_worlds: int = field(
         default=1_000,
         metadata={"help": "worlds one server (or fleet worker) hosts at most", "min": 1},
@@ -139,13 +146,6 @@ class ServerConfig:
         metadata={
             "help": "a scenario TOML file: its setup before the endpoints listen, "
             "its [[at]] timeline on the clock"
-        },
-    )
-    scenario_world: str | None = field(
-        default=None,
-        metadata={
-            "help": "the world --scenario runs on (created at start when it is not "
-            "'default'); default: the default world"
         },
     )
 
