@@ -62,7 +62,11 @@ class EventHub:
         self.feed = False  # True once the core's outcomes feed reports every copy
         self.dropped_subscribers = 0
         self.published = 0
-        self._sampler = random.Random(seed)  # which records a sampled tick keeps
+        # Which records a sampled tick keeps; made at the first subscribe (draws happen
+        # only while subscribed, so the sequence is the same) so an idle world, of
+        # thousands, does not hold a Mersenne Twister's 2.5 KB state.
+        self._seed = seed
+        self._sampler: random.Random | None = None
         self._window = TickWindow()
         self._last = self._counters()
         self._robot_last: dict[str, tuple[int, int]] = {}
@@ -74,6 +78,8 @@ class EventHub:
         """Start sending events to ``subscriber`` (twice is once)."""
         if subscriber not in self.subscribers:
             self.subscribers.append(subscriber)
+        if self._sampler is None:
+            self._sampler = random.Random(self._seed)
         self._wanted_changed()
 
     def unsubscribe(self, subscriber: Subscriber) -> bool:
@@ -141,7 +147,7 @@ class EventHub:
         row = [sender, str(kind), to, result.rejected is None]
         if len(window.messages) < MAX_MESSAGES:
             window.messages.append(row)
-        elif (slot := self._sampler.randrange(window.message_count)) < MAX_MESSAGES:
+        elif (slot := self._draw(window.message_count)) < MAX_MESSAGES:
             window.messages[slot] = row
         dropped = sum(result.dropped.values())
         if dropped:
@@ -171,11 +177,17 @@ class EventHub:
         if len(window.copies) < limit:
             slot = len(window.copies)
             window.copies.append({})
-        elif (slot := self._sampler.randrange(window.copy_count)) >= limit:
+        elif (slot := self._draw(window.copy_count)) >= limit:
             return  # reservoir sampling: every copy of the tick equally likely to be kept
         record = {"sender": sender, "receiver": receiver, "seq": seq, "outcome": outcome}
         record.update((k, v) for k, v in values.items() if v is not None)
         window.copies[slot] = record
+
+    def _draw(self, count: int) -> int:
+        """A uniform slot in 0..count-1 (reservoir sampling), from the seeded sampler."""
+        if self._sampler is None:  # a hook driven with no subscriber (tests of the hub)
+            self._sampler = random.Random(self._seed)
+        return self._sampler.randrange(count)
 
     def control(self, op: str, args: dict[str, Any], via: str) -> None:
         """A control op changed the model."""
