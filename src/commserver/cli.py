@@ -112,6 +112,12 @@ def _run_serve(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"commserver: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if args.command == "serve" and config.procs not in (None, 1):
+        print(
+            f"commserver: warning: procs={config.procs} is for commserver fleet; "
+            "serve runs one process",
+            file=sys.stderr,
+        )
     scenario = None
     if config.scenario is not None:
         from commserver.experiments.scenario import ScenarioError, load
@@ -209,18 +215,15 @@ async def serve(config: ServerConfig, scenario: Scenario | None = None) -> None:
 
 # --- fleet ------------------------------------------------------------------------
 def _add_fleet(parser: argparse.ArgumentParser) -> None:
-    """The serve flags, plus how many worker processes."""
+    """The serve flags; ``--procs`` is among them (the field table's ``procs``)."""
     _add_serve(parser)
-    parser.add_argument(
-        "--procs",
-        type=positive,
-        default=os.cpu_count() or 1,
-        help="worker processes (default one per core)",
-    )
     parser.set_defaults(run=_run_fleet)
 
 
 def _run_fleet(args: argparse.Namespace) -> int:
+    import structlog
+
+    from commserver.cpus import available_cpus
     from commserver.logs import configure_logging
 
     try:
@@ -228,9 +231,22 @@ def _run_fleet(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"commserver: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    procs = config.procs or available_cpus()
+    if procs == 1:
+        return _run_serve(args)  # one process: exactly the single server, every feature
+    for warning in unknown_environment():
+        print(f"commserver: warning: {warning}", file=sys.stderr)
+    if config.trace is not None or config.scenario is not None:
+        print(
+            "commserver: trace and scenario need one process: use --procs 1 or commserver serve",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
     configure_logging(config.log_format, config.log_level)
+    chosen_by = "procs setting" if config.procs else "CPUs available (affinity, cgroup quota)"
+    structlog.get_logger("commserver").info("fleet", procs=procs, chosen_by=chosen_by)
     try:
-        asyncio.run(fleet(config, args.procs))
+        asyncio.run(fleet(config, procs))
     except OSError as exc:
         _log_serve_error(exc)
         return EXIT_USAGE

@@ -141,6 +141,14 @@ class ServerConfig:
             "its [[at]] timeline on the clock"
         },
     )
+    procs: int | None = field(
+        default=None,
+        metadata={
+            "help": "commserver fleet: worker processes, unset = one per CPU this process "
+            "may use (affinity and cgroup quota); 1 runs one server as serve does",
+            "min": 1,
+        },
+    )
 
     def endpoint_ports(self) -> dict[str, int]:
         """Endpoint name to port."""

@@ -7,17 +7,20 @@ import dataclasses
 import json
 import os
 import signal
+import socket
 import sys
 from collections.abc import AsyncIterator
 
+import aiohttp
 import pytest
+from structlog.testing import capture_logs
 
 from commserver.client import ControlClient, EnvironmentClient, RobotClient
-from commserver.exceptions import ServerReplyError
+from commserver.exceptions import ListenError, ServerReplyError
 from commserver.protocol.codec import pack, unpack
 from commserver.protocol.framing import FrameDecoder, encode_frame
 from commserver.server.fleet import Fleet
-from tests.flags import EPHEMERAL_PORTS
+from tests.flags import EPHEMERAL_NO_HTTP
 from tests.server.harness import WAIT, make_config
 
 START_WAIT = 100.0  # seconds: fresh interpreters importing the package on a loaded box
@@ -129,7 +132,7 @@ async def test_fleet_command_stops_every_worker_on_sigterm() -> None:
         "fleet",
         "--procs",
         "2",
-        *EPHEMERAL_PORTS,
+        *EPHEMERAL_NO_HTTP,
         "--log-format",
         "json",
         stdout=asyncio.subprocess.PIPE,
@@ -150,3 +153,42 @@ async def test_fleet_command_stops_every_worker_on_sigterm() -> None:
     await asyncio.wait_for(process.communicate(), START_WAIT)
     assert process.returncode == 0
     assert not any(alive(pid) for pid in workers)
+
+
+async def test_creating_a_world_logs_which_worker_owns_it(fleet: Fleet) -> None:
+    async with ControlClient(port=fleet.ports["control"]) as panel:
+        with capture_logs() as logs:
+            await panel.request("create_world", name="w0")
+            await panel.request("create_world", name="w1")
+    placed = [(e["world"], e["worker"]) for e in logs if e["event"] == "world_placed"]
+    assert placed == [("w0", 1), ("w1", 0)]  # default is on 0, so w0 goes to 1
+
+
+async def test_worker_0_serves_the_http_face_for_the_fleet() -> None:
+    # The front binds the HTTP port (so a port in use fails before any worker starts)
+    # and worker 0 serves it; a world op there is answered across the fleet.
+    front = Fleet(make_config(http_port=0), procs=2)
+    await asyncio.wait_for(front.start(), START_WAIT)
+    try:
+        async with ControlClient(port=front.ports["control"]) as panel:
+            await panel.request("create_world", name="far")  # on worker 1
+        url = f"http://127.0.0.1:{front.ports['http']}"
+        async with aiohttp.ClientSession(url) as session:
+            async with session.post("/api/ops/list_worlds") as response:
+                answer = await response.json()
+            async with session.get("/api/system") as system:
+                assert system.status == 200
+    finally:
+        await asyncio.wait_for(front.close(), START_WAIT)
+    listed = {w["name"]: w["worker"] for w in answer["result"]["worlds"]}
+    assert listed == {"default": 0, "far": 1}
+
+
+async def test_a_port_in_use_fails_before_any_worker_starts() -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        front = Fleet(make_config(control_port=taken.getsockname()[1]), procs=2)
+        with pytest.raises(ListenError) as info:
+            await front.start()
+    assert (info.value.endpoint, front.workers) == ("control", [])

@@ -44,6 +44,16 @@ def _loopback(host: str) -> bool:
     return host in ("127.0.0.1", "localhost", "::1")
 
 
+def http_host(config: ServerConfig, endpoint: str) -> str:
+    """Where the HTTP or metrics endpoint binds (``serve`` and the fleet's front)."""
+    # The panel can cut every link: with no control token it stays on loopback.
+    host = config.host
+    if endpoint == "http" and config.control_token is None and not _loopback(host):
+        log.warning("http_loopback_only", host=host, reason="no control token is set")
+        return "127.0.0.1"
+    return host
+
+
 class CommServer:
     """The standalone communication model server (Chapter 11 §4.2)."""
 
@@ -161,12 +171,7 @@ class CommServer:
             log.info("panel", url=self.panel_url())
 
     def _http_host(self, endpoint: str) -> str:
-        # The panel can cut every link: with no control token it stays on loopback.
-        host = self.config.host
-        if endpoint == "http" and self.config.control_token is None and not _loopback(host):
-            log.warning("http_loopback_only", host=host, reason="no control token is set")
-            return "127.0.0.1"
-        return host
+        return http_host(self.config, endpoint)
 
     def panel_url(self) -> str:
         """Where the web panel is (the HTTP endpoint's ``/``)."""

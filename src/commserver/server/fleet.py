@@ -34,6 +34,7 @@ from commserver.protocol.codec import pack
 from commserver.protocol.common import error_frame
 from commserver.protocol.framing import HEADER, encode_frame
 from commserver.quoting import quote
+from commserver.server.app import http_host
 from commserver.server.fleet_worker import MAX_MESSAGE
 from commserver.server.worlds import DEFAULT_WORLD
 
@@ -67,6 +68,7 @@ class Fleet:
         self.placement: dict[str, int] = {DEFAULT_WORLD: 0}  # world -> worker index
         self.lost: set[str] = set()
         self.ports: dict[str, int] = {}
+        self._hosts: dict[str, str] = {}  # endpoint -> the address it is bound to
         self._listeners: list[socket.socket] = []
         self._tasks: set[asyncio.Task[Any]] = set()
         self._ids = itertools.count(1)
@@ -74,37 +76,67 @@ class Fleet:
 
     # --- start -------------------------------------------------------------------
     async def start(self) -> None:
-        """Spawn the workers, then listen on the three endpoints."""
-        for index in range(self.procs):
-            self.workers.append(await self._spawn(index))
-        for endpoint, port in self.config.endpoint_ports().items():
-            listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-            listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            try:
-                listener.bind((self.config.host, port))
-            except OSError as exc:
-                listener.close()
-                await self.close()
-                raise ListenError(endpoint, self.config.host, port, exc) from exc
-            listener.listen(512)
-            listener.setblocking(False)
-            self._listeners.append(listener)
-            self.ports[endpoint] = listener.getsockname()[1]
-            self._spawn_task(self._accept_loop(endpoint, listener))
-            log.info(
-                "listening", endpoint=endpoint, host=self.config.host, port=self.ports[endpoint]
-            )
+        """Bind every port, spawn the workers, then accept on the three endpoints.
 
-    async def _spawn(self, index: int) -> WorkerHandle:
+        Binding first: a port in use fails before any worker starts.  The HTTP and
+        metrics sockets are bound here too and inherited by worker 0, which serves them
+        (the panel, REST API, events and /metrics of the worlds it hosts, ``default``
+        among them; list_worlds there answers for the whole fleet)."""
+        listeners = self._bind_all()
+        inherited = {e: s for e, s in listeners.items() if e in ("http", "metrics")}
+        try:
+            for index in range(self.procs):
+                self.workers.append(await self._spawn(index, inherited if index == 0 else {}))
+        finally:
+            for sock in inherited.values():
+                sock.close()  # worker 0 holds its own copies
+        for endpoint, listener in listeners.items():
+            if endpoint not in inherited:
+                self._listeners.append(listener)
+                self._spawn_task(self._accept_loop(endpoint, listener))
+        for endpoint, port in self.ports.items():
+            log.info("listening", endpoint=endpoint, host=self._hosts[endpoint], port=port)
+        if "http" in self.ports:
+            shown = "127.0.0.1" if self._hosts["http"] in ("0.0.0.0", "::") else self._hosts["http"]
+            log.info("panel", url=f"http://{shown}:{self.ports['http']}/")
+
+    def _bind_all(self) -> dict[str, socket.socket]:
+        """A listening socket per endpoint, or ListenError naming the first that fails."""
+        wanted: dict[str, int | None] = {**self.config.endpoint_ports()}
+        wanted.update(http=self.config.http_port, metrics=self.config.metrics_port)
+        bound: dict[str, socket.socket] = {}
+        for endpoint, port in wanted.items():
+            if port is None:
+                continue
+            host = http_host(self.config, endpoint) if endpoint in ("http", "metrics") else None
+            host = host or self.config.host
+            try:
+                family = socket.AF_INET6 if ":" in host else socket.AF_INET
+                bound[endpoint] = socket.create_server((host, port), family=family, backlog=512)
+            except OSError as exc:
+                for sock in bound.values():
+                    sock.close()
+                raise ListenError(endpoint, host, port, exc) from exc
+            self._hosts[endpoint] = host
+            self.ports[endpoint] = bound[endpoint].getsockname()[1]
+        for endpoint, sock in bound.items():
+            if endpoint not in ("http", "metrics"):
+                sock.setblocking(False)
+        return bound
+
+    async def _spawn(self, index: int, inherited: dict[str, socket.socket]) -> WorkerHandle:
         front, back = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         settings = json.dumps(dataclasses.asdict(self.config))
+        listening = {endpoint: sock.fileno() for endpoint, sock in inherited.items()}
         process = await asyncio.create_subprocess_exec(
             sys.executable,
             "-m",
             "commserver.server.fleet_worker",
             settings,
             str(back.fileno()),
-            pass_fds=(back.fileno(),),
+            str(index),
+            json.dumps(listening),
+            pass_fds=(back.fileno(), *listening.values()),
         )
         back.close()
         front.setblocking(False)
@@ -222,6 +254,7 @@ class Fleet:
             if done["ok"]:
                 self.placement[name] = index
                 done["result"]["worker"] = index
+                log.info("world_placed", world=name, worker=index)  # where to look for it
         else:
             if name in self.lost:
                 self.lost.discard(name)

@@ -93,11 +93,18 @@ class FrontHost:
 
 
 class Worker:
-    """Serves what the channel brings until the front closes it."""
+    """Serves what the channel brings until the front closes it; worker 0 also serves the
+    HTTP and metrics sockets the front bound (``listening``: endpoint to socket)."""
 
-    def __init__(self, config: ServerConfig, channel: Channel) -> None:
+    def __init__(
+        self,
+        config: ServerConfig,
+        channel: Channel,
+        listening: dict[str, socket.socket] | None = None,
+    ) -> None:
         self.server = CommServer(config)
         self.channel = channel
+        self.listening = listening or {}
         self.front = FrontHost(channel)
         self.server._host = self.front
         self.local = LocalHost(self.server)
@@ -144,23 +151,51 @@ class Worker:
         """Run until the front closes the channel, then shut down in order."""
         loop = asyncio.get_running_loop()
         await self.server.start(listen=False)
+        await self._serve_http()
         loop.add_reader(self.channel.sock.fileno(), self.on_readable)
         await self.channel.closed.wait()
         loop.remove_reader(self.channel.sock.fileno())
         await self.server.close()
 
+    async def _serve_http(self) -> None:
+        """aiohttp on the inherited sockets; the server's close() cleans the runners up."""
+        from aiohttp import web
+
+        from commserver.server import http
+
+        makers = {"http": http.make_app, "metrics": http.metrics_app}
+        for endpoint, sock in self.listening.items():
+            runner = web.AppRunner(
+                makers[endpoint](self.server),
+                access_log=None,
+                handle_signals=False,
+                shutdown_timeout=1.0,
+            )
+            await runner.setup()
+            await web.SockSite(runner, sock).start()
+            self.server._runners.append(runner)
+            self.server.ports[endpoint] = sock.getsockname()[1]
+
 
 def main(argv: list[str]) -> int:
-    """``python -m commserver.server.fleet_worker CONFIG_JSON FD``."""
+    """``python -m commserver.server.fleet_worker CONFIG_JSON FD [INDEX LISTENING_JSON]``:
+    LISTENING_JSON maps ``http``/``metrics`` to inherited listening sockets' fds."""
     import signal
 
     from commserver.logs import configure_logging
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the front, which stops us
+    # SIGTERM too: systemd (KillMode=control-group) or a kill of the process group signals
+    # every process, and a worker must not die under its front, which stops the workers
+    # in order itself.  A front that dies closes the channel: the worker then stops.
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     config = ServerConfig(**json.loads(argv[0]))
     configure_logging(config.log_format, config.log_level)
+    index, listening = (int(argv[2]), json.loads(argv[3])) if len(argv) > 3 else (0, {})
+    structlog.contextvars.bind_contextvars(worker=index)  # each line says whose it is
     channel = Channel(socket.socket(fileno=int(argv[1])))
-    asyncio.run(Worker(config, channel).serve())
+    sockets = {endpoint: socket.socket(fileno=fd) for endpoint, fd in listening.items()}
+    asyncio.run(Worker(config, channel, sockets).serve())
     return 0
 
 

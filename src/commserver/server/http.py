@@ -10,6 +10,7 @@ endpoint's code and a fitting status; never an HTML page or a traceback.
 from __future__ import annotations
 
 import hmac
+import inspect
 import json
 from collections.abc import Awaitable, Callable
 from importlib import resources
@@ -115,12 +116,14 @@ async def run_op(request: web.Request) -> web.Response:
     args = await _json_args(request)
     if isinstance(args, web.Response):
         return args
-    return _answer(request, op, args)
+    return await _answer(request, op, args)
 
 
-def _answer(request: web.Request, op: str, args: dict[str, Any]) -> web.Response:
+async def _answer(request: web.Request, op: str, args: dict[str, Any]) -> web.Response:
     try:
         result = run_control_op(request.app[SERVER_KEY], op, args, "http")
+        if inspect.isawaitable(result):  # a fleet worker's world op: its front answers
+            result = await result
     except CommServerError as exc:
         log.warning("http_refused", op=op, code=exc.code, error=exc.message)
         return error_response(exc.code, exc.message)
@@ -169,7 +172,7 @@ async def system(request: web.Request) -> web.Response:
 
 async def stats(request: web.Request) -> web.Response:
     """The accounting counters (the stats op)."""
-    return _answer(request, "stats", {})
+    return await _answer(request, "stats", {})
 
 
 async def metrics(request: web.Request) -> web.Response:
