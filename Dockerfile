@@ -1,7 +1,9 @@
 # commserver: the robot radio emulator as a service.  Needs BuildKit (the default builder
 # since Docker 23; DOCKER_BUILDKIT=1 on 20.10) for the secret mounts below.
 #   docker build -t commserver .
-#   docker run -p 7100-7102:7100-7102 -e COMMSERVER_CONTROL_TOKEN=... commserver
+#   docker run --cpus 2 -p 7100-7102:7100-7102 -e COMMSERVER_CONTROL_TOKEN=... commserver
+# It runs a fleet: one worker process per CPU the container is given (--cpus, --cpuset-cpus;
+# COMMSERVER_PROCS overrides it; 1 runs the single server, exactly `commserver serve`).
 #
 # Reproducible builds: every package is pinned in constraints.txt, and the base is this ARG;
 # pin it by digest for a release:  --build-arg BASE_IMAGE=python:3.12-slim@sha256:<digest>
@@ -59,4 +61,6 @@ ENV COMMSERVER_LOG_FORMAT=json
 # environment); set ports with COMMSERVER_*_PORT, not flags, for the check to follow them.
 HEALTHCHECK --interval=10s --timeout=5s --start-period=10s --retries=3 \
     CMD commserver ctl get_system --port "${COMMSERVER_CONTROL_PORT:-7102}" >/dev/null
-ENTRYPOINT ["commserver", "serve", "--host", "0.0.0.0"]
+# The front is PID 1: `docker stop`'s SIGTERM reaches it, and it stops every worker in
+# order (each tells its clients shutting_down) before it exits 0.
+ENTRYPOINT ["commserver", "fleet", "--host", "0.0.0.0"]

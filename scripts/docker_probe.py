@@ -2,9 +2,11 @@
 
     python scripts/docker_probe.py ports HOST ROBOT ENV CTL  each endpoint's handshake
     python scripts/docker_probe.py message HOST ROBOT ENV    robot-to-robot with ticks
+    python scripts/docker_probe.py worlds HOST ROBOT ENV CTL N  worlds over control, on N workers
     python scripts/docker_probe.py http URL                  an HTTP answer to GET
     python scripts/docker_probe.py hold HOST ROBOT           a robot that waits for shutdown
-    python scripts/docker_probe.py json-lines < LOG          every line is a JSON log event
+    python scripts/docker_probe.py json-lines [N] < LOG      every line is a JSON log event
+                                                             (N workers stopped, then the front)
     python3 - contents PIN... < docker_probe.py              (inside the image) what it holds
 
 Tokens come from the COMMSERVER_{ROBOT,ENVIRONMENT,CONTROL}_TOKEN variables.  Each prints one
@@ -15,6 +17,8 @@ library only, since it runs on the image's own Python.
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import io
 import json
 import os
 import sys
@@ -67,17 +71,18 @@ def _token(endpoint: str) -> str | None:
     return os.environ.get(f"COMMSERVER_{endpoint.upper()}_TOKEN")
 
 
-async def message(host: str, robot_port: int, env_port: int) -> int:
-    """scout-1 sends to scout-2 in range; the environment ticks until it is delivered."""
+async def message(host: str, robot_port: int, env_port: int, world: str | None = None) -> int:
+    """scout-1 sends to scout-2 in range; the environment ticks until it is delivered
+    (all three in ``world``, or the default world)."""
     from commserver.client import EnvironmentClient, RobotClient
     from commserver.protocol.robot import Deliver
 
     robot_token, env_token = _token("robot"), _token("environment")
     positions = {"scout-1": [0.0, 0.0], "scout-2": [3.0, 4.0]}
     async with (
-        RobotClient("scout-1", host=host, port=robot_port, token=robot_token) as one,
-        RobotClient("scout-2", host=host, port=robot_port, token=robot_token) as two,
-        EnvironmentClient(host, env_port, token=env_token) as env,
+        RobotClient("scout-1", host=host, port=robot_port, token=robot_token, world=world) as one,
+        RobotClient("scout-2", host=host, port=robot_port, token=robot_token, world=world) as two,
+        EnvironmentClient(host, env_port, token=env_token, world=world) as env,
     ):
         await env.tick(1, positions=positions)
         await one.send("scout-2", {"hello": "from the host"})
@@ -93,6 +98,29 @@ async def message(host: str, robot_port: int, env_port: int) -> int:
     ):
         return fail(f"scout-2 got {got!r}")
     print(f"ok: scout-1 -> scout-2 delivered at tick {got.received_tick}")
+    return 0
+
+
+async def worlds(host: str, robot: int, environment: int, control: int, workers: int) -> int:
+    """Worlds made over control spread over the fleet's N workers (list_worlds says where
+    each lives), and a hello naming one reaches it: a message is delivered there."""
+    from commserver.client import ControlClient
+
+    names = [f"probe-{i}" for i in range(1, workers + 1)]
+    async with ControlClient(host, control, token=_token("control")) as panel:
+        for seed, name in enumerate(names, 1):
+            await panel.create_world(name, seed=seed)
+        listed = {w["name"]: w.get("worker") for w in await panel.list_worlds()}
+    if set(listed) != {"default", *names}:
+        return fail(f"list_worlds shows {sorted(listed)}")
+    expected = set(range(workers)) if workers > 1 else {None}  # one process: no workers
+    if set(listed.values()) != expected:
+        return fail(f"worlds on workers {listed}, expected each of {sorted(expected, key=str)}")
+    far = names[0]  # default is on worker 0, so the first world made is on worker 1
+    with contextlib.redirect_stdout(io.StringIO()) as said:
+        if await message(host, robot, environment, world=far):
+            return fail(f"in world {far}: {said.getvalue().strip()}")
+    print(f"ok: {listed}; a message in {far} (worker {listed[far]}) delivered")
     return 0
 
 
@@ -130,8 +158,9 @@ async def hold(host: str, robot_port: int) -> int:
     return 0
 
 
-def json_lines(text: str) -> int:
-    """Every log line is a JSON object with an event; the three endpoints said listening."""
+def json_lines(text: str, workers: int = 1) -> int:
+    """Every log line is a JSON object with an event; the three endpoints said listening;
+    with N > 1 workers, each was started and stopped, and the front stopped last."""
     events: list[dict[str, object]] = []
     for number, line in enumerate(text.splitlines(), 1):
         try:
@@ -144,8 +173,27 @@ def json_lines(text: str) -> int:
     listening = {str(e.get("endpoint")) for e in events if e["event"] == "listening"}
     if not {"robot", "environment", "control"} <= listening:
         return fail(f"listening lines for {sorted(listening)}, expected the three endpoints")
-    print(f"ok: {len(events)} log lines, all JSON")
+    problem = _stop_order(events, workers)
+    if problem:
+        return fail(problem)
+    print(f"ok: {len(events)} log lines, all JSON" + (f"; {_said(workers)}" if workers > 1 else ""))
     return 0
+
+
+def _stop_order(events: list[dict[str, object]], workers: int) -> str | None:
+    started = sorted(int(str(e["worker"])) for e in events if e["event"] == "worker_started")
+    stopped = [e.get("worker") for e in events if e["event"] == "stopped"]
+    if workers == 1:
+        return None if (started, stopped) == ([], [None]) else f"one server: {started} {stopped}"
+    if started != list(range(workers)):
+        return f"workers started: {started}, expected {list(range(workers))}"
+    if sorted(map(str, stopped[:-1])) != [str(i) for i in range(workers)] or stopped[-1:] != [None]:
+        return f"stopped lines by worker {stopped}: expected each worker, then the front"
+    return None
+
+
+def _said(workers: int) -> str:
+    return f"{workers} workers started and stopped, then the front"
 
 
 def contents(pins: Sequence[str]) -> int:
@@ -188,8 +236,10 @@ def main(argv: Sequence[str]) -> int:
         return http(args[0])
     if command == "hold":
         return asyncio.run(hold(args[0], int(args[1])))
+    if command == "worlds":
+        return asyncio.run(worlds(args[0], *map(int, args[1:5])))
     if command == "json-lines":
-        return json_lines(sys.stdin.read())
+        return json_lines(sys.stdin.read(), *map(int, args[:1]))
     if command == "contents":
         return contents(args)
     return fail(f"unknown check {command!r}")

@@ -3,11 +3,14 @@
 #   docker build -t commserver:0.1.0 .          # the repository's Dockerfile
 #   kubectl apply -f deploy/kubernetes/worlds.yaml
 #
-# Pod i runs `commserver serve` (the image's entrypoint) with seed i, read from the Job's
-# completion index, and is reachable as commserver-worlds-<i>.commserver-worlds:7100-7102
-# through the headless Service below.  Scale by changing completions and parallelism
-# together.  tests/deploy/test_kubernetes.py checks this file against the server and the
-# Dockerfile.  docs/scaling.md says how it changes once a pod hosts many worlds.
+# Pod i runs `commserver fleet` (the image's entrypoint), a world host with seed i, read
+# from the Job's completion index, and is reachable as
+# commserver-worlds-<i>.commserver-worlds:7100-7102 through the headless Service below.
+# Its fleet runs one worker process per CPU the pod requests (COMMSERVER_PROCS from
+# requests.cpu, rounded up); create_world places more worlds on those workers.  Scale the
+# Job by changing completions and parallelism together, a pod by its cpu request.
+# tests/deploy/test_kubernetes.py checks this file against the server and the Dockerfile;
+# docs/scaling.md says how the fleet and this Job fit together.
 apiVersion: v1
 kind: Service
 metadata:
@@ -53,7 +56,7 @@ spec:
     spec:
       subdomain: commserver-worlds  # the Service's name: pod DNS commserver-worlds-<i>.commserver-worlds
       restartPolicy: OnFailure  # the same index comes back with the same seed
-      terminationGracePeriodSeconds: 15  # more than the server's shutdown_timeout (5 s)
+      terminationGracePeriodSeconds: 15  # more than the fleet's stop wait (10 s, all workers at once)
       securityContext:
         runAsNonRoot: true
         runAsUser: 10001  # the Dockerfile's commserver user
@@ -77,6 +80,13 @@ spec:
                   optional: true
             - name: COMMSERVER_LOG_FORMAT
               value: json
+            # One fleet worker per requested CPU.  Without a CPU limit the container has
+            # no cgroup quota, and counting its CPUs would count the node's cores.
+            - name: COMMSERVER_PROCS
+              valueFrom:
+                resourceFieldRef:
+                  containerName: world
+                  resource: requests.cpu  # divisor 1: rounded up to whole CPUs
           ports:
             - name: robot
               containerPort: 7100
@@ -96,8 +106,8 @@ spec:
             timeoutSeconds: 5
           resources:
             requests:
-              cpu: "1"  # one world host per core
-              memory: 128Mi
+              cpu: "2"  # two fleet workers (COMMSERVER_PROCS above)
+              memory: 256Mi  # the front and two workers
             limits:
               memory: 512Mi
           securityContext:

@@ -11,6 +11,7 @@ import re
 import tomllib
 from pathlib import Path
 
+from commserver.cli import _parser
 from commserver.config import FIELDS, ServerConfig
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -24,10 +25,12 @@ def instruction(name: str) -> list[str]:
     ]
 
 
-def test_entrypoint_runs_the_real_console_script_on_all_interfaces() -> None:
+def test_entrypoint_runs_a_fleet_of_the_real_console_script_on_all_interfaces() -> None:
     entrypoint = json.loads(instruction("ENTRYPOINT")[0])
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
-    assert (entrypoint[0] in scripts, entrypoint[1:]) == (True, ["serve", "--host", "0.0.0.0"])
+    assert (entrypoint[0] in scripts, entrypoint[1:]) == (True, ["fleet", "--host", "0.0.0.0"])
+    args = _parser().parse_args(entrypoint[1:])
+    assert (args.command, args.host, args.procs) == ("fleet", "0.0.0.0", None)  # CPUs decide
 
 
 def test_exposed_ports_are_the_defaults() -> None:

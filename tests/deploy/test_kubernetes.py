@@ -8,6 +8,8 @@ on real ports.
 
 from __future__ import annotations
 
+import json
+import math
 import re
 import tomllib
 from pathlib import Path
@@ -19,6 +21,7 @@ import yaml
 from commserver.cli import _parser
 from commserver.config import FIELDS, ServerConfig, env_name, resolve
 from commserver.protocol.ops import OPS
+from commserver.server.fleet import STOP_WAIT
 
 ROOT = Path(__file__).resolve().parents[2]
 MANIFEST = ROOT / "deploy" / "kubernetes" / "worlds.yaml"
@@ -126,11 +129,26 @@ def test_the_image_tag_is_the_package_version(job: dict[str, Any]) -> None:
     assert container(job)["image"] == f"commserver:{version}"
 
 
-def test_the_grace_period_outlasts_the_servers_shutdown(job: dict[str, Any]) -> None:
+def test_the_grace_period_outlasts_the_fleets_shutdown(job: dict[str, Any]) -> None:
     grace = job["spec"]["template"]["spec"]["terminationGracePeriodSeconds"]
-    assert grace > ServerConfig().shutdown_timeout
+    assert grace > max(ServerConfig().shutdown_timeout, STOP_WAIT)
 
 
-def test_the_pod_runs_the_images_serve_entrypoint(job: dict[str, Any]) -> None:
-    # No command or args: the Dockerfile's `commserver serve --host 0.0.0.0` runs as is.
+def test_the_pod_runs_the_images_fleet_entrypoint(job: dict[str, Any]) -> None:
+    # No command or args: the Dockerfile's `commserver fleet --host 0.0.0.0` runs as is.
     assert {"command", "args"} & container(job).keys() == set()
+    entrypoint = re.search(r"^ENTRYPOINT (.*)$", (ROOT / "Dockerfile").read_text(), re.M)
+    assert entrypoint is not None
+    assert json.loads(entrypoint.group(1))[1] == "fleet"
+
+
+def test_the_fleet_runs_one_worker_per_requested_cpu(job: dict[str, Any]) -> None:
+    box = container(job)
+    env = {e["name"]: e for e in box["env"]}
+    ref = env[env_name("procs")]["valueFrom"]["resourceFieldRef"]
+    assert (ref["resource"], ref.get("containerName", box["name"])) == ("requests.cpu", box["name"])
+    assert ref.get("divisor", "1") == "1"  # whole CPUs, rounded up by the kubelet
+    # What the kubelet puts in the variable for this request becomes the worker count.
+    requested = box["resources"]["requests"]["cpu"]
+    cpus = math.ceil(int(requested[:-1]) / 1000 if requested.endswith("m") else float(requested))
+    assert resolve({}, environ={env_name("procs"): str(cpus)}).procs == cpus >= 2

@@ -40,12 +40,13 @@ class WorldsResult:
 
 
 def launch_fleet(procs: int) -> tuple[subprocess.Popen[bytes], dict[str, int]]:
-    """``commserver fleet`` on free ports, quiet."""
+    """``commserver fleet`` on free ports, quiet, no HTTP face (its 7180 is a fixed port).
+    ``--procs 1`` is the single server itself: one process, no front."""
     ports = {e: free_port() for e in ("robot", "environment", "control")}
     cmd = [sys.executable, "-m", "commserver", "fleet", "--procs", str(procs)]
     for endpoint, port in ports.items():
         cmd += [f"--{endpoint}-port", str(port)]
-    cmd += ["--log-level", "warning", "--max-outbox-frames", "100000"]
+    cmd += ["--http-port", "", "--log-level", "warning", "--max-outbox-frames", "100000"]
     return subprocess.Popen(cmd, cwd="/"), ports
 
 
@@ -158,13 +159,13 @@ async def measure(worlds: int, procs: int, seconds: float) -> WorldsResult:
 
 
 async def idle_world_mb(count: int) -> float:
-    """RSS a worker gains per idle world (``count`` worlds created, none used)."""
+    """RSS a server gains per idle world (``count`` worlds created, none used)."""
     process, ports = launch_fleet(1)
     try:
         await wait_listening(ports["control"], deadline=60.0)
         target = Target("fleet", process, ports["robot"], control_port=ports["control"])
         await control_many(target, [("list_worlds", {})])
-        worker = children(process.pid)[0]
+        worker = (children(process.pid) or [process.pid])[0]  # --procs 1: no workers
         before = _rss(worker)
         await control_many(target, [("create_world", {"name": f"i{i}"}) for i in range(count)])
         return (_rss(worker) - before) / count

@@ -326,10 +326,13 @@ class Fleet:
             with contextlib.suppress(OSError, ValueError):
                 asyncio.get_running_loop().remove_reader(worker.sock.fileno())
             worker.sock.close()  # the worker sees the end of its channel and shuts down
+        # One deadline for all: they shut down side by side, so a pod's grace period
+        # need only outlast STOP_WAIT, not STOP_WAIT per worker.
+        waits = [asyncio.ensure_future(w.process.wait()) for w in self.workers]
+        if waits:
+            await asyncio.wait(waits, timeout=STOP_WAIT)
         for worker in self.workers:
-            try:
-                await asyncio.wait_for(worker.process.wait(), STOP_WAIT)
-            except TimeoutError:
+            if worker.process.returncode is None:
                 worker.process.kill()
                 await worker.process.wait()
         log.info("stopped")

@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import itertools
 import json
+import os
 import socket
 import sys
 from typing import Any
@@ -200,4 +201,10 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    code = main(sys.argv[1:])
+    # Everything is closed and logged: skip the interpreter's teardown of its ~600
+    # modules (a second or more on a loaded machine, the bulk of a fleet's stop time),
+    # as multiprocessing's children do.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
