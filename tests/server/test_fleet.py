@@ -10,6 +10,7 @@ import signal
 import socket
 import sys
 from collections.abc import AsyncIterator
+from pathlib import Path
 
 import aiohttp
 import pytest
@@ -192,3 +193,15 @@ async def test_a_port_in_use_fails_before_any_worker_starts() -> None:
         with pytest.raises(ListenError) as info:
             await front.start()
     assert (info.value.endpoint, front.workers) == ("control", [])
+
+
+async def test_a_worker_that_cannot_start_fails_the_start_and_stops_the_rest(
+    tmp_path: Path,
+) -> None:
+    # The front does not re-check its config; a radio profile gone missing makes every
+    # worker exit at start.  start() must say so, not listen with no one behind it.
+    front = Fleet(make_config(radio=str(tmp_path / "gone.toml")), procs=2)
+    with pytest.raises(ChildProcessError, match=r"fleet worker \d exited with status 1"):
+        await asyncio.wait_for(front.start(), START_WAIT)
+    assert front.closed.is_set()
+    assert all(w.process.returncode is not None for w in front.workers)

@@ -40,6 +40,7 @@ from commserver.server.worlds import DEFAULT_WORLD
 
 log = structlog.get_logger("commserver")
 STOP_WAIT = 10.0  # seconds a worker has to shut down in order before it is killed
+HTTP_FACES = ("http", "metrics")  # bound by the front, served by worker 0
 
 
 class WorkerHandle:
@@ -49,6 +50,8 @@ class WorkerHandle:
         self.index, self.process, self.sock = index, process, sock
         self.alive = True
         self.pending: dict[int, asyncio.Future[dict[str, Any]]] = {}
+        # Set when the worker says it serves (its imports done, HTTP up on worker 0).
+        self.ready: asyncio.Future[None] = asyncio.get_running_loop().create_future()
 
     def send(self, message: dict[str, Any], fd: int | None = None) -> None:
         """One message on the channel, with the socket to hand over if any."""
@@ -83,10 +86,19 @@ class Fleet:
         (the panel, REST API, events and /metrics of the worlds it hosts, ``default``
         among them; list_worlds there answers for the whole fleet)."""
         listeners = self._bind_all()
-        inherited = {e: s for e, s in listeners.items() if e in ("http", "metrics")}
+        inherited = {e: s for e, s in listeners.items() if e in HTTP_FACES}
         try:
             for index in range(self.procs):
                 self.workers.append(await self._spawn(index, inherited if index == 0 else {}))
+            await self._all_ready()
+        except BaseException:
+            for sock in listeners.values():
+                sock.close()
+            await self.close()
+            for worker in self.workers:  # a second worker's failure is the same story
+                if worker.ready.done() and not worker.ready.cancelled():
+                    worker.ready.exception()
+            raise
         finally:
             for sock in inherited.values():
                 sock.close()  # worker 0 holds its own copies
@@ -100,29 +112,37 @@ class Fleet:
             shown = "127.0.0.1" if self._hosts["http"] in ("0.0.0.0", "::") else self._hosts["http"]
             log.info("panel", url=f"http://{shown}:{self.ports['http']}/")
 
+    async def _all_ready(self) -> None:
+        """Every worker serving: from then on "listening" means a hello is answered."""
+        for worker in self.workers:
+            await worker.ready
+
     def _bind_all(self) -> dict[str, socket.socket]:
         """A listening socket per endpoint, or ListenError naming the first that fails."""
         wanted: dict[str, int | None] = {**self.config.endpoint_ports()}
         wanted.update(http=self.config.http_port, metrics=self.config.metrics_port)
         bound: dict[str, socket.socket] = {}
-        for endpoint, port in wanted.items():
-            if port is None:
-                continue
-            host = http_host(self.config, endpoint) if endpoint in ("http", "metrics") else None
-            host = host or self.config.host
-            try:
-                family = socket.AF_INET6 if ":" in host else socket.AF_INET
-                bound[endpoint] = socket.create_server((host, port), family=family, backlog=512)
-            except OSError as exc:
-                for sock in bound.values():
-                    sock.close()
-                raise ListenError(endpoint, host, port, exc) from exc
-            self._hosts[endpoint] = host
-            self.ports[endpoint] = bound[endpoint].getsockname()[1]
-        for endpoint, sock in bound.items():
-            if endpoint not in ("http", "metrics"):
-                sock.setblocking(False)
+        try:
+            for endpoint, port in wanted.items():
+                if port is not None:
+                    bound[endpoint] = self._bind(endpoint, port)
+        except ListenError:
+            for sock in bound.values():
+                sock.close()
+            raise
         return bound
+
+    def _bind(self, endpoint: str, port: int) -> socket.socket:
+        # The HTTP face follows serve's rule: loopback only without a control token.
+        host = http_host(self.config, endpoint) if endpoint in HTTP_FACES else self.config.host
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        try:
+            sock = socket.create_server((host, port), family=family, backlog=512)
+        except OSError as exc:
+            raise ListenError(endpoint, host, port, exc) from exc
+        sock.setblocking(False)
+        self._hosts[endpoint], self.ports[endpoint] = host, sock.getsockname()[1]
+        return sock
 
     async def _spawn(self, index: int, inherited: dict[str, socket.socket]) -> WorkerHandle:
         front, back = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
@@ -232,6 +252,8 @@ class Fleet:
                 future = worker.pending.pop(message["id"], None)
                 if future is not None and not future.done():
                     future.set_result(message)
+            elif message["t"] == "ready" and not worker.ready.done():
+                worker.ready.set_result(None)
             elif message["t"] == "ask":
                 self._spawn_task(self._answer(worker, message))
 
@@ -304,6 +326,11 @@ class Fleet:
     async def _watch(self, worker: WorkerHandle) -> None:
         code = await worker.process.wait()
         worker.alive = False
+        if not worker.ready.done() and self._closing:
+            worker.ready.cancel()
+        elif not worker.ready.done():
+            message = f"fleet worker {worker.index} exited with status {code} before it was ready"
+            worker.ready.set_exception(ChildProcessError(message))
         if self.closed.is_set() or self._closing:
             return
         lost = sorted(n for n, i in self.placement.items() if i == worker.index)

@@ -154,6 +154,7 @@ class Worker:
         await self.server.start(listen=False)
         await self._serve_http()
         loop.add_reader(self.channel.sock.fileno(), self.on_readable)
+        self.channel.send({"t": "ready"})  # the front accepts once every worker said so
         await self.channel.closed.wait()
         loop.remove_reader(self.channel.sock.fileno())
         await self.server.close()
