@@ -11,8 +11,15 @@ import argparse
 
 import pytest
 
-from commserver import cli, cpus
+from commserver import cli, cpus, logs
 from commserver.config import ServerConfig
+
+
+@pytest.fixture(autouse=True)
+def logging_left_alone(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The commands configure structlog for the whole process (level, and this test's
+    # captured stderr, closed after it): other tests' log captures must not inherit that.
+    monkeypatch.setattr(logs, "configure_logging", lambda *_args: None)
 
 
 @pytest.fixture
