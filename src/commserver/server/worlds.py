@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import structlog
 
 from commserver.config import ServerConfig, load_radio_profile
-from commserver.core import CommSystem, Kind, Reason
+from commserver.core import CommSystem, Reason
 from commserver.core.validate import check_name
 from commserver.exceptions import (
     InvalidArgumentError,
@@ -27,7 +27,7 @@ from commserver.exceptions import (
 )
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
-from commserver.protocol.robot import encode_deliver
+from commserver.protocol.robot import encode_deliver, encode_delivers
 from commserver.quoting import quote
 from commserver.trace.recorder import TracedCore
 
@@ -40,7 +40,6 @@ if TYPE_CHECKING:
     from commserver.server.trace import TraceWriter
 
 log = structlog.get_logger("commserver")
-P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
 DEFAULT_WORLD = "default"
 TICK_ACK_WAIT = 1.0  # seconds tick_ack waits for robots' writes before going anyway
 
@@ -127,19 +126,11 @@ class World:
         limit = outbox.max_frames
         while True:
             batch = self.core.peek_due(name, limit)
-            handed = 0
-            metadata = session.radio_metadata
-            for copy in batch:
-                if metadata:  # encoded per copy: the metadata is the receiver's own
-                    frame = encode_deliver(copy, metadata=True)
-                elif copy.message.kind is P2P:  # one copy per message: nothing to share
-                    frame = encode_deliver(copy)
-                else:
-                    key = (id(copy.message), copy.received_tick)
-                    frame = frames.get(key) or frames.setdefault(key, encode_deliver(copy))
-                if not outbox.put(frame):
-                    break
-                handed += 1
+            if session.radio_metadata:  # encoded per copy: the metadata is the receiver's own
+                encoded = [encode_deliver(copy, metadata=True) for copy in batch]
+            else:
+                encoded = encode_delivers(batch, frames)
+            handed = outbox.put_many(encoded)
             if handed:
                 self.core.take_due(name, handed)
                 if self.events is not None and self.events.active:
