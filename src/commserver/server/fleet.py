@@ -34,11 +34,13 @@ from commserver.protocol.codec import pack
 from commserver.protocol.common import error_frame
 from commserver.protocol.framing import HEADER, encode_frame
 from commserver.quoting import quote
+from commserver.server.app import http_host
 from commserver.server.fleet_worker import MAX_MESSAGE
 from commserver.server.worlds import DEFAULT_WORLD
 
 log = structlog.get_logger("commserver")
 STOP_WAIT = 10.0  # seconds a worker has to shut down in order before it is killed
+HTTP_FACES = ("http", "metrics")  # bound by the front, served by worker 0
 
 
 class WorkerHandle:
@@ -48,6 +50,8 @@ class WorkerHandle:
         self.index, self.process, self.sock = index, process, sock
         self.alive = True
         self.pending: dict[int, asyncio.Future[dict[str, Any]]] = {}
+        # Set when the worker says it serves (its imports done, HTTP up on worker 0).
+        self.ready: asyncio.Future[None] = asyncio.get_running_loop().create_future()
 
     def send(self, message: dict[str, Any], fd: int | None = None) -> None:
         """One message on the channel, with the socket to hand over if any."""
@@ -67,6 +71,7 @@ class Fleet:
         self.placement: dict[str, int] = {DEFAULT_WORLD: 0}  # world -> worker index
         self.lost: set[str] = set()
         self.ports: dict[str, int] = {}
+        self._hosts: dict[str, str] = {}  # endpoint -> the address it is bound to
         self._listeners: list[socket.socket] = []
         self._tasks: set[asyncio.Task[Any]] = set()
         self._ids = itertools.count(1)
@@ -74,37 +79,84 @@ class Fleet:
 
     # --- start -------------------------------------------------------------------
     async def start(self) -> None:
-        """Spawn the workers, then listen on the three endpoints."""
-        for index in range(self.procs):
-            self.workers.append(await self._spawn(index))
-        for endpoint, port in self.config.endpoint_ports().items():
-            listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-            listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            try:
-                listener.bind((self.config.host, port))
-            except OSError as exc:
-                listener.close()
-                await self.close()
-                raise ListenError(endpoint, self.config.host, port, exc) from exc
-            listener.listen(512)
-            listener.setblocking(False)
-            self._listeners.append(listener)
-            self.ports[endpoint] = listener.getsockname()[1]
-            self._spawn_task(self._accept_loop(endpoint, listener))
-            log.info(
-                "listening", endpoint=endpoint, host=self.config.host, port=self.ports[endpoint]
-            )
+        """Bind every port, spawn the workers, then accept on the three endpoints.
 
-    async def _spawn(self, index: int) -> WorkerHandle:
+        Binding first: a port in use fails before any worker starts.  The HTTP and
+        metrics sockets are bound here too and inherited by worker 0, which serves them
+        (the panel, REST API, events and /metrics of the worlds it hosts, ``default``
+        among them; list_worlds there answers for the whole fleet)."""
+        listeners = self._bind_all()
+        inherited = {e: s for e, s in listeners.items() if e in HTTP_FACES}
+        try:
+            for index in range(self.procs):
+                self.workers.append(await self._spawn(index, inherited if index == 0 else {}))
+            await self._all_ready()
+        except BaseException:
+            for sock in listeners.values():
+                sock.close()
+            await self.close()
+            for worker in self.workers:  # a second worker's failure is the same story
+                if worker.ready.done() and not worker.ready.cancelled():
+                    worker.ready.exception()
+            raise
+        finally:
+            for sock in inherited.values():
+                sock.close()  # worker 0 holds its own copies
+        for endpoint, listener in listeners.items():
+            if endpoint not in inherited:
+                self._listeners.append(listener)
+                self._spawn_task(self._accept_loop(endpoint, listener))
+        for endpoint, port in self.ports.items():
+            log.info("listening", endpoint=endpoint, host=self._hosts[endpoint], port=port)
+        if "http" in self.ports:
+            shown = "127.0.0.1" if self._hosts["http"] in ("0.0.0.0", "::") else self._hosts["http"]
+            log.info("panel", url=f"http://{shown}:{self.ports['http']}/")
+
+    async def _all_ready(self) -> None:
+        """Every worker serving: from then on "listening" means a hello is answered."""
+        for worker in self.workers:
+            await worker.ready
+
+    def _bind_all(self) -> dict[str, socket.socket]:
+        """A listening socket per endpoint, or ListenError naming the first that fails."""
+        wanted: dict[str, int | None] = {**self.config.endpoint_ports()}
+        wanted.update(http=self.config.http_port, metrics=self.config.metrics_port)
+        bound: dict[str, socket.socket] = {}
+        try:
+            for endpoint, port in wanted.items():
+                if port is not None:
+                    bound[endpoint] = self._bind(endpoint, port)
+        except ListenError:
+            for sock in bound.values():
+                sock.close()
+            raise
+        return bound
+
+    def _bind(self, endpoint: str, port: int) -> socket.socket:
+        # The HTTP face follows serve's rule: loopback only without a control token.
+        host = http_host(self.config, endpoint) if endpoint in HTTP_FACES else self.config.host
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        try:
+            sock = socket.create_server((host, port), family=family, backlog=512)
+        except OSError as exc:
+            raise ListenError(endpoint, host, port, exc) from exc
+        sock.setblocking(False)
+        self._hosts[endpoint], self.ports[endpoint] = host, sock.getsockname()[1]
+        return sock
+
+    async def _spawn(self, index: int, inherited: dict[str, socket.socket]) -> WorkerHandle:
         front, back = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         settings = json.dumps(dataclasses.asdict(self.config))
+        listening = {endpoint: sock.fileno() for endpoint, sock in inherited.items()}
         process = await asyncio.create_subprocess_exec(
             sys.executable,
             "-m",
             "commserver.server.fleet_worker",
             settings,
             str(back.fileno()),
-            pass_fds=(back.fileno(),),
+            str(index),
+            json.dumps(listening),
+            pass_fds=(back.fileno(), *listening.values()),
         )
         back.close()
         front.setblocking(False)
@@ -200,6 +252,8 @@ class Fleet:
                 future = worker.pending.pop(message["id"], None)
                 if future is not None and not future.done():
                     future.set_result(message)
+            elif message["t"] == "ready" and not worker.ready.done():
+                worker.ready.set_result(None)
             elif message["t"] == "ask":
                 self._spawn_task(self._answer(worker, message))
 
@@ -222,6 +276,7 @@ class Fleet:
             if done["ok"]:
                 self.placement[name] = index
                 done["result"]["worker"] = index
+                log.info("world_placed", world=name, worker=index)  # where to look for it
         else:
             if name in self.lost:
                 self.lost.discard(name)
@@ -271,6 +326,11 @@ class Fleet:
     async def _watch(self, worker: WorkerHandle) -> None:
         code = await worker.process.wait()
         worker.alive = False
+        if not worker.ready.done() and self._closing:
+            worker.ready.cancel()
+        elif not worker.ready.done():
+            message = f"fleet worker {worker.index} exited with status {code} before it was ready"
+            worker.ready.set_exception(ChildProcessError(message))
         if self.closed.is_set() or self._closing:
             return
         lost = sorted(n for n, i in self.placement.items() if i == worker.index)
@@ -293,10 +353,13 @@ class Fleet:
             with contextlib.suppress(OSError, ValueError):
                 asyncio.get_running_loop().remove_reader(worker.sock.fileno())
             worker.sock.close()  # the worker sees the end of its channel and shuts down
+        # One deadline for all: they shut down side by side, so a pod's grace period
+        # need only outlast STOP_WAIT, not STOP_WAIT per worker.
+        waits = [asyncio.ensure_future(w.process.wait()) for w in self.workers]
+        if waits:
+            await asyncio.wait(waits, timeout=STOP_WAIT)
         for worker in self.workers:
-            try:
-                await asyncio.wait_for(worker.process.wait(), STOP_WAIT)
-            except TimeoutError:
+            if worker.process.returncode is None:
                 worker.process.kill()
                 await worker.process.wait()
         log.info("stopped")
