@@ -18,7 +18,6 @@ def test_the_medium_section_of_control_md_is_current() -> None:
     )
 
 
-
 def test_every_medium_op_is_in_the_medium_section() -> None:
     from commserver.core.medium import MODELS
 
