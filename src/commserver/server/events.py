@@ -1,10 +1,11 @@
 """The live event source: what the radio did, per tick, to every subscriber at once.
 
-One ``EventHub`` per server feeds the control endpoint's ``subscribe`` and the HTTP
-``/api/events`` WebSocket (and so ``commserver watch`` and the web panel).  It never
-waits: a subscriber's ``offer`` either takes an event at once or refuses it, and a
-subscriber that refuses (it stopped reading) is dropped from the stream and told so,
-so a slow panel never slows a tick.
+One ``EventHub`` per world feeds the control endpoint's ``subscribe`` and the HTTP
+``/api/events`` WebSocket (and so ``commserver watch`` and the web panel) of the panels
+that joined that world: a subscriber sees its own world's ticks only, and every event
+names its ``world``.  It never waits: a subscriber's ``offer`` either takes an event at
+once or refuses it, and a subscriber that refuses (it stopped reading) is dropped from
+the stream and told so, so a slow panel never slows a tick.
 
 The per-tick summary is built from the core's counters (deltas since the last tick).
 Per-copy ``detail`` records come from the core's outcomes feed (``core/outcomes.py``),
@@ -52,8 +53,8 @@ class TickWindow:
 class EventHub:
     """Subscribers, and the per-tick window the hooks fill while any are subscribed."""
 
-    def __init__(self, core: CommSystem, seed: int = 0) -> None:
-        self.core = core
+    def __init__(self, core: CommSystem, seed: int = 0, world: str = "default") -> None:
+        self.core, self.world = core, world
         self.subscribers: list[Subscriber] = []
         self.active = False  # any subscriber: the hooks' one test
         self.per_copy = False  # a subscriber wants links or detail: follow every copy
@@ -61,7 +62,11 @@ class EventHub:
         self.feed = False  # True once the core's outcomes feed reports every copy
         self.dropped_subscribers = 0
         self.published = 0
-        self._sampler = random.Random(seed)  # which records a sampled tick keeps
+        # Which records a sampled tick keeps; made at the first subscribe (draws happen
+        # only while subscribed, so the sequence is the same) so an idle world, of
+        # thousands, does not hold a Mersenne Twister's 2.5 KB state.
+        self._seed = seed
+        self._sampler: random.Random | None = None
         self._window = TickWindow()
         self._last = self._counters()
         self._robot_last: dict[str, tuple[int, int]] = {}
@@ -73,6 +78,8 @@ class EventHub:
         """Start sending events to ``subscriber`` (twice is once)."""
         if subscriber not in self.subscribers:
             self.subscribers.append(subscriber)
+        if self._sampler is None:
+            self._sampler = random.Random(self._seed)
         self._wanted_changed()
 
     def unsubscribe(self, subscriber: Subscriber) -> bool:
@@ -115,9 +122,16 @@ class EventHub:
                 draw=outcome.draw,
             )
 
+    def close(self) -> None:
+        """The world is gone: tell each subscriber, as if dropped, and forget them all."""
+        for subscriber in list(self.subscribers):
+            self.unsubscribe(subscriber)
+            subscriber.dropped("world_removed")
+
     def publish(self, event: dict[str, Any]) -> None:
         """Offer one event to every subscriber; drop the ones that cannot take it."""
         self.published += 1
+        event["world"] = self.world
         for subscriber in list(self.subscribers):
             if not subscriber.offer(event):
                 self.unsubscribe(subscriber)
@@ -133,7 +147,7 @@ class EventHub:
         row = [sender, str(kind), to, result.rejected is None]
         if len(window.messages) < MAX_MESSAGES:
             window.messages.append(row)
-        elif (slot := self._sampler.randrange(window.message_count)) < MAX_MESSAGES:
+        elif (slot := self._draw(window.message_count)) < MAX_MESSAGES:
             window.messages[slot] = row
         dropped = sum(result.dropped.values())
         if dropped:
@@ -163,11 +177,17 @@ class EventHub:
         if len(window.copies) < limit:
             slot = len(window.copies)
             window.copies.append({})
-        elif (slot := self._sampler.randrange(window.copy_count)) >= limit:
+        elif (slot := self._draw(window.copy_count)) >= limit:
             return  # reservoir sampling: every copy of the tick equally likely to be kept
         record = {"sender": sender, "receiver": receiver, "seq": seq, "outcome": outcome}
         record.update((k, v) for k, v in values.items() if v is not None)
         window.copies[slot] = record
+
+    def _draw(self, count: int) -> int:
+        """A uniform slot in 0..count-1 (reservoir sampling), from the seeded sampler."""
+        if self._sampler is None:  # a hook driven with no subscriber (tests of the hub)
+            self._sampler = random.Random(self._seed)
+        return self._sampler.randrange(count)
 
     def control(self, op: str, args: dict[str, Any], via: str) -> None:
         """A control op changed the model."""
@@ -193,6 +213,7 @@ class EventHub:
         self._last = now
         log.debug(
             "tick",
+            world=self.world,
             tick=tick,
             delivered=summary["delivered"],
             dropped=summary["dropped"],
@@ -213,7 +234,7 @@ class EventHub:
 
     def _publish_tick(self, summary: dict[str, Any]) -> None:
         window, wants = self._window, self._wants()
-        event: dict[str, Any] = {"kind": "tick", **summary}
+        event: dict[str, Any] = {"kind": "tick", "world": self.world, **summary}
         event["robots"] = self._robot_rows(window)
         event["messages"] = window.messages
         event["messages_total"] = window.message_count
