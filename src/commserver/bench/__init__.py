@@ -11,7 +11,9 @@ import argparse
 import asyncio
 import json
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Awaitable, Callable, Iterable
 from dataclasses import dataclass, field
@@ -22,7 +24,13 @@ from commserver.bench.against import Build
 from commserver.bench.client import client_rows
 from commserver.bench.instructions import per_delivery, valgrind, workloads
 from commserver.bench.peers import control
-from commserver.bench.targets import Target, launch_commserver, launch_relay, wait_listening
+from commserver.bench.targets import (
+    Target,
+    launch_commserver,
+    launch_relay,
+    stop_all,
+    wait_listening,
+)
 from commserver.bench.workloads import (
     QUICK,
     Sizes,
@@ -33,7 +41,7 @@ from commserver.bench.workloads import (
     p2p_throughput,
     radio_broadcast,
     range_broadcast,
-    tick_cost,
+    tick_series,
 )
 
 
@@ -161,11 +169,7 @@ async def _measure(t: Targets, sizes: Sizes, only: set[str]) -> list[Row]:
             rows.append(_row("4 range broadcast", f"CPU ms/msg, {n} robots", cpu, t, target))
             rows.append(_row("4 range broadcast", f"receivers/msg, {n} robots", receivers, t))
     if "5" in only:
-        ticks = await _each(tick_cost, t.servers(), sizes)
-        workload = f"5 tick, {sizes.tick_positions} positions"
-        median = [figures["median"] for figures in ticks]
-        rows.append(_row(workload, "ms to ack (median)", median, t, "<= 15 ms"))
-        rows.append(_row(workload, "ms to ack (max)", [f["max"] for f in ticks], t))
+        rows.extend(await _tick_rows(t, sizes))
     if "6" in only:
         mem = await _each(idle_memory, t.all(), sizes)
         rows.append(_row(f"6 {sizes.idle_robots} idle robots", "RSS MB", mem, t, "<= 300 MB"))
@@ -200,6 +204,22 @@ async def _measure(t: Targets, sizes: Sizes, only: set[str]) -> list[Row]:
     return rows
 
 
+async def _tick_rows(t: Targets, sizes: Sizes) -> list[Row]:
+    """Workload 5: the smaller ticks (each size's own robots), then the big one; the
+    builds' ticks alternate."""
+    rows = []
+    for n in (*sizes.tick_smaller, sizes.tick_positions):
+        ticks = await tick_series(t.servers(), sizes, n, f"t{n}_")
+        workload = f"5 tick, {n} positions"
+        target = "<= 15 ms" if n == sizes.tick_positions else ""
+        median = [figures["median"] for figures in ticks]
+        rows.append(_row(workload, "ms to ack (median)", median, t, target))
+        if n == sizes.tick_positions:
+            rows.append(_row(workload, "ms to ack (max)", [f["max"] for f in ticks], t))
+        rows.append(_row(workload, "server CPU ms/tick", [f["cpu_ms"] for f in ticks], t))
+    return rows
+
+
 def table(rows: list[Row], against: str | None = None) -> str:
     """The rows as a fixed-width table (with the other build's column under --against)."""
     head = f"{'workload':28s} {'figure':24s} {'commserver':>12s}"
@@ -219,7 +239,26 @@ def _cell(value: float | None, width: int, digits: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the benchmark and print the table (and write JSON with --json)."""
+    """Run the benchmark and print the table (and write JSON with --json).
+
+    Killed (SIGTERM) or interrupted (Ctrl-C), it unwinds: every workload stops its
+    servers, and whatever child is left is reaped before it exits (no orphans).
+    """
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    try:
+        return _main(argv)
+    finally:
+        stop_all()
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminated(signum: int, _frame: object) -> None:
+    raise SystemExit(128 + signum)  # unwinds like Ctrl-C: finally blocks stop the children
+
+
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(prog="commserver bench", description=__doc__)
     parser.add_argument("--quick", action="store_true", help="a tiny run in seconds")
     parser.add_argument("--json", type=Path, help="also write the rows as JSON here")
@@ -300,7 +339,7 @@ async def instruction_rows(
     quick: bool,
     only: Iterable[str] = WORKLOADS,
 ) -> list[Row]:
-    """Instructions per delivery of each workload, this build (and the other one)."""
+    """Instructions per delivery (per tick) of each workload, this build (and the other)."""
     valgrind()  # fail at once, with the package to install, if it is missing
     rows = []
     for workload in workloads(sizes, 30 if quick else 1000):
@@ -308,10 +347,11 @@ async def instruction_rows(
             continue
         this = await per_delivery(sys.executable, workload, loop_kind)
         other = await per_delivery(other_python, workload, loop_kind) if other_python else None
-        relay = await per_delivery(None, workload, loop_kind)
+        has_relay = not workload.name.startswith("5")  # the relay has no environment
+        relay = await per_delivery(None, workload, loop_kind) if has_relay else None
         target = "<= 45k" if workload.name.startswith("1") else ""
-        row = Row(workload.name, "instructions/delivery", this, relay, target, against=other)
-        row.ratio = this / relay
+        row = Row(workload.name, workload.figure, this, relay, target, against=other)
+        row.ratio = this / relay if relay else None
         row.vs_against = this / other if other else None
         rows.append(row)
     return rows
