@@ -1,7 +1,11 @@
 """A robot's delivery queue: copies ordered by received tick, ties in arrival order.
 
-This is the seed's PriorityQueue (OCL ``priorityQueue``): kept as a list sorted by
+This is the seed's PriorityQueue (OCL ``priorityQueue``), kept sorted by
 ``(received_tick, arrival)`` so that the order itself is the invariant being checked.
+A copy is inserted after every copy due at the same tick or earlier, and copies only
+ever arrive later than the ones queued, so the order needs no arrival number: the
+queue is two parallel lists, the received ticks (for bisecting) and the copies (so
+handing out a batch is one slice, not a loop).
 """
 
 from __future__ import annotations
@@ -11,81 +15,95 @@ from collections.abc import Callable, Iterator
 
 from commserver.core.types import Copy
 
-_Entry = tuple[int, int, Copy]
-
 
 class DeliveryQueue:
     """Pending copies for one receiver, due in ``received_tick`` order."""
 
-    __slots__ = ("_entries",)
+    __slots__ = ("_copies", "_ticks")
 
     def __init__(self) -> None:
-        self._entries: list[_Entry] = []
+        self._ticks: list[int] = []
+        self._copies: list[Copy] = []
 
     def __len__(self) -> int:
-        return len(self._entries)
+        return len(self._copies)
 
     def __iter__(self) -> Iterator[Copy]:
-        return (entry[2] for entry in self._entries)
+        return iter(self._copies)
 
-    def push(self, copy: Copy, arrival: int) -> None:
+    def push(self, copy: Copy) -> None:
         """Insert after every copy due at the same tick or earlier (arrival order)."""
-        # Arrivals only grow, so a copy due no earlier than the last one goes at the end:
-        # the common case (every copy with the same delay), without a search.
-        entries, tick = self._entries, copy.received_tick
-        if not entries or entries[-1][0] <= tick:
-            entries.append((tick, arrival, copy))
+        # The common case (every copy with the same delay) goes at the end, unsearched.
+        ticks, tick = self._ticks, copy.received_tick
+        if not ticks or ticks[-1] <= tick:
+            ticks.append(tick)
+            self._copies.append(copy)
         else:
-            bisect.insort(entries, (tick, arrival, copy), key=lambda e: e[:2])
+            at = bisect.bisect_right(ticks, tick)
+            ticks.insert(at, tick)
+            self._copies.insert(at, copy)
+
+    def offer(self, copy: Copy, limit: int) -> bool:
+        """``push`` unless ``limit`` copies wait already; True when it was queued."""
+        if len(self._copies) >= limit:
+            return False
+        self.push(copy)
+        return True
 
     def has_due(self, tick: int) -> bool:
         """True when the first copy is due at ``tick`` (received_tick <= tick)."""
-        return bool(self._entries) and self._entries[0][0] <= tick
+        return bool(self._ticks) and self._ticks[0] <= tick
 
     def count_due(self, tick: int) -> int:
         """How many copies are due at ``tick``."""
-        entries = self._entries
-        if not entries or entries[0][0] > tick:
+        ticks = self._ticks
+        if not ticks or ticks[0] > tick:
             return 0
-        if entries[-1][0] <= tick:
-            return len(entries)  # the common case: everything waiting is due
-        return bisect.bisect_right(entries, tick, key=lambda e: e[0])
+        if ticks[-1] <= tick:
+            return len(ticks)  # the common case: everything waiting is due
+        return bisect.bisect_right(ticks, tick)
 
     def peek_due(self, tick: int, limit: int | None = None) -> list[Copy]:
         """The copies due at ``tick``, at most ``limit``, left in the queue."""
         count = self.count_due(tick)
-        if limit is not None:
-            count = min(count, limit)
-        return [entry[2] for entry in self._entries[:count]]
+        if limit is not None and limit < count:
+            count = limit
+        return self._copies[:count]
 
     def pop_due(self, tick: int, limit: int | None = None) -> list[Copy]:
         """Remove and return the copies due at ``tick``, at most ``limit`` of them."""
         count = self.count_due(tick)
-        if limit is not None:
-            count = min(count, limit)
-        taken = [entry[2] for entry in self._entries[:count]]
-        del self._entries[:count]
+        if limit is not None and limit < count:
+            count = limit
+        copies = self._copies
+        if count == len(copies):  # all of them: hand the list over, no copy
+            self._ticks, self._copies = [], []
+            return copies
+        del self._ticks[:count]
+        taken = copies[:count]
+        del copies[:count]
         return taken
 
     def remove_if(self, predicate: Callable[[Copy], bool]) -> int:
         """Remove every copy the predicate selects; return how many were removed."""
-        kept = [entry for entry in self._entries if not predicate(entry[2])]
-        removed = len(self._entries) - len(kept)
-        self._entries = kept
-        return removed
+        before = len(self._copies)
+        self._keep([c for c in self._copies if not predicate(c)])
+        return before - len(self._copies)
 
     def take_if(self, predicate: Callable[[Copy], bool]) -> list[Copy]:
         """Remove every copy the predicate selects and return them, in queue order."""
-        kept: list[_Entry] = []
+        kept: list[Copy] = []
         taken: list[Copy] = []
-        for entry in self._entries:
-            if predicate(entry[2]):
-                taken.append(entry[2])
-            else:
-                kept.append(entry)
-        self._entries = kept
+        for copy in self._copies:
+            (taken if predicate(copy) else kept).append(copy)
+        self._keep(kept)
         return taken
+
+    def _keep(self, kept: list[Copy]) -> None:
+        """Keep only these copies (a subsequence, so still in order)."""
+        self._copies = kept
+        self._ticks = [c.received_tick for c in kept]
 
     def received_ticks(self) -> list[int]:
         """The received ticks in queue order (for checking OCL priorityQueue)."""
-        return [entry[0] for entry in self._entries]
+        return list(self._ticks)

@@ -162,9 +162,8 @@ class RadioPath(ThesisRules, RadioOps):
                 None if slot is None else slot.tick - message.sent_tick,
             )
         tick = placement.received_tick
-        self._arrival += 1
         expires = self._expires(message) if self._ttl_on else None
-        receiver.queue.push(Copy(message, receiver.name, tick, meta, expires), self._arrival)
+        receiver.queue.push(Copy(message, receiver.name, tick, meta, expires))
         self.stats.pending += 1
         result.queued.append(receiver.name)
         if tick <= self.tick and receiver.name in self._connected:

@@ -47,7 +47,6 @@ class ModelState:
         # Robots that cannot receive a kind (receive link down or capability off): the
         # range-indexed broadcast examines these one by one so reasons match a full scan.
         self._unable: dict[Kind, set[str]] = {kind: set() for kind in Kind}
-        self._arrival = 0
 
     def _record(self, name: str) -> RobotRecord:
         """The record of a registered robot, or UnknownRobotError naming it."""

@@ -37,11 +37,12 @@ from commserver.core.validate import (
     check_name,
 )
 from commserver.core.world import WorldOps
-from commserver.exceptions import CapacityError, NameInUseError
+from commserver.exceptions import CapacityError, NameInUseError, UnknownRobotError
 
 # Read once: on Python 3.11 ``Kind.P2P`` goes through the enum metaclass's __getattr__
 # (~130 ns, against ~10 ns for a module constant), three times per p2p message here.
 _P2P = Kind.P2P
+_new = tuple.__new__
 
 
 class CommSystem(MediumOps, ControlOps, WorldOps):
@@ -138,29 +139,47 @@ class CommSystem(MediumOps, ControlOps, WorldOps):
         range = system + robot range, delay = system + pair delay,
         probability = average of the set ones of system and pair (User Manual 4.2).
         """
-        record = self._record(sender)
-        message = Message(sender, kind, to, content, record.next_seq, self.tick)
-        record.next_seq += 1
-        self.stats.accepted += 1
-        result = SendResult()
+        record = self._robots.get(sender)
+        if record is None:
+            raise UnknownRobotError(sender)
+        seq = record.next_seq
+        record.next_seq = seq + 1
+        # tuple.__new__: the named tuple's own __new__ is a Python call per message.
+        message: Message = _new(Message, (sender, kind, to, content, seq, self.tick))
+        stats = self.stats
+        stats.accepted += 1
         reason = self._sender_check(record, kind, to)
         if reason is None and self.medium.boundary:  # the medium: into the transmit queue
             reason = self._transmit(record, message)
             if reason is None:
-                return result
+                return SendResult()
         if reason is not None:
-            self.stats.rejected[reason] += 1
-            result.rejected = reason
+            stats.rejected[reason] += 1
             if self.outcomes.active:
-                self.outcomes.emit(Rejected(self.tick, sender, message.seq, reason))
-            return result
-        self.stats.fanned_out += 1
+                self.outcomes.emit(Rejected(self.tick, sender, seq, reason))
+            return SendResult(reason)
+        stats.fanned_out += 1
         record.sent += 1
         if self.radio.active:
+            result = SendResult()
             self._fan_out_radio(record, message, result)
-        else:
-            self._fan_out(record, message, result)
+            return result
+        if kind is _P2P:
+            return self._send_p2p(record, message)
+        result = SendResult()
+        self._fan_out(record, message, result)
         return result
+
+    def _send_p2p(self, record: RobotRecord, message: Message) -> SendResult:
+        """``_fan_out`` of a p2p message, without its loop and lists: one receiver."""
+        to = message.to
+        self.stats.created += 1
+        outcome = self._offer(message, self._robots[to], self.effective_range(record))
+        if isinstance(outcome, Reason):
+            self.stats.drop(outcome)
+            return SendResult(None, [], [], {outcome: 1})
+        due = [to] if outcome <= self.tick and to in self._connected else []
+        return SendResult(None, [to], due)
 
     def _sender_check(self, record: RobotRecord, kind: Kind, to: str) -> Reason | None:
         if not self.system.link_enabled:
@@ -188,16 +207,18 @@ class CommSystem(MediumOps, ControlOps, WorldOps):
         if skipped:
             self.stats.created += skipped
             self._count_drop(result, Reason.OUT_OF_RANGE, skipped)
-        tick, connected = self.tick, self._connected
+        tick, connected, robots, offer = self.tick, self._connected, self._robots, self._offer
+        queued, due_now, examined = result.queued, result.due_now, 0
         for receiver in candidates:
-            self.stats.created += 1
-            outcome = self._offer(message, self._robots[receiver], range_limit)
+            examined += 1
+            outcome = offer(message, robots[receiver], range_limit)
             if not isinstance(outcome, Reason):
-                result.queued.append(receiver)
+                queued.append(receiver)
                 if outcome <= tick and receiver in connected:
-                    result.due_now.append(receiver)
+                    due_now.append(receiver)
             else:
                 self._count_drop(result, outcome)
+        self.stats.created += examined
 
     def _candidates(
         self, record: RobotRecord, message: Message, range_limit: float | None
@@ -233,33 +254,38 @@ class CommSystem(MediumOps, ControlOps, WorldOps):
                 and loss_draw(self._key, message.sender, message.seq, receiver.name) >= probability
             ):
                 return Reason.LOST
-        if len(receiver.queue) >= self.queue_limit:
-            return Reason.QUEUE_FULL
         received_tick = message.sent_tick + (
             self.system.delay if pair is None else self._delay(pair)
         )
-        self._arrival += 1
-        receiver.queue.push(Copy(message, receiver.name, received_tick), self._arrival)
+        copy: Copy = _new(Copy, (message, receiver.name, received_tick, None, None))
+        if not receiver.queue.offer(copy, self.queue_limit):
+            return Reason.QUEUE_FULL
         self.stats.pending += 1
         return received_tick
 
     # --- delivery (OCL getMessage) -------------------------------------------------
     def take_due(self, name: str, limit: int | None = None) -> list[Copy]:
         """Hand out a connected robot's copies with received_tick <= the current tick."""
-        record = self._record(name)
+        record = self._robots.get(name)
+        if record is None:
+            raise UnknownRobotError(name)
         if name not in self._connected:
             return []
         copies = record.queue.pop_due(self.tick, limit)
-        self.stats.delivered += len(copies)
-        self.stats.pending -= len(copies)
-        record.received += len(copies)
+        count = len(copies)
+        stats = self.stats
+        stats.delivered += count
+        stats.pending -= count
+        record.received += count
         if self.link_stats.enabled or self.outcomes.active:
             self._delivered(copies)
         return copies
 
     def peek_due(self, name: str, limit: int | None = None) -> list[Copy]:
         """The copies ``take_due`` would hand out, without handing them out."""
-        record = self._record(name)
+        record = self._robots.get(name)
+        if record is None:
+            raise UnknownRobotError(name)
         return record.queue.peek_due(self.tick, limit) if name in self._connected else []
 
     def count_due(self, name: str) -> int:

@@ -147,8 +147,14 @@ class SendResult:
 
     __slots__ = ("dropped", "due_now", "queued", "rejected")
 
-    def __init__(self) -> None:
-        self.rejected: Reason | None = None
-        self.queued: list[str] = []
-        self.due_now: list[str] = []
-        self.dropped: dict[Reason, int] = {}
+    def __init__(
+        self,
+        rejected: Reason | None = None,
+        queued: list[str] | None = None,
+        due_now: list[str] | None = None,
+        dropped: dict[Reason, int] | None = None,
+    ) -> None:
+        self.rejected = rejected
+        self.queued: list[str] = [] if queued is None else queued
+        self.due_now: list[str] = [] if due_now is None else due_now
+        self.dropped: dict[Reason, int] = {} if dropped is None else dropped
