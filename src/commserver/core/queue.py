@@ -45,9 +45,15 @@ class DeliveryQueue:
 
     def offer(self, copy: Copy, limit: int) -> bool:
         """``push`` unless ``limit`` copies wait already; True when it was queued."""
-        if len(self._copies) >= limit:
+        copies = self._copies
+        if len(copies) >= limit:
             return False
-        self.push(copy)
+        ticks, tick = self._ticks, copy.received_tick
+        if not ticks or ticks[-1] <= tick:  # as in push, without the call
+            ticks.append(tick)
+            copies.append(copy)
+        else:
+            self.push(copy)
         return True
 
     def has_due(self, tick: int) -> bool:
@@ -65,21 +71,23 @@ class DeliveryQueue:
 
     def peek_due(self, tick: int, limit: int | None = None) -> list[Copy]:
         """The copies due at ``tick``, at most ``limit``, left in the queue."""
-        count = self.count_due(tick)
+        ticks = self._ticks
+        count = len(ticks) if ticks and ticks[-1] <= tick else self.count_due(tick)
         if limit is not None and limit < count:
             count = limit
         return self._copies[:count]
 
     def pop_due(self, tick: int, limit: int | None = None) -> list[Copy]:
         """Remove and return the copies due at ``tick``, at most ``limit`` of them."""
-        count = self.count_due(tick)
+        ticks = self._ticks
+        count = len(ticks) if ticks and ticks[-1] <= tick else self.count_due(tick)
         if limit is not None and limit < count:
             count = limit
         copies = self._copies
         if count == len(copies):  # all of them: hand the list over, no copy
             self._ticks, self._copies = [], []
             return copies
-        del self._ticks[:count]
+        del ticks[:count]
         taken = copies[:count]
         del copies[:count]
         return taken

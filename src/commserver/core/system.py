@@ -242,22 +242,18 @@ class CommSystem(MediumOps, ControlOps, WorldOps):
             return Reason.RECEIVE_LINK_DOWN
         if not receiver.comm_type & CAPABILITY_BIT[message.kind]:
             return Reason.NO_CAPABILITY
+        sender, name, system = message.sender, receiver.name, self.system
         if range_limit is not None:
-            distance = self.geometry.distance(message.sender, receiver.name)
+            distance = self.geometry.distance(sender, name)
             if distance is None or distance > range_limit:
                 return Reason.OUT_OF_RANGE
-        pair = self._pairs.get(pair_key(message.sender, receiver.name)) if self._pairs else None
-        if pair is not None or self.system.delivery_prob is not None:  # else 100: no draw
+        pair = self._pairs.get(pair_key(sender, name)) if self._pairs else None
+        if pair is not None or system.delivery_prob is not None:  # else 100: no draw
             probability = self._probability(pair.delivery_prob if pair is not None else None)
-            if (
-                probability < 100
-                and loss_draw(self._key, message.sender, message.seq, receiver.name) >= probability
-            ):
+            if probability < 100 and loss_draw(self._key, sender, message.seq, name) >= probability:
                 return Reason.LOST
-        received_tick = message.sent_tick + (
-            self.system.delay if pair is None else self._delay(pair)
-        )
-        copy: Copy = _new(Copy, (message, receiver.name, received_tick, None, None))
+        received_tick = message.sent_tick + (system.delay if pair is None else self._delay(pair))
+        copy: Copy = _new(Copy, (message, name, received_tick, None, None))
         if not receiver.queue.offer(copy, self.queue_limit):
             return Reason.QUEUE_FULL
         self.stats.pending += 1
