@@ -15,7 +15,7 @@ import math
 from enum import IntEnum
 
 _SCALE = 100.0 / 2**64
-_UNIT = 1.0 / 2**64
+UNIT = 1.0 / 2**64  # a 64-bit digest as a uniform in [0, 1)
 
 
 class Stream(IntEnum):
@@ -62,7 +62,7 @@ def window_uniform(
 
 def _unit(data: bytes, key: bytes) -> float:
     digest = hashlib.blake2b(data, key=key, digest_size=8).digest()
-    return int.from_bytes(digest, "big") * _UNIT
+    return int.from_bytes(digest, "big") * UNIT
 
 
 class Keyed:
@@ -70,16 +70,16 @@ class Keyed:
     keying a new one, and the hot path draws several numbers per copy.  ``unit(data)``
     equals ``_unit(data, key)`` exactly."""
 
-    __slots__ = ("_hasher",)
+    __slots__ = ("keyed",)
 
     def __init__(self, key: bytes) -> None:
-        self._hasher = hashlib.blake2b(key=key, digest_size=8)
+        self.keyed = hashlib.blake2b(key=key, digest_size=8)  # copied per draw, never updated
 
     def unit(self, data: bytes) -> float:
         """The uniform in [0, 1) of one draw's key bytes."""
-        hasher = self._hasher.copy()
+        hasher = self.keyed.copy()
         hasher.update(data)
-        return int.from_bytes(hasher.digest(), "big") * _UNIT
+        return int.from_bytes(hasher.digest(), "big") * UNIT
 
 
 def copy_prefix(sender: str, seq: int, receiver: str) -> bytes:

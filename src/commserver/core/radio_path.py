@@ -12,7 +12,8 @@ from typing import TYPE_CHECKING
 from commserver.core import fanout
 from commserver.core.draws import loss_draw
 from commserver.core.outcomes import Delivered, Dropped, Queued
-from commserver.core.pipeline import Link
+from commserver.core.pipeline import Link, Pipeline
+from commserver.core.radio import burst, delay
 from commserver.core.radio.context import CopyContext
 from commserver.core.radio.delay import Placement
 from commserver.core.radio_ops import RadioOps
@@ -22,6 +23,12 @@ from commserver.core.types import CAPABILITY_BIT, Copy, CopyMeta, Kind, Message,
 
 if TYPE_CHECKING:
     from commserver.core.medium_path import Slot
+
+# Read once: enum class attributes go through the metaclass, and these are per copy.
+_P2P = Kind.P2P
+_OUT_OF_RANGE = Reason.OUT_OF_RANGE
+_QUEUE_FULL = Reason.QUEUE_FULL
+_new = tuple.__new__  # a named tuple without its Python-level __new__ (one per copy)
 
 
 class RadioPath(ThesisRules, RadioOps):
@@ -37,7 +44,7 @@ class RadioPath(ThesisRules, RadioOps):
         range_limit = self.effective_range(record)
         candidates: Iterable[str] = (message.to,)
         skipped = None
-        if message.kind is not Kind.P2P:
+        if message.kind is not _P2P:
             candidates, skipped = fanout.candidates(
                 self._robots,
                 self._groups,
@@ -65,11 +72,21 @@ class RadioPath(ThesisRules, RadioOps):
         result: SendResult,
     ) -> None:
         """One candidate through the stages, in the issue's order; queue or drop."""
-        name, sender = receiver.name, message.sender
-        link = self.radio.link(sender, name)
+        name, sender, radio = receiver.name, message.sender, self.radio
+        link = radio.link(sender, name)
         slot = self._slot
         sent = message.sent_tick if slot is None else slot.tick  # the medium: on air at
-        ctx = self.radio.context(link, sender, message.seq, name, sent)
+        ctx = CopyContext(
+            radio.key,
+            radio.hasher,
+            sender,
+            message.seq,
+            name,
+            sent,
+            link.values,
+            link.state,
+            link.nums,
+        )
         ctx.content = message.content
         self._created(sender, name)
         reason = self._decide(message, receiver, range_limit, link, ctx)
@@ -81,11 +98,14 @@ class RadioPath(ThesisRules, RadioOps):
             self._drop_copy(result, ctx, reason)
             return
         if len(receiver.queue) >= self.queue_limit:  # the queue bound, before duplication
-            self._drop_copy(result, ctx, Reason.QUEUE_FULL)
+            self._drop_copy(result, ctx, _QUEUE_FULL)
             return
         pair = self._pairs.get(pair_key(sender, name)) if self._pairs else None
         base = self._delay(pair)
-        for copy in range(self.radio.copies(link, ctx)):
+        if not link.duplication:  # the common case: the original only
+            self._queue_copy(result, message, receiver, ctx, 0, delay.place(ctx, 0, base))
+            return
+        for copy in range(radio.copies(link, ctx)):
             if copy:
                 self._created(sender, name)
                 if slot is not None and slot.overload(name, sender, message.seq):
@@ -93,10 +113,9 @@ class RadioPath(ThesisRules, RadioOps):
                     self._drop_copy(result, ctx, Reason.RX_OVERLOAD, copy)
                     continue
                 if len(receiver.queue) >= self.queue_limit:  # a duplicate needs room too
-                    self._drop_copy(result, ctx, Reason.QUEUE_FULL, copy)
+                    self._drop_copy(result, ctx, _QUEUE_FULL, copy)
                     continue
-            placement = self.radio.place(ctx, copy, base)
-            self._queue_copy(result, message, receiver, ctx, copy, placement)
+            self._queue_copy(result, message, receiver, ctx, copy, delay.place(ctx, copy, base))
 
     def _decide(
         self,
@@ -112,31 +131,31 @@ class RadioPath(ThesisRules, RadioOps):
             return Reason.RECEIVE_LINK_DOWN
         if not receiver.comm_type & CAPABILITY_BIT[message.kind]:
             return Reason.NO_CAPABILITY
-        obstruction = self.radio.obstructions.get(message.sender, receiver.name)
+        sender, name = message.sender, receiver.name
+        obstructions = self.radio.obstructions
+        obstruction = obstructions.get(sender, name) if obstructions.links else None
         if obstruction is not None:
             if obstruction.blocked:
                 return Reason.BLOCKED
             ctx.extra_loss_db = obstruction.extra_loss_db
         if range_limit is not None or link.needs_distance or self.metadata:
-            ctx.distance = self.geometry.distance(message.sender, receiver.name)
-            if ctx.distance is None and (range_limit is not None or link.needs_distance):
-                return Reason.OUT_OF_RANGE  # a distance-dependent rule needs a distance
-            if (
-                range_limit is not None
-                and ctx.distance is not None
-                and (ctx.distance > range_limit)
-            ):
-                return Reason.OUT_OF_RANGE
-        reason = self.radio.channel(link, ctx)
-        if reason is not None:
-            return reason
-        probability = self.effective_probability(message.sender, receiver.name)
-        if probability < 100:
-            draw = loss_draw(self._key, message.sender, message.seq, receiver.name)
-            if draw >= probability:
-                ctx.draw = draw / 100.0
-                return Reason.LOST
-        return self.radio.after_probability(link, ctx)
+            distance = ctx.distance = self.geometry.distance(sender, name)
+            if distance is None and (range_limit is not None or link.needs_distance):
+                return _OUT_OF_RANGE  # a distance-dependent rule needs a distance
+            if range_limit is not None and distance is not None and distance > range_limit:
+                return _OUT_OF_RANGE
+        if link.ramp or link.path_loss:
+            reason = Pipeline.channel(link, ctx)
+            if reason is not None:
+                return reason
+        if self._pairs or self.system.delivery_prob is not None:  # else 100: no draw
+            probability = self.effective_probability(sender, name)
+            if probability < 100:
+                draw = loss_draw(self._key, sender, message.seq, name)
+                if draw >= probability:
+                    ctx.draw = draw / 100.0
+                    return Reason.LOST
+        return burst.decide(ctx) if link.burst else None
 
     def _queue_copy(
         self,
@@ -149,6 +168,7 @@ class RadioPath(ThesisRules, RadioOps):
     ) -> None:
         slot = self._slot
         meta = None
+        name = receiver.name
         if self.metadata:
             meta = CopyMeta(
                 ctx.distance,
@@ -163,15 +183,13 @@ class RadioPath(ThesisRules, RadioOps):
             )
         tick = placement.received_tick
         expires = self._expires(message) if self._ttl_on else None
-        receiver.queue.push(Copy(message, receiver.name, tick, meta, expires))
+        receiver.queue.push(_new(Copy, (message, name, tick, meta, expires)))
         self.stats.pending += 1
-        result.queued.append(receiver.name)
-        if tick <= self.tick and receiver.name in self._connected:
-            result.due_now.append(receiver.name)
+        result.queued.append(name)
+        if tick <= self.tick and name in self._connected:
+            result.due_now.append(name)
         if self.outcomes.active:
-            self.outcomes.emit(
-                Queued(self.tick, message.sender, message.seq, receiver.name, copy, tick)
-            )
+            self.outcomes.emit(Queued(self.tick, message.sender, message.seq, name, copy, tick))
 
     def _expires(self, message: Message) -> int | None:
         return None  # the medium's expiry sets it (``MediumPath``)

@@ -23,6 +23,11 @@ PARAMS = (
     Param("burst_loss", "loss_good", 0.0, unit, doc="loss probability in the good state"),
 )
 
+# Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
+# and these run once or more per copy.
+_BURST_LOSS = Reason.BURST_LOSS
+_BURST = Stream.BURST
+
 
 def active(values: Mapping[str, Value]) -> bool:
     """On when the chain can leave the good state or the good state loses."""
@@ -32,11 +37,11 @@ def active(values: Mapping[str, Value]) -> bool:
 def decide(ctx: CopyContext) -> Reason | None:
     """Step the link's chain, then lose the copy with the new state's loss probability."""
     state = ctx.state
-    step = ctx.uniform(Stream.BURST, 0)
+    step = ctx.uniform(_BURST, 0)
     if state.bad:
         state.bad = step >= ctx.nums["burst_loss.r"]
     else:
         state.bad = step < ctx.nums["burst_loss.p"]
     loss = ctx.nums["burst_loss.loss_bad" if state.bad else "burst_loss.loss_good"]
-    ctx.draw = ctx.uniform(Stream.BURST, 1)
-    return Reason.BURST_LOSS if ctx.draw < loss else None
+    ctx.draw = ctx.uniform(_BURST, 1)
+    return _BURST_LOSS if ctx.draw < loss else None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from commserver.core.draws import STREAM_BYTES, Keyed, Stream, copy_prefix, window_uniform
+from commserver.core.draws import STREAM_BYTES, UNIT, Keyed, Stream, copy_prefix, window_uniform
 from commserver.core.params import Value
 
 
@@ -76,7 +76,10 @@ class CopyContext:
         """This copy's draw ``k`` in ``stream`` (equal to ``draws.copy_uniform``)."""
         if not self.prefix:
             self.prefix = copy_prefix(self.sender, self.seq, self.receiver)
-        return self.hasher.unit(b"%b%b%d\x00%d" % (STREAM_BYTES[stream], self.prefix, copy, k))
+        # Keyed.unit inline (several draws per copy): the same bytes, the same number.
+        hasher = self.hasher.keyed.copy()
+        hasher.update(b"%b%b%d\x00%d" % (STREAM_BYTES[stream], self.prefix, copy, k))
+        return int.from_bytes(hasher.digest(), "big") * UNIT
 
     def window_uniform(self, stream: Stream, window: int, k: int = 0) -> float:
         """This directed link's draw ``k`` in ``stream`` for one time window."""

@@ -28,6 +28,12 @@ PARAMS = (
     Param("reorder", "gap", 1, whole(1), doc="normal copies between two reorders, + 1"),
 )
 
+# Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
+# and these run once or more per copy.
+_JITTER = Stream.JITTER
+_REORDER = Stream.REORDER
+_new = tuple.__new__  # Placement without its Python-level __new__ (one per copy)
+
 
 class Placement(NamedTuple):
     """A copy's received tick and how its delay was made up."""
@@ -52,10 +58,10 @@ def jitter_ticks(ctx: CopyContext, copy: int) -> int:
     amount = ctx.nums["jitter.amount"]
     if not amount:
         return 0
-    u1 = ctx.uniform(Stream.JITTER, 0, copy)
+    u1 = ctx.uniform(_JITTER, 0, copy)
     if ctx.values["jitter.kind"] == "uniform":
         return round(-amount + 2.0 * amount * u1)
-    return round(amount * standard_normal(u1, ctx.uniform(Stream.JITTER, 1, copy)))
+    return round(amount * standard_normal(u1, ctx.uniform(_JITTER, 1, copy)))
 
 
 def _reordered(ctx: CopyContext, copy: int) -> bool:
@@ -64,7 +70,7 @@ def _reordered(ctx: CopyContext, copy: int) -> bool:
         return False
     state = ctx.state
     if state.since_reorder >= int(ctx.nums["reorder.gap"]) - 1 and (
-        ctx.uniform(Stream.REORDER, 0, copy) < prob
+        ctx.uniform(_REORDER, 0, copy) < prob
     ):
         state.since_reorder = 0
         return True
@@ -76,9 +82,9 @@ def place(ctx: CopyContext, copy: int, base: int) -> Placement:
     """The received tick of copy ``copy`` (0 = the original) of this message."""
     sent, propagation = ctx.sent_tick, propagation_ticks(ctx.values, ctx.distance)
     if _reordered(ctx, copy):
-        return Placement(sent + propagation, base, propagation, -base)
+        return _new(Placement, (sent + propagation, base, propagation, -base))
     tick = sent + max(base, base + propagation + jitter_ticks(ctx, copy))
     if ctx.values["jitter.amount"] and ctx.values["jitter.order"] == "fifo":
         tick = max(tick, ctx.state.last_received)
         ctx.state.last_received = tick
-    return Placement(tick, base, propagation, tick - sent - base - propagation)
+    return _new(Placement, (tick, base, propagation, tick - sent - base - propagation))

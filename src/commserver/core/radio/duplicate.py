@@ -12,6 +12,10 @@ from commserver.core.radio.context import CopyContext
 from commserver.exceptions import InvalidArgumentError
 from commserver.quoting import quote
 
+# Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
+# and these run once or more per copy.
+_DUPLICATION = Stream.DUPLICATION
+
 MAX_PROB = 16.0  # more extra copies per copy than any study needs; bounds the fan-out
 
 
@@ -35,4 +39,4 @@ def extra_copies(ctx: CopyContext) -> int:
     """How many duplicates this copy gets."""
     prob = ctx.nums["duplication.prob"]
     whole = math.floor(prob)
-    return whole + (ctx.uniform(Stream.DUPLICATION) < prob - whole)
+    return whole + (ctx.uniform(_DUPLICATION) < prob - whole)

@@ -43,6 +43,10 @@ PARAMS = (
     Param("path_loss", "coherence_ticks", 0, whole(0), doc="0 = a draw per copy"),
 )
 
+# Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
+# and these run once or more per copy.
+_SHADOWING = Stream.SHADOWING
+
 
 def active(values: Mapping[str, Value]) -> bool:
     """On when a kind other than ``off`` is chosen."""
@@ -85,9 +89,12 @@ def shadowing_db(ctx: CopyContext) -> float:
     coherence = int(ctx.nums["path_loss.coherence_ticks"])
     if coherence:
         window = ctx.sent_tick // coherence
-        u1, u2 = (ctx.window_uniform(Stream.SHADOWING, window, k) for k in (0, 1))
+        u1, u2 = (
+            ctx.window_uniform(_SHADOWING, window, 0),
+            ctx.window_uniform(_SHADOWING, window, 1),
+        )
     else:
-        u1, u2 = (ctx.uniform(Stream.SHADOWING, k) for k in (0, 1))
+        u1, u2 = ctx.uniform(_SHADOWING, 0), ctx.uniform(_SHADOWING, 1)
     return sigma * standard_normal(u1, u2)
 
 

@@ -18,6 +18,11 @@ PARAMS = (
     Param("ramp", "zero_range", 0.0, at_least(0), doc="distance from which p = 0 (0 = off)"),
 )
 
+# Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
+# and these run once or more per copy.
+_RAMP_LOSS = Reason.RAMP_LOSS
+_RAMP = Stream.RAMP
+
 
 def active(values: Mapping[str, Value]) -> bool:
     """On when a zero range is set."""
@@ -39,5 +44,5 @@ def decide(ctx: CopyContext) -> Reason | None:
     p = probability(ctx.nums["ramp.full_range"], ctx.nums["ramp.zero_range"], ctx.distance)
     if p >= 1.0:
         return None
-    ctx.draw = ctx.uniform(Stream.RAMP)
-    return Reason.RAMP_LOSS if ctx.draw >= p else None
+    ctx.draw = ctx.uniform(_RAMP)
+    return _RAMP_LOSS if ctx.draw >= p else None

@@ -27,6 +27,12 @@ PARAMS = (
     Param("reception", "noise_floor_dbm", -90.0, finite, role="receiver", doc="ber_qpsk"),
 )
 
+# Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
+# and these run once or more per copy.
+_BELOW_SENSITIVITY = Reason.BELOW_SENSITIVITY
+_RADIO_LOSS = Reason.RADIO_LOSS
+_RECEPTION = Stream.RECEPTION
+
 
 def logistic(rx_power_dbm: float, midpoint_dbm: float, width_db: float) -> float:
     """The logistic reception probability."""
@@ -57,7 +63,7 @@ def decide(ctx: CopyContext) -> Reason | None:
     ctx.snr_db = ctx.rx_power_dbm - ctx.nums["reception.noise_floor_dbm"]
     if kind == "threshold":
         if ctx.rx_power_dbm < ctx.nums["reception.sensitivity_dbm"]:
-            return Reason.BELOW_SENSITIVITY
+            return _BELOW_SENSITIVITY
         return None
     if kind == "logistic":
         p = logistic(
@@ -67,5 +73,5 @@ def decide(ctx: CopyContext) -> Reason | None:
         )
     else:
         p = (1.0 - ber_qpsk(ctx.snr_db)) ** content_bytes(ctx.content)
-    ctx.draw = ctx.uniform(Stream.RECEPTION)
-    return Reason.RADIO_LOSS if ctx.draw >= p else None
+    ctx.draw = ctx.uniform(_RECEPTION)
+    return _RADIO_LOSS if ctx.draw >= p else None
