@@ -130,6 +130,13 @@ class ServerConfig:
         default=False,
         metadata={"help": "the trace keeps each message's content, not only its hash"},
     )
+    scenario_world: str | None = field(
+        default=None,
+        metadata={
+            "help": "the world --scenario runs on (created at start when it is not "
+            "'default'); default: the default world"
+        },
+    )
     max_worlds: int = field(
         default=1_000,
         metadata={"help": "worlds one server (or fleet worker) hosts at most", "min": 1},
@@ -139,6 +146,14 @@ class ServerConfig:
         metadata={
             "help": "a scenario TOML file: its setup before the endpoints listen, "
             "its [[at]] timeline on the clock"
+        },
+    )
+    procs: int | None = field(
+        default=None,
+        metadata={
+            "help": "commserver fleet: worker processes, unset = one per CPU this process "
+            "may use (affinity and cgroup quota); 1 runs one server as serve does",
+            "min": 1,
         },
     )
 
