@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -60,12 +61,39 @@ def _signal(process: subprocess.Popen[bytes], signum: int) -> None:
             process.send_signal(signum)
 
 
+_handed_out: set[int] = set()  # ports free_port already gave: never twice in one run
+
+
 def free_port() -> int:
-    """A port nobody listens on right now."""
+    """A port nobody holds right now, below the kernel's ephemeral range.
+
+    Below it because a port from ``bind(0)`` lies inside that range, where any
+    outgoing connection (the benchmark's own peers) may take it as its local port
+    between this call and the server's bind, which then fails "address in use".
+    """
+    low = _ephemeral_low()
+    for _ in range(1000):
+        port = random.randrange(max(1024, low - 12000), low)
+        if port not in _handed_out and _bindable(port):
+            _handed_out.add(port)
+            return port
+    raise OSError(f"no free port found below {low}")
+
+
+def _ephemeral_low() -> int:
+    try:
+        return int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 32768  # Linux's default
+
+
+def _bindable(port: int) -> bool:
     with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
 
 
 @dataclass
