@@ -169,14 +169,14 @@ def launch_commserver(
     ``prefix`` runs the interpreter under a tool (``valgrind`` for ``--instructions``).
     """
     robot, environment, control = (free_port() for _ in range(3))
-    # HTTP off: the benchmark measures the robot path (scripts/bench_panel.py the panel).
-    flags = ("--http-port", "")
     cmd = [
         *prefix,
-        *serve_command(robot, environment, control, *flags, python=python, python_args=python_args),
+        *serve_command(robot, environment, control, python=python, python_args=python_args),
     ]
-    # A fixed hash seed makes the instruction count of a run repeatable.
-    env = dict(os.environ, COMMSERVER_LOOP=loop_kind, PYTHONHASHSEED="0")
+    # A fixed hash seed makes the instruction count of a run repeatable.  HTTP off: the
+    # benchmark measures the robot path (scripts/bench_panel.py the panel); by variable,
+    # not flag, since an --against build from before the HTTP face has no such flag.
+    env = dict(os.environ, COMMSERVER_LOOP=loop_kind, PYTHONHASHSEED="0", COMMSERVER_HTTP_PORT="")
     # Run from / so another build's interpreter never imports this checkout's sources.
     process = spawn(cmd, env=env, cwd="/")
     return Target(name, process, robot, environment, control)
