@@ -403,13 +403,15 @@ async def test_removing_a_world_ends_its_event_sockets_saying_why() -> None:
         panel = await sim.control()
         await panel.request("create_world", name="env-3")
         url = f"http://127.0.0.1:{sim.server.ports['http']}/api/events?world=env-3"
+        world = sim.server.worlds.get("env-3")
         async with session.ws_connect(url) as ws:
             await ws.send_str(json.dumps({"type": "subscribe"}))
             assert json.loads((await ws.receive(WAIT)).data)["type"] == "subscribed"
+            assert len(world.events.subscribers) == 1
             await panel.request("remove_world", name="env-3")
             while (message := await ws.receive(WAIT)).type is aiohttp.WSMsgType.TEXT:
                 last = json.loads(message.data)
-        assert sim.server.events.subscribers == []  # nothing left behind anywhere
+        assert world.events.subscribers == []  # the removed world's hub holds no one
     assert (last["type"], last["code"]) == ("error", "world_removed")
     assert (message.type, message.data, message.extra) == (
         aiohttp.WSMsgType.CLOSE,
@@ -426,3 +428,24 @@ async def test_each_worlds_tick_logs_its_own_debug_line(sim: Sim) -> None:
         await env3.tick(5)
     ticks = [(e["world"], e["tick"]) for e in logs if e["event"] == "tick"]
     assert ticks == [("default", 1), ("env-3", 5)]
+
+
+async def test_a_control_subscriber_hears_its_world_removed_before_the_close() -> None:
+    async with running() as sim:
+        panel = await sim.control()
+        await panel.request("create_world", name="env-3")
+        async with ControlClient(port=sim.server.ports["control"], world="env-3") as watcher:
+            await watcher.subscribe()
+            await panel.request("remove_world", name="env-3")
+            events = await events_until_closed(watcher)
+    assert events == [{"kind": "unsubscribed", "reason": "world_removed"}]
+
+
+async def events_until_closed(watcher: ControlClient) -> list[dict[str, Any]]:
+    """Every event a subscription gets until the server closes its connection."""
+    events: list[dict[str, Any]] = []
+    # PT012 allowed: the loop ends only by the close it waits for
+    with pytest.raises(ServerReplyError, match="closed the connection"):  # noqa: PT012
+        while True:
+            events.append(await asyncio.wait_for(watcher.next_event(), WAIT))
+    return events

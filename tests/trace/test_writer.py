@@ -92,7 +92,9 @@ async def test_every_world_has_its_own_trace_that_replays(tmp_path: Path) -> Non
     check_world_traces(tmp_path)
 
 
-WORLD_FILES = {"default": "run.trace", "env-3": "run.trace.env-3", "gone": "run.trace.gone"}
+# A removed world's trace is set aside as FILE.<world>.1, so that the name can be used
+# again without overwriting it.
+WORLD_FILES = {"default": "run.trace", "env-3": "run.trace.env-3", "gone": "run.trace.gone.1"}
 
 
 def check_world_traces(folder: Path) -> None:
@@ -117,3 +119,31 @@ async def test_a_world_whose_trace_cannot_be_written_is_not_created(tmp_path: Pa
         assert info.value.code == "trace_failed"
         assert "run.trace.env-3" in info.value.message
         assert [w["name"] for w in await panel.list_worlds()] == ["default"]
+
+
+async def test_a_world_created_again_never_overwrites_the_removed_ones_trace(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "run.trace"
+    async with running(trace=str(path), seed=1) as sim:
+        panel = await sim.control()
+        for seed, ticks in ((4, 2), (5, 3)):
+            await panel.request("create_world", name="again", seed=seed)
+            await lossy_world_run(sim, "again", ticks)
+            await panel.request("remove_world", name="again")
+        await panel.request("create_world", name="again", seed=6)
+        await lossy_world_run(sim, "again", 4)
+    check_set_aside(tmp_path)
+
+
+def check_set_aside(tmp_path: Path) -> None:
+    """The two removed worlds' traces and the live one's, each whole and replaying."""
+    names = ["run.trace.again.1", "run.trace.again.2", "run.trace.again"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["run.trace", *names])
+    traces = [load(tmp_path / n) for n in names]
+    assert [(t[0]["seed"], t[-1]["type"], t[-1]["tick"]) for t in traces] == [
+        (4, "end", 2),
+        (5, "end", 3),
+        (6, "end", 4),
+    ]
+    assert all(check(t).identical for t in traces)

@@ -21,6 +21,7 @@ Position = tuple[float, ...]
 class Positions3D(dict[str, Position]):
     """Positions already held in 3-D, from the model's check: stored as they are."""
 
+
 _Cell = tuple[int, int]
 DEFAULT_MAX_UNREGISTERED = 10_000  # names held that are not registered robots, at most
 REBUILD_SHARE = 8  # an update moving more than 1/8 of the held robots rebuilds the grid

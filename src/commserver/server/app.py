@@ -27,7 +27,7 @@ from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
 from commserver.server.events import EventHub
 from commserver.server.robot import RobotSession
-from commserver.server.trace import TraceWriter
+from commserver.server.trace import TraceWriter, set_aside
 from commserver.server.worlds import LocalHost, World, WorldHost, WorldRegistry, trace_path
 from commserver.trace.recorder import TracedCore, header
 
@@ -286,6 +286,7 @@ class CommServer:
         """Forget a world (remove_world); its trace, if any, is finished in the background."""
         world = self.worlds.remove(name)
         if world.trace is not None and world.trace.started:
+            set_aside(world.trace)  # a new world of this name must never overwrite it
             task = asyncio.ensure_future(world.trace.close())
             self._closing_traces.add(task)
             task.add_done_callback(self._closing_traces.discard)

@@ -110,3 +110,19 @@ class TraceWriter:
             self.records += len(batch)
             self.bytes += len(data)
             self.batches += 1
+
+
+def set_aside(writer: TraceWriter) -> None:
+    """Rename a removed world's trace ``FILE.<world>`` to ``FILE.<world>.<n>``, the
+    first free ``n`` from 1, while its writer finishes it: the open handle follows the
+    file, and a world created again under the name starts a fresh ``FILE.<world>``."""
+    for n in range(1, 1_000_000):
+        target = writer.path.with_name(f"{writer.path.name}.{n}")
+        if not target.exists():
+            try:
+                writer.path.rename(target)
+            except OSError as exc:  # the trace stays where it is, and says why
+                log.warning("trace_not_set_aside", path=str(writer.path), error=str(exc))
+                return
+            writer.path = target
+            return

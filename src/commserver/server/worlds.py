@@ -225,9 +225,9 @@ class World:
         event subscribers (a panel's WebSocket on it too)."""
         if self.clock_task is not None:
             self.clock_task.cancel()
+        self.events.close()  # first: a subscriber's last event goes out before its kick
         for session in list(self.sessions):
             session.kick(code, message)
-        self.events.close()
 
 
 def trace_path(path: str, world: str) -> str:
