@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip("ray", reason="the 'ray' extra is not installed")
 
-from commserver.client import RobotClient
+from commserver.client import ControlClient, RobotClient
 from commserver.config import FIELDS, ConfigError
 from commserver.exceptions import InvalidArgumentError, ModelError, ServerReplyError
 from commserver.ray import (
@@ -184,3 +184,23 @@ def test_endpoints_keep_other_listeners_apart() -> None:
     assert Endpoints(**ends.as_dict()) == ends
     listing = {"state": "running", **ends.as_dict(), "tick": 3, "robots": 2, "connections": 2}
     assert Endpoints.from_listing(listing) == ends
+
+
+async def test_world_ops_on_the_hosts_own_control_port_keep_its_records(tmp_path: Path) -> None:
+    spec = tmp_path / "host.json"
+    worlds = Worlds()
+    worlds.recover(spec, restarted=False)
+    try:
+        await worlds.create_world("by-actor", seed=1)
+        port = worlds.server.ports["control"]
+        async with ControlClient(port=port) as panel:
+            await panel.request("create_world", name="by-ctl", seed=2)
+            await panel.request("remove_world", name="by-actor")
+            with pytest.raises(ServerReplyError, match="default world cannot be removed"):
+                await panel.request("remove_world", name="default")
+        assert list(worlds.list_worlds()) == ["by-ctl"]  # no stale entry for by-actor
+        assert worlds.get("by-ctl").seed == 2
+        saved = json.loads(spec.read_text())  # a restart would report by-ctl lost
+        assert saved["running"] == {"by-ctl": {"seed": 2, "radio": None}}
+    finally:
+        await worlds.close()

@@ -20,11 +20,10 @@ from pathlib import Path
 from typing import Any
 
 from commserver.config import FIELDS, ConfigError, ServerConfig, resolve
-from commserver.exceptions import InvalidArgumentError
+from commserver.exceptions import InvalidArgumentError, WorldLostError
 from commserver.quoting import quote
 from commserver.server import CommServer
-from commserver.server import worlds as server_worlds
-from commserver.server.worlds import DEFAULT_WORLD, UnknownWorldError, WorldExistsError
+from commserver.server.worlds import DEFAULT_WORLD, LocalHost, UnknownWorldError, WorldExistsError
 
 # Set by the host, never by its config: every listener gets a port the OS picks, and each
 # world has its own seed.
@@ -32,18 +31,6 @@ PORTS = tuple(name for name in FIELDS if name.endswith("_port"))
 HOST_OWNED = ("host", "seed", *PORTS)
 
 __all__ = ["Endpoints", "UnknownWorldError", "WorldExistsError", "WorldLostError", "Worlds"]
-
-
-class _WorldLostError(UnknownWorldError):
-    """The world's host restarted, so the world and its state are gone; create it again
-    (the same code, ``world_lost``, as a fleet's hello naming a dead worker's world)."""
-
-    code = "world_lost"
-
-
-# The server's own class where ``exceptions.py`` holds one (re-exported by server/worlds);
-# until then the class above, with the same code and parent.
-WorldLostError: type[UnknownWorldError] = getattr(server_worlds, "WorldLostError", _WorldLostError)
 
 
 @dataclass(frozen=True)
@@ -114,6 +101,9 @@ class Worlds:
         self.lost: dict[str, dict[str, Any]] = {}  # name -> spec, worlds a restart took
         self.spec_file: Path | None = None  # where both are kept, so a loss is never silent
         self._listening: asyncio.Future[None] | None = None
+        # World ops over the host's own control port keep these records too, so that a
+        # world made with `ctl create_world` is reported lost after a restart as well.
+        self.server._host = _HostOps(self)  # the server's world-ops hook (a fleet uses it too)
 
     async def start(self) -> None:
         """Listen on the host's ports (each picked by the OS), shared by all its worlds;
@@ -131,8 +121,12 @@ class Worlds:
                 "name", f"{quote(name)} is every host's own world; give yours another name"
             )
         await self.start()
+        return self.create_now(name, seed, radio)
+
+    def create_now(self, name: str, seed: object, radio: object) -> Endpoints:
+        """``create_world`` once the server listens (its control port's op comes here too)."""
         radio_table: Any = dict(radio) if isinstance(radio, Mapping) else radio
-        world = self.server.create_world(name, seed, radio_table)
+        world = self.server.create_world(name, seed, radio_table)  # type: ignore[arg-type]
         self.lost.pop(name, None)
         ports = self.server.ports
         self.endpoints[name] = Endpoints.of(name, world.seed, self.advertise, ports, self.label)
@@ -163,12 +157,18 @@ class Worlds:
     async def remove_world(self, name: str) -> dict[str, Any]:
         """Remove a world: its connections close with ``world_removed``; a lost one is
         forgotten."""
+        return self.remove_now(name)
+
+    def remove_now(self, name: str) -> dict[str, Any]:
+        """``remove_world`` (its control port's op comes here too)."""
+        if name == DEFAULT_WORLD:
+            self.server.remove_world(name)  # refused, with the registry's own reason
         if self.lost.pop(name, None) is not None:
             self._save()
             return {"removed": name, "connections_closed": 0}
         if name not in self.endpoints:
             raise UnknownWorldError(f"no world named {quote(name)} on this host")
-        world = self.server.worlds.remove(name)
+        world = self.server.remove_world(name)  # its trace, if any, is finished too
         del self.endpoints[name], self.specs[name]
         self._save()
         return {"removed": name, "connections_closed": len(world.sessions)}
@@ -194,3 +194,20 @@ class Worlds:
             saved = json.loads(spec_file.read_text())
             self.lost = {**saved["lost"], **saved["running"]}
         self._save()
+
+
+class _HostOps(LocalHost):
+    """The world ops of a Ray host's control port, through its :class:`Worlds`."""
+
+    def __init__(self, worlds: Worlds) -> None:
+        super().__init__(worlds.server)
+        self.worlds = worlds
+
+    def create_world(self, name: str, seed: object, radio: object) -> dict[str, object]:
+        """create_world: as on any server, and recorded for the host's restart report."""
+        self.worlds.create_now(name, seed, radio)
+        return self.server.worlds.get(name).describe()
+
+    def remove_world(self, name: str) -> dict[str, object]:
+        """remove_world: as on any server, and forgotten by the host's records."""
+        return dict(self.worlds.remove_now(name))
