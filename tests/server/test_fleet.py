@@ -20,6 +20,7 @@ from commserver.client import ControlClient, EnvironmentClient, RobotClient
 from commserver.exceptions import ListenError, ServerReplyError
 from commserver.protocol.codec import pack, unpack
 from commserver.protocol.framing import FrameDecoder, encode_frame
+from commserver.server import fleet as fleet_module
 from commserver.server.fleet import Fleet
 from tests.flags import EPHEMERAL_NO_HTTP
 from tests.server.harness import WAIT, make_config
@@ -202,6 +203,19 @@ async def test_a_worker_that_cannot_start_fails_the_start_and_stops_the_rest(
     # worker exit at start.  start() must say so, not listen with no one behind it.
     front = Fleet(make_config(radio=str(tmp_path / "gone.toml")), procs=2)
     with pytest.raises(ChildProcessError, match=r"fleet worker \d exited with status 1"):
+        await asyncio.wait_for(front.start(), START_WAIT)
+    assert front.closed.is_set()
+    assert all(w.process.returncode is not None for w in front.workers)
+
+
+async def test_a_worker_that_never_gets_ready_fails_the_start(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # No worker can be ready within a microsecond (each is a new interpreter): the
+    # start must fail saying so, and stop the workers it started.
+    monkeypatch.setattr(fleet_module, "READY_WAIT", 1e-6)
+    front = Fleet(make_config(), procs=2)
+    with pytest.raises(ChildProcessError, match=r"fleet worker 0 was not ready after 1e-06 s"):
         await asyncio.wait_for(front.start(), START_WAIT)
     assert front.closed.is_set()
     assert all(w.process.returncode is not None for w in front.workers)

@@ -40,6 +40,7 @@ from commserver.server.worlds import DEFAULT_WORLD
 
 log = structlog.get_logger("commserver")
 STOP_WAIT = 10.0  # seconds a worker has to shut down in order before it is killed
+READY_WAIT = 60.0  # seconds a worker has to start serving (an import on a loaded machine)
 HTTP_FACES = ("http", "metrics")  # bound by the front, served by worker 0
 
 
@@ -115,7 +116,12 @@ class Fleet:
     async def _all_ready(self) -> None:
         """Every worker serving: from then on "listening" means a hello is answered."""
         for worker in self.workers:
-            await worker.ready
+            try:
+                await asyncio.wait_for(asyncio.shield(worker.ready), READY_WAIT)
+            except TimeoutError:
+                raise ChildProcessError(
+                    f"fleet worker {worker.index} was not ready after {READY_WAIT:g} s"
+                ) from None
 
     def _bind_all(self) -> dict[str, socket.socket]:
         """A listening socket per endpoint, or ListenError naming the first that fails."""
