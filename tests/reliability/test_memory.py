@@ -48,8 +48,12 @@ def test_connect_and_close_cycles_leave_no_session_or_outbox(collector_off: None
         for i in range(CYCLES):
             with robot(server.port("robot"), f"cycle{i}"):
                 pass
+        # Polling the server's own count and the objects: each close is async, and a
+        # session's task may hold it a moment after the count has reached 0.
         deadline = time.monotonic() + CLOSE_WAIT
-        while open_robot_connections(server) and time.monotonic() < deadline:
-            time.sleep(0.05)  # polling the server's own count: each close is async
+        while time.monotonic() < deadline and (
+            open_robot_connections(server) or alive(RobotSession) or alive(Outbox)
+        ):
+            time.sleep(0.05)
         assert open_robot_connections(server) == 0
         assert (alive(RobotSession), alive(Outbox)) == (0, 0)

@@ -68,6 +68,7 @@ def test_put_many_is_put_once_per_frame(
         assert (many.put_many(frames), state(many)) == (accepted, state(one))
     finally:
         loop.close()
+        asyncio.set_event_loop(None)  # no closed loop left as the current one
 
 
 def test_a_sealed_outbox_takes_no_batch() -> None:
@@ -78,3 +79,4 @@ def test_a_sealed_outbox_takes_no_batch() -> None:
         assert (box.put_many([b"a", b"b"]), box.enqueued) == (0, 0)
     finally:
         loop.close()
+        asyncio.set_event_loop(None)  # no closed loop left as the current one
