@@ -280,6 +280,6 @@ async def run_demo(ticks: int = 16, seed: int = 2004) -> int:
             await demo.run(ticks)
         finally:
             await demo.close()
-    from commserver.demo_radio import run_radio_demo  # radio v2's part (issue 10)
+    from commserver.demo_radio import run_radio_demo  # the radio models' part
 
     return await run_radio_demo(seed=seed)

@@ -132,7 +132,8 @@ class Outbox:
             # No room is reported after the writer ends; dropping the callback breaks the
             # session -> outbox -> bound method -> session cycle, so a closed connection
             # is freed at once instead of waiting (with its socket, streams and task)
-            # for a full collection, which the server's gc tuning makes rare (issue 18).
+            # for a full collection, which the server's gc tuning makes rare (the fuzzer's
+            # RSS curve found it).
             self._on_space = None
 
     def _write_queued(self) -> None:
