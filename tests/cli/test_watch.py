@@ -97,7 +97,9 @@ async def test_ctrl_c_ends_watch_with_status_0() -> None:
 
         await until_subscribed(sim)
         process.send_signal(signal.SIGINT)
-        _out, err = await asyncio.wait_for(process.communicate(), WAIT)
+        # A cold interpreter's exit (its display, its loop, its imports) on a loaded
+        # machine: the same allowance as its start.
+        _out, err = await asyncio.wait_for(process.communicate(), WAIT * 4)
     assert (process.returncode, err.decode()) == (0, "")
 
 
