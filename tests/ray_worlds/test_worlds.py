@@ -158,6 +158,12 @@ async def test_after_a_restart_the_worlds_it_held_are_reported_lost(tmp_path: Pa
     assert after.list_worlds() == {"kept": lost}
     with pytest.raises(WorldLostError, match="'kept' was lost when its host restarted"):
         after.get("kept")
+    await after.start()  # a client still holding the old endpoints is told, not "unknown"
+    with pytest.raises(ServerReplyError) as refused:
+        await RobotClient("r", port=after.server.ports["robot"], world="kept").connect()
+    assert refused.value.code == "world_lost"
+    assert "world 'kept' was lost when its host restarted; create it again" in str(refused.value)
+    await after.close()
     again = Worlds()
     again.recover(spec, restarted=True)  # a second restart still remembers the loss
     assert again.list_worlds() == {"kept": lost}

@@ -149,9 +149,7 @@ class Worlds:
         if name in self.endpoints:
             return self.endpoints[name]
         if name in self.lost:
-            raise WorldLostError(
-                f"world {quote(name)} was lost when its host restarted; create it again"
-            )
+            raise WorldLostError(lost_message(name))
         raise UnknownWorldError(f"no world named {quote(name)} on this host")
 
     async def remove_world(self, name: str) -> dict[str, Any]:
@@ -164,6 +162,7 @@ class Worlds:
         if name == DEFAULT_WORLD:
             self.server.remove_world(name)  # refused, with the registry's own reason
         if self.lost.pop(name, None) is not None:
+            self.server.worlds.lost.pop(name, None)
             self._save()
             return {"removed": name, "connections_closed": 0}
         if name not in self.endpoints:
@@ -193,7 +192,14 @@ class Worlds:
         if restarted and spec_file.exists():
             saved = json.loads(spec_file.read_text())
             self.lost = {**saved["lost"], **saved["running"]}
+        # A hello naming one is refused world_lost, as a fleet's for a dead worker's world.
+        self.server.worlds.lost.update({name: lost_message(name) for name in self.lost})
         self._save()
+
+
+def lost_message(name: str) -> str:
+    """What a lost world's name is answered with, by the host and by its server."""
+    return f"world {quote(name)} was lost when its host restarted; create it again"
 
 
 class _HostOps(LocalHost):

@@ -243,6 +243,9 @@ class WorldRegistry:
     def __init__(self, config: ServerConfig, counters: Counter[str]) -> None:
         self.config, self.counters = config, counters
         self._worlds: dict[str, World] = {}
+        # Names whose world died with its process (a Ray host's restart), each with the
+        # sentence a hello or an op naming it gets, so the loss is never silent.
+        self.lost: dict[str, str] = {}
         self.default = self.create(DEFAULT_WORLD)
 
     def __iter__(self) -> Iterator[World]:
@@ -254,6 +257,8 @@ class WorldRegistry:
     def get(self, name: str | None) -> World:
         """The world named in a hello or an op (None is ``default``)."""
         world = self._worlds.get(DEFAULT_WORLD if name is None else name)
+        if world is None and name in self.lost:
+            raise WorldLostError(self.lost[name])
         if world is None:
             raise UnknownWorldError(f"no world named {quote(name)}; create_world makes one")
         return world
@@ -284,6 +289,7 @@ class WorldRegistry:
             raise InvalidArgumentError("radio", f"must be a [radio] table, not {quote(radio)}")
         world = World(name, self.config, self.counters, seed, radio)
         self._worlds[name] = world
+        self.lost.pop(name, None)  # created again: no longer lost
         return world
 
     def remove(self, name: str) -> World:
