@@ -292,6 +292,27 @@ def _add_watch(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(run=_run_watch)
 
 
+async def until_signalled(work: Coroutine[Any, Any, object]) -> None:
+    """Run ``work`` until it ends or SIGINT/SIGTERM arrives, as ``serve`` does: by the
+    loop's own handlers, so a watch started with SIGINT ignored (a shell's background
+    job) still stops on ``kill -INT``."""
+    loop, stop = asyncio.get_running_loop(), asyncio.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(signum, stop.set)
+    task, stopped = asyncio.ensure_future(work), asyncio.ensure_future(stop.wait())
+    try:
+        await asyncio.wait((task, stopped), return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            loop.remove_signal_handler(signum)
+        stopped.cancel()
+        if not task.done():
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)  # it ends before we return
+    if not task.cancelled():
+        task.result()  # the watch's own end, or its error
+
+
 def _run_watch(args: argparse.Namespace) -> int:
     import os
 
@@ -304,7 +325,7 @@ def _run_watch(args: argparse.Namespace) -> int:
 
     async def run() -> None:
         async with ControlClient(args.host, args.port, token=token, world=args.world) as panel:
-            await watch(panel, Console(), args.ticks)
+            await until_signalled(watch(panel, Console(), args.ticks))
 
     try:
         asyncio.run(run())

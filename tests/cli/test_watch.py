@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 
+import pytest
 from rich.console import Console
 
 from commserver.watch import watch
@@ -83,7 +84,8 @@ async def test_the_watch_command_runs_headless_and_exits_0() -> None:
     assert b"a" in out
 
 
-async def test_ctrl_c_ends_watch_with_status_0() -> None:
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+async def test_ctrl_c_or_sigterm_ends_watch_with_status_0(signum: signal.Signals) -> None:
     async with running() as sim:
         port = str(sim.server.ports["control"])
         process = await asyncio.create_subprocess_exec(
@@ -96,7 +98,7 @@ async def test_ctrl_c_ends_watch_with_status_0() -> None:
         )
 
         await until_subscribed(sim)
-        process.send_signal(signal.SIGINT)
+        process.send_signal(signum)
         # A cold interpreter's exit (its display, its loop, its imports) on a loaded
         # machine: the same allowance as its start.
         _out, err = await asyncio.wait_for(process.communicate(), WAIT * 4)
