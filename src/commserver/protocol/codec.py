@@ -8,6 +8,7 @@ fatal (``not_msgpack``); a well-formed map that is not a valid frame is not
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
 import msgpack
@@ -19,6 +20,7 @@ from commserver.protocol.messages import describe
 from commserver.quoting import quote
 
 T = TypeVar("T")
+H = TypeVar("H")  # an endpoint's hello frame type
 
 
 def pack(frame: dict[str, Any]) -> bytes:
@@ -169,6 +171,23 @@ def frame_type(payload: bytes) -> Any:
         return msgspec.msgpack.decode(payload, type=_Typed).type
     except (msgspec.MsgspecError, RecursionError):
         return None
+
+
+def decode_hello(decoder: Callable[[bytes], object], hello: type[H], payload: bytes) -> H:
+    """A connection's first frame, decoded by a msgspec endpoint's ``decoder``: its
+    ``hello``, else fatal ``bad_hello`` (a hello that fails its check) or
+    ``hello_required`` (any other frame, or a map without a string type)."""
+    try:
+        frame = decoder(payload)
+    except ProtocolError as exc:
+        if exc.fatal:
+            raise
+        if frame_type(payload) == "hello":
+            raise ProtocolError(exc.message, code="bad_hello") from None
+        frame = None  # a map without a string type, or another frame: not a hello
+    if not isinstance(frame, hello):
+        raise ProtocolError("the first frame must be hello", code="hello_required")
+    return frame
 
 
 def invalid(message: str) -> ProtocolError:

@@ -161,9 +161,14 @@ class Session:
         except ProtocolError as exc:
             raise ProtocolError(exc.message, code="bad_hello") from exc
 
+    def decode(self, payload: bytes) -> Any:
+        """One later frame, unpacked and validated (an endpoint decoding in one pass by
+        msgspec overrides this)."""
+        return validate(self.client_frames, unpack(payload))
+
     def _handle(self, payload: bytes) -> Awaitable[None] | None:
         try:
-            frame = validate(self.client_frames, unpack(payload))
+            frame = self.decode(payload)
             if frame.type == "hello":
                 raise ProtocolError(
                     "hello was already received", code="invalid_message", fatal=False

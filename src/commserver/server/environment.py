@@ -7,9 +7,9 @@ from typing import Any
 
 import structlog
 
-from commserver.exceptions import CommServerError, ProtocolError, TickNotIncreasingError
+from commserver.exceptions import ProtocolError, TickNotIncreasingError
 from commserver.protocol import environment as frames
-from commserver.protocol.codec import frame_type
+from commserver.protocol.codec import decode_hello
 from commserver.server.connection import Session
 
 log = structlog.get_logger("commserver")
@@ -22,32 +22,11 @@ class EnvironmentSession(Session):
 
     def _decode_hello(self, payload: bytes) -> frames.Hello:
         """The first frame, decoded by msgspec: hello, else ``hello_required``."""
-        try:
-            frame = frames.CLIENT_FRAMES(payload)
-        except ProtocolError as exc:
-            if exc.fatal:
-                raise
-            if frame_type(payload) == "hello":
-                raise ProtocolError(exc.message, code="bad_hello") from None
-            frame = None  # a map without a string type, or another frame: not a hello
-        if not isinstance(frame, frames.Hello):
-            raise ProtocolError("the first frame must be hello", code="hello_required")
-        return frame
+        return decode_hello(frames.CLIENT_FRAMES, frames.Hello, payload)
 
-    def _handle(self, payload: bytes) -> Awaitable[None] | None:
-        """One later frame: decoded and validated in one pass, then ``on_frame``."""
-        try:
-            frame = frames.CLIENT_FRAMES(payload)
-            if type(frame) is frames.Hello:
-                raise ProtocolError(
-                    "hello was already received", code="invalid_message", fatal=False
-                )
-            return self.on_frame(frame)
-        except CommServerError as exc:
-            if exc.fatal:
-                raise
-            self.reject(exc)
-        return None
+    def decode(self, payload: bytes) -> Any:
+        """One later frame, decoded and validated in one pass by msgspec."""
+        return frames.CLIENT_FRAMES(payload)
 
     async def on_hello(self, frame: Any) -> None:
         """Accept one environment; a second gets fatal ``environment_busy``."""

@@ -22,7 +22,7 @@ from commserver.exceptions import (
     RateLimitedError,
 )
 from commserver.protocol import robot as frames
-from commserver.protocol.codec import frame_type, invalid
+from commserver.protocol.codec import decode_hello, invalid
 from commserver.protocol.robot import decode_content
 from commserver.server.connection import Session
 
@@ -76,17 +76,7 @@ class RobotSession(Session):
         self.max_content = frames.max_content_bytes(self.config.max_name_length)
 
     def _decode_hello(self, payload: bytes) -> frames.Hello:
-        try:
-            frame = frames.CLIENT_FRAMES(payload)
-        except ProtocolError as exc:
-            if exc.fatal:
-                raise
-            if frame_type(payload) == "hello":
-                raise ProtocolError(exc.message, code="bad_hello") from None
-            frame = None  # a map without a string type, or another frame: not a hello
-        if not isinstance(frame, frames.Hello):
-            raise ProtocolError("the first frame must be hello", code="hello_required")
-        return frame
+        return decode_hello(frames.CLIENT_FRAMES, frames.Hello, payload)
 
     async def on_hello(self, frame: Any) -> None:
         """Register or resume the robot named in hello (a fatal error refuses it)."""
