@@ -9,7 +9,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING
 
-from commserver.core import fanout
 from commserver.core.draws import loss_draw
 from commserver.core.outcomes import Delivered, Dropped, Queued
 from commserver.core.pipeline import Link, Pipeline
@@ -45,11 +44,7 @@ class RadioPath(ThesisRules, RadioOps):
         candidates: Iterable[str] = (message.to,)
         skipped = None
         if message.kind is not _P2P:
-            candidates, skipped = fanout.candidates(
-                self._robots,
-                self._groups,
-                self.geometry,
-                self._unable[Kind.BROADCAST],
+            candidates, skipped = self._candidates(
                 message,
                 range_limit,
                 index=not (

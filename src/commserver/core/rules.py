@@ -7,9 +7,12 @@ system and pair (100 if neither).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
+from commserver.core import fanout
 from commserver.core.records import PairParams, RobotRecord, pair_key
 from commserver.core.state import ModelState
-from commserver.core.types import Reason, SendResult
+from commserver.core.types import Kind, Message, Reason, SendResult
 
 
 class ThesisRules(ModelState):
@@ -39,6 +42,21 @@ class ThesisRules(ModelState):
         if system_prob is None:
             return 100.0 if pair_prob is None else pair_prob
         return system_prob if pair_prob is None else (system_prob + pair_prob) / 2
+
+    def _candidates(
+        self, message: Message, range_limit: float | None, *, index: bool = True
+    ) -> tuple[Iterable[str], int | None]:
+        """Broadcast and multicast receivers to examine (``fanout.candidates``), for the
+        v1 fast path and the radio path alike."""
+        return fanout.candidates(
+            self._robots,
+            self._groups,
+            self.geometry,
+            self._unable[Kind.BROADCAST],
+            message,
+            range_limit,
+            index=index,
+        )
 
     def _count_drop(self, result: SendResult, reason: Reason, count: int = 1) -> None:
         if count:

@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from commserver.core import fanout
 from commserver.core.control import ControlOps
 from commserver.core.draw import loss_draw
 from commserver.core.linkstats import LinkStats
@@ -201,7 +200,7 @@ class CommSystem(MediumOps, ControlOps, WorldOps):
         if message.kind is _P2P:  # the common case, without a call
             candidates, skipped = (message.to,), None
         else:
-            candidates, skipped = self._candidates(record, message, range_limit)
+            candidates, skipped = self._candidates(message, range_limit)
         if skipped is not None:  # the index already applied the range
             range_limit = None
         if skipped:
@@ -219,19 +218,6 @@ class CommSystem(MediumOps, ControlOps, WorldOps):
             else:
                 self._count_drop(result, outcome)
         self.stats.created += examined
-
-    def _candidates(
-        self, record: RobotRecord, message: Message, range_limit: float | None
-    ) -> tuple[Iterable[str], int | None]:
-        """Broadcast and multicast receivers to examine (``fanout.candidates``)."""
-        return fanout.candidates(
-            self._robots,
-            self._groups,
-            self.geometry,
-            self._unable[Kind.BROADCAST],
-            message,
-            range_limit,
-        )
 
     def _offer(
         self, message: Message, receiver: RobotRecord, range_limit: float | None
