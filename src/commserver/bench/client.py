@@ -13,7 +13,7 @@ import asyncio
 import time
 from typing import TYPE_CHECKING
 
-from commserver.bench.peers import PAYLOAD, WAIT_SECONDS, Peer, send_frame
+from commserver.bench.peers import Counting, Peer, windowed
 from commserver.bench.targets import Target
 from commserver.bench.workloads import Sizes
 from commserver.client.robot import RobotClient
@@ -22,13 +22,12 @@ if TYPE_CHECKING:
     from commserver.bench import Row, Targets
 
 
-class Consumer:
+class Consumer(Counting):
     """A RobotClient and the task that receives every delivery from it."""
 
     def __init__(self, client: RobotClient, total: int) -> None:
+        super().__init__()
         self.client = client
-        self.count = 0
-        self.changed = asyncio.Event()
         self.task = asyncio.create_task(self._consume(total))
 
     async def _consume(self, total: int) -> None:
@@ -36,13 +35,6 @@ class Consumer:
             await self.client.receive()
             self.count += 1
             self.changed.set()
-
-    async def wait_count(self, target: int) -> None:
-        """Until ``target`` deliveries were received."""
-        async with asyncio.timeout(WAIT_SECONDS):
-            while self.count < target:
-                self.changed.clear()
-                await self.changed.wait()
 
 
 async def stream(target: Target, sizes: Sizes, python_client: bool) -> float:
@@ -55,17 +47,8 @@ async def stream(target: Target, sizes: Sizes, python_client: bool) -> float:
         receiver = Consumer(await RobotClient(name, port=target.robot_port).connect(), total)
     else:
         receiver = await Peer(name).connect(target.robot_port)
-    frame = send_frame(name, PAYLOAD)
-    start, sent = time.perf_counter(), 0
-    while sent < total:
-        room = min(sizes.window - (sent - receiver.count), total - sent)
-        if room > 0:
-            sender.send(frame * room)
-            sent += room
-            await sender.writer.drain()
-        else:
-            await receiver.wait_count(sent - sizes.window // 2)
-    await receiver.wait_count(total)
+    start = time.perf_counter()
+    await windowed(sender, receiver, name, total, sizes.window)
     elapsed = time.perf_counter() - start
     await sender.close()
     if isinstance(receiver, Consumer):

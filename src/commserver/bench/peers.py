@@ -16,16 +16,30 @@ from commserver.protocol.framing import HEADER, encode_frame
 WAIT_SECONDS = 60.0  # any single wait in a workload; a hang fails the run instead
 
 
-class Peer:
+class Counting:
+    """A receiver that counts what arrived and lets a workload wait for a count."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.changed = asyncio.Event()
+
+    async def wait_count(self, target: int) -> None:
+        """Until ``target`` have been received."""
+        async with asyncio.timeout(WAIT_SECONDS):
+            while self.count < target:
+                self.changed.clear()
+                await self.changed.wait()
+
+
+class Peer(Counting):
     """A robot connection that counts frames without decoding them (unless asked)."""
 
     def __init__(self, name: str, decode: bool = False) -> None:
+        super().__init__()
         self.name = name
         self.decode = decode
-        self.count = 0
         self.pongs = 0
         self.latencies: list[float] = []
-        self.changed = asyncio.Event()
         self._buffer = bytearray()
 
     async def connect(self, port: int) -> Peer:
@@ -56,13 +70,6 @@ class Peer:
                 self.count += 1
             del buf[:offset]
             self.changed.set()
-
-    async def wait_count(self, target: int) -> None:
-        """Until this peer has received ``target`` frames."""
-        async with asyncio.timeout(WAIT_SECONDS):
-            while self.count < target:
-                self.changed.clear()
-                await self.changed.wait()
 
     def send(self, frames: bytes) -> None:
         """Queue raw frames."""
@@ -167,3 +174,19 @@ async def push_tick(target: Target, positions: dict[str, list[float]]) -> float:
     writer.write(frame)
     await read_frames(reader, 1)
     return time.perf_counter() - start
+
+
+async def windowed(sender: Peer, receiver: Counting, name: str, total: int, window: int) -> None:
+    """Stream ``total`` p2p copies to ``name``, at most ``window`` in flight, until every
+    one has arrived at ``receiver``."""
+    frame = send_frame(name, PAYLOAD)
+    sent = 0
+    while sent < total:
+        room = min(window - (sent - receiver.count), total - sent)
+        if room > 0:
+            sender.send(frame * room)
+            sent += room
+            await sender.writer.drain()
+        else:
+            await receiver.wait_count(sent - window // 2)
+    await receiver.wait_count(total)

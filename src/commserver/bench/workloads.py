@@ -18,6 +18,7 @@ from commserver.bench.peers import (
     peers,
     push_tick,
     send_frame,
+    windowed,
 )
 from commserver.bench.targets import Target
 from commserver.protocol.codec import pack
@@ -87,7 +88,8 @@ async def p2p_throughput(target: Target, sizes: Sizes) -> float:
         for i in range(10)
     ]
     start, cpu = time.perf_counter(), target.cpu_seconds()
-    await asyncio.gather(*(_windowed(s, r, sizes) for s, r in pairs))
+    total, window = sizes.p2p_messages, sizes.window
+    await asyncio.gather(*(windowed(s, r, r.name, total, window) for s, r in pairs))
     elapsed = time.perf_counter() - start
     cpu_us = (target.cpu_seconds() - cpu) * 1e6 / (10 * sizes.p2p_messages)
     for s, r in pairs:
@@ -97,20 +99,6 @@ async def p2p_throughput(target: Target, sizes: Sizes) -> float:
     if rate > target.notes.get("p2p_rate", 0.0):  # keep the CPU of the best run
         target.notes.update(p2p_rate=rate, p2p_cpu_us=cpu_us)
     return rate
-
-
-async def _windowed(sender: Peer, receiver: Peer, sizes: Sizes) -> None:
-    frame = send_frame(receiver.name, PAYLOAD)
-    sent = 0
-    while sent < sizes.p2p_messages:
-        room = min(sizes.window - (sent - receiver.count), sizes.p2p_messages - sent)
-        if room > 0:
-            sender.send(frame * room)
-            sent += room
-            await sender.writer.drain()
-        else:
-            await receiver.wait_count(sent - sizes.window // 2)
-    await receiver.wait_count(sizes.p2p_messages)
 
 
 async def broadcast_fanout(target: Target, sizes: Sizes) -> float:
