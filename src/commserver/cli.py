@@ -190,6 +190,18 @@ def _announce_panel(config: ServerConfig, url: str) -> None:
         print(f"commserver panel: {url}", flush=True)
 
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # what ends serve, fleet and watch
+
+
+def stop_on_signals() -> asyncio.Event:
+    """An event set by SIGINT or SIGTERM, through the running loop's own handlers (so
+    they work even where SIGINT was ignored at start, as in a shell's background job)."""
+    stop, loop = asyncio.Event(), asyncio.get_running_loop()
+    for signum in STOP_SIGNALS:
+        loop.add_signal_handler(signum, stop.set)
+    return stop
+
+
 async def serve(config: ServerConfig, scenario: Scenario | None = None) -> None:
     """Run until SIGINT or SIGTERM, then shut down in order."""
     from commserver.server import CommServer
@@ -199,12 +211,9 @@ async def serve(config: ServerConfig, scenario: Scenario | None = None) -> None:
         from commserver.experiments.serve import LiveScenario
 
         LiveScenario(server, scenario)  # its setup runs before the endpoints listen
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        # Installed before the endpoints listen: a signal that arrives as soon as the
-        # "listening" lines are out must still shut down in order, not kill the process.
-        loop.add_signal_handler(signum, stop.set)
+    # Installed before the endpoints listen: a signal that arrives as soon as the
+    # "listening" lines are out must still shut down in order, not kill the process.
+    stop = stop_on_signals()
     await server.start()
     if "http" in server.ports:
         _announce_panel(config, server.panel_url())
@@ -258,10 +267,7 @@ async def fleet(config: ServerConfig, procs: int) -> None:
     from commserver.server.fleet import Fleet
 
     front = Fleet(config, procs)
-    stop = asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(signum, stop.set)
+    stop = stop_on_signals()
     await front.start()
     await stop.wait()
     await front.close()
@@ -293,18 +299,14 @@ def _add_watch(parser: argparse.ArgumentParser) -> None:
 
 
 async def until_signalled(work: Coroutine[Any, Any, object]) -> None:
-    """Run ``work`` until it ends or SIGINT/SIGTERM arrives, as ``serve`` does: by the
-    loop's own handlers, so a watch started with SIGINT ignored (a shell's background
-    job) still stops on ``kill -INT``."""
-    loop, stop = asyncio.get_running_loop(), asyncio.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(signum, stop.set)
+    """Run ``work`` until it ends or SIGINT/SIGTERM arrives (``stop_on_signals``)."""
+    stop = stop_on_signals()
     task, stopped = asyncio.ensure_future(work), asyncio.ensure_future(stop.wait())
     try:
         await asyncio.wait((task, stopped), return_when=asyncio.FIRST_COMPLETED)
     finally:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            loop.remove_signal_handler(signum)
+        for signum in STOP_SIGNALS:
+            asyncio.get_running_loop().remove_signal_handler(signum)
         stopped.cancel()
         if not task.done():
             task.cancel()
