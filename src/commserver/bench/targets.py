@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import os
 import random
 import signal
@@ -80,6 +81,7 @@ def free_port() -> int:
     raise OSError(f"no free port found below {low}")
 
 
+@functools.cache  # the kernel's setting, read once per run
 def _ephemeral_low() -> int:
     try:
         return int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
