@@ -67,7 +67,11 @@ def _parser() -> argparse.ArgumentParser:
     bench = commands.add_parser("bench", help="run the benchmark (see scripts/bench.py)")
     bench.add_argument("bench_args", nargs=argparse.REMAINDER)
     bench.set_defaults(run=_run_bench)
+    from commserver.bridge.cli import add_bridge, add_net
     from commserver.experiments.cli import add_run
+
+    add_net(commands.add_parser("net", help="IP mode: each robot in a network namespace (root)"))
+    add_bridge(commands.add_parser("bridge", help="robots' UDP applications over the radio"))
 
     add_run(commands.add_parser("run", help="run a scenario headless, or sweep it"))
     return parser
