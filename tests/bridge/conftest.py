@@ -3,6 +3,7 @@ namespaces, the UDP bridge; each removed by its finaliser, even when a test fail
 
 from __future__ import annotations
 
+import json
 import os
 import secrets
 import select
@@ -10,7 +11,7 @@ import shutil
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,7 +63,7 @@ def read_line(
                 break
     stop(process)
     said = log.read_text() if log is not None else ""
-    raise AssertionError(f"no {marker!r} line from {process.args}: exit {process.poll()}: {said}")
+    raise AssertionError(f"no {marker!r} line from {process.args!r}: exit {process.poll()}: {said}")
 
 
 def stop(process: subprocess.Popen[str]) -> None:
@@ -141,3 +142,32 @@ def net(server: ServerProcess, tmp_path: Path) -> Iterator[Net]:
         assert down.returncode == 0, down.stderr
         left = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True, check=False)
         assert prefix not in left.stdout, left.stdout
+
+
+@pytest.fixture
+def udp_bridge(
+    server: ServerProcess, tmp_path: Path
+) -> Iterator[Callable[[str], dict[str, dict[str, int]]]]:
+    """Start ``commserver bridge udp`` on a config's text; its ports (robot -> to -> port)."""
+    started: list[subprocess.Popen[str]] = []
+
+    def start(config: str) -> dict[str, dict[str, int]]:
+        path, log = tmp_path / "bridge.toml", tmp_path / "bridge.log"
+        path.write_text(config)
+        with log.open("w") as err:
+            process = subprocess.Popen(
+                commserver("bridge", "udp", str(path), "--port", str(server.ports["robot"])),
+                stdout=subprocess.PIPE,
+                stderr=err,
+                text=True,
+            )
+        started.append(process)
+        line = read_line(process, "ready:", log=log)
+        ports: dict[str, dict[str, int]] = json.loads(line.split("ready:", 1)[1])
+        return ports
+
+    try:
+        yield start
+    finally:
+        for process in started:
+            stop(process)

@@ -174,9 +174,10 @@ async def open_bridge(
             sides.append(side)
             for j, to in enumerate([BROADCAST, *(n for n in names if n != robot)]):
                 local = config.base_port + i * len(names) + j if config.base_port else 0
-                _, endpoint = await loop.create_datagram_endpoint(
+                transport, endpoint = await loop.create_datagram_endpoint(
                     functools.partial(_Endpoint, side, to), local_addr=(LOOPBACK, local)
                 )
+                endpoint.transport = transport  # connection_made may not have run yet
                 side.endpoints[to] = endpoint
     except BaseException:
         close(sides)
