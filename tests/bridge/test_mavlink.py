@@ -60,7 +60,7 @@ def until_marker(
     """Send the marker; the sequence numbers the GCS received before it, the marker's,
     and the port the copies came from."""
     vehicle.sendto(heartbeat(mav, MARKER_MODE), to)
-    parser, seqs = mavlink2.MAVLink(None), []
+    parser, seqs = mavlink2.MAVLink(None), list[int]()
     while True:
         data, source = gcs.recvfrom(4096)
         for message in parser.parse_buffer(data) or []:
