@@ -6,11 +6,10 @@ from __future__ import annotations
 import json
 import os
 import secrets
-import select
 import shutil
 import subprocess
 import sys
-import time
+import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,17 +49,17 @@ def read_line(
     timeout: float = START_TIMEOUT,
     log: Path | None = None,
 ) -> str:
-    """The first stdout line of ``process`` containing ``marker`` (fails if it exits first)."""
+    """The first stdout line of ``process`` containing ``marker`` (fails if it exits
+    first, or after ``timeout`` seconds: a timer kills it, which ends the read)."""
     assert process.stdout is not None
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        ready, _, _ = select.select([process.stdout], [], [], 0.5)
-        if ready:
-            line = process.stdout.readline()
+    watchdog = threading.Timer(timeout, process.kill)
+    watchdog.start()
+    try:
+        while line := process.stdout.readline():
             if marker in line:
                 return line
-            if not line:
-                break
+    finally:
+        watchdog.cancel()
     stop(process)
     said = log.read_text() if log is not None else ""
     raise AssertionError(f"no {marker!r} line from {process.args!r}: exit {process.poll()}: {said}")

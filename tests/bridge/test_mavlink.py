@@ -49,32 +49,59 @@ def heartbeat(mav: Any, custom_mode: int = 0) -> bytes:
     return packed
 
 
-def send_batch(vehicle: socket.socket, to: tuple[str, int], mav: Any) -> None:
-    for _ in range(HEARTBEATS):
-        vehicle.sendto(heartbeat(mav), to)
+CHUNK = 20  # heartbeats in flight at most: no socket buffer on the way can overflow
 
 
-def until_marker(
-    vehicle: socket.socket, gcs: socket.socket, to: tuple[str, int], mav: Any
-) -> tuple[list[int], int, int]:
-    """Send the marker; the sequence numbers the GCS received before it, the marker's,
-    and the port the copies came from."""
+class Gcs:
+    """The ground station's side: its socket and the sequence numbers it read."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock, self.parser, self.seqs = sock, mavlink2.MAVLink(None), list[int]()
+        self.marker: int | None = None
+        self.source = 0
+
+    def read(self, *, block: bool) -> None:
+        """Read what has arrived (``block``: until the marker)."""
+        self.sock.setblocking(block)
+        self.sock.settimeout(10 if block else 0)
+        while self.marker is None:
+            try:
+                data, (_, self.source) = self.sock.recvfrom(4096)
+            except BlockingIOError:
+                return
+            for message in self.parser.parse_buffer(data) or []:
+                assert (message.get_type(), message.get_srcSystem()) == ("HEARTBEAT", 1)
+                if message.custom_mode == MARKER_MODE:
+                    self.marker = message.get_seq()
+                else:
+                    self.seqs.append(message.get_seq())
+
+
+async def batch(
+    panel: ControlClient, vehicle: socket.socket, gcs: Gcs, to: tuple[str, int], mav: Any
+) -> Gcs:
+    """HEARTBEATS heartbeats, CHUNK at a time (each chunk taken by the server before the
+    next), then the marker at delivery probability 100; what the GCS read."""
+    sent = (await panel.get_robot("vehicle"))["sent"]
+    for _ in range(HEARTBEATS // CHUNK):
+        for _ in range(CHUNK):
+            vehicle.sendto(heartbeat(mav), to)
+        sent += CHUNK
+        await until_accepted(panel, "vehicle", sent)
+        gcs.read(block=False)
+    prob = await panel.get_robot_delivery_prob("vehicle", "gcs")
+    await panel.set_robot_delivery_prob("vehicle", "gcs", 100)  # the marker must arrive
     vehicle.sendto(heartbeat(mav, MARKER_MODE), to)
-    parser, seqs = mavlink2.MAVLink(None), list[int]()
-    while True:
-        data, source = gcs.recvfrom(4096)
-        for message in parser.parse_buffer(data) or []:
-            assert (message.get_type(), message.get_srcSystem()) == ("HEARTBEAT", 1)
-            if message.custom_mode == MARKER_MODE:
-                return seqs, message.get_seq(), source[1]
-            seqs.append(message.get_seq())
+    gcs.read(block=True)
+    await panel.set_robot_delivery_prob("vehicle", "gcs", prob)
+    return gcs
 
 
 async def until_accepted(panel: ControlClient, robot: str, sent: int) -> None:
     """Wait until the server has taken ``sent`` messages from ``robot`` (the bridge
     forwards asynchronously: a parameter changed before would apply to some of them)."""
     while (await panel.get_robot(robot))["sent"] < sent:  # noqa: ASYNC110 - no event for it
-        await asyncio.sleep(0.02)  # the server's own count, polled: bounded by the test timeout
+        await asyncio.sleep(0.01)  # the server's own count, polled: bounded by the test timeout
 
 
 def lost(seqs: list[int], marker: int) -> int:
@@ -97,23 +124,21 @@ async def test_heartbeats_through_the_udp_bridge(
     )
     to_gcs = ("127.0.0.1", ports["vehicle"]["gcs"])
     mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
-    send_batch(vehicle, to_gcs, mav)
-    seqs, marker, source = until_marker(vehicle, gcs, to_gcs, mav)
-    assert (lost(seqs, marker), len(seqs)) == (0, HEARTBEATS)
-    assert source == ports["gcs"]["vehicle"]  # the copy comes from the gcs's port for the vehicle
-    # The gcs answers to where the copy came from: it reaches the vehicle.
-    gcs.sendto(heartbeat(mavlink2.MAVLink(None, srcSystem=255)), ("127.0.0.1", source))
-    data, back = vehicle.recvfrom(4096)
-    assert back[1] == ports["vehicle"]["gcs"]
-    assert mavlink2.MAVLink(None).parse_buffer(data)
     async with ControlClient(port=server.ports["control"]) as panel:
+        clean = await batch(panel, vehicle, Gcs(gcs), to_gcs, mav)
+        assert clean.marker is not None
+        assert (lost(clean.seqs, clean.marker), len(clean.seqs)) == (0, HEARTBEATS)
+        assert clean.source == ports["gcs"]["vehicle"]  # from the gcs's port for the vehicle
+        # The gcs answers to where the copy came from: it reaches the vehicle.
+        gcs.sendto(heartbeat(mavlink2.MAVLink(None, srcSystem=255)), ("127.0.0.1", clean.source))
+        data, back = vehicle.recvfrom(4096)
+        assert back[1] == ports["vehicle"]["gcs"]
+        assert mavlink2.MAVLink(None).parse_buffer(data)
         await panel.set_robot_delivery_prob("vehicle", "gcs", 50)
-        send_batch(vehicle, to_gcs, mav)
-        await until_accepted(panel, "vehicle", 2 * HEARTBEATS + 1)
-        await panel.set_robot_delivery_prob("vehicle", "gcs", 100)  # the marker must arrive
-        seqs, marker, _ = until_marker(vehicle, gcs, to_gcs, mav)
+        lossy = await batch(panel, vehicle, Gcs(gcs), to_gcs, mav)
+    assert lossy.marker is not None
     # Each heartbeat is lost with probability 0.5; 4 binomial sigma (a correct run
     # misses the bound with probability below 1e-4).
-    tolerance = 4 * math.sqrt(0.25 / HEARTBEATS)
-    assert abs(lost(seqs, marker) / HEARTBEATS - 0.5) <= tolerance, (lost(seqs, marker), seqs)
-    assert lost(seqs, marker) + len(seqs) == HEARTBEATS
+    missing = lost(lossy.seqs, lossy.marker)
+    assert abs(missing / HEARTBEATS - 0.5) <= 4 * math.sqrt(0.25 / HEARTBEATS), lossy.seqs
+    assert missing + len(lossy.seqs) == HEARTBEATS

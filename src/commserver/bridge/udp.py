@@ -23,6 +23,7 @@ import asyncio
 import contextlib
 import functools
 import ipaddress
+import socket
 import tomllib
 from collections import Counter
 from dataclasses import dataclass, field
@@ -37,6 +38,7 @@ from .plan import ROBOT_RULE, PlanError
 
 BROADCAST = "broadcast"
 LOOPBACK = "127.0.0.1"
+RECEIVE_BUFFER = 1 << 20  # bytes asked for each local port (the kernel caps it)
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,6 +180,10 @@ async def open_bridge(
                     functools.partial(_Endpoint, side, to), local_addr=(LOOPBACK, local)
                 )
                 endpoint.transport = transport  # connection_made may not have run yet
+                # A burst from the application waits here while the server is busy.
+                transport.get_extra_info("socket").setsockopt(
+                    socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER
+                )
                 side.endpoints[to] = endpoint
     except BaseException:
         close(sides)

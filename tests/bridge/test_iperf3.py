@@ -1,0 +1,69 @@
+"""Example (b): iperf3 UDP between two namespaces, its throughput held to the medium's
+``bandwidth`` (at 10 ms ticks, ``tx_bits_per_tick`` 5,000 is 500 kbit/s)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+from commserver.client import ControlClient
+from commserver.tools.process import ServerProcess
+from tests.bridge.conftest import CLOCK, Net, read_line, stop
+
+pytestmark = pytest.mark.skipif(
+    shutil.which("iperf3") is None, reason="iperf3 (Debian: apt-get install -y iperf3)"
+)
+
+OFFERED = 1_500_000  # bits/s of UDP payload iperf3 sends
+LENGTH = 1000  # bytes of payload per datagram; the radio carries 1028 (IP + UDP headers)
+TX_BITS_PER_TICK = 5000
+
+
+@pytest.fixture
+def iperf3_server(net: Net) -> Iterator[None]:
+    """``iperf3 -s`` in r2's namespace, for one test at a time (``-1``)."""
+    process = subprocess.Popen(
+        net.exec("r2", "iperf3", "-s", "-1", "--forceflush", "-B", net.addresses["r2"]),
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        read_line(process, "listening")
+        yield
+    finally:
+        stop(process)
+
+
+def udp_run(net: Net, seconds: int = 2) -> dict[str, Any]:
+    """iperf3's own summary of what r2 received from r1."""
+    done = net.run(
+        "r1", "iperf3", "-u", "-c", net.addresses["r2"], "-b", str(OFFERED), "-l", str(LENGTH),
+        "-t", str(seconds), "-J",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    received: dict[str, Any] = json.loads(done.stdout)["end"]["sum_received"]
+    return received
+
+
+@pytest.mark.usefixtures("iperf3_server")
+async def test_udp_throughput_is_the_mediums_bandwidth(net: Net, server: ServerProcess) -> None:
+    nominal = TX_BITS_PER_TICK / float(CLOCK) * LENGTH / (LENGTH + 28)  # payload bits/s
+    async with ControlClient(port=server.ports["control"]) as panel:
+        await panel.request(
+            "set_bandwidth", params={"tx_bits_per_tick": TX_BITS_PER_TICK, "queue_messages": 32}
+        )
+        before = (await panel.get_system())["tick"]
+        received = udp_run(net)
+        ticks = (await panel.get_system())["tick"] - before
+    throughput = received["bytes"] * 8 / received["seconds"]
+    # At most what the medium carried in the ticks that ran (the clock's ticks are a
+    # little longer than 10 ms), and no less than 60 % of the nominal rate: iperf3's
+    # seconds include its start and end, when no datagram flows.
+    carried = TX_BITS_PER_TICK * ticks / received["seconds"] * LENGTH / (LENGTH + 28)
+    assert 0.6 * nominal <= throughput <= 1.02 * carried, (throughput, nominal, carried, received)
+    assert throughput < 0.5 * OFFERED
