@@ -58,10 +58,11 @@ class NetPlan:
 
 
 def send_overhead(max_name_length: int = 64) -> int:
-    """Bytes a ``send`` frame adds around a packet: the map, the longest name and a bin32
+    """Bytes a ``send`` frame adds around a packet: the map, the longest name and a bin16
     header (the 4-byte frame length is outside ``max_frame_bytes``)."""
     empty = pack({"type": "send", "to": "x" * max_name_length, "content": b""})
-    return len(empty) + 4  # bin8's 1-byte length becomes bin32's 4 bytes
+    # An MTU is 576 to 65535 bytes: its content's header is bin16's 3 bytes, not bin8's 2.
+    return len(empty) + 1
 
 
 def largest_mtu(max_frame_bytes: int) -> int:
@@ -70,7 +71,7 @@ def largest_mtu(max_frame_bytes: int) -> int:
     return min(
         MAX_IP_PACKET,
         max_frame_bytes - send_overhead(),
-        max_content_bytes(64) - 4,  # bin32's header
+        max_content_bytes(64) - 3,  # bin16's header
     )
 
 
