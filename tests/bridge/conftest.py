@@ -78,9 +78,11 @@ def stop(process: subprocess.Popen[str]) -> None:
 
 
 @pytest.fixture
-def server(tmp_path: Path) -> Iterator[ServerProcess]:
-    """``commserver serve --clock 0.01`` on ephemeral ports, no HTTP."""
-    process = launch(tmp_path / "server.log", ("--clock", CLOCK), http=False)
+def server(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[ServerProcess]:
+    """``commserver serve --clock 0.01`` on ephemeral ports, no HTTP (more flags by
+    indirect parametrization)."""
+    extra: tuple[str, ...] = getattr(request, "param", ())
+    process = launch(tmp_path / "server.log", ("--clock", CLOCK, *extra), http=False)
     try:
         yield process
     finally:
@@ -94,6 +96,15 @@ class Net:
     prefix: str
     run_dir: Path
     addresses: dict[str, str]
+    process: subprocess.Popen[str]
+
+    def finish(self) -> str:
+        """Stop ``net up``; its last line (each robot's counts)."""
+        self.process.terminate()
+        assert self.process.stdout is not None
+        lines = self.process.stdout.read().splitlines()
+        self.process.wait(30)
+        return lines[-1] if lines else ""
 
     def exec(self, robot: str, *cmd: str) -> list[str]:
         return commserver("net", "exec", "--prefix", self.prefix, robot, "--", *cmd)
@@ -134,7 +145,7 @@ def net(server: ServerProcess, tmp_path: Path) -> Iterator[Net]:
         line = read_line(up, "ready:", log=tmp_path / "net-up.log")
         pairs = line.split("ready:")[1].split(" mtu")[0].split(",")
         addresses = dict(pair.strip().split("=") for pair in pairs)
-        yield Net(prefix, run_dir, addresses)
+        yield Net(prefix, run_dir, addresses, up)
     finally:
         stop(up)
         down = net_down(prefix, run_dir)

@@ -291,7 +291,17 @@ def _main(argv: list[str] | None) -> int:
         help="many-worlds mode: 1 world/1 process, N worlds/1 process, N worlds/--procs",
     )
     parser.add_argument("--procs", type=int, default=2, help="fleet workers with --worlds")
+    parser.add_argument(
+        "--ip-mode",
+        action="store_true",
+        help="IP mode (root): packets/s and added latency through the bridge vs a veth pair",
+    )
     args = parser.parse_args(argv)
+    if args.ip_mode:
+        from commserver.bench.ip_mode import report as ip_mode_report
+
+        print(ip_mode_report(args.quick))
+        return 0
     if args.worlds:
         from commserver.bench.worlds import report
 

@@ -68,6 +68,8 @@ class Port:
             await self.client.multicast(where.target, packet)
         elif where.kind == "membership":
             await self._membership(where.joins, where.leaves)
+            self.counts["membership_reports"] += 1
+            return
         else:
             self.counts[f"dropped.{where.target}"] += 1
             return
@@ -75,14 +77,19 @@ class Port:
 
     async def _membership(self, joins: tuple[str, ...], leaves: tuple[str, ...]) -> None:
         # A report repeats (robustness): only a change costs a round trip.
-        for group in joins:
-            if group not in self.groups:
-                await self.client.join(group)
-                self.groups.add(group)
-        for group in leaves:
-            if group in self.groups:
-                await self.client.leave(group)
-                self.groups.discard(group)
+        try:
+            for group in joins:
+                if group not in self.groups:
+                    await self.client.join(group)
+                    self.groups.add(group)
+            for group in leaves:
+                if group in self.groups:
+                    await self.client.leave(group)
+                    self.groups.discard(group)
+        except ServerReplyError as exc:
+            if exc.code == "connection_closed":
+                raise
+            self.counts[f"refused.{exc.code}"] += 1  # too_many_groups: the rest still flows
 
     async def inbound(self) -> None:
         """Radio -> TUN, until the connection closes."""
