@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -57,13 +58,18 @@ async def test_udp_throughput_is_the_mediums_bandwidth(net: Net, server: ServerP
         await panel.request(
             "set_bandwidth", params={"tx_bits_per_tick": TX_BITS_PER_TICK, "queue_messages": 32}
         )
-        before = (await panel.get_system())["tick"]
+        before, began = (await panel.get_system())["tick"], time.monotonic()
         received = udp_run(net)
         ticks = (await panel.get_system())["tick"] - before
+        ticks_per_second = ticks / (time.monotonic() - began)
     throughput = received["bytes"] * 8 / received["seconds"]
-    # At most what the medium carried in the ticks that ran (the clock's ticks are a
-    # little longer than 10 ms), and no less than 60 % of the nominal rate: iperf3's
-    # seconds include its start and end, when no datagram flows.
-    carried = TX_BITS_PER_TICK * ticks / received["seconds"] * LENGTH / (LENGTH + 28)
-    assert 0.6 * nominal <= throughput <= 1.02 * carried, (throughput, nominal, carried, received)
+    carried = TX_BITS_PER_TICK * ticks_per_second * LENGTH / (LENGTH + 28)
+    print(
+        f"iperf3: {throughput / 1e3:.0f} kbit/s received; nominal {nominal / 1e3:.0f}, at the "
+        f"ticks' real rate {carried / 1e3:.0f}; offered {OFFERED / 1e3:.0f}"
+    )
+    # What the medium carries at the rate the ticks really ran (a tick is 10 ms plus its
+    # own work, more on a loaded machine): at most that, and at least 70 % of it, since
+    # iperf3's seconds include its start and end, when no datagram flows.
+    assert 0.7 * carried <= throughput <= 1.02 * carried, (throughput, carried, received)
     assert throughput < 0.5 * OFFERED

@@ -37,7 +37,10 @@ async def test_ping_loss_follows_the_radio(net: Net, server: ServerProcess) -> N
         # A ping and its reply are two copies, each delivered with probability 0.5:
         # a round trip succeeds with 0.25, so ping reports 75 % loss.
         loss = ping_loss(net)
+        print(f"ping loss at delivery prob 50: {loss:.1%} of {PINGS}")
         assert abs(loss - 0.75) <= four_sigma(0.75, PINGS), loss
+        await panel.set_delivery_prob(0)
+        assert ping_loss(net, 20) == 1.0
         await panel.set_delivery_prob(100)
         assert ping_loss(net, 20) == 0.0  # the radio again, not the namespaces, decided
         await panel.set_range(10)
