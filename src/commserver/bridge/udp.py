@@ -38,6 +38,7 @@ from .plan import ROBOT_RULE, PlanError
 
 BROADCAST = "broadcast"
 LOOPBACK = "127.0.0.1"
+OUTGOING_LIMIT = 10_000  # datagrams waiting for the server, per robot, before drops
 RECEIVE_BUFFER = 1 << 20  # bytes asked for each local port (the kernel caps it)
 
 
@@ -108,7 +109,10 @@ class _Endpoint(asyncio.DatagramProtocol):
         self.transport = transport
 
     def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
-        self.bridge.outgoing.put_nowait((self.to, data))
+        try:
+            self.bridge.outgoing.put_nowait((self.to, data))
+        except asyncio.QueueFull:
+            self.bridge.counts["dropped.queue_full"] += 1  # the server is not keeping up
 
     def error_received(self, exc: Exception) -> None:
         self.bridge.counts["udp_errors"] += 1  # e.g. the application's port is closed
@@ -122,7 +126,9 @@ class RobotSide:
     app: tuple[str, int]
     client: RobotClient
     endpoints: dict[str, _Endpoint] = field(default_factory=dict)  # BROADCAST or peer
-    outgoing: asyncio.Queue[tuple[str, bytes]] = field(default_factory=asyncio.Queue)
+    outgoing: asyncio.Queue[tuple[str, bytes]] = field(
+        default_factory=lambda: asyncio.Queue(OUTGOING_LIMIT)
+    )
     counts: Counter[str] = field(default_factory=Counter)
 
     def ports(self) -> dict[str, int]:
