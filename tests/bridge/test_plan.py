@@ -45,7 +45,7 @@ def test_a_subnet_outside_the_rules_is_refused(subnet: str, why: str) -> None:
 
 
 def test_a_subnet_overlapping_a_host_interface_is_refused() -> None:
-    with pytest.raises(PlanError, match=r"overlaps 10\.213\.0\.0/16 of a host interface"):
+    with pytest.raises(PlanError, match=r"overlaps 10\.213\.0\.0/16, a network of the host"):
         make_plan(["a"], "10.213.7.0/24", host_networks=[ipaddress.ip_network("10.213.0.0/16")])
     make_plan(["a"], "10.213.7.0/24", host_networks=[ipaddress.ip_network("10.214.0.0/16")])
 

@@ -47,13 +47,17 @@ def ip(*args: str) -> str:
 
 
 def host_networks() -> list[ipaddress.IPv4Network | ipaddress.IPv6Network]:
-    """The networks of the host namespace's interface addresses (``ip -j addr``)."""
+    """The host namespace's networks: of its interface addresses (``ip -j addr``) and
+    of its IPv4 routes but the default (``ip -j route``: a VPN's 10.0.0.0/8, say)."""
     networks: list[ipaddress.IPv4Network | ipaddress.IPv6Network] = []
     for link in json.loads(ip("-j", "addr", "show") or "[]"):
         for info in link.get("addr_info", []):
             networks.append(
                 ipaddress.ip_network(f"{info['local']}/{info['prefixlen']}", strict=False)
             )
+    for entry in json.loads(ip("-j", "route", "show") or "[]"):
+        with contextlib.suppress(ValueError):  # "default", or a form we do not read
+            networks.append(ipaddress.ip_network(entry.get("dst", ""), strict=False))
     return networks
 
 

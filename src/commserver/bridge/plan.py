@@ -2,7 +2,8 @@
 (sans I/O: the checks that keep traffic inside the namespaces are here, tested alone).
 
 Safety rules (docs/ip-mode.md): the subnet is a private IPv4 /16 to /24 (RFC 1918), it
-must not overlap any network of a host interface, and every address comes from it.
+must not overlap any network of the host (its interfaces' addresses and its routes),
+and every address comes from it.
 Namespaces are ``<prefix><robot>`` and TUN devices ``<prefix><index>`` until moved into
 their namespace (renamed ``tun0`` there), so ``net down`` finds what a crashed run left.
 """
@@ -103,7 +104,8 @@ def make_plan(
     for other in host_networks:
         if other.version == 4 and network.overlaps(other):
             raise PlanError(
-                f"subnet {network} overlaps {other} of a host interface: choose another"
+                f"subnet {network} overlaps {other}, a network of the host "
+                "(an interface or a route): choose another"
             )
     limit = largest_mtu(max_frame_bytes)
     if limit < MIN_MTU:
