@@ -69,7 +69,8 @@ async def test_udp_throughput_is_the_mediums_bandwidth(net: Net, server: ServerP
         f"ticks' real rate {carried / 1e3:.0f}; offered {OFFERED / 1e3:.0f}"
     )
     # What the medium carries at the rate the ticks really ran (a tick is 10 ms plus its
-    # own work, more on a loaded machine): at most that, and at least 70 % of it, since
-    # iperf3's seconds include its start and end, when no datagram flows.
-    assert 0.7 * carried <= throughput <= 1.02 * carried, (throughput, carried, received)
+    # own work, more on a loaded machine): at least 70 % of it, since iperf3's seconds
+    # include its start and end, when no datagram flows; at most 10 % over it, the tick
+    # rate being an average over the whole run; and far below what iperf3 offered.
+    assert 0.7 * carried <= throughput <= 1.1 * carried, (throughput, carried, received)
     assert throughput < 0.5 * OFFERED
