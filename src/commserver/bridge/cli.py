@@ -8,8 +8,13 @@ import json
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from commserver.argtypes import positive
+
+if TYPE_CHECKING:
+    from .plan import NetPlan
+    from .udp import UdpConfig
 
 EXIT_USAGE, EXIT_FAILED = 2, 1
 NOT_ROOT = "commserver net {}: needs root (network namespaces and TUN devices): run it as root"
@@ -122,14 +127,12 @@ def _run_up(args: argparse.Namespace) -> int:
         netns.state_path(args.run_dir, plan.prefix).unlink(missing_ok=True)
 
 
-async def _bridge(args: argparse.Namespace, plan: object, fds: dict[str, int]) -> int:
+async def _bridge(args: argparse.Namespace, plan: NetPlan, fds: dict[str, int]) -> int:
     from commserver.cli import stop_on_signals
     from commserver.exceptions import ServerReplyError
 
     from . import ipbridge, netns
-    from .plan import NetPlan
 
-    assert isinstance(plan, NetPlan)
     stop = stop_on_signals()
     try:
         ports = await ipbridge.connect_ports(
@@ -258,13 +261,12 @@ def _run_udp(args: argparse.Namespace) -> int:
     return asyncio.run(_udp(args, config))
 
 
-async def _udp(args: argparse.Namespace, config: object) -> int:
+async def _udp(args: argparse.Namespace, config: UdpConfig) -> int:
     from commserver.cli import stop_on_signals
     from commserver.exceptions import ServerReplyError
 
     from . import udp
 
-    assert isinstance(config, udp.UdpConfig)
     stop = stop_on_signals()
     try:
         sides = await udp.open_bridge(
