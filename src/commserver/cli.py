@@ -179,15 +179,31 @@ def _tune_gc() -> None:
     gc.set_threshold(100_000, 50, 100)
 
 
-def _announce_panel(config: ServerConfig, url: str) -> None:
+def _announce_panel(config: ServerConfig, url: str | None, token: str | None = None) -> None:
     # A person reads the console: one plain line.  JSON logs (the container) must stay
     # one JSON event per line, so there it is a log event with the URL as a field.
-    if config.log_format == "json":
-        import structlog
+    # A control token the server made up (trust.expose) is shown here, once, and
+    # nowhere else: with the panel URL that carries it, as Jupyter does.
+    import structlog
 
-        structlog.get_logger("commserver").info("panel", url=url)
-    else:
+    log = structlog.get_logger("commserver")
+    with_token = None if url is None or token is None else f"{url}?token={token}"
+    if config.log_format == "json":
+        if url is not None:
+            log.info("panel", url=url)
+        if token is not None:
+            log.warning("control_token_generated", control_token=token, panel=with_token)
+        return
+    if url is not None:
         print(f"commserver panel: {url}", flush=True)
+    if token is not None:
+        print(
+            f"commserver control token (made up at start: clients on other machines need "
+            f"it; set --control-token to choose one): {token}",
+            flush=True,
+        )
+        if with_token is not None:
+            print(f"commserver panel with the token: {with_token}", flush=True)
 
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # what ends serve, fleet and watch
@@ -205,7 +221,9 @@ def stop_on_signals() -> asyncio.Event:
 async def serve(config: ServerConfig, scenario: Scenario | None = None) -> None:
     """Run until SIGINT or SIGTERM, then shut down in order."""
     from commserver.server import CommServer
+    from commserver.server.trust import expose
 
+    config, made_up = expose(config)  # a network face without a token gets one
     server = CommServer(config)
     if scenario is not None:
         from commserver.experiments.serve import LiveScenario
@@ -215,8 +233,8 @@ async def serve(config: ServerConfig, scenario: Scenario | None = None) -> None:
     # "listening" lines are out must still shut down in order, not kill the process.
     stop = stop_on_signals()
     await server.start()
-    if "http" in server.ports:
-        _announce_panel(config, server.panel_url())
+    if "http" in server.ports or made_up:
+        _announce_panel(config, server.panel_url() if "http" in server.ports else None, made_up)
     _tune_gc()
     await stop.wait()
     await server.close()
@@ -251,6 +269,11 @@ def _run_fleet(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_USAGE
+    if config.tls_cert is not None:  # the front reads each hello before a worker would
+        print(
+            "commserver: TLS needs one process: use --procs 1 or commserver serve", file=sys.stderr
+        )
+        return EXIT_USAGE
     configure_logging(config.log_format, config.log_level)
     chosen_by = "procs setting" if config.procs else "CPUs available (affinity, cgroup quota)"
     structlog.get_logger("commserver").info("fleet", procs=procs, chosen_by=chosen_by)
@@ -265,10 +288,15 @@ def _run_fleet(args: argparse.Namespace) -> int:
 async def fleet(config: ServerConfig, procs: int) -> None:
     """Run a fleet until SIGINT or SIGTERM, then stop every worker."""
     from commserver.server.fleet import Fleet
+    from commserver.server.trust import expose
 
+    config, made_up = expose(config)  # made up here: every worker checks the same one
     front = Fleet(config, procs)
     stop = stop_on_signals()
     await front.start()
+    if made_up:
+        port = front.ports.get("http")
+        _announce_panel(config, None if port is None else f"http://127.0.0.1:{port}/", made_up)
     await stop.wait()
     await front.close()
 

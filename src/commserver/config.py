@@ -59,6 +59,25 @@ class ServerConfig:
     robot_token: str | None = field(default=None, metadata={"help": "token robots must send"})
     environment_token: str | None = field(default=None, metadata={"help": "environment token"})
     control_token: str | None = field(default=None, metadata={"help": "control-panel token"})
+    trust_loopback: bool = field(
+        default=False,
+        metadata={
+            "help": "control clients on loopback need no control token (set when the "
+            "server made the token up: it guards the network, docs/security.md)"
+        },
+    )
+    allowed_origin: str | None = field(
+        default=None,
+        metadata={"help": "comma-separated web origins besides its own that may use the HTTP API"},
+    )
+    allowed_host: str | None = field(
+        default=None,
+        metadata={"help": "comma-separated Host names the HTTP endpoint answers besides loopback"},
+    )
+    tls_cert: str | None = field(
+        default=None, metadata={"help": "TLS certificate chain (PEM) of every endpoint"}
+    )
+    tls_key: str | None = field(default=None, metadata={"help": "TLS private key (PEM)"})
     clock: float | None = field(
         default=None,
         metadata={
@@ -246,6 +265,8 @@ def _check(config: ServerConfig) -> ServerConfig:
             raise ConfigError(f"{name}: must be at least {low}, not {value!r}")
         if high is not None and value > high:
             raise ConfigError(f"{name}: must be at most {high}, not {value!r}")
+    if (config.tls_cert is None) != (config.tls_key is None):
+        raise ConfigError("tls_cert and tls_key: give both (TLS on) or neither (TLS off)")
     if config.radio is not None:
         load_radio_profile(config.radio)
     return config

@@ -48,6 +48,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--token", default=None, help="(default: env COMMSERVER_CONTROL_TOKEN)")
     parser.add_argument("--json", action="store_true", help="print results as indented JSON")
+    parser.add_argument("--tls", action="store_true", help="connect over TLS (serve --tls-cert)")
+    parser.add_argument(
+        "--ca", default=None, help="CA certificate (PEM) to check it by; implies --tls"
+    )
 
 
 def parse_ctl_args(pairs: Sequence[str]) -> dict[str, Any]:
@@ -105,7 +109,10 @@ async def connect(args: argparse.Namespace) -> ControlClient:
     """A connected panel, or CtlError saying what answered instead."""
     where = f"{args.host}:{args.port}"
     token = args.token or os.environ.get("COMMSERVER_CONTROL_TOKEN") or None
-    panel = ControlClient(args.host, args.port, token=token)
+    tls = getattr(args, "tls", False)  # the README's cheat sheet builds its own Namespace
+    panel = ControlClient(
+        args.host, args.port, token=token, tls=tls, ca_file=getattr(args, "ca", None)
+    )
     try:
         async with asyncio.timeout(CONNECT_TIMEOUT):
             await panel.connect()

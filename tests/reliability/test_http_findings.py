@@ -42,7 +42,10 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
 def post(port: int, path: str, body: bytes) -> Frame:
     conn = HttpConn(port)
     try:
-        head = f"POST {path} HTTP/1.1\r\nHost: x\r\nContent-Length: {len(body)}\r\n\r\n"
+        head = (  # a JSON client on loopback: only the body is wrong
+            f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+            f"Content-Length: {len(body)}\r\n\r\n"
+        )
         conn.send(head.encode() + body)
         answer = Answer()
         frame = read_response(conn, answer, False, time.monotonic() + ANSWER_TIMEOUT)

@@ -32,6 +32,8 @@ async def call(
     data: Any = body if isinstance(body, bytes) else None if body is None else json.dumps(body)
     if isinstance(data, bytes) and len(data) > 1 << 16:
         data = io.BytesIO(data)  # aiohttp warns on a large raw body
+    if data is not None:  # a JSON client says so: other bodies are 415 (test_browser_rules)
+        kw["headers"] = {"Content-Type": "application/json", **kw.get("headers", {})}
     async with session.request(method, path, data=data, **kw) as response:
         assert response.content_type == "application/json"  # never an HTML error page
         return response.status, await response.json()

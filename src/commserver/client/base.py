@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
+import ssl
 from typing import Any, Self
 
 from pydantic import TypeAdapter
@@ -25,6 +26,16 @@ def _env(endpoint: str, setting: str) -> str | None:
     return os.environ.get(f"COMMSERVER_{endpoint.upper()}_{setting.upper()}") or None
 
 
+def tls_context(tls: bool | ssl.SSLContext, ca_file: str | None) -> ssl.SSLContext | None:
+    """What a client connects with: an SSLContext as given; ``True`` or a CA file: the
+    system's trust store (or that CA's certificate), checking the server's name."""
+    if isinstance(tls, ssl.SSLContext):
+        return tls
+    if not tls and ca_file is None:
+        return None
+    return ssl.create_default_context(cafile=ca_file)
+
+
 class BaseClient:
     """An async context manager around one connection to one endpoint."""
 
@@ -41,6 +52,8 @@ class BaseClient:
         token: str | None = None,
         max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES,
         world: str | None = None,
+        tls: bool | ssl.SSLContext = False,
+        ca_file: str | None = None,
     ) -> None:
         # What is not given comes from the variables `commserver serve` reads
         # (COMMSERVER_ROBOT_PORT, COMMSERVER_CONTROL_TOKEN, ...), then the defaults.
@@ -48,6 +61,7 @@ class BaseClient:
         self.port = port if port is not None else int(_env(self.endpoint, "port") or 0)
         self.port = self.port or self.default_port
         self.token = token if token is not None else _env(self.endpoint, "token")
+        self.tls = tls_context(tls, ca_file)
         self._decoder = FrameDecoder(max_frame_bytes)
         self._replies: asyncio.Queue[Any] = asyncio.Queue()
         self._reader_task: asyncio.Task[None] | None = None
@@ -62,7 +76,7 @@ class BaseClient:
 
     async def connect(self) -> Self:
         """Open the connection and complete the handshake (raises ServerReplyError)."""
-        reader, self._writer = await asyncio.open_connection(self.host, self.port)
+        reader, self._writer = await asyncio.open_connection(self.host, self.port, ssl=self.tls)
         self._reader_task = asyncio.create_task(self._read_loop(reader))
         try:
             await self.send_frame(self.hello())

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import itertools
+import ssl
 from collections.abc import Coroutine
 from typing import Any, cast
 
@@ -28,8 +29,10 @@ class ControlClient(BaseClient):
         *,
         token: str | None = None,
         world: str | None = None,
+        tls: bool | ssl.SSLContext = False,
+        ca_file: str | None = None,
     ) -> None:
-        super().__init__(host, port, token=token, world=world)
+        super().__init__(host, port, token=token, world=world, tls=tls, ca_file=ca_file)
         self._ids = itertools.count(1)
         self._pending: dict[int | str, asyncio.Future[Any]] = {}
         self.events: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue()  # None: closed

@@ -9,6 +9,7 @@ while one is waiting.
 from __future__ import annotations
 
 import asyncio
+import ssl
 from collections import deque
 from collections.abc import AsyncIterator
 from typing import Any
@@ -43,8 +44,10 @@ class RobotClient(BaseClient):
         step_markers: bool = False,
         radio_metadata: bool = False,
         world: str | None = None,
+        tls: bool | ssl.SSLContext = False,
+        ca_file: str | None = None,
     ) -> None:
-        super().__init__(host, port, token=token, world=world)
+        super().__init__(host, port, token=token, world=world, tls=tls, ca_file=ca_file)
         self.name = name
         self.comm_type = comm_type
         self.step_markers = step_markers

@@ -12,7 +12,10 @@ import contextlib
 import dataclasses
 import datetime
 import functools
+import os
+import resource
 import socket
+import ssl
 from collections import Counter
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -28,6 +31,7 @@ from commserver.server.environment import EnvironmentSession
 from commserver.server.events import EventHub
 from commserver.server.robot import RobotSession
 from commserver.server.trace import TraceWriter, set_aside
+from commserver.server.trust import is_loopback, server_context
 from commserver.server.worlds import LocalHost, World, WorldHost, WorldRegistry, trace_path
 from commserver.trace.recorder import TracedCore, header
 
@@ -38,10 +42,25 @@ SESSIONS: dict[str, type[Session]] = {
     "control": ControlSession,
 }
 ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are cancelled
+FD_FLOOR = 32  # connections each endpoint keeps for itself: no other may take their fds
+FD_SPARE = 32  # fds kept for files, traces, a fleet's channels: never given to a peer
+ACCEPT_LOG_EVERY = 10.0  # seconds between two log lines of failing accept() calls
 
 
 def _loopback(host: str) -> bool:
-    return host in ("127.0.0.1", "localhost", "::1")
+    return is_loopback(host)
+
+
+def _fd_limit() -> int | None:
+    soft, _hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    return None if soft == resource.RLIM_INFINITY else int(soft)
+
+
+def _fds_open() -> int:
+    try:
+        return len(os.listdir("/proc/self/fd"))
+    except OSError:  # no /proc: a guess at the listeners, logs and the loop's own
+        return 16
 
 
 def http_host(config: ServerConfig, endpoint: str) -> str:
@@ -80,6 +99,14 @@ class CommServer:
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
         self._runners: list[Any] = []  # aiohttp AppRunners of the HTTP and metrics ports
+        # Open connections of the HTTP and metrics ports (aiohttp counts them).
+        self.http_connections: dict[str, Callable[[], int]] = {}
+        self.tls: ssl.SSLContext | None = None  # every endpoint's, with tls_cert/tls_key
+        self._fd_limit = _fd_limit()
+        self._fd_baseline = 0  # fds open before the first connection (set at start)
+        self._accept_errors = 0  # failing accept() calls not yet logged
+        self._accept_logged: float | None = None  # loop time of the last such log line
+        self._loop_handler: Any = None  # the loop's exception handler before ours
         self._tasks: set[asyncio.Task[Any]] = set()
         self._closed = asyncio.Event()
         self._close_task: asyncio.Future[None] | None = None
@@ -95,13 +122,19 @@ class CommServer:
             self._start_clocks()
             return
         self.warn_if_open()
+        self.tls = server_context(self.config)  # a bad certificate fails before listening
         for world in self.worlds:  # first: a path it cannot write fails before listening
             self._start_trace(world)
+        self._watch_accept_errors()
         try:
             for endpoint, port in self.config.endpoint_ports().items():
                 try:
                     listener = await asyncio.start_server(
-                        functools.partial(self._accept, endpoint), self.config.host, port
+                        functools.partial(self._accept, endpoint),
+                        self.config.host,
+                        port,
+                        ssl=self.tls,
+                        ssl_handshake_timeout=self.config.handshake_timeout if self.tls else None,
                     )
                 except OSError as exc:
                     raise ListenError(endpoint, self.config.host, port, exc) from exc
@@ -118,6 +151,7 @@ class CommServer:
         except OSError:
             await self._stop_listening()
             raise
+        self._fd_baseline = _fds_open() - sum(self._open.values())
         self._start_clocks()
 
     def _start_trace(self, world: World) -> None:
@@ -160,7 +194,7 @@ class CommServer:
                 continue
             host = self._http_host(endpoint)
             try:
-                runner, bound = await http.start_site(make(self), host, port)
+                runner, bound = await http.start_site(self, make(self), endpoint, host, port)
             except OSError as exc:
                 raise ListenError(endpoint, host, port, exc) from exc
             self._runners.append(runner)
@@ -176,21 +210,61 @@ class CommServer:
         """Where the web panel is (the HTTP endpoint's ``/``)."""
         host = self._http_host("http") if "http" in self.ports else self.config.host
         shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
-        return f"http://{shown}:{self.ports.get('http')}/"
+        shown = f"[{shown}]" if ":" in shown else shown
+        scheme = "https" if self.config.tls_cert else "http"
+        return f"{scheme}://{shown}:{self.ports.get('http')}/"
 
     def warn_if_open(self) -> None:
-        """Warn for each endpoint on a non-loopback address without a token (the
-        control panel can cut every link: say so when anyone may reach it)."""
+        """Warn for the robot and environment endpoints on a non-loopback address
+        without a token; say that control serves loopback peers only without one."""
         if _loopback(self.config.host):
             return
-        tokens = {
-            "robot": self.config.robot_token,
-            "environment": self.config.environment_token,
-            "control": self.config.control_token,
-        }
+        tokens = {"robot": self.config.robot_token, "environment": self.config.environment_token}
         for endpoint, token in tokens.items():
             if token is None:
                 log.warning("endpoint_open_without_token", endpoint=endpoint, host=self.config.host)
+        if self.config.control_token is None:
+            log.warning("control_loopback_only", host=self.config.host, reason="no control token")
+
+    def admit(self, endpoint: str, open_now: int) -> str | None:
+        """Why a new connection to ``endpoint`` is refused, or None: its connection
+        limit (``max_connections``, per endpoint), and the fd reserve: a connection is
+        not taken while it would leave another endpoint fewer fds than its
+        ``FD_FLOOR`` connections, or the process fewer than ``FD_SPARE`` spare."""
+        if open_now >= self.config.max_connections:
+            self.counters["connections.refused_server_full"] += 1
+            return f"the {endpoint} endpoint is at its connection limit"
+        if self._fd_limit is None:
+            return None
+        opened = dict(self._open) | {e: count() for e, count in self.http_connections.items()}
+        floor = min(FD_FLOOR, self.config.max_connections)
+        reserve = sum(max(0, floor - opened.get(e, 0)) for e in self.ports if e != endpoint)
+        if self._fd_baseline + sum(opened.values()) + 1 + reserve + FD_SPARE > self._fd_limit:
+            self.counters["connections.refused_fd_reserve"] += 1
+            return "the server keeps its last file descriptors for its other endpoints"
+        return None
+
+    def _watch_accept_errors(self) -> None:
+        """Put a rate limit on asyncio's log of failing accept() calls (EMFILE): one
+        line per ``ACCEPT_LOG_EVERY`` seconds with a count, not a traceback per retry."""
+        loop = asyncio.get_running_loop()
+        self._loop_handler = loop.get_exception_handler()
+        loop.set_exception_handler(self._on_loop_error)
+
+    def _on_loop_error(self, loop: asyncio.AbstractEventLoop, context: dict[str, Any]) -> None:
+        if not str(context.get("message", "")).startswith("socket.accept()"):
+            if self._loop_handler is not None:
+                self._loop_handler(loop, context)
+            else:
+                loop.default_exception_handler(context)
+            return
+        self.counters["errors.accept_failed"] += 1
+        self._accept_errors += 1
+        now = loop.time()
+        if self._accept_logged is None or now - self._accept_logged >= ACCEPT_LOG_EVERY:
+            error = context.get("exception")
+            log.error("accept_failed", error=str(error), failures=self._accept_errors)
+            self._accept_errors, self._accept_logged = 0, now
 
     async def _accept(
         self, endpoint: str, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
@@ -198,9 +272,8 @@ class CommServer:
         task = asyncio.current_task()
         assert task is not None
         session = SESSIONS[endpoint](self, reader, writer)
-        if self._open[endpoint] >= self.config.max_connections:
-            self.counters["connections.refused_server_full"] += 1
-            session.kick("server_full", f"the {endpoint} endpoint is at its connection limit")
+        if (why := self.admit(endpoint, self._open[endpoint])) is not None:
+            session.kick("server_full", why)
         self.sessions.add(session)
         self._open[endpoint] += 1
         self._tasks.add(task)
@@ -332,9 +405,11 @@ class CommServer:
 
     async def _shut_down(self) -> None:
         log.info("shutting_down", connections=len(self.sessions))
-        for world in self.worlds:
-            if world.clock_task is not None:
-                world.clock_task.cancel()
+        clocks = [w.clock_task for w in self.worlds if w.clock_task is not None]
+        for clock in clocks:
+            clock.cancel()
+        # Awaited, not only cancelled: a tick in progress ends before the flush below.
+        await asyncio.gather(*clocks, return_exceptions=True)
         await self._stop_listening()
         for world in self.worlds:
             world.deliver(list(world.robots))
@@ -356,6 +431,8 @@ class CommServer:
                 await world.trace.close()
         if self._closing_traces:  # of worlds removed while running
             await asyncio.gather(*self._closing_traces)
+        if self._loop_handler is not None or self._accept_logged is not None:
+            asyncio.get_running_loop().set_exception_handler(self._loop_handler)
         log.info("stopped")
         self._closed.set()
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import hmac
 import itertools
 import socket
 from collections.abc import AsyncIterator, Awaitable
@@ -34,6 +33,7 @@ from commserver.protocol.codec import pack, unpack, validate
 from commserver.protocol.common import error_frame
 from commserver.protocol.framing import FrameDecoder, encode_frame
 from commserver.server.outbox import Outbox
+from commserver.server.trust import GUARDED, is_loopback, refusal
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer
@@ -245,11 +245,19 @@ class Session:
         return self.world
 
     def check_token(self, expected: str | None, given: str | None) -> None:
-        """Constant-time token check; a missing or wrong token is fatal ``unauthorized``."""
-        if expected is None:
-            return
-        if given is None or not hmac.compare_digest(expected.encode(), given.encode()):
-            raise ProtocolError(f"a valid {self.endpoint} token is required", code="unauthorized")
+        """The one token check (``trust.refusal``): a missing or wrong token, or a
+        non-loopback control peer while no control token is set, is fatal ``unauthorized``."""
+        peer = self.writer.get_extra_info("peername")
+        why = refusal(
+            expected,
+            given,
+            guarded=self.endpoint in GUARDED,
+            peer_loopback=is_loopback(peer[0] if isinstance(peer, tuple) else None),
+            trust_loopback=self.config.trust_loopback,
+        )
+        if why is not None:
+            message = f"a valid {self.endpoint} token is required" if expected else why
+            raise ProtocolError(message, code="unauthorized")
 
     def kick(self, code: str, message: str) -> None:
         """Close this connection from the server's side with a final error frame.

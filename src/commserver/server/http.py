@@ -9,10 +9,11 @@ endpoint's code and a fitting status; never an HTML page or a traceback.
 
 from __future__ import annotations
 
-import hmac
+import asyncio
 import inspect
 import json
 import logging
+import ssl
 from collections.abc import Awaitable, Callable
 from importlib import resources
 from typing import TYPE_CHECKING, Any
@@ -24,8 +25,17 @@ from aiohttp.http_exceptions import HttpProcessingError
 from commserver.core.radio import MODELS
 from commserver.exceptions import CommServerError
 from commserver.protocol.ops import OPS
+from commserver.quoting import quote
 from commserver.server.control import STREAM_OPS, run_control_op
 from commserver.server.metrics import CONTENT_TYPE, registry_for, render
+from commserver.server.trust import (
+    bearer,
+    host_allowed,
+    is_loopback,
+    names,
+    origin_allowed,
+    refusal,
+)
 from commserver.server.websocket import SOCKETS, close_sockets, events_socket
 
 if TYPE_CHECKING:
@@ -33,9 +43,13 @@ if TYPE_CHECKING:
 
 log = structlog.get_logger("commserver")
 SERVER_KEY: web.AppKey[CommServer] = web.AppKey("server")
+ROUTES_KEY: web.AppKey[str] = web.AppKey("routes")  # what a 404 points to on this port
 MAX_BODY = 1 << 20  # bytes of JSON an op may carry
 STATUS = {  # error code -> HTTP status; anything else the peer caused is 400
     "unauthorized": 401,
+    "forbidden": 403,
+    "frame_timeout": 408,
+    "unsupported_media_type": 415,
     "unknown_op": 404,
     "unknown_robot": 404,
     "not_found": 404,
@@ -64,7 +78,8 @@ async def json_errors(request: web.Request, handler: Handler) -> web.StreamRespo
         allowed = ", ".join(sorted(exc.allowed_methods))
         return error_response("method_not_allowed", f"{request.method} is not allowed; {allowed}")
     except web.HTTPNotFound:
-        return error_response("not_found", f"no route {request.path}; see /api/ops")
+        where = request.app[ROUTES_KEY]
+        return error_response("not_found", f"no route {quote(request.path)}; {where}")
     except web.HTTPRequestEntityTooLarge:
         return error_response("too_large", f"a request body is {MAX_BODY} bytes at most")
     except web.HTTPException as exc:
@@ -77,25 +92,70 @@ async def json_errors(request: web.Request, handler: Handler) -> web.StreamRespo
 
 
 @web.middleware
+async def browser_rules(request: web.Request, handler: Handler) -> web.StreamResponse:
+    """What keeps other web pages out (docs/security.md): a ``Host`` that DNS rebinding
+    cannot forge, no foreign ``Origin`` on the API, the events or /metrics, and JSON as
+    the only body (a page's CORS-simple text/plain or form POST never runs an op).
+    Clients that are not browsers send no Origin and are not affected."""
+    config = request.app[SERVER_KEY].config
+    host = request.headers.get("Host")
+    if host is not None and not host_allowed(host, names(config.allowed_host)):
+        return error_response(
+            "forbidden",
+            f"the Host {quote(host)} is not this server's name (DNS rebinding?); "
+            "serve with --allowed-host NAME to answer it",
+        )
+    origin = request.headers.get("Origin")
+    own = f"{request.scheme}://{host or request.host}"
+    guarded = request.path.startswith("/api/") or request.path == "/metrics"
+    if guarded and not origin_allowed(origin, own, names(config.allowed_origin)):
+        return error_response(
+            "forbidden",
+            f"requests from the web origin {quote(origin or '')} are refused: only this "
+            "server's own page may use its API (serve with --allowed-origin to add one)",
+        )
+    if request.body_exists and request.content_type != "application/json":
+        return error_response(
+            "unsupported_media_type",
+            f"a request body must be JSON (Content-Type: application/json), "
+            f"not {quote(request.content_type)}",
+        )
+    return await handler(request)
+
+
+def http_refusal(request: web.Request, token: str | None) -> tuple[str, str] | None:
+    """The error code and message refusing this request's peer and token, or None
+    (``trust.refusal``, the same check as the control endpoint's)."""
+    config = request.app[SERVER_KEY].config
+    why = refusal(
+        config.control_token,
+        token,
+        guarded=True,
+        peer_loopback=is_loopback(request.remote),
+        trust_loopback=config.trust_loopback,
+    )
+    if why is None:
+        return None
+    if config.control_token is None:
+        return "forbidden", why
+    if token is None and request.headers.get("Authorization"):
+        return "unauthorized", "Authorization must be 'Bearer TOKEN' (the scheme is required)"
+    return "unauthorized", "a valid control token is required"
+
+
+@web.middleware
 async def bearer_token(request: web.Request, handler: Handler) -> web.StreamResponse:
-    """With a control token set, /api/ routes need ``Authorization: Bearer TOKEN``.
+    """/api/ routes need ``Authorization: Bearer TOKEN`` when a control token is set,
+    and a loopback peer when none is.
 
     The WebSocket checks its own (browsers cannot set headers on one), the page and
     /metrics are open: the page asks for the token, metrics hold counts only.
     """
-    server = request.app[SERVER_KEY]
     if request.path.startswith("/api/") and request.path != "/api/events":
-        given = request.headers.get("Authorization", "").removeprefix("Bearer ").strip()
-        if not token_ok(server.config.control_token, given or None):
-            return error_response("unauthorized", "a valid control token is required")
+        refused = http_refusal(request, bearer(request.headers.get("Authorization")))
+        if refused is not None:
+            return error_response(*refused)
     return await handler(request)
-
-
-def token_ok(expected: str | None, given: str | None) -> bool:
-    """Constant-time check; any token passes when none is set."""
-    if expected is None:
-        return True
-    return given is not None and hmac.compare_digest(expected.encode(), given.encode())
 
 
 # --- the API ------------------------------------------------------------------------
@@ -135,13 +195,18 @@ async def _answer(request: web.Request, op: str, args: dict[str, Any]) -> web.Re
 
 
 async def _json_args(request: web.Request) -> dict[str, Any] | web.Response:
-    raw = await request.read()
+    config = request.app[SERVER_KEY].config
+    try:  # a body trickled in a byte at a time must not hold the connection open
+        async with asyncio.timeout(config.frame_timeout):
+            raw = await request.read()
+    except TimeoutError:
+        return error_response("frame_timeout", "the body was not complete within the frame timeout")
     if not raw.strip():
         return {}
     try:
         args = json.loads(raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        return error_response("bad_json", f"the body is not JSON: {exc}")
+    except ValueError as exc:  # JSONDecodeError, bad UTF-8, an int of over 4,300 digits
+        return error_response("bad_json", f"the body is not JSON this server reads: {exc}")
     except RecursionError:  # json's decoder recurses per level: 100,000 brackets raise
         return error_response("bad_json", "the body is not JSON this server reads: nested too deep")
     if not isinstance(args, dict):
@@ -225,8 +290,10 @@ logging.getLogger("aiohttp.server").addFilter(PeerFaults())
 
 def make_app(server: CommServer) -> web.Application:
     """The aiohttp application of the HTTP endpoint."""
-    app = web.Application(middlewares=[json_errors, bearer_token], client_max_size=MAX_BODY)
+    middlewares = [json_errors, browser_rules, bearer_token]
+    app = web.Application(middlewares=middlewares, client_max_size=MAX_BODY)
     app[SERVER_KEY] = server
+    app[ROUTES_KEY] = "see /api/ops"
     app[SOCKETS] = set()
     app.on_shutdown.append(close_sockets)
     app.router.add_get("/", panel_file)
@@ -243,21 +310,123 @@ def make_app(server: CommServer) -> web.Application:
 
 def metrics_app(server: CommServer) -> web.Application:
     """The metrics port's application: /metrics only."""
-    app = web.Application(middlewares=[json_errors])
+    app = web.Application(middlewares=[json_errors, browser_rules])
     app[SERVER_KEY] = server
+    app[ROUTES_KEY] = "this port serves /metrics only"
     app.router.add_get("/metrics", metrics)
     return app
 
 
-async def start_site(app: web.Application, host: str, port: int) -> tuple[web.AppRunner, int]:
-    """Listen with ``app``; return the runner (to clean up) and the bound port."""
-    runner = web.AppRunner(app, access_log=None, handle_signals=False, shutdown_timeout=1.0)
+class Refused(asyncio.Protocol):
+    """A connection over the limit: one 503 ``server_full`` answer, then closed (its
+    file descriptor is free again at once)."""
+
+    def __init__(self, message: str) -> None:
+        self.message = message
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        """Answer before the request arrives: there is nothing to wait for."""
+        body = json.dumps({"error": {"code": "server_full", "message": self.message}}).encode()
+        head = (
+            "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\n"
+            f"Content-Length: {len(body)}\r\nConnection: close\r\n\r\n"
+        )
+        assert isinstance(transport, asyncio.WriteTransport)
+        transport.write(head.encode() + body)
+        transport.close()
+
+
+class GuardedSite(web.BaseSite):
+    """A TCPSite (or SockSite) whose every new connection is first admitted by the
+    server (``CommServer.admit``: the connection limit and the fd reserve)."""
+
+    def __init__(
+        self,
+        runner: web.BaseRunner,
+        admit: Callable[[int], str | None],
+        *,
+        host: str | None = None,
+        port: int = 0,
+        sock: Any = None,
+        ssl_context: ssl.SSLContext | None = None,
+        handshake_timeout: float = 5.0,
+    ) -> None:
+        super().__init__(runner, ssl_context=ssl_context, backlog=512)
+        self._admit, self._host, self._port, self._sock = admit, host, port, sock
+        self._handshake_timeout = handshake_timeout
+
+    @property
+    def name(self) -> str:
+        """The site's URL, as aiohttp names its sites."""
+        scheme = "https" if self._ssl_context else "http"
+        return f"{scheme}://{self._host}:{self._port}"
+
+    async def start(self) -> None:
+        """Listen; each connection gets aiohttp's handler, or ``Refused``."""
+        await super().start()
+        server = self._runner.server
+        assert server is not None
+
+        def factory() -> asyncio.Protocol:
+            why = self._admit(len(server.connections))
+            return server() if why is None else Refused(why)
+
+        loop = asyncio.get_running_loop()
+        tls, backlog = self._ssl_context, self._backlog
+        timeout = self._handshake_timeout if tls is not None else None
+        if self._sock is not None:
+            self._server = await loop.create_server(
+                factory, sock=self._sock, ssl=tls, backlog=backlog, ssl_handshake_timeout=timeout
+            )
+        else:
+            self._server = await loop.create_server(
+                factory,
+                self._host,
+                self._port,
+                ssl=tls,
+                backlog=backlog,
+                ssl_handshake_timeout=timeout,
+            )
+
+
+async def start_site(
+    server: CommServer,
+    app: web.Application,
+    endpoint: str,
+    host: str | None = None,
+    port: int = 0,
+    sock: Any = None,
+) -> tuple[web.AppRunner, int]:
+    """Listen with ``app`` on ``host:port`` (or an inherited ``sock``); return the
+    runner (to clean up) and the bound port.
+
+    A request's headers must arrive within ``handshake_timeout`` of the connection
+    opening or of its previous answer, and an idle keep-alive connection closes after
+    as long (aiohttp's keep-alive timer runs from the connection's start)."""
+    runner = web.AppRunner(
+        app,
+        access_log=None,
+        handle_signals=False,
+        shutdown_timeout=1.0,
+        keepalive_timeout=server.config.handshake_timeout,
+    )
     await runner.setup()
-    site = web.TCPSite(runner, host, port)
+    site = GuardedSite(
+        runner,
+        lambda open_now: server.admit(endpoint, open_now),
+        host=host,
+        port=port,
+        sock=sock,
+        ssl_context=server.tls,
+        handshake_timeout=server.config.handshake_timeout,
+    )
     try:
         await site.start()
     except OSError:
         await runner.cleanup()
         raise
+    web_server = runner.server
+    assert web_server is not None
+    server.http_connections[endpoint] = lambda: len(web_server.connections)
     bound = runner.addresses[0][1]
     return runner, int(bound)

@@ -23,6 +23,7 @@ from commserver.exceptions import CommServerError
 from commserver.protocol.codec import pack
 from commserver.quoting import quote
 from commserver.server.subscription import subscribe_options
+from commserver.server.trust import bearer
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer
@@ -71,20 +72,22 @@ class SocketSubscriber:
                 await ws.send_str(json.dumps(frame))
 
 
-async def events_socket(request: web.Request) -> web.WebSocketResponse:
+async def events_socket(request: web.Request) -> web.StreamResponse:
     """Accept, authenticate and subscribe one WebSocket; stream until either side ends."""
-    from commserver.server.http import SERVER_KEY, token_ok
+    from commserver.server.http import SERVER_KEY, error_response, http_refusal
 
     server: CommServer = request.app[SERVER_KEY]
+    header = bearer(request.headers.get("Authorization"))
+    if server.config.control_token is None and (refused := http_refusal(request, None)):
+        return error_response(*refused)  # before any upgrade: a plain JSON 403
     ws = web.WebSocketResponse(heartbeat=30.0, max_msg_size=1 << 16)
     await ws.prepare(request)
-    header = request.headers.get("Authorization", "").removeprefix("Bearer ").strip() or None
     try:
         async with asyncio.timeout(SUBSCRIBE_WAIT):
             first = await ws.receive()
         options, token, binary = _subscribe_message(first)
-        if not token_ok(server.config.control_token, token or header):
-            raise CommServerError("a valid control token is required", code="unauthorized")
+        if refused := http_refusal(request, token or header):
+            raise CommServerError(refused[1], code=refused[0])
         world = _world(server, request.query.getall("world", []))
     except (CommServerError, TimeoutError) as exc:
         code = exc.code if isinstance(exc, CommServerError) else "handshake_timeout"
@@ -113,7 +116,7 @@ def _subscribe_message(message: Any) -> tuple[dict[str, Any], str | None, bool]:
         raise CommServerError("the first message must be a subscribe text frame", code="bad_json")
     try:
         body = json.loads(message.data)
-    except json.JSONDecodeError as exc:
+    except ValueError as exc:  # JSONDecodeError, or an int of over 4,300 digits
         raise CommServerError(f"the subscribe message is not JSON: {exc}", code="bad_json") from exc
     except RecursionError as exc:  # 64 KiB of brackets: deeper than json's decoder goes
         message = "the subscribe message is not JSON this server reads: nested too deep"
