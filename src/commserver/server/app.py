@@ -237,6 +237,7 @@ class CommServer:
         if self._fd_limit is None:
             return None
         opened = dict(self._open) | {e: count() for e, count in self.http_connections.items()}
+        opened[endpoint] = open_now  # the caller's count, with what it has not registered yet
         floor = min(FD_FLOOR, self.config.max_connections)
         reserve = sum(max(0, floor - opened.get(e, 0)) for e in self.ports if e != endpoint)
         if self._fd_baseline + sum(opened.values()) + 1 + reserve + FD_SPARE > self._fd_limit:

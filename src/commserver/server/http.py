@@ -45,6 +45,7 @@ log = structlog.get_logger("commserver")
 SERVER_KEY: web.AppKey[CommServer] = web.AppKey("server")
 ROUTES_KEY: web.AppKey[str] = web.AppKey("routes")  # what a 404 points to on this port
 MAX_BODY = 1 << 20  # bytes of JSON an op may carry
+REFUSED_LINGER = 1.0  # seconds a refused connection may take to read its 503
 STATUS = {  # error code -> HTTP status; anything else the peer caused is 400
     "unauthorized": 401,
     "forbidden": 403,
@@ -333,7 +334,17 @@ class Refused(asyncio.Protocol):
         )
         assert isinstance(transport, asyncio.WriteTransport)
         transport.write(head.encode() + body)
-        transport.close()
+        if not transport.can_write_eof():  # TLS: no half close
+            transport.close()
+            return
+        # Half-closed, then closed when the peer is done (or after REFUSED_LINGER): a
+        # request still unread at close would turn the answer into a reset.
+        transport.write_eof()
+        asyncio.get_running_loop().call_later(REFUSED_LINGER, transport.close)
+
+    def eof_received(self) -> bool:
+        """The peer closed its side: close ours."""
+        return False
 
 
 class GuardedSite(web.BaseSite):
@@ -367,11 +378,20 @@ class GuardedSite(web.BaseSite):
         server = self._runner.server
         assert server is not None
 
-        def factory() -> asyncio.Protocol:
-            why = self._admit(len(server.connections))
-            return server() if why is None else Refused(why)
-
         loop = asyncio.get_running_loop()
+        pending: set[asyncio.Protocol] = set()  # made, their connection_made not yet run
+
+        def factory() -> asyncio.Protocol:
+            # Several connections accepted in one go are made before any of them is
+            # registered: count those too, or the limit lets a burst through.
+            why = self._admit(len(server.connections) + len(pending))
+            if why is not None:
+                return Refused(why)
+            handler = server()
+            pending.add(handler)
+            loop.call_soon(pending.discard, handler)  # after the transport's connection_made
+            return handler
+
         tls, backlog = self._ssl_context, self._backlog
         timeout = self._handshake_timeout if tls is not None else None
         if self._sock is not None:
