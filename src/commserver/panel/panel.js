@@ -23,6 +23,17 @@ window.commserverPanel = state;
 // --- HTTP with the control token (asked once, kept for the session) -------------
 function token() { return sessionStorage.getItem("commserver-token"); }
 
+// The URL `commserver serve` prints when it made a token up carries it as ?token=:
+// kept for the session like a typed one, and taken out of the address bar and history.
+(function tokenFromAddress() {
+  const url = new URL(location.href);
+  const given = url.searchParams.get("token");
+  if (given === null) return;
+  sessionStorage.setItem("commserver-token", given);
+  url.searchParams.delete("token");
+  history.replaceState(null, "", url.pathname + url.search + url.hash);
+})();
+
 async function api(path, body) {
   for (let attempt = 0; attempt < 2; attempt++) {
     const headers = { "Content-Type": "application/json" };
