@@ -57,8 +57,13 @@ USER commserver
 EXPOSE 7100 7101 7102 7180
 # Every setting can also come from COMMSERVER_<NAME> variables (see the README).
 ENV COMMSERVER_LOG_FORMAT=json
-# The control endpoint answers get_system (with COMMSERVER_CONTROL_TOKEN from the
-# environment); set ports with COMMSERVER_*_PORT, not flags, for the check to follow them.
+# Exposure (docs/security.md): the image binds 0.0.0.0, so the control endpoint and the
+# panel need a control token from the network.  Pass COMMSERVER_CONTROL_TOKEN (from a
+# secret store, never on a shared command line); without it the server makes one up at
+# each start and logs it once, as the event control_token_generated (with the panel URL).
+# The check below runs inside the container, on loopback: a made-up token is not needed
+# there, one you set is (from the same variable).  Set ports with COMMSERVER_*_PORT, not
+# flags, for the check to follow them.
 HEALTHCHECK --interval=10s --timeout=5s --start-period=10s --retries=3 \
     CMD commserver ctl get_system --port "${COMMSERVER_CONTROL_PORT:-7102}" >/dev/null
 # The front is PID 1: `docker stop`'s SIGTERM reaches it, and it stops every worker in

@@ -72,7 +72,12 @@ spec:
               valueFrom:
                 fieldRef:
                   fieldPath: metadata.annotations['batch.kubernetes.io/job-completion-index']
-            - name: COMMSERVER_CONTROL_TOKEN  # the control panel can cut every link
+            # The control panel can cut every link: from the network it needs a token.
+            # This one comes from the Secret `commserver` (key control-token); without that
+            # Secret the server makes one up at each start and logs it once, as the event
+            # control_token_generated (docs/security.md).  The liveness probe runs in the
+            # pod, on loopback, where a made-up token is not needed.
+            - name: COMMSERVER_CONTROL_TOKEN
               valueFrom:
                 secretKeyRef:
                   name: commserver

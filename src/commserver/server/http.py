@@ -207,7 +207,7 @@ async def _json_args(request: web.Request) -> dict[str, Any] | web.Response:
     try:
         args = json.loads(raw)
     except ValueError as exc:  # JSONDecodeError, bad UTF-8, an int of over 4,300 digits
-        return error_response("bad_json", f"the body is not JSON this server reads: {exc}")
+        return error_response("bad_json", f"the body is not JSON: {exc}")
     except RecursionError:  # json's decoder recurses per level: 100,000 brackets raise
         return error_response("bad_json", "the body is not JSON this server reads: nested too deep")
     if not isinstance(args, dict):
