@@ -103,7 +103,9 @@ def test_a_rebound_host_name_is_refused(server: Served, host: str) -> None:
     for method, path in (("GET", "/api/system"), ("GET", "/"), ("POST", "/api/ops/reset")):
         reply = request(port, method, path, {"Host": host})
         assert (reply.status, reply.code) == (403, "forbidden"), (method, path)
-    assert request(server.ports["metrics"], "GET", "/metrics", {"Host": host}).status == 403
+    assert request(port, "GET", "/metrics", {"Host": host}).status == 403  # /metrics here too
+    # The metrics port is no browser face: Prometheus names its targets by DNS names.
+    assert request(server.ports["metrics"], "GET", "/metrics", {"Host": host}).status == 200
 
 
 @pytest.mark.parametrize("host", ["localhost", "127.0.0.1", "[::1]", "10.1.2.3", "app.localhost"])

@@ -310,8 +310,9 @@ def make_app(server: CommServer) -> web.Application:
 
 
 def metrics_app(server: CommServer) -> web.Application:
-    """The metrics port's application: /metrics only."""
-    app = web.Application(middlewares=[json_errors, browser_rules])
+    """The metrics port's application: /metrics only.  Not a browser face: Prometheus
+    names its targets by DNS names (a Host check would refuse them), and it holds counts."""
+    app = web.Application(middlewares=[json_errors])
     app[SERVER_KEY] = server
     app[ROUTES_KEY] = "this port serves /metrics only"
     app.router.add_get("/metrics", metrics)
