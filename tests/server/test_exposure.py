@@ -147,6 +147,8 @@ def test_a_configured_token_binds_loopback_peers_too(pair: Pair, tmp_path: Path)
         assert server.events("control_token_generated") == []
         assert control_hello(pair, server, None, ns=pair.server_ns) == "unauthorized"
         assert control_hello(pair, server, "chosen") == "welcome"
+        assert control_hello(pair, server, "chosen-wrong") == "unauthorized"
+    assert "chosen" not in server.log.read_text()  # no log line carries a token, right or wrong
 
 
 # --- the rule itself (the embedding case: a CommServer without ``expose``) ------------
