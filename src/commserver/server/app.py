@@ -47,10 +47,6 @@ FD_SPARE = 32  # fds kept for files, traces, a fleet's channels: never given to 
 ACCEPT_LOG_EVERY = 10.0  # seconds between two log lines of failing accept() calls
 
 
-def _loopback(host: str) -> bool:
-    return is_loopback(host)
-
-
 def _fd_limit() -> int | None:
     soft, _hard = resource.getrlimit(resource.RLIMIT_NOFILE)
     return None if soft == resource.RLIM_INFINITY else int(soft)
@@ -67,7 +63,7 @@ def http_host(config: ServerConfig, endpoint: str) -> str:
     """Where the HTTP or metrics endpoint binds (``serve`` and the fleet's front)."""
     # The panel can cut every link: with no control token it stays on loopback.
     host = config.host
-    if endpoint == "http" and config.control_token is None and not _loopback(host):
+    if endpoint == "http" and config.control_token is None and not is_loopback(host):
         log.warning("http_loopback_only", host=host, reason="no control token is set")
         return "127.0.0.1"
     return host
@@ -217,7 +213,7 @@ class CommServer:
     def warn_if_open(self) -> None:
         """Warn for the robot and environment endpoints on a non-loopback address
         without a token; say that control serves loopback peers only without one."""
-        if _loopback(self.config.host):
+        if is_loopback(self.config.host):
             return
         tokens = {"robot": self.config.robot_token, "environment": self.config.environment_token}
         for endpoint, token in tokens.items():
