@@ -84,3 +84,57 @@ async def test_a_bad_medium_entry_in_a_profile_is_refused_by_name(tmp_path: Path
     profile.write_text('[radio.bandwidth]\noverflow = "spill"\n')
     with pytest.raises(ConfigError, match=r"radio\.bandwidth\.overflow: must be one of"):
         load_radio_profile(profile)
+
+
+# --- issue 23 item 4: a message rejected at the tick boundary never went on the air ---
+async def test_a_message_rejected_at_the_boundary_collides_with_nothing() -> None:
+    # Observed before the fix: c got [], {'send_link_down': 1}, {'collision': 1}.
+    async with running() as sim:
+        for name in ("a", "b", "c"):
+            await sim.robot(name)
+        panel = await sim.control()
+        await panel.request("set_contention", params={"model": "collision"})
+        await sim.robots["a"].send("c", "from a")
+        await sim.robots["b"].send("c", "from b")
+        await panel.shutdown_send_link("a")  # while both messages wait for the boundary
+        got = await sim.step()
+        stats = await panel.stats()
+        record = await panel.get_robot("c")
+    assert [d.content for d in got["c"]] == ["from b"]
+    assert stats["messages"]["rejected"] == {"send_link_down": 1}
+    assert record["medium"]["lost"] == {}
+
+
+async def test_a_message_rejected_at_the_boundary_leaves_its_sender_hearing() -> None:
+    async with running() as sim:
+        for name in ("a", "b"):
+            await sim.robot(name)
+        panel = await sim.control()
+        await panel.request("set_contention", params={"half_duplex": True})
+        await sim.robots["a"].send("b", "from a")
+        await sim.robots["b"].send("a", "from b")
+        await panel.shutdown_send_link("a")  # a never transmits, so it is not deaf
+        got = await sim.step()
+        record = await panel.get_robot("a")
+    assert [d.content for d in got["a"]] == ["from b"]
+    assert record["medium"]["lost"] == {}
+
+
+async def test_a_message_rejected_at_the_boundary_uses_no_air_time() -> None:
+    # Each message takes 2 ticks on the air.  x is removed while a's message to it
+    # waits: it is rejected (unknown_receiver) when it would leave, at tick 2, and the
+    # message to y, no longer behind it, leaves at tick 2 too instead of tick 4.
+    async with running() as sim:
+        for name in ("a", "x", "y"):
+            await sim.robot(name)
+        panel = await sim.control()
+        await panel.request("set_bandwidth", params={"tx_bits_per_tick": 4 * SIZE})
+        await panel.request("set_bandwidth", params={"overhead_bytes": 4})
+        await sim.robots["a"].send("x", "m")
+        await sim.robots["a"].send("y", "m")
+        await sim.disconnected("x")
+        await panel.remove_robot("x")
+        got = [await sim.step() for _ in range(2)]  # ticks 1 and 2
+        stats = await panel.stats()
+    assert [[(d.sent_tick, d.received_tick) for d in g["y"]] for g in got] == [[], [(0, 2)]]
+    assert stats["messages"]["rejected"] == {"unknown_receiver": 1}

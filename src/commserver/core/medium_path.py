@@ -3,9 +3,10 @@
 With bandwidth, receive capacity or contention on (``Medium.boundary``), ``send`` puts
 an accepted message in its sender's transmit queue instead of fanning it out.  When the
 clock moves to ``new``, every transmission leaving at a tick d <= new is resolved, tick
-by tick, in the canonical order (tick, sender, sender seq, receiver): the copies go
-through part 1's stages, then contention (half-duplex, collision) and receive capacity,
-and are queued due at d + their delay.  Nothing depends on the order frames arrived in.
+by tick, in the canonical order (tick, sender, sender seq, receiver): the sender checks
+run again first (a message they refuse is rejected and never goes on the air), then the
+copies go through part 1's stages, then contention (half-duplex, collision) and receive
+capacity, and are queued due at d + their delay.  Nothing depends on the order frames arrived in.
 With a TTL set, copies older than it are dropped when the clock moves past it.
 """
 
@@ -128,16 +129,25 @@ class MediumPath(RadioPath, WorldOps):
         return whole(self.medium.of(name)["bandwidth.tx_bits_per_tick"])
 
     def _departing(self, name: str, tick: int) -> list[tuple[str, Entry]]:
-        """The messages of one sender that leave at ``tick``; expired ones are dropped."""
+        """The messages of one sender that go on the air at ``tick``.
+
+        An expired message, and one the sender checks now refuse (a link or capability
+        went off, or its receiver went, while it waited), is dropped here, before
+        contention: it uses no air time, collides with nothing and deafens no one.
+        """
         queue, rate = self.medium.robot(name).queue, self._rate(name)
         ttl = self.medium.of(name)["expiry.ttl_ticks"]
+        record = self._robots[name]
         out: list[tuple[str, Entry]] = []
         while queue.entries and queue.departure(rate, tick) == tick:
             finish, entry = queue.finish(rate), queue.pop()
-            last = expiry.expires(ttl, entry.message.sent_tick)
-            if last is not None and tick > last:
+            message = entry.message
+            last = expiry.expires(ttl, message.sent_tick)
+            reason = Reason.EXPIRED if last is not None and tick > last else None
+            reason = reason or self._sender_check(record, message.kind, message.to)
+            if reason is not None:
                 self.tick = tick
-                self._drop_message(name, entry.message, Reason.EXPIRED)
+                self._drop_message(name, message, reason)
                 continue  # no air time used
             queue.busy = finish
             out.append((name, entry))
@@ -162,11 +172,8 @@ class MediumPath(RadioPath, WorldOps):
             self._slot = None
 
     def _go(self, name: str, message: Message) -> None:
+        """One transmission on the air (``_departing`` ran the sender checks)."""
         record = self._robots[name]
-        reason = self._sender_check(record, message.kind, message.to)
-        if reason is not None:  # a link or capability went off while it waited
-            self._drop_message(name, message, reason)
-            return
         self.stats.transmitting -= 1
         self.stats.fanned_out += 1
         record.sent += 1
