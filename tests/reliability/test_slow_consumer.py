@@ -119,3 +119,20 @@ async def test_a_reading_robot_gets_a_backlog_larger_than_its_outbox() -> None:
             got = [e.content for e in events if isinstance(e, frames.Deliver)]
         stats = await (await sim.control()).stats()
     assert (got, stats["copies"]["dropped"], b.name) == (list(range(500)), {}, "b")
+
+
+async def test_the_drop_policy_counts_slow_consumer_episodes_too() -> None:
+    # Issue 23 item 24: 16,562 slow_consumer drops and the counter absent under drop.
+    async with running(max_outbox_frames=20, max_outbox_bytes=4096) as sim:
+        a = await sim.robot("a", step_markers=False)
+        stalled = stalled_robot(sim.server.ports["robot"], "stalled")
+        panel = await sim.control()
+        await until(lambda: panel.is_robot_exist("stalled"))
+        for i in range(3000):
+            await a.broadcast([i, CONTENT])
+        await a.ping()  # answered after every broadcast was handled
+        stats = await panel.stats()
+        stalled.close()
+    assert stats["copies"]["dropped"]["slow_consumer"] > 0
+    # One episode: the stalled robot never reads, so its outbox never drains.
+    assert stats["server"]["counters"]["connections.slow_consumer_episodes"] == 1

@@ -68,6 +68,7 @@ class RobotSession(Session):
     # The slow-consumer grace of the current episode (armed when the outbox first
     # refuses a copy); cancelled when it drains, so no earlier episode's timer fires.
     slow_timer: asyncio.TimerHandle | None = None
+    slow_episode = False  # the outbox refused a copy and has not drained since
 
     def __init__(self, *args: Any) -> None:
         super().__init__(*args)
@@ -199,6 +200,7 @@ class RobotSession(Session):
             self.world.deliver([self.name])
 
     def _end_slow_episode(self) -> None:
+        self.slow_episode = False
         if self.slow_timer is not None:
             self.slow_timer.cancel()
             self.slow_timer = None

@@ -150,20 +150,28 @@ class World:
                 return total
 
     def _outbox_full(self, session: RobotSession) -> None:
+        """The outbox refused a copy: an episode starts (counted under either policy;
+        it ends when the outbox drains), then ``drop`` drops what is due and
+        ``disconnect`` arms the episode's grace."""
         assert session.name is not None
+        new_episode = not session.slow_episode
+        if new_episode:
+            session.slow_episode = True
+            self.counters["connections.slow_consumer_episodes"] += 1
         if self.config.slow_consumer == "drop":
             dropped = self.core.drop_due(session.name, Reason.SLOW_CONSUMER)
             log.debug("slow_consumer_drop", name=session.name, dropped=dropped)
             return
-        if session.slow_timer is None:  # a new episode: its own grace, from now
-            self.counters["connections.slow_consumer_episodes"] += 1
+        if new_episode:  # its own grace, from now
             session.slow_timer = asyncio.get_running_loop().call_later(
                 self.config.slow_consumer_grace, self._check_slow, session
             )
 
     def _check_slow(self, session: RobotSession) -> None:
         # Runs only while the episode that armed it lasts: on_space and on_close cancel it.
+        # Its grace is over either way: a later refusal starts a new episode.
         session.slow_timer = None
+        session.slow_episode = False
         if (
             session.name is not None
             and self.core.is_robot_exist(session.name)
