@@ -53,6 +53,28 @@ async def test_a_bad_option_is_refused_naming_it(
     assert (caught.value.code, argument in caught.value.server_message) == ("invalid_args", True)
 
 
+@pytest.mark.parametrize(
+    ("op", "args"),
+    [
+        ("subscribe", {"k" * 300_000: True}),  # was a 600,030-character message
+        ("subscribe", {"detail": "v" * 300_000}),
+        ("subscribe", {"sample": ["s" * 1000] * 300}),
+        ("unsubscribe", {"k" * 300_000: True}),
+    ],
+)
+async def test_a_bad_option_is_quoted_by_a_short_prefix_only(
+    sim: Sim, op: str, args: dict[str, Any]
+) -> None:
+    # Issue 23 item 10: protocol/README.md promises "a short prefix, never in full".
+    panel = await sim.control()
+    with pytest.raises(ServerReplyError) as caught:
+        await panel.request(op, **args)
+    message = caught.value.server_message
+    assert caught.value.code == "invalid_args"
+    assert len(message) < 200, message[:300]
+    assert message.startswith(next(iter(args))[:20])  # it still names the option
+
+
 async def test_a_tick_summary_counts_what_the_tick_did(sim: Sim) -> None:
     a, _b = await sim.robot("a"), await sim.robot("b")
     panel = await sim.control()

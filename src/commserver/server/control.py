@@ -12,13 +12,13 @@ from typing import TYPE_CHECKING, Any
 
 import structlog
 
-from commserver.exceptions import CommServerError, InvalidArgumentError
+from commserver.exceptions import CommServerError
 from commserver.protocol import control as frames
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 from commserver.protocol.ops import OPS, run_op
 from commserver.server.connection import Session
-from commserver.server.subscription import subscribe_options
+from commserver.server.subscription import check_unsubscribe_args, subscribe_options
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer
@@ -170,8 +170,7 @@ class ControlSession(Session):
     def _stream_op(self, op: str, args: dict[str, Any]) -> object:
         hub = self.world.events  # the world this panel said hello to, its events only
         if op == "unsubscribe":
-            if args:
-                raise InvalidArgumentError(sorted(args)[0], "unsubscribe takes no argument")
+            check_unsubscribe_args(args)
             was = self.subscriber is not None and hub.unsubscribe(self.subscriber)
             self.subscriber = None
             return {"subscribed": False, "was_subscribed": was}

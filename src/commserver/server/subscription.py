@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 from commserver.exceptions import InvalidArgumentError
+from commserver.quoting import clip, quote
 
 DETAIL_SAMPLE = 200  # per-copy records per tick at most, unless a subscriber asks otherwise
 OPTION_KEYS = {
@@ -43,14 +44,20 @@ def subscribe_options(args: dict[str, Any]) -> dict[str, Any]:
     }
     for key, value in args.items():
         kind = SUBSCRIBE_OPTIONS.get(key)
-        if kind is None:
-            raise InvalidArgumentError(key, f"subscribe takes no option {key!r}")
+        if kind is None:  # the peer's key: quoted by a short prefix, never in full
+            raise InvalidArgumentError(clip(key), f"subscribe takes no option {quote(key)}")
         if type(value) is not kind:
-            raise InvalidArgumentError(key, f"must be a {kind.__name__}, not {value!r}")
+            raise InvalidArgumentError(key, f"must be a {kind.__name__}, not {quote(value)}")
         options[key] = value
     if not 0 <= options["sample"] <= 100_000:
         raise InvalidArgumentError("sample", f"must be 0 to 100000, not {options['sample']!r}")
     return options
+
+
+def check_unsubscribe_args(args: dict[str, Any]) -> None:
+    """``unsubscribe`` takes no argument: refuse one, naming it by a short prefix."""
+    if args:
+        raise InvalidArgumentError(clip(sorted(args)[0]), "unsubscribe takes no argument")
 
 
 def wanted(subscriber: Subscriber) -> set[str]:
