@@ -471,3 +471,69 @@ async def events_until_closed(watcher: ControlClient) -> list[dict[str, Any]]:
         while True:
             events.append(await asyncio.wait_for(watcher.next_event(), WAIT))
     return events
+
+
+# --- issue 23 item 5: tick deltas after reset and re-registration, bounded rows ------
+async def test_a_tick_after_reset_counts_from_zero_never_negative(sim: Sim) -> None:
+    # Observed before the fix: {'tick': 2, 'sent': -5, 'delivered': -5, 'robots':
+    # {'a': [-5, 0, 0], ...}}.
+    a, _b = await sim.robot("a"), await sim.robot("b")
+    panel = await sim.control()
+    await panel.subscribe()
+    for i in range(5):
+        await a.send("b", i)
+    await sim.step()
+    first = await next_of(panel, "tick")
+    await panel.request("reset")
+    await a.send("b", "after")  # one message after the reset, within tick 2
+    await sim.step()
+    second = await next_of(panel, "tick")
+    assert (first["sent"], first["delivered"], first["robots"]) == (
+        5,
+        5,
+        {"a": [5, 0, 0], "b": [0, 5, 0]},
+    )
+    assert (second["tick"], second["sent"], second["delivered"], second["robots"]) == (
+        2,
+        1,
+        1,
+        {"a": [1, 0, 0], "b": [0, 1, 0]},
+    )
+
+
+async def test_a_robot_registered_again_under_a_removed_name_counts_from_zero(
+    sim: Sim,
+) -> None:
+    a, _b = await sim.robot("a"), await sim.robot("b")
+    panel = await sim.control()
+    await panel.subscribe()
+    for i in range(5):
+        await a.send("b", i)
+    await sim.step()
+    await next_of(panel, "tick")
+    del sim.robots["a"]
+    await panel.remove_robot("a")  # kicks a's connection
+    async with sim.server_robot("a") as again:
+        await again.send("b", "new a")
+        await again.ping()  # the send was handled
+        await sim.step()
+    tick = await next_of(panel, "tick")
+    assert tick["robots"] == {"a": [1, 0, 0], "b": [0, 1, 0]}
+
+
+async def test_the_hub_keeps_rows_for_registered_robots_only(sim: Sim) -> None:
+    # Was one baseline row for every name ever seen: 5,001 rows with 1 robot registered.
+    panel = await sim.control()
+    await panel.subscribe()
+    a = await sim.robot("a")
+    for index in range(20):
+        async with sim.server_robot(f"r{index}") as robot:
+            await robot.broadcast("hello")
+            await robot.ping()
+            await sim.step()  # r<index> has a row in this tick
+            await next_of(panel, "tick")
+        await panel.remove_robot(f"r{index}")
+    await sim.step()
+    await next_of(panel, "tick")
+    await a.ping()
+    assert len(sim.server.events._robot_last) <= len(await panel.list_robots())

@@ -28,6 +28,8 @@ import structlog
 
 from commserver.core import CommSystem, Copy, Kind
 from commserver.core.outcomes import Delivered, Dropped, Outcome
+from commserver.core.records import RobotRecord
+from commserver.core.stats import Stats
 from commserver.core.types import SendResult
 from commserver.server.subscription import OPTION_KEYS, Subscriber, wanted
 
@@ -68,14 +70,19 @@ class EventHub:
         self._seed = seed
         self._sampler: random.Random | None = None
         self._window = TickWindow()
+        self._stats: Stats = core.stats  # the counters ``_last`` was taken from
         self._last = self._counters()
-        self._robot_last: dict[str, tuple[int, int]] = {}
+        # Per registered robot at the last published tick: its record (a name registered
+        # again is a new record, counting from zero) and its sent and received counts.
+        self._robot_last: dict[str, tuple[RobotRecord, int, int]] = {}
         self._started = time.monotonic()
         self._tick_times: deque[float] = deque()
 
     # --- subscribers -------------------------------------------------------------
     def subscribe(self, subscriber: Subscriber) -> None:
         """Start sending events to ``subscriber`` (twice is once)."""
+        if not self.subscribers:  # the rows count from now: none was kept while idle
+            self._robot_last = _robot_counts(self.core.records())
         if subscriber not in self.subscribers:
             self.subscribers.append(subscriber)
         if self._sampler is None:
@@ -205,6 +212,9 @@ class EventHub:
     # --- the tick ----------------------------------------------------------------
     def end_tick(self, tick: int) -> dict[str, Any]:
         """Close the tick's window: log it, publish it, and return its summary."""
+        if self.core.stats is not self._stats:  # a reset: every counter restarted at 0
+            self._stats, self._last = self.core.stats, _counters_of(Stats())
+            self._robot_last = {}
         now = self._counters()
         summary = _delta(now, self._last)
         summary["tick"] = tick
@@ -262,25 +272,26 @@ class EventHub:
         return wants
 
     def _counters(self) -> dict[str, Any]:
-        stats = self.core.stats
-        return {
-            "accepted": stats.accepted,
-            "delivered": stats.delivered,
-            "dropped": Counter({str(r): n for r, n in stats.dropped.items()}),
-            "rejected": Counter({str(r): n for r, n in stats.rejected.items()}),
-        }
+        return _counters_of(self.core.stats)
 
     def _robot_rows(self, window: TickWindow) -> dict[str, list[int]]:
-        """Per robot whose counts moved this tick: [sent, received, drops of its sends]."""
+        """Per robot whose counts moved this tick: [sent, received, drops of its sends].
+
+        The baseline is rebuilt from the registered robots each tick, so it holds no
+        row for a removed name, and a record that is not the one of the last tick (the
+        name was removed and registered again) counts from zero.
+        """
         rows: dict[str, list[int]] = {}
         last = self._robot_last
-        for record in self.core.records():
-            before = last.get(record.name, (0, 0))
-            sent, received = record.sent - before[0], record.received - before[1]
+        records = list(self.core.records())
+        for record in records:
+            before = last.get(record.name)
+            base = (before[1], before[2]) if before is not None and before[0] is record else (0, 0)
+            sent, received = record.sent - base[0], record.received - base[1]
             drops = window.robot_drops.get(record.name, 0)
             if (sent or received or drops) and len(rows) < MAX_ROBOTS_ROW:
                 rows[record.name] = [sent, received, drops]
-            last[record.name] = (record.sent, record.received)
+        self._robot_last = _robot_counts(records)
         return rows
 
     def _positions(self) -> dict[str, tuple[float, ...]]:
@@ -291,6 +302,20 @@ class EventHub:
             for r in self.core.records()
             if (where := position(r.name)) is not None
         }
+
+
+def _counters_of(stats: Stats) -> dict[str, Any]:
+    return {
+        "accepted": stats.accepted,
+        "delivered": stats.delivered,
+        "dropped": Counter({str(r): n for r, n in stats.dropped.items()}),
+        "rejected": Counter({str(r): n for r, n in stats.rejected.items()}),
+    }
+
+
+def _robot_counts(records: Iterable[RobotRecord]) -> dict[str, tuple[RobotRecord, int, int]]:
+    """The rows' baseline: each registered robot's record, sent and received counts."""
+    return {r.name: (r, r.sent, r.received) for r in records}
 
 
 def _delta(now: dict[str, Any], last: dict[str, Any]) -> dict[str, Any]:
