@@ -136,37 +136,66 @@ class Reference:
         self.positions[a] = xy
 
     # --- sending and delivery ---------------------------------------------------------
+    def advance(self, tick: int) -> None:
+        """The clock moved on to ``tick`` (the model accepted it)."""
+        self.tick = tick
+
     def send(self, sender: str, kind: str, to: str, content: object) -> None:
         robot = self.robots[sender]
         seq = robot.seq
         robot.seq += 1
+        if self.sender_ok(sender, kind, to):
+            self.fan_out(sender, seq, kind, to, content)
+
+    def sender_ok(self, sender: str, kind: str, to: str) -> bool:
+        """The sender-side checks: system link, send link, capability, p2p receiver."""
+        robot = self.robots[sender]
         if not (self.link and robot.send_link and robot.comm_type & BITS[kind]):
-            return
-        if kind == "p2p" and (to not in self.robots or to == sender):
-            return
+            return False
+        return not (kind == "p2p" and (to not in self.robots or to == sender))
+
+    def candidates(self, sender: str, kind: str, to: str) -> list[str]:
+        """Who a message is for (the copy checks then decide each)."""
         if kind == "p2p":
             candidates = [to]
         elif kind == "broadcast":
             candidates = [n for n in self.robots if n != sender]
         else:
             candidates = [n for n, r in self.robots.items() if to in r.groups and n != sender]
-        for receiver in candidates:
-            if self._arrives(sender, seq, kind, receiver):
-                self.arrivals += 1
-                received = (
-                    self.tick + self.delay + self.pair_delay.get(frozenset((sender, receiver)), 0)
-                )
-                entry = (received, self.arrivals, sender, seq, kind, to, content)
-                self.queues[receiver].append(entry)
+        return candidates
+
+    def fan_out(self, sender: str, seq: int, kind: str, to: str, content: object) -> None:
+        """Every candidate's copy through the copy checks, queued at the current tick."""
+        for receiver in self.candidates(sender, kind, to):
+            if self._arrives(sender, seq, kind, receiver) and self.has_room(receiver):
+                self.enqueue(receiver, sender, seq, kind, to, content)
+
+    def enqueue(
+        self, receiver: str, sender: str, seq: int, kind: str, to: str, content: object
+    ) -> int:
+        """Queue a copy due at the current tick + its delay; return its arrival number."""
+        self.arrivals += 1
+        received = self.tick + self.delay + self.pair_delay.get(frozenset((sender, receiver)), 0)
+        self.queues[receiver].append((received, self.arrivals, sender, seq, kind, to, content))
+        return self.arrivals
+
+    def has_room(self, receiver: str) -> bool:
+        return len(self.queues[receiver]) < self.queue_limit
+
+    def reach(self, sender: str) -> float | None:
+        """The sender's range: the sum of the set ones of system and robot range."""
+        ranges = [r for r in (self.range, self.robots[sender].range) if r is not None]
+        return sum(ranges) if ranges else None
 
     def _arrives(self, sender: str, seq: int, kind: str, receiver: str) -> bool:
+        """Receive link, capability, range and the loss draw (the queue bound apart)."""
         target = self.robots[receiver]
         if not (target.receive_link and target.comm_type & BITS[kind]):
             return False
-        ranges = [r for r in (self.range, self.robots[sender].range) if r is not None]
-        if ranges:
+        reach = self.reach(sender)
+        if reach is not None:
             distance = self._distance(sender, receiver)
-            if distance is None or distance > sum(ranges):
+            if distance is None or distance > reach:
                 return False
         probs = [
             p
@@ -174,12 +203,10 @@ class Reference:
             if p is not None
         ]
         probability = sum(probs) / len(probs) if probs else 100.0
-        if (
+        return not (
             probability < 100
             and loss_draw(seed_key(self.seed), sender, seq, receiver) >= probability
-        ):
-            return False
-        return len(self.queues[receiver]) < self.queue_limit
+        )
 
     def _distance(self, a: str, b: str) -> float | None:
         explicit = self.distances.get(frozenset((a, b)))

@@ -170,7 +170,7 @@ class CommModel(RuleBasedStateMachine):
     @rule(step=st.integers(-1, 3))
     def advance(self, step: int) -> None:
         if self.attempt(self.system.advance, self.system.tick + step):
-            self.ref.tick = self.system.tick
+            self.ref.advance(self.system.tick)
 
     @precondition(registered)
     @rule(data=st.data())

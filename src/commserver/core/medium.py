@@ -66,7 +66,8 @@ class Medium:
         self.params = ParamStore(TABLE)
         self.robots: dict[str, RobotMedium] = {}
         self.boundary = False  # resolve transmissions at the tick boundary
-        self.expiring = False  # some TTL is set
+        self.expiring = False  # some TTL is set: new copies carry their expiry tick
+        self.carrying = False  # some TTL was set: a queued copy may carry an expiry tick
         self.seen = False  # was ever on: stats show ``transmitting`` from then on
         self._cache: dict[str, dict[str, Value]] = {}
         self._version = -1
@@ -82,6 +83,8 @@ class Medium:
             for v in values
         )
         self.expiring = any(v.get("expiry.ttl_ticks", "none") != "none" for v in values)
+        # A copy's TTL is fixed when it is sent: unsetting the TTL later keeps it.
+        self.carrying = self.carrying or self.expiring
         self.seen = self.seen or self.boundary
 
     def of(self, name: str) -> dict[str, Value]:

@@ -7,7 +7,8 @@ by tick, in the canonical order (tick, sender, sender seq, receiver): the sender
 run again first (a message they refuse is rejected and never goes on the air), then the
 copies go through part 1's stages, then contention (half-duplex, collision) and receive
 capacity, and are queued due at d + their delay.  Nothing depends on the order frames arrived in.
-With a TTL set, copies older than it are dropped when the clock moves past it.
+With a TTL set, copies older than it are dropped when the clock moves past it (a copy
+keeps the TTL it was sent with, even when the TTL is unset later).
 """
 
 from __future__ import annotations
@@ -106,7 +107,7 @@ class MediumPath(RadioPath, WorldOps):
             self._resolve_until(tick)
             self.tick = old  # the clock itself moves in WorldOps.advance
         due = super().advance(tick)
-        if not self.medium.expiring:
+        if not self.medium.carrying:
             return due
         self._expire_copies()
         return self.due_robots()

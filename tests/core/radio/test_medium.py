@@ -210,6 +210,21 @@ def test_a_copy_waiting_past_the_ttl_is_dropped_without_the_boundary() -> None:
     assert system.take_due("b") == []
 
 
+def test_a_copys_ttl_is_fixed_when_sent_and_outlives_unsetting_it() -> None:
+    """Found by the medium's reference model: with the TTL unset after a copy was
+    queued, the copy waited past the TTL it was sent with (expiry only ran while some
+    TTL was set), breaking "nothing waits past its TTL"."""
+    system, _ = medium()
+    system.set_medium_params("expiry", {"ttl_ticks": 2})
+    system.set_delay(5)
+    system.send("a", Kind.P2P, "b", 0)
+    system.set_medium_params("expiry", {"ttl_ticks": None})
+    system.advance(3)
+    assert system.stats.dropped == {Reason.EXPIRED: 1}
+    assert system.stats.pending == 0
+    check(system)
+
+
 def test_medium_values_are_checked_and_named() -> None:
     system, _ = medium()
     bad: list[tuple[str, dict[str, object], str]] = [
