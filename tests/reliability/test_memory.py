@@ -57,3 +57,28 @@ def test_connect_and_close_cycles_leave_no_session_or_outbox(collector_off: None
             time.sleep(0.05)
         assert open_robot_connections(server) == 0
         assert (alive(RobotSession), alive(Outbox)) == (0, 0)
+
+
+def test_removed_worlds_are_freed_by_reference_counting(collector_off: None) -> None:
+    # Issue 23 item 25: memory after world create/remove cycles.  A removed world (its
+    # core, event hub and a robot that joined and sent) must not wait for the cyclic
+    # collector, which the server's gc tuning makes rare.  scripts/memchurn.py worlds
+    # measured the same over 6,000 cycles: +2 B traced per cycle.
+    from commserver.core import CommSystem
+    from commserver.server.events import EventHub
+    from commserver.server.worlds import World
+
+    kinds = (World, CommSystem, EventHub)
+    with ServerThread() as server:
+        before = [alive(kind) for kind in kinds]
+        for i in range(CYCLES):
+            request(server.port("control"), "create_world", name=f"w{i}")
+            with robot(server.port("robot"), "r", world=f"w{i}") as conn:
+                conn.send({"type": "broadcast", "content": "hello"})
+                conn.send({"type": "ping", "id": 1})
+                conn.recv_type("pong")
+            request(server.port("control"), "remove_world", name=f"w{i}")
+        deadline = time.monotonic() + CLOSE_WAIT
+        while time.monotonic() < deadline and open_robot_connections(server):
+            time.sleep(0.05)
+        assert [alive(kind) for kind in kinds] == before
