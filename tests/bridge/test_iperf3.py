@@ -68,9 +68,13 @@ async def test_udp_throughput_is_the_mediums_bandwidth(net: Net, server: ServerP
         f"iperf3: {throughput / 1e3:.0f} kbit/s received; nominal {nominal / 1e3:.0f}, at the "
         f"ticks' real rate {carried / 1e3:.0f}; offered {OFFERED / 1e3:.0f}"
     )
-    # What the medium carries at the rate the ticks really ran (a tick is 10 ms plus its
-    # own work, more on a loaded machine): at least 70 % of it, since iperf3's seconds
-    # include its start and end, when no datagram flows; at most 10 % over it, the tick
-    # rate being an average over the whole run; and far below what iperf3 offered.
-    assert 0.7 * carried <= throughput <= 1.1 * carried, (throughput, carried, received)
+    # The hard bound is a count, not a rate: r2 cannot have received more payload than the
+    # medium carried in the ticks that passed while iperf3 ran (its queue starts empty).
+    capacity_bytes = ticks * TX_BITS_PER_TICK / 8 * LENGTH / (LENGTH + 28)
+    assert received["bytes"] <= capacity_bytes, (received, ticks)
+    # And the medium, not the sender, set the pace: near what the ticks carried at the rate
+    # they really ran (a tick is 10 ms plus its own work, more on a loaded machine), at
+    # least 60 % of it since iperf3's seconds include its start and end when no datagram
+    # flows and the tick rate is an average over a longer window; far below the offer.
+    assert throughput >= 0.6 * carried, (throughput, carried, received)
     assert throughput < 0.5 * OFFERED
