@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import doc_section
+import param_docs
 
 from commserver.core import CommSystem, Kind
 from commserver.core.medium import MODELS, ROBOT_MODELS
@@ -56,13 +57,7 @@ def _line(system: CommSystem, op: str, args: dict[str, Any]) -> str:
 
 
 def _model(system: CommSystem, model: str) -> list[str]:
-    out = [f"### `{model}`", "", "| parameter | default | per robot | meaning |"]
-    out.append("|---|---|---|---|")
-    out += [
-        f"| `{p.name}` | `{json.dumps(p.default)}` | {p.role or '—'} | {p.doc} |"
-        for p in MODELS[model]
-    ]
-    out += ["", "```json"]
+    out = [f"### `{model}`", "", *param_docs.rows(MODELS[model]), "", "```json"]
     out.append(_line(system, f"set_{model}", {"params": EXAMPLES[model]}))
     out.append(_line(system, f"get_{model}", {}))
     if model in ROBOT_MODELS:

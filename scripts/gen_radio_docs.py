@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any
 
 import doc_section
+import param_docs
 
 from commserver.core import CommSystem
-from commserver.core.radio import MODELS, ROLE_MODELS
+from commserver.core.radio import MODELS, ROLE_MODELS, RULES
 from commserver.protocol.ops import OPS, run_op
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -54,16 +55,7 @@ def _line(system: CommSystem, op: str, args: dict[str, Any]) -> str:
 
 def _model(system: CommSystem, model: str) -> list[str]:
     params = MODELS[model]
-    out = [
-        f"### `{model}`",
-        "",
-        "| parameter | default | per robot | meaning |",
-        "|---|---|---|---|",
-    ]
-    out += [
-        f"| `{p.name}` | `{json.dumps(p.default, default=list)}` | {p.role or '—'} | {p.doc} |"
-        for p in params
-    ]
+    out = [f"### `{model}`", "", *param_docs.rows(params), *param_docs.rules(model, RULES)]
     out += ["", "```json"]
     for prefix, args in SCOPE_ARGS.items():
         if prefix == "robot_" and model not in ROLE_MODELS:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from commserver.core.draws import Keyed
 from commserver.core.params import ParamStore, Value
-from commserver.core.radio import TABLE, burst, delay, duplicate, pathloss, ramp, reception
+from commserver.core.radio import RULES, TABLE, burst, delay, duplicate, pathloss, ramp, reception
 from commserver.core.radio.context import CopyContext, LinkState, numbers_of
 from commserver.core.radio.delay import Placement
 from commserver.core.radio.obstruction import Obstructions
@@ -49,7 +49,7 @@ class Pipeline:
     def __init__(self, key: bytes) -> None:
         self.key = key
         self.hasher = Keyed(key)
-        self.params = ParamStore(TABLE)
+        self.params = ParamStore(TABLE, RULES)
         self.obstructions = Obstructions()
         self.states: dict[tuple[str, str], LinkState] = {}
         self._stateless = LinkState()  # never written: see _state

@@ -51,8 +51,7 @@ class RadioOps(ModelState):
         """Set some of a model's parameters at one scope; return that scope's values."""
         self._check_scope(model, scope, names)
         changes = self.radio.params.check(model, params, scope)
-        store = self.radio.params
-        store.apply(store.scope_values(scope, *names), changes)
+        self.radio.params.set(scope, names, changes)  # the rules too; all or nothing
         self.radio.refresh()
         return self.get_radio_params(model, scope, *names)
 
@@ -187,6 +186,7 @@ class RadioOps(ModelState):
             raise InvalidArgumentError(
                 "radio.link_stats", f"must be true or false, not {quote(link_stats)}"
             )
-        apply_plan(self.radio.params, plan)
+        apply_plan(self.radio.params, plan)  # the rules too; all or nothing
+        self.radio.refresh()
         self.set_link_stats(link_stats)
         self.profile = profile

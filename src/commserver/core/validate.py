@@ -5,17 +5,51 @@ from __future__ import annotations
 import math
 import re
 
+from commserver.core.params import MAX_DELAY, MAX_MAGNITUDE, MAX_TICK, Integer, Param, Real
 from commserver.core.types import ALL_CAPABILITIES, BROADCAST_ADDRESS
 from commserver.exceptions import InvalidArgumentError
 from commserver.quoting import quote
 
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_.-]+")
 DEFAULT_MAX_NAME_LENGTH = 64
-# Coordinates, distances and ranges are at most this in magnitude.  A float64 still
-# resolves 0.1 mm at 1e12, and sums of two (system + robot range, a point plus a
-# reach) stay finite, so the grid index never meets infinity.  Units are the
-# environment's (usually metres).
-MAX_MAGNITUDE = 1e12
+# Coordinates, distances and ranges are at most MAX_MAGNITUDE (params.py) in magnitude,
+# so sums of two (system + robot range, a point plus a reach) stay finite and the grid
+# index never meets infinity.  Units are the environment's (usually metres).
+__all__ = ["MAX_MAGNITUDE"]
+
+_DELAY = Integer(0, MAX_DELAY)
+_PROB = Real(0, 100)
+_RANGE = Real(0, MAX_MAGNITUDE)
+_TICK = Integer(0, MAX_TICK)
+SEED = Integer(-(2**63), 2**64 - 1)  # a world's seed: any 64-bit integer, signed or not
+# The thesis's own parameters (set_delay, set_robot_delay, set_range, ...), in the
+# same table form as the radio's: the generated docs list them with their bounds.
+THESIS: tuple[Param, ...] = (
+    Param(
+        "thesis",
+        "range",
+        0.0,
+        _RANGE,
+        doc="system or robot range (-1: not set)",
+        unit="distance",
+        unset=True,
+    ),
+    Param("thesis", "delay", 0, _DELAY, doc="system or pair delay", unit="ticks"),
+    Param(
+        "thesis", "prob", 0.0, _PROB, doc="delivery probability", unit="percent (0-100)", unset=True
+    ),
+    Param(
+        "thesis",
+        "distance",
+        0.0,
+        _RANGE,
+        doc="a pair's distance (set by the environment)",
+        unit="distance",
+        unset=True,
+    ),
+    Param("thesis", "tick", 0, _TICK, doc="the environment's clock", unit="ticks"),
+    Param("thesis", "seed", 0, SEED, doc="a world's seed (create_world, --seed)"),
+)
 
 
 def check_name(
@@ -55,20 +89,27 @@ def _finite_number(value: object, argument: str) -> float:
 
 
 def check_delay(value: object, argument: str = "delay") -> int:
-    """A delay in ticks: an integer >= 0 (User Manual table 4, System Delay)."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise InvalidArgumentError(argument, f"must be an integer >= 0, not {quote(value)}")
-    return value
+    """A delay in ticks: an integer 0..MAX_DELAY (User Manual table 4, System Delay;
+    the bound keeps every due tick below the NEVER_DUE horizon)."""
+    checked = _DELAY(value, argument)
+    assert isinstance(checked, int)
+    return checked
+
+
+def check_seed(value: object, argument: str = "seed") -> int:
+    """A world's seed: a 64-bit integer (what msgpack, JSON and the trace carry)."""
+    checked = SEED(value, argument)
+    assert isinstance(checked, int)
+    return checked
 
 
 def check_probability(value: object, argument: str = "prob") -> float | None:
     """A delivery probability 0..100, or None to unset it (User Manual table 4)."""
     if value is None:
         return None
-    number = _finite_number(value, argument)
-    if not 0 <= number <= 100:
-        raise InvalidArgumentError(argument, f"must be between 0 and 100, not {quote(value)}")
-    return number
+    checked = _PROB(value, argument)
+    assert isinstance(checked, float)
+    return checked
 
 
 def check_range(value: object, argument: str = "range") -> float | None:
@@ -109,7 +150,7 @@ def _coordinate(value: object, argument: str) -> float:
 
 
 def check_tick(value: object, argument: str = "tick") -> int:
-    """A tick: an integer >= 0."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise InvalidArgumentError(argument, f"must be an integer >= 0, not {quote(value)}")
-    return value
+    """A tick: an integer 0..MAX_TICK (where the clock stops, below NEVER_DUE)."""
+    checked = _TICK(value, argument)
+    assert isinstance(checked, int)
+    return checked

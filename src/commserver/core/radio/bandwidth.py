@@ -16,20 +16,52 @@ import math
 from collections import deque
 from fractions import Fraction
 
-from commserver.core.params import Param, choice, whole
+from commserver.core.params import MAX_COUNT, Choice, Integer, Param
 from commserver.core.radio.reception import content_bytes
 from commserver.core.types import Message
 
 PARAMS = (
-    Param("bandwidth", "tx_bits_per_tick", 0, whole(0), role="sender", doc="R (0 = unlimited)"),
-    Param("bandwidth", "overhead_bytes", 0, whole(0), role="sender", doc="O, per message"),
-    Param("bandwidth", "queue_messages", 1000, whole(0), role="sender", doc="0 = no bound"),
-    Param("bandwidth", "queue_bytes", 0, whole(0), role="sender", doc="L + O summed; 0 = none"),
+    Param(
+        "bandwidth",
+        "tx_bits_per_tick",
+        0,
+        Integer(0, MAX_COUNT),
+        role="sender",
+        doc="R (0 = unlimited)",
+        unit="bits/tick",
+    ),
+    Param(
+        "bandwidth",
+        "overhead_bytes",
+        0,
+        Integer(0, 2**20),
+        role="sender",
+        doc="O, per message",
+        unit="bytes",
+    ),
+    Param(
+        "bandwidth",
+        "queue_messages",
+        1000,
+        Integer(0, 10**9),
+        role="sender",
+        doc="0 = no bound",
+        unit="messages",
+    ),
+    Param(
+        "bandwidth",
+        "queue_bytes",
+        0,
+        Integer(0, MAX_COUNT),
+        role="sender",
+        doc="L + O summed; 0 = none",
+        unit="bytes",
+    ),
     Param(
         "bandwidth",
         "overflow",
         "reject_new",
-        choice("reject_new", "drop_oldest"),
+        Choice("reject_new", "drop_oldest"),
         role="sender",
         doc="what a full queue does",
     ),

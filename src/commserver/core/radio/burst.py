@@ -12,15 +12,16 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from commserver.core.draws import Stream
-from commserver.core.params import Param, Value, unit
+from commserver.core.params import Param, Real, Value
 from commserver.core.radio.context import CopyContext
 from commserver.core.types import Reason
 
+_UNIT = Real(0, 1)
 PARAMS = (
-    Param("burst_loss", "p", 0.0, unit, doc="good -> bad per copy"),
-    Param("burst_loss", "r", 1.0, unit, doc="bad -> good per copy"),
-    Param("burst_loss", "loss_bad", 1.0, unit, doc="loss probability in the bad state"),
-    Param("burst_loss", "loss_good", 0.0, unit, doc="loss probability in the good state"),
+    Param("burst_loss", "p", 0.0, _UNIT, doc="good -> bad per copy"),
+    Param("burst_loss", "r", 1.0, _UNIT, doc="bad -> good per copy"),
+    Param("burst_loss", "loss_bad", 1.0, _UNIT, doc="loss probability in the bad state"),
+    Param("burst_loss", "loss_good", 0.0, _UNIT, doc="loss probability in the good state"),
 )
 
 # Members read once: an enum class attribute goes through its metaclass (~0.5 us here),

@@ -17,30 +17,37 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 
-from commserver.core.params import Param, Value, at_least, choice
+from commserver.core.params import MAX_MAGNITUDE, Choice, Flag, Param, Real
 from commserver.core.types import Reason
-from commserver.exceptions import InvalidArgumentError
-
-
-def margin(value: object, argument: str) -> Value:
-    """``none`` (no capture) or a margin in dB >= 0."""
-    if value == "none":
-        return "none"
-    return at_least(0)(value, argument)
-
-
-def boolean(value: object, argument: str) -> Value:
-    """true or false."""
-    if not isinstance(value, bool):
-        raise InvalidArgumentError(argument, f"must be true or false, not {value!r}")
-    return value
-
 
 PARAMS = (
-    Param("contention", "model", "none", choice("none", "collision"), doc="none or collision"),
-    Param("contention", "interference_range", 0.0, at_least(0), role="sender", doc="0 = 2x range"),
-    Param("contention", "capture_margin_db", "none", margin, role="receiver", doc="'none' = off"),
-    Param("contention", "half_duplex", False, boolean, role="receiver", doc="deaf while sending"),
+    Param("contention", "model", "none", Choice("none", "collision"), doc="none or collision"),
+    Param(
+        "contention",
+        "interference_range",
+        0.0,
+        Real(0, MAX_MAGNITUDE),
+        role="sender",
+        doc="0 = 2x range",
+        unit="distance",
+    ),
+    Param(
+        "contention",
+        "capture_margin_db",
+        "none",
+        Real(0, 1000, word="none"),
+        role="receiver",
+        doc="'none' = off",
+        unit="dB",
+    ),
+    Param(
+        "contention",
+        "half_duplex",
+        False,
+        Flag(),
+        role="receiver",
+        doc="deaf while sending (with any contention model, none included)",
+    ),
 )
 
 Power = Callable[[str, str], float | None]  # (sender, receiver) -> rx power, None = unknown

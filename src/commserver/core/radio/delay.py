@@ -16,16 +16,47 @@ from collections.abc import Mapping
 from typing import NamedTuple
 
 from commserver.core.draws import Stream, standard_normal
-from commserver.core.params import Param, Value, at_least, choice, unit, whole
+from commserver.core.params import (
+    MAX_DELAY,
+    MAX_MAGNITUDE,
+    NEVER_DUE,
+    Choice,
+    Integer,
+    Param,
+    Real,
+    Value,
+)
 from commserver.core.radio.context import CopyContext
 
+MIN_SPEED = 1e-6  # with distances <= MAX_MAGNITUDE, d / speed <= 1e18 ticks: finite
 PARAMS = (
-    Param("propagation", "speed", 0.0, at_least(0), doc="distance units per tick (0 = off)"),
-    Param("jitter", "amount", 0.0, at_least(0), role="sender", doc="J in ticks"),
-    Param("jitter", "kind", "uniform", choice("uniform", "normal"), doc="its distribution"),
-    Param("jitter", "order", "fifo", choice("fifo", "reorder"), doc="may jitter reorder"),
-    Param("reorder", "prob", 0.0, unit, doc="chance a due copy skips the delay"),
-    Param("reorder", "gap", 1, whole(1), doc="normal copies between two reorders, + 1"),
+    Param(
+        "propagation",
+        "speed",
+        0.0,
+        Real(MIN_SPEED, MAX_MAGNITUDE, off=0.0),
+        doc="distance units per tick (0 = off)",
+        unit="distance/tick",
+    ),
+    Param(
+        "jitter",
+        "amount",
+        0.0,
+        Real(0, float(MAX_DELAY)),
+        role="sender",
+        doc="J: uniform half-width or normal sigma",
+        unit="ticks",
+    ),
+    Param("jitter", "kind", "uniform", Choice("uniform", "normal"), doc="its distribution"),
+    Param("jitter", "order", "fifo", Choice("fifo", "reorder"), doc="may jitter reorder"),
+    Param(
+        "reorder",
+        "prob",
+        0.0,
+        Real(0, 1),
+        doc="chance (0-1, not v1's 0-100) a due copy skips the delay",
+    ),
+    Param("reorder", "gap", 1, Integer(1, 10**9), doc="normal copies between two reorders, + 1"),
 )
 
 # Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
@@ -82,8 +113,8 @@ def place(ctx: CopyContext, copy: int, base: int) -> Placement:
     """The received tick of copy ``copy`` (0 = the original) of this message."""
     sent, propagation = ctx.sent_tick, propagation_ticks(ctx.values, ctx.distance)
     if _reordered(ctx, copy):
-        return _new(Placement, (sent + propagation, base, propagation, -base))
-    tick = sent + max(base, base + propagation + jitter_ticks(ctx, copy))
+        return _new(Placement, (min(sent + propagation, NEVER_DUE), base, propagation, -base))
+    tick = min(sent + max(base, base + propagation + jitter_ticks(ctx, copy)), NEVER_DUE)
     if ctx.values["jitter.amount"] and ctx.values["jitter.order"] == "fifo":
         tick = max(tick, ctx.state.last_received)
         ctx.state.last_received = tick

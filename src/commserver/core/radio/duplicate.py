@@ -7,10 +7,8 @@ import math
 from collections.abc import Mapping
 
 from commserver.core.draws import Stream
-from commserver.core.params import Param, Value, at_least
+from commserver.core.params import Param, Real, Value
 from commserver.core.radio.context import CopyContext
-from commserver.exceptions import InvalidArgumentError
-from commserver.quoting import quote
 
 # Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
 # and these run once or more per copy.
@@ -18,16 +16,16 @@ _DUPLICATION = Stream.DUPLICATION
 
 MAX_PROB = 16.0  # more extra copies per copy than any study needs; bounds the fan-out
 
-
-def _prob(value: object, argument: str) -> Value:
-    number = at_least(0)(value, argument)
-    assert isinstance(number, float)
-    if number > MAX_PROB:
-        raise InvalidArgumentError(argument, f"must be at most {MAX_PROB:g}, not {quote(value)}")
-    return number
-
-
-PARAMS = (Param("duplication", "prob", 0.0, _prob, doc="mean extra copies per copy"),)
+PARAMS = (
+    Param(
+        "duplication",
+        "prob",
+        0.0,
+        Real(0, MAX_PROB),
+        doc="P, the mean number of extra copies per copy (not a probability past 1)",
+        unit="copies",
+    ),
+)
 
 
 def active(values: Mapping[str, Value]) -> bool:

@@ -9,22 +9,19 @@ sender's, fixed when the message is sent.  ``none`` (the default) never expires.
 
 from __future__ import annotations
 
-from commserver.core.params import Param, Value
-from commserver.exceptions import InvalidArgumentError
+from commserver.core.params import MAX_DELAY, Integer, Param, Value
 
-
-def ttl(value: object, argument: str) -> Value:
-    """``none`` or a whole number of ticks >= 0."""
-    if value == "none":
-        return "none"
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise InvalidArgumentError(
-            argument, f"must be 'none' or an integer >= 0 (ticks), not {value!r}"
-        )
-    return value
-
-
-PARAMS = (Param("expiry", "ttl_ticks", "none", ttl, role="sender", doc="'none' = never"),)
+PARAMS = (
+    Param(
+        "expiry",
+        "ttl_ticks",
+        "none",
+        Integer(0, MAX_DELAY, word="none"),
+        role="sender",
+        doc="'none' = never",
+        unit="ticks",
+    ),
+)
 
 
 def expires(value: Value, sent_tick: int) -> int | None:

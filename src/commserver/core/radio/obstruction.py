@@ -12,12 +12,13 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import NamedTuple
 
-from commserver.core.params import at_least
+from commserver.core.params import Real
 from commserver.core.validate import check_name
 from commserver.exceptions import InvalidArgumentError
 from commserver.quoting import clip, quote
 
 ROW_KEYS = ("a", "b", "blocked", "extra_loss_db", "directed")
+EXTRA_LOSS_DB = Real(0, 1000)  # an obstruction's extra loss in dB (1000: nothing gets by)
 MAX_LINKS = 100_000  # obstructed directed links held at once: bounds what an environment
 # (buggy or not) can make the server keep
 
@@ -96,6 +97,6 @@ def check_row(row: object, index: int, max_name_length: int) -> Row:
             raise InvalidArgumentError(
                 f"{where}.{name}", f"must be true or false, not {quote(flag)}"
             )
-    loss = at_least(0)(row.get("extra_loss_db", 0.0), f"{where}.extra_loss_db")
+    loss = EXTRA_LOSS_DB(row.get("extra_loss_db", 0.0), f"{where}.extra_loss_db")
     assert isinstance(loss, float)
     return a, b, Obstruction(bool(blocked), loss), bool(directed)

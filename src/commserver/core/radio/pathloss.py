@@ -13,34 +13,96 @@ import math
 from collections.abc import Mapping
 
 from commserver.core.draws import Stream, standard_normal
-from commserver.core.params import Param, Value, at_least, choice, finite, numbers, whole
+from commserver.core.params import (
+    MAX_DELAY,
+    MAX_MAGNITUDE,
+    MIN_DISTANCE,
+    Choice,
+    Integer,
+    Param,
+    Real,
+    Reals,
+    Rule,
+    Value,
+)
 from commserver.core.radio.context import CopyContext
 
 SPEED_OF_LIGHT = 299_792_458.0  # m/s
 KINDS = ("off", "log_distance", "three_log", "friis")
+_DISTANCE = Real(MIN_DISTANCE, MAX_MAGNITUDE)
+_EXPONENT = Real(0, 20)  # ns-3's exponents are 1.9-3.8; 20 leaves room and keeps PL finite
+POWER_DBM = Real(-1000, 1000)
 PARAMS = (
-    Param("path_loss", "kind", "off", choice(*KINDS), doc="the path-loss model"),
-    Param("path_loss", "ref_loss_db", 40.0, finite, doc="loss at ref_distance"),
-    Param("path_loss", "ref_distance", 1.0, at_least(0, strict=True), doc="d0"),
-    Param("path_loss", "exponent", 2.5, at_least(0), doc="log_distance exponent"),
+    Param("path_loss", "kind", "off", Choice(*KINDS), doc="the path-loss model"),
+    Param("path_loss", "ref_loss_db", 40.0, Real(-300, 1000), doc="PL(d0), loss at d0", unit="dB"),
+    Param("path_loss", "ref_distance", 1.0, _DISTANCE, doc="d0", unit="distance (m)"),
+    Param("path_loss", "exponent", 2.5, _EXPONENT, doc="log_distance exponent n"),
     Param(
         "path_loss",
         "breakpoints",
         (200.0, 500.0),
-        numbers(2, at_least(0, strict=True)),
+        Reals(2, _DISTANCE),
         doc="three_log d1, d2",
+        unit="distance (m)",
     ),
     Param(
         "path_loss",
         "exponents",
         (1.9, 3.8, 3.8),
-        numbers(3, at_least(0)),
+        Reals(3, _EXPONENT),
         doc="three_log n0, n1, n2",
     ),
-    Param("path_loss", "frequency_hz", 2.4e9, at_least(0, strict=True), doc="friis carrier"),
-    Param("path_loss", "tx_power_dbm", 20.0, finite, role="sender", doc="the sender's power"),
-    Param("path_loss", "shadowing_sigma_db", 0.0, at_least(0), doc="log-normal shadowing"),
-    Param("path_loss", "coherence_ticks", 0, whole(0), doc="0 = a draw per copy"),
+    Param(
+        "path_loss",
+        "frequency_hz",
+        2.4e9,
+        Real(1.0, 1e15),
+        doc="friis carrier frequency f",
+        unit="Hz",
+    ),
+    Param(
+        "path_loss",
+        "tx_power_dbm",
+        20.0,
+        POWER_DBM,
+        role="sender",
+        doc="the sender's power",
+        unit="dBm",
+    ),
+    Param(
+        "path_loss",
+        "shadowing_sigma_db",
+        0.0,
+        Real(0, 100),
+        doc="log-normal shadowing sigma",
+        unit="dB",
+    ),
+    Param(
+        "path_loss",
+        "coherence_ticks",
+        0,
+        Integer(0, MAX_DELAY),
+        doc="shadowing window W (0 = a draw per copy)",
+        unit="ticks",
+    ),
+)
+
+
+def _three_log_sorted(values: Mapping[str, Value]) -> bool:
+    if values["path_loss.kind"] != "three_log":
+        return True
+    breakpoints = values["path_loss.breakpoints"]
+    assert isinstance(breakpoints, tuple)
+    return values["path_loss.ref_distance"] < breakpoints[0] < breakpoints[1]  # type: ignore[operator]
+
+
+RULES = (
+    Rule(
+        "path_loss.breakpoints",
+        "three_log needs ref_distance < breakpoints[0] < breakpoints[1]",
+        ("path_loss.ref_distance", "path_loss.breakpoints"),
+        _three_log_sorted,
+    ),
 )
 
 # Members read once: an enum class attribute goes through its metaclass (~0.5 us here),

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from commserver.core import medium
 from commserver.core.params import Changes, ParamStore, Scope
 from commserver.core.radio import MODELS, ROLE_MODELS
 from commserver.core.validate import check_name
 from commserver.exceptions import InvalidArgumentError
+from commserver.quoting import clip
 
 SCOPED: dict[str, tuple[str, ...]] = {
     "robot": ("name",),
@@ -23,6 +25,10 @@ SCOPED: dict[str, tuple[str, ...]] = {
     "link": ("sender", "receiver"),
 }
 Plan = list[tuple[Scope, tuple[str, ...], Changes]]
+# Every model a profile may hold: the medium's are read by ``MediumOps`` before this
+# loader sees the rest, but an error here lists them all.
+ALL_MODELS = (*MODELS, *medium.MODELS)
+ROBOT_MODELS = (*ROLE_MODELS, *medium.ROBOT_MODELS)
 
 
 def check_profile(store: ParamStore, profile: Mapping[str, object], max_name: int) -> Plan:
@@ -37,10 +43,9 @@ def check_profile(store: ParamStore, profile: Mapping[str, object], max_name: in
             plan.append(("system", (), _model(store, f"radio.{key}", key, value, "system")))
         else:
             raise InvalidArgumentError(
-                f"radio.{key}",
-                "is not a model or scope; the models "
-                f"are {', '.join(MODELS)}; the scopes "
-                f"{', '.join(SCOPED)}; and link_stats",
+                f"radio.{clip(str(key))}",
+                f"is not a model or scope; the models are {', '.join(ALL_MODELS)}; "
+                f"the scopes {', '.join(SCOPED)}; and link_stats",
             )
     return plan
 
@@ -62,7 +67,11 @@ def _scoped(store: ParamStore, scope: str, entries: object, max_name: int) -> Pl
             if model in keys:
                 continue
             if model not in MODELS or (scope == "robot" and model not in ROLE_MODELS):
-                raise InvalidArgumentError(f"{at}.{model}", f"is not a model set per {scope}")
+                allowed = ROBOT_MODELS if scope == "robot" else tuple(MODELS)
+                raise InvalidArgumentError(
+                    f"{at}.{clip(str(model))}",
+                    f"is not a model set per {scope}; those are {', '.join(allowed)}",
+                )
             plan.append((scope, names, _model(store, f"{at}.{model}", model, params, scope)))  # type: ignore[arg-type]
     return plan
 
@@ -76,6 +85,15 @@ def _model(store: ParamStore, at: str, model: str, params: object, scope: Scope)
 
 
 def apply_plan(store: ParamStore, plan: Plan) -> None:
-    """Write a checked plan into the store."""
+    """Write a checked plan into the store, then check the rules across parameters on
+    every link: if one fails, the store is put back as it was."""
+    before = store.snapshot()
     for scope, names, changes in plan:
         store.apply(store.scope_values(scope, *names), changes)
+    try:
+        store.check_rules()
+    except InvalidArgumentError as exc:
+        store.restore(before)
+        raise InvalidArgumentError(
+            f"radio.{exc.argument}", exc.message.partition(": ")[2]
+        ) from None

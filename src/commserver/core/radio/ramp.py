@@ -9,13 +9,29 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from commserver.core.draws import Stream
-from commserver.core.params import Param, Value, at_least
+from commserver.core.params import MAX_MAGNITUDE, Param, Real, Rule, Value
 from commserver.core.radio.context import CopyContext
 from commserver.core.types import Reason
 
+_DISTANCE = Real(0, MAX_MAGNITUDE)
 PARAMS = (
-    Param("ramp", "full_range", 0.0, at_least(0), doc="distance up to which p = 1"),
-    Param("ramp", "zero_range", 0.0, at_least(0), doc="distance from which p = 0 (0 = off)"),
+    Param("ramp", "full_range", 0.0, _DISTANCE, doc="distance up to which p = 1", unit="distance"),
+    Param(
+        "ramp",
+        "zero_range",
+        0.0,
+        _DISTANCE,
+        doc="distance from which p = 0 (0 = off)",
+        unit="distance",
+    ),
+)
+RULES = (
+    Rule(
+        "ramp.full_range",
+        "must be at most ramp.zero_range while the ramp is on",
+        ("ramp.full_range", "ramp.zero_range"),
+        lambda v: not v["ramp.zero_range"] or v["ramp.full_range"] <= v["ramp.zero_range"],  # type: ignore[operator]
+    ),
 )
 
 # Members read once: an enum class attribute goes through its metaclass (~0.5 us here),

@@ -14,18 +14,38 @@ import math
 import msgpack
 
 from commserver.core.draws import Stream
-from commserver.core.params import Param, at_least, choice, finite
+from commserver.core.params import Choice, Param, Real
 from commserver.core.radio.context import CopyContext
 from commserver.core.types import Reason
 
 KINDS = ("threshold", "logistic", "ber_qpsk")
+_POWER = Real(-1000, 1000)
 PARAMS = (
-    Param("reception", "kind", "threshold", choice(*KINDS), doc="the reception rule"),
-    Param("reception", "sensitivity_dbm", -90.0, finite, role="receiver", doc="threshold"),
-    Param("reception", "midpoint_dbm", -92.0, finite, doc="logistic: p = 1/2 here"),
-    Param("reception", "width_db", 1.0, at_least(0, strict=True), doc="logistic width"),
-    Param("reception", "noise_floor_dbm", -90.0, finite, role="receiver", doc="ber_qpsk"),
+    Param("reception", "kind", "threshold", Choice(*KINDS), doc="the reception rule"),
+    Param(
+        "reception",
+        "sensitivity_dbm",
+        -90.0,
+        _POWER,
+        role="receiver",
+        doc="threshold: delivered if Prx >= this",
+        unit="dBm",
+    ),
+    Param("reception", "midpoint_dbm", -92.0, _POWER, doc="logistic: p = 1/2 here", unit="dBm"),
+    Param("reception", "width_db", 1.0, Real(1e-3, 1000), doc="logistic width w", unit="dB"),
+    Param(
+        "reception",
+        "noise_floor_dbm",
+        -90.0,
+        _POWER,
+        role="receiver",
+        doc="ber_qpsk: N in SNR = Prx - N",
+        unit="dBm",
+    ),
 )
+# Above this SNR (dB), erfc(sqrt(SNR)) is 0 in double precision: computing 10^(SNR/10)
+# past it would only risk an overflow (at about 3,080 dB).
+MAX_SNR_DB = 100.0
 
 # Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
 # and these run once or more per copy.
@@ -43,8 +63,9 @@ def logistic(rx_power_dbm: float, midpoint_dbm: float, width_db: float) -> float
 
 
 def ber_qpsk(snr_db: float) -> float:
-    """QPSK bit error rate erfc(sqrt(SNR)), SNR linear (as SubT computes it)."""
-    return math.erfc(math.sqrt(10.0 ** (snr_db / 10.0)))
+    """QPSK bit error rate erfc(sqrt(SNR)), SNR = 10^(snr_db / 10) linear (as SubT
+    computes it); any finite snr_db is safe (past MAX_SNR_DB the rate is 0)."""
+    return math.erfc(math.sqrt(10.0 ** (min(snr_db, MAX_SNR_DB) / 10.0)))
 
 
 def content_bytes(content: object) -> int:

@@ -9,10 +9,18 @@ is left of the receiver's budget for that tick, and dropped as ``rx_overload`` i
 
 from __future__ import annotations
 
-from commserver.core.params import Param, whole
+from commserver.core.params import MAX_COUNT, Integer, Param
 
 PARAMS = (
-    Param("rx_capacity", "rx_bits_per_tick", 0, whole(0), role="receiver", doc="0 = unlimited"),
+    Param(
+        "rx_capacity",
+        "rx_bits_per_tick",
+        0,
+        Integer(0, MAX_COUNT),
+        role="receiver",
+        doc="0 = unlimited",
+        unit="bits/tick",
+    ),
 )
 
 
