@@ -18,7 +18,7 @@ import structlog
 
 from commserver.config import ServerConfig, load_radio_profile
 from commserver.core import CommSystem, Reason
-from commserver.core.validate import check_name
+from commserver.core.validate import check_name, check_seed
 from commserver.exceptions import (  # the world errors are re-exported from here
     InvalidArgumentError,
     ProtocolError,
@@ -283,8 +283,8 @@ class WorldRegistry:
             raise TooManyWorldsError(
                 f"this server hosts {self.config.max_worlds} worlds, its --max-worlds"
             )
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
-            raise InvalidArgumentError("seed", f"must be an integer, not {quote(seed)}")
+        if seed is not None:
+            check_seed(seed)  # a 64-bit integer: list_worlds and the trace carry it
         if radio is not None and not isinstance(radio, dict):
             raise InvalidArgumentError("radio", f"must be a [radio] table, not {quote(radio)}")
         world = World(name, self.config, self.counters, seed, radio)
