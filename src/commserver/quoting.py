@@ -4,6 +4,11 @@ A bad value is quoted by its type and a short prefix, never its full ``repr``: a
 value 979 lists deep made ``repr`` raise RecursionError, and a 1 MiB string would be
 echoed whole into the error frame.  ``reprlib`` stops at a fixed depth and width, so
 quoting costs the same whatever the peer sent.
+
+This is the one builder for every message that echoes a peer's input (an error frame,
+an HTTP error body, a log line): ``quote`` for a value, ``clip`` for a peer's string
+used as a label.  tests/server/test_error_quoting.py sends every op a 300,000-character
+value and checks that no answer quotes it whole.
 """
 
 from __future__ import annotations

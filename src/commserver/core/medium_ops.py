@@ -14,6 +14,7 @@ from commserver.core.medium_path import MediumPath
 from commserver.core.params import Changes, Scope, Value
 from commserver.core.validate import check_name
 from commserver.exceptions import InvalidArgumentError
+from commserver.quoting import quote
 
 
 class MediumOps(MediumPath):
@@ -41,7 +42,7 @@ class MediumOps(MediumPath):
     def _check_medium_scope(self, model: str, scope: Scope, names: tuple[str, ...]) -> None:
         if model not in MODELS:
             raise InvalidArgumentError(
-                "model", f"must be one of {', '.join(MODELS)}, not {model!r}"
+                "model", f"must be one of {', '.join(MODELS)}, not {quote(model)}"
             )
         if scope not in ("system", "robot"):
             raise InvalidArgumentError("scope", f"{model} is set system-wide or per robot")

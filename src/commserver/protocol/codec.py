@@ -199,9 +199,9 @@ def _field_reason(what: str, path: str, frame: str) -> str:
     # The words of protocol.messages.describe, so every endpoint reads the same.
     field = path.removeprefix("$.")
     if missing := _MISSING.match(what):
-        where = "" if path == "$" else f" {field!r} of"
-        return f"the{where} {frame} frame needs the field {missing['field']!r}"
-    where = f"the {frame} frame" if path == "$" else f"{field!r} in the {frame} frame"
+        where = "" if path == "$" else f" {quote(field)} of"
+        return f"the{where} {frame} frame needs the field {quote(missing['field'])}"
+    where = f"the {frame} frame" if path == "$" else f"{quote(field)} in the {frame} frame"
     expected = _EXPECTED.match(what)
     if expected is None:
         return f"{where} is not valid"

@@ -22,6 +22,7 @@ import msgspec
 from commserver.core.outcomes import Delivered, Dropped, Outcome, Queued, Rejected
 from commserver.exceptions import ProtocolError
 from commserver.protocol.framing import HEADER, FrameDecoder
+from commserver.quoting import quote
 
 FORMAT = "commserver-trace"
 VERSION = 1
@@ -140,7 +141,7 @@ def decode_payload(payload: bytes) -> dict[str, Any]:
     if not isinstance(record, dict) or not isinstance(record.get("type"), str):
         raise ProtocolError("a trace record must be a map with a string 'type'", code="bad_trace")
     if record["type"] not in RECORDS:
-        raise ProtocolError(f"unknown trace record type {record['type']!r}", code="bad_trace")
+        raise ProtocolError(f"unknown trace record type {quote(record['type'])}", code="bad_trace")
     return record
 
 
@@ -150,7 +151,7 @@ def check_header(record: Mapping[str, Any]) -> None:
         raise ProtocolError("not a commserver trace (no header record first)", code="bad_trace")
     if record.get("version") != VERSION:
         raise ProtocolError(
-            f"trace version {record.get('version')!r}; this build reads version {VERSION}",
+            f"trace version {quote(record.get('version'))}; this build reads version {VERSION}",
             code="bad_trace",
         )
 

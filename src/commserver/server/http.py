@@ -24,6 +24,7 @@ from aiohttp.http_exceptions import HttpProcessingError
 from commserver.core.radio import MODELS
 from commserver.exceptions import CommServerError
 from commserver.protocol.ops import OPS
+from commserver.quoting import quote
 from commserver.server.control import STREAM_OPS, run_control_op
 from commserver.server.metrics import CONTENT_TYPE, registry_for, render
 from commserver.server.websocket import SOCKETS, close_sockets, events_socket
@@ -198,7 +199,7 @@ async def panel_file(request: web.Request) -> web.Response:
     """The panel's static files, shipped in the package (no CDN, no build step)."""
     name = request.match_info.get("name", "index.html")
     if name not in PANEL_FILES:
-        return error_response("not_found", f"no panel file {name!r}")
+        return error_response("not_found", f"no panel file {quote(name)}")
     body = resources.files("commserver.panel").joinpath(name).read_bytes()
     return web.Response(body=body, content_type=PANEL_FILES[name], charset="utf-8")
 

@@ -123,7 +123,9 @@ def _subscribe_message(message: Any) -> tuple[dict[str, Any], str | None, bool]:
     token = body.pop("token", None)
     encoding = body.pop("format", "json")
     if encoding not in ("json", "msgpack"):
-        raise CommServerError(f"format: 'json' or 'msgpack', not {encoding!r}", code="invalid_args")
+        raise CommServerError(
+            f"format: 'json' or 'msgpack', not {quote(encoding)}", code="invalid_args"
+        )
     options = subscribe_options(body)
     return options, token if isinstance(token, str) else None, encoding == "msgpack"
 

@@ -15,6 +15,7 @@ from typing import Any
 
 from commserver.exceptions import CommServerError
 from commserver.protocol import trace as fmt
+from commserver.quoting import quote
 
 EXIT_DIFFERENT = 1
 EXIT_USAGE = 2
@@ -83,9 +84,9 @@ def parse_change(text: str) -> Any:
         try:
             at = int(words.pop(0)[1:])
         except ValueError:
-            raise ValueError(f"--set {text!r}: '@' must be followed by a tick") from None
+            raise ValueError(f"--set {quote(text)}: '@' must be followed by a tick") from None
     if not words:
-        raise ValueError(f"--set {text!r}: no op")
+        raise ValueError(f"--set {quote(text)}: no op")
     return Change(words[0], parse_ctl_args(words[1:]), at)
 
 
@@ -169,7 +170,7 @@ def _show(args: argparse.Namespace) -> int:
     if args.link:
         sender, sep, receiver = args.link.partition(",")
         if not sep:
-            raise ValueError(f"--link {args.link!r}: expected SENDER,RECEIVER")
+            raise ValueError(f"--link {quote(args.link)}: expected SENDER,RECEIVER")
         link = (sender, receiver)
     keep = Filter(
         args.robot,
