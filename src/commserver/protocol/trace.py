@@ -55,6 +55,8 @@ RECORDS: dict[str, tuple[str, ...]] = {
     "drop_due": ("name", "reason"),
     "op": ("op", "args"),
     "end": ("tick", "stats"),
+    # the writer failed: the last record of a trace that stopped early (nothing follows)
+    "stopped": ("tick", "error", "records"),
     # outcomes (core/outcomes.py)
     "rejected": ("tick", "sender", "seq", "reason"),
     "queued": ("tick", "sender", "seq", "receiver", "copy", "received_tick"),
@@ -71,7 +73,8 @@ RECORDS: dict[str, tuple[str, ...]] = {
     ),
     "delivered": ("tick", "sender", "seq", "receiver", "received_tick"),
 }
-INPUTS = frozenset(RECORDS) - {"header", "end", "rejected", "queued", "dropped", "delivered"}
+ENDS = frozenset({"end", "stopped"})  # a complete trace's last record; stopped: cut short
+INPUTS = frozenset(RECORDS) - {"header", *ENDS, "rejected", "queued", "dropped", "delivered"}
 OUTCOMES = frozenset({"rejected", "queued", "dropped", "delivered"})
 # Every input may carry "failed": true — the core refused it (replay expects the same).
 _OUTCOME_TYPES: dict[type, tuple[str, tuple[str, ...]]] = {

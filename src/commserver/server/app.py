@@ -71,7 +71,7 @@ class CommServer:
         # serve --trace: one decision trace per world (worlds.trace_path), each its
         # world's TracedCore's; the default world's is made here, the others' as created.
         if isinstance(self.core, TracedCore) and config.trace:
-            self.worlds.default.trace = TraceWriter(self.core, config.trace, config.trace_content)
+            self._trace_writer(self.worlds.default, config.trace)
         self._closing_traces: set[asyncio.Task[None]] = set()  # of removed worlds
         self._started = False
         self._host: WorldHost | None = None  # a fleet worker puts its front's proxy here
@@ -120,15 +120,30 @@ class CommServer:
             raise
         self._start_clocks()
 
-    def _start_trace(self, world: World) -> None:
-        """Open a world's trace file and write its header (its own seed and radio)."""
+    def _trace_writer(self, world: World, path: str) -> TraceWriter:
+        """A world's trace writer, whose failure is counted and published at once."""
+        assert isinstance(world.core, TracedCore)
+        writer = world.trace = TraceWriter(world.core, path, self.config.trace_content)
+
+        def failed(writer: TraceWriter) -> None:
+            self.counters["errors.trace_failed"] += 1
+            world.events.publish(
+                {"kind": "trace", "tick": world.core.tick, "event": "failed", **writer.state()}
+            )
+
+        writer.on_failure = failed
+        return writer
+
+    def _start_trace(self, world: World, *, fresh: bool = False) -> None:
+        """Open a world's trace file and write its header (its own seed and radio);
+        ``fresh``: a world created while running never overwrites a file there."""
         if world.trace is None:
             return
         assert isinstance(world.core, TracedCore)
         config = {**self.effective_config(), "seed": world.seed, "world": world.name}
         created = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
         first = header(world.core, config, self.config.trace_content, self.limits, created)
-        world.trace.start(first)
+        world.trace.start(first, fresh=fresh)
 
     def _start_clocks(self) -> None:
         self._started = True
@@ -267,10 +282,10 @@ class CommServer:
         world = self.worlds.create(name, seed, radio)
         if world.trace is None and isinstance(world.core, TracedCore) and self.config.trace:
             path = trace_path(self.config.trace, name)
-            world.trace = TraceWriter(world.core, path, self.config.trace_content)
+            self._trace_writer(world, path)
             if self._started and self._listeners:  # a worker that never listened: no files
                 try:
-                    self._start_trace(world)
+                    self._start_trace(world, fresh=True)
                 except OSError as exc:
                     self.worlds.remove(name)
                     reason = exc.strerror or str(exc)

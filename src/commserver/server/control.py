@@ -77,10 +77,12 @@ def _run(server: CommServer, world: World, op: str, args: dict[str, Any]) -> obj
         assert isinstance(result, dict)
         result["server"] = server.server_stats()
         result["world"] = world.name
+        result["trace_state"] = _trace_state(world)
     elif op == "get_config":
         assert isinstance(result, dict)
         result.update(server.effective_config())
         result.update(world=world.name, seed=world.seed)  # this world's own
+        result["trace_state"] = _trace_state(world)
     elif op == "remove_robot":
         world.kick_robot(args["name"], "removed", "the control panel removed this robot")
     elif op == "reset":
@@ -88,6 +90,12 @@ def _run(server: CommServer, world: World, op: str, args: dict[str, Any]) -> obj
         for name in result["removed"]:
             world.kick_robot(name, "removed", "the control panel reset the server")
     return result
+
+
+def _trace_state(world: World) -> dict[str, object] | None:
+    """The world's trace (serve --trace), or None when it is not traced here."""
+    trace = world.trace
+    return trace.state() if trace is not None and trace.started else None
 
 
 class StreamSubscriber:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -19,6 +20,8 @@ from commserver.quoting import quote
 
 EXIT_DIFFERENT = 1
 EXIT_USAGE = 2
+EXIT_CUT = 3  # the trace is not whole: nothing can be said about what it lost
+EXIT_PIPE = 141  # stdout was closed (trace show | head): as a shell reports SIGPIPE
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,12 +60,23 @@ def run(args: argparse.Namespace) -> int:
     """Run one verb; errors are one line on stderr."""
     try:
         return int(VERBS[args.verb](args))
+    except BrokenPipeError:  # the reader stopped reading: not an error of ours
+        _quiet_stdout()
+        return EXIT_PIPE
     except (CommServerError, ValueError) as exc:
         print(f"commserver trace: {getattr(exc, 'message', exc)}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:
         print(f"commserver trace: {exc.filename}: {exc.strerror}", file=sys.stderr)
         return EXIT_USAGE
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's final flush of what is still
+    buffered does not fail (and print) a second time (the Python docs' recipe)."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 def _records(path: Path) -> list[dict[str, Any]]:
@@ -96,11 +110,20 @@ def _replay(args: argparse.Namespace) -> int:
     records = _records(args.file)
     if not args.set:
         result = replay.check(records)
-        verdict = "identical" if result.identical else f"{result.mismatches} inputs differ"
+        if result.mismatches:
+            verdict = f"{result.mismatches} inputs differ"
+        elif result.cut:
+            verdict = "cut short, not comparable past its last record"
+        else:
+            verdict = "identical"
         print(f"replayed {result.inputs} inputs, {result.outcomes} outcomes: {verdict}")
         if result.first:
             print(f"first difference: {result.first}")
-        return 0 if result.identical else EXIT_DIFFERENT
+        if result.cut:
+            print(f"commserver trace: {result.cut}", file=sys.stderr)
+        if result.mismatches:
+            return EXIT_DIFFERENT
+        return EXIT_CUT if result.cut else 0
     diff = replay.counterfactual(records, [parse_change(s) for s in args.set])
     if args.write:
         args.write.write_bytes(fmt.encode_records(diff.records))

@@ -22,6 +22,7 @@ from commserver.core.types import Kind, Reason
 from commserver.exceptions import CommServerError, ProtocolError
 from commserver.protocol import trace as fmt
 from commserver.protocol.ops import run_op
+from commserver.quoting import quote
 
 Record = dict[str, Any]
 CopyKey = tuple[str, int, str]  # sender, seq, receiver
@@ -142,16 +143,31 @@ class Check:
     outcomes: int = 0
     mismatches: int = 0
     first: str | None = None  # the first difference, for a person
+    cut: str | None = None  # why the trace is not whole (no ``end`` record), if it is not
 
     @property
     def identical(self) -> bool:
-        """True when every outcome (and every refusal) was the same."""
-        return self.mismatches == 0
+        """True when every outcome (and every refusal) was the same, over a whole trace:
+        a cut trace is never identical, what it lost cannot be compared."""
+        return self.mismatches == 0 and self.cut is None
+
+
+def cut_reason(records: Sequence[Record]) -> str | None:
+    """Why a trace is cut short, or None when its last record is ``end``."""
+    last = records[-1] if records else {"type": None}
+    if last["type"] == "end":
+        return None
+    if last["type"] == "stopped":
+        return (
+            f"the trace stopped at tick {last.get('tick')} after {last.get('records')} "
+            f"records: {quote(last.get('error'))}"
+        )
+    return "the trace has no end record: it was cut short (a crash, or a writer that failed)"
 
 
 def check(records: Sequence[Record]) -> Check:
     """Replay the inputs and compare every outcome, byte for byte."""
-    runner, result = Runner(records[0]), Check()
+    runner, result = Runner(records[0]), Check(cut=cut_reason(records))
     for number, (record, expected) in enumerate(steps(records[1:]), start=1):
         ok, produced = runner.feed(record)
         result.inputs += 1
