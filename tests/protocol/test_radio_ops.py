@@ -9,7 +9,7 @@ import pytest
 
 from commserver.core import CommSystem
 from commserver.core.radio import MODELS, ROLE_MODELS
-from commserver.exceptions import InvalidArgumentError, UnknownRobotError
+from commserver.exceptions import InvalidArgumentError
 from commserver.protocol.ops import OPS, run_op
 
 
@@ -67,9 +67,22 @@ def test_bad_values_name_the_argument_and_change_nothing(
     assert system.effective_radio("a", "b") == before
 
 
-def test_an_unknown_robot_is_named(system: CommSystem) -> None:
-    with pytest.raises(UnknownRobotError, match="'ghost'"):
-        run_op(system, "set_link_jitter", {"sender": "a", "receiver": "ghost", "params": {}})
+def test_a_name_not_registered_yet_is_accepted_as_a_profile_accepts_it(
+    system: CommSystem,
+) -> None:
+    args = {"sender": "a", "receiver": "ghost", "params": {"amount": 2}}
+    assert run_op(system, "set_link_jitter", args) == {"amount": 2.0}
+    assert run_op(system, "set_robot_jitter", {"name": "ghost", "params": {"amount": 1}})
+    system.register("ghost", 7)  # registering later: the settings are already there
+    view = system.effective_radio("a", "ghost")
+    assert view["models"]["jitter"]["amount"] == {"value": 2.0, "source": "link"}
+
+
+def test_a_bad_robot_name_is_refused_naming_its_argument(system: CommSystem) -> None:
+    with pytest.raises(InvalidArgumentError, match=r"^receiver: may contain only"):
+        run_op(system, "set_link_jitter", {"sender": "a", "receiver": "gh ost", "params": {}})
+    with pytest.raises(InvalidArgumentError, match=r"^robot2: must name a robot other than a"):
+        run_op(system, "set_pair_jitter", {"robot1": "a", "robot2": "a", "params": {}})
 
 
 def test_a_setter_answers_with_its_scope_and_null_unsets(system: CommSystem) -> None:

@@ -15,6 +15,7 @@ from commserver.core.radio import MODELS, ROLE_MODELS
 from commserver.core.radio.obstruction import Row, check_row
 from commserver.core.radio.profile import apply_plan, check_profile
 from commserver.core.state import ModelState
+from commserver.core.validate import check_name
 from commserver.exceptions import InvalidArgumentError
 from commserver.quoting import quote
 
@@ -34,6 +35,7 @@ ACTIVE_WHEN = (  # a model is on while this parameter is not 0 / "off"
     ("reorder", "reorder.prob"),
 )
 MAX_TOP = 10_000
+LINK_ARGS = ("sender", "receiver")
 
 
 class RadioOps(ModelState):
@@ -74,10 +76,14 @@ class RadioOps(ModelState):
         wanted = {"system": 0, "robot": 1, "pair": 2, "link": 2}[scope]
         if len(names) != wanted:
             raise InvalidArgumentError("scope", f"{scope} scope takes {wanted} robot names")
+        # A name need not be registered yet (as in a profile and the thesis's pair ops):
+        # a scenario sets its links up before its robots connect.
+        arguments = {"robot": ("name",), "pair": ("robot1", "robot2"), "link": LINK_ARGS}
         for index, name in enumerate(names):
-            self._record(name)
+            check_name(name, arguments[scope][index], self.max_name_length)
             if index == 1 and name == names[0]:
-                raise InvalidArgumentError("robot2", "must name a robot other than robot1")
+                argument = arguments[scope][1]
+                raise InvalidArgumentError(argument, f"must name a robot other than {names[0]}")
 
     def effective_radio(self, sender: str, receiver: str) -> dict[str, object]:
         """Every radio parameter of the directed link sender -> receiver, each with the
