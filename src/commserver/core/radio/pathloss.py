@@ -99,7 +99,8 @@ def _three_log_sorted(values: Mapping[str, Value]) -> bool:
 RULES = (
     Rule(
         "path_loss.breakpoints",
-        "three_log needs ref_distance < breakpoints[0] < breakpoints[1]",
+        "must be ascending and above ref_distance for three_log "
+        "(ref_distance < breakpoints[0] < breakpoints[1])",
         ("path_loss.ref_distance", "path_loss.breakpoints"),
         _three_log_sorted,
     ),
