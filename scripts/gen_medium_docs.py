@@ -35,6 +35,23 @@ ROBOT_EXAMPLES: dict[str, dict[str, Any]] = {
     "contention": {"half_duplex": True},
     "expiry": {"ttl_ticks": 5},
 }
+# What a client cannot guess from the tables (checked against core/radio/ and
+# core/medium_path.py).
+NOTES = {
+    "rx_capacity": (
+        "Per receiver and tick, copies on the air are admitted in the canonical order: "
+        "sender name, then the sender's seq, then the copy index (duplicates included). "
+        "Each costs 8 (L + O) bits, L the content's msgpack size and O its sender's "
+        "`bandwidth.overhead_bytes` (the overhead counts here too); a copy that does not "
+        "fit what is left is dropped as `rx_overload`, and a later, smaller one may still "
+        "fit."
+    ),
+    "contention": (
+        "`half_duplex` acts on its own, with `model` `none` too: a receiver with it set "
+        "hears nothing in a tick in which it transmits (`half_duplex`). `collision` "
+        "needs `model` `collision`."
+    ),
+}
 INTRO = (
     "The medium's four models are off by default; with none on, the thesis model and "
     "radio part 1 behave exactly as before. They are set system-wide or per robot (a "
@@ -57,7 +74,8 @@ def _line(system: CommSystem, op: str, args: dict[str, Any]) -> str:
 
 
 def _model(system: CommSystem, model: str) -> list[str]:
-    out = [f"### `{model}`", "", *param_docs.rows(MODELS[model]), "", "```json"]
+    out = [f"### `{model}`", "", *([NOTES[model], ""] if model in NOTES else [])]
+    out += [*param_docs.rows(MODELS[model]), "", "```json"]
     out.append(_line(system, f"set_{model}", {"params": EXAMPLES[model]}))
     out.append(_line(system, f"get_{model}", {}))
     if model in ROBOT_MODELS:
