@@ -101,9 +101,10 @@ def test_a_bad_scenario_is_refused_with_its_line_by_run_and_by_serve(
     assert main(["serve", "--scenario", str(bad), *ports]) == 2  # refused before listening
     err = capsys.readouterr().err.splitlines()
     assert err == [
-        f"commserver run: {bad}:6: [[at]] entry 1, args.delay: delay: must be an integer >= 0, "
-        "not -3",
-        f"commserver: {bad}:6: [[at]] entry 1, args.delay: delay: must be an integer >= 0, not -3",
+        f"commserver run: {bad}:6: [[at]] entry 1, args.delay: delay: "
+        "must be an integer 0 to 1000000000000, not -3",
+        f"commserver: {bad}:6: [[at]] entry 1, args.delay: delay: "
+        "must be an integer 0 to 1000000000000, not -3",
     ]
 
 

@@ -69,7 +69,7 @@ ERRORS = [
     (
         "value the model refuses",
         "[system]\ndelay = -1\n",
-        "s.toml:2: system.delay: delay: must be an integer >= 0",
+        "s.toml:2: system.delay: delay: must be an integer 0 to 1000000000000",
     ),
     (
         "missing key",
@@ -94,7 +94,7 @@ ERRORS = [
     (
         "bad argument",
         AT + '[[at]]\ntick = 6\nop = "set_delivery_prob"\nargs = { prob = 150 }\n',
-        "s.toml:11: [[at]] entry 2, args.prob: prob: must be between 0 and 100",
+        "s.toml:11: [[at]] entry 2, args.prob: prob: must be a number 0 to 100",
     ),
     (
         "undeclared robot",

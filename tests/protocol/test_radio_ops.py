@@ -74,8 +74,9 @@ def test_a_name_not_registered_yet_is_accepted_as_a_profile_accepts_it(
     assert run_op(system, "set_link_jitter", args) == {"amount": 2.0}
     assert run_op(system, "set_robot_jitter", {"name": "ghost", "params": {"amount": 1}})
     system.register("ghost", 7)  # registering later: the settings are already there
-    view = system.effective_radio("a", "ghost")
-    assert view["models"]["jitter"]["amount"] == {"value": 2.0, "source": "link"}
+    jitter = system.effective_radio("a", "ghost")["models"]
+    assert isinstance(jitter, dict)
+    assert jitter["jitter"]["amount"] == {"value": 2.0, "source": "link"}
 
 
 def test_a_bad_robot_name_is_refused_naming_its_argument(system: CommSystem) -> None:
