@@ -141,3 +141,30 @@ async def test_http_integers_past_64_bits_are_refused_and_never_applied(
     fresh = await sim.control()
     assert (await fresh.request("get_system"))["delay"] == 0
     await _still_delivers(sim, panel)
+
+
+async def test_an_environment_tick_past_the_horizon_is_refused_and_the_clock_stays(
+    web: tuple[Sim, ControlClient, aiohttp.ClientSession],
+) -> None:
+    sim, panel, _session = web
+    assert sim.env is not None
+    with pytest.raises(ServerReplyError) as refused:
+        await sim.env.tick(2**62 + 1)
+    assert refused.value.code == "invalid_args"
+    assert "4611686018427387904" in refused.value.server_message
+    assert (await panel.request("get_system"))["tick"] == 0
+    # Like any tick the server cannot take, it closes that environment's connection
+    # (protocol/environment.md); a new environment carries on from the same clock.
+    sim.env = None
+    await _still_delivers(sim, panel)
+
+
+async def test_an_obstruction_loss_past_its_bound_is_refused(
+    web: tuple[Sim, ControlClient, aiohttp.ClientSession],
+) -> None:
+    sim, _panel, _session = web
+    assert sim.env is not None
+    with pytest.raises(ServerReplyError) as refused:
+        await sim.env.update(obstructions=[{"a": "a", "b": "b", "extra_loss_db": 1e300}])
+    assert refused.value.server_message.startswith("obstructions[0].extra_loss_db")
+    assert "0 to 1000" in refused.value.server_message
