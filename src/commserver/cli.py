@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from commserver.experiments.scenario import Scenario
 
 EXIT_USAGE = 2
+UVLOOP_MISSING = "commserver: --loop uvloop needs the 'fast' extra (pip install 'commserver[fast]')"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -133,12 +134,9 @@ def _run_serve(args: argparse.Namespace) -> int:
             return EXIT_USAGE
     configure_logging(config.log_format, config.log_level)
     try:
-        _event_loop_runner(config.loop)(serve(config, scenario))
+        event_loop_runner(config.loop)(serve(config, scenario))
     except ImportError:
-        print(
-            "commserver: --loop uvloop needs the 'fast' extra (pip install 'commserver[fast]')",
-            file=sys.stderr,
-        )
+        print(UVLOOP_MISSING, file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:
         _log_serve_error(exc)
@@ -165,7 +163,8 @@ def _log_serve_error(exc: OSError) -> None:
         log.error("serve_failed", error=str(exc))
 
 
-def _event_loop_runner(kind: str) -> Callable[[Coroutine[Any, Any, None]], None]:
+def event_loop_runner(kind: str) -> Callable[[Coroutine[Any, Any, None]], None]:
+    """``asyncio.run`` or ``uvloop.run`` (the ``loop`` setting); ImportError without uvloop."""
     if kind == "uvloop":
         import uvloop  # type: ignore[import-not-found,unused-ignore]
 
@@ -282,7 +281,12 @@ def _run_fleet(args: argparse.Namespace) -> int:
     chosen_by = "procs setting" if config.procs else "CPUs available (affinity, cgroup quota)"
     structlog.get_logger("commserver").info("fleet", procs=procs, chosen_by=chosen_by)
     try:
-        asyncio.run(fleet(config, procs))
+        run = event_loop_runner(config.loop)  # the front's loop; each worker's alike
+    except ImportError:
+        print(UVLOOP_MISSING, file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        run(fleet(config, procs))
     except OSError as exc:
         _log_serve_error(exc)
         return EXIT_USAGE

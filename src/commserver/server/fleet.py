@@ -3,8 +3,13 @@
 The front accepts each connection, reads exactly its first frame (the 4-byte header,
 then that many bytes: never more, so nothing after the hello is consumed), finds the
 world the hello names, and hands the socket and those bytes to the worker that owns
-the world (``socket.send_fds``).  From then on the worker talks to the client
-directly: the front adds nothing per message.
+the world (over the channel of ``server/fleet_channel.py``).  From then on the worker
+talks to the client directly: the front adds nothing per message.
+
+A worker gets its settings as the channel's first message, never on its command line
+(tokens there are readable by every local user).  ``max_connections`` is the fleet's
+total per endpoint: the front counts each connection from its accept until its worker
+says it ended, and refuses one over the limit with ``server_full`` as ``serve`` does.
 
 Placement: ``default`` lives on worker 0; ``create_world`` puts a world on the worker
 with the fewest worlds (ties: the lowest index).  The front's registry says where each
@@ -20,9 +25,9 @@ import asyncio
 import contextlib
 import dataclasses
 import itertools
-import json
 import socket
 import sys
+from collections import Counter
 from typing import Any
 
 import msgpack
@@ -35,7 +40,8 @@ from commserver.protocol.common import error_frame
 from commserver.protocol.framing import HEADER, encode_frame
 from commserver.quoting import quote
 from commserver.server.app import http_host
-from commserver.server.fleet_worker import MAX_MESSAGE
+from commserver.server.fleet_channel import Channel
+from commserver.server.fleet_worker import ASK_WAIT, TIMEOUT_CODE
 from commserver.server.worlds import DEFAULT_WORLD
 
 log = structlog.get_logger("commserver")
@@ -45,22 +51,19 @@ HTTP_FACES = ("http", "metrics")  # bound by the front, served by worker 0
 
 
 class WorkerHandle:
-    """The front's view of one worker process: its channel and pending ops."""
+    """The front's view of one worker process: its channel, pending ops, connections."""
 
-    def __init__(self, index: int, process: asyncio.subprocess.Process, sock: socket.socket):
-        self.index, self.process, self.sock = index, process, sock
+    def __init__(self, index: int, process: asyncio.subprocess.Process, channel: Channel):
+        self.index, self.process, self.channel = index, process, channel
         self.alive = True
         self.pending: dict[int, asyncio.Future[dict[str, Any]]] = {}
+        self.open: Counter[str] = Counter()  # connections handed over and not yet ended
         # Set when the worker says it serves (its imports done, HTTP up on worker 0).
         self.ready: asyncio.Future[None] = asyncio.get_running_loop().create_future()
 
     def send(self, message: dict[str, Any], fd: int | None = None) -> None:
         """One message on the channel, with the socket to hand over if any."""
-        self.sock.setblocking(True)
-        try:
-            socket.send_fds(self.sock, [msgpack.packb(message)], [] if fd is None else [fd])
-        finally:
-            self.sock.setblocking(False)
+        self.channel.send(message, fd)
 
 
 class Fleet:
@@ -76,6 +79,8 @@ class Fleet:
         self._listeners: list[socket.socket] = []
         self._tasks: set[asyncio.Task[Any]] = set()
         self._ids = itertools.count(1)
+        self._routing: Counter[str] = Counter()  # accepted, hello not yet handed over
+        self.refused_full: Counter[str] = Counter()  # refused at the fleet's limit
         self.closed = asyncio.Event()
 
     # --- start -------------------------------------------------------------------
@@ -151,23 +156,24 @@ class Fleet:
         return sock
 
     async def _spawn(self, index: int, inherited: dict[str, socket.socket]) -> WorkerHandle:
-        front, back = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
-        settings = json.dumps(dataclasses.asdict(self.config))
+        front, back = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         listening = {endpoint: sock.fileno() for endpoint, sock in inherited.items()}
+        # Only the channel's fd and the index on the command line: the settings (tokens
+        # among them) go as the channel's first message, readable by this worker alone.
         process = await asyncio.create_subprocess_exec(
             sys.executable,
             "-m",
             "commserver.server.fleet_worker",
-            settings,
             str(back.fileno()),
             str(index),
-            json.dumps(listening),
             pass_fds=(back.fileno(), *listening.values()),
         )
         back.close()
-        front.setblocking(False)
-        worker = WorkerHandle(index, process, front)
-        asyncio.get_running_loop().add_reader(front.fileno(), self._on_readable, worker)
+        worker: WorkerHandle
+        channel = Channel(front, lambda message, _fd: self._on_message(worker, message))
+        worker = WorkerHandle(index, process, channel)
+        channel.send({"config": dataclasses.asdict(self.config), "listening": listening})
+        channel.start()
         self._spawn_task(self._watch(worker))
         log.info("worker_started", worker=index, pid=process.pid)
         return worker
@@ -184,7 +190,20 @@ class Fleet:
             client, _addr = await loop.sock_accept(listener)
             self._spawn_task(self._route(endpoint, client))
 
+    def _open(self, endpoint: str) -> int:
+        """The fleet's open connections on an endpoint, those being routed included."""
+        return self._routing[endpoint] + sum(w.open[endpoint] for w in self.workers if w.alive)
+
     async def _route(self, endpoint: str, client: socket.socket) -> None:
+        """Count the connection against the fleet's limit, then hand it over."""
+        full = self._open(endpoint) >= self.config.max_connections
+        self._routing[endpoint] += 1
+        try:
+            await self._hand_over(endpoint, client, full)
+        finally:
+            self._routing[endpoint] -= 1
+
+    async def _hand_over(self, endpoint: str, client: socket.socket, full: bool) -> None:
         """Read the first frame, then pass the socket to its world's worker."""
         try:
             async with asyncio.timeout(self.config.handshake_timeout):
@@ -194,6 +213,12 @@ class Fleet:
             return
         except OSError:
             client.close()
+            return
+        if full:  # refused once its hello is read, so the error is not lost to a reset
+            self.refused_full[endpoint] += 1
+            self._refuse(
+                client, "server_full", f"the {endpoint} endpoint is at its connection limit"
+            )
             return
         if world in self.lost:
             self._refuse(client, "world_lost", f"the worker of world {quote(world)} died")
@@ -208,7 +233,8 @@ class Fleet:
         except OSError:
             self._refuse(client, "world_lost", f"the worker of world {quote(world)} died")
             return
-        client.close()  # the worker holds its own copy of the socket now
+        worker.open[endpoint] += 1  # until the worker says it ended ("gone")
+        client.close()  # the channel holds its own copy of the socket now
 
     async def _read_hello(self, client: socket.socket) -> tuple[bytes, str]:
         """The first frame's bytes exactly, and the world it names (or ``default``)."""
@@ -242,26 +268,18 @@ class Fleet:
         client.close()
 
     # --- the channel: world ops asked by workers, answers to the front's ops ------
-    def _on_readable(self, worker: WorkerHandle) -> None:
-        while True:
-            try:
-                data = worker.sock.recv(MAX_MESSAGE)
-            except BlockingIOError:
-                return
-            except OSError:
-                data = b""
-            if not data:
-                asyncio.get_running_loop().remove_reader(worker.sock.fileno())
-                return
-            message = msgpack.unpackb(data)
-            if message["t"] == "done":
-                future = worker.pending.pop(message["id"], None)
-                if future is not None and not future.done():
-                    future.set_result(message)
-            elif message["t"] == "ready" and not worker.ready.done():
-                worker.ready.set_result(None)
-            elif message["t"] == "ask":
-                self._spawn_task(self._answer(worker, message))
+    def _on_message(self, worker: WorkerHandle, message: dict[str, Any]) -> None:
+        kind = message["t"]
+        if kind == "done":
+            future = worker.pending.pop(message["id"], None)
+            if future is not None and not future.done():
+                future.set_result(message)
+        elif kind == "gone":
+            worker.open[message["endpoint"]] -= 1
+        elif kind == "ready" and not worker.ready.done():
+            worker.ready.set_result(None)
+        elif kind == "ask":
+            self._spawn_task(self._answer(worker, message))
 
     async def _answer(self, worker: WorkerHandle, ask: dict[str, Any]) -> None:
         reply = await self.world_op(ask["op"], ask["args"])
@@ -325,8 +343,17 @@ class Fleet:
         request_id = next(self._ids)
         future: asyncio.Future[dict[str, Any]] = asyncio.get_running_loop().create_future()
         worker.pending[request_id] = future
-        worker.send({"t": "op", "id": request_id, "op": op, "args": args})
-        return await future
+        try:
+            worker.send({"t": "op", "id": request_id, "op": op, "args": args})
+            async with asyncio.timeout(ASK_WAIT):
+                return await future
+        except TimeoutError:
+            message = f"fleet worker {index} did not answer {op} within {ASK_WAIT:g} s"
+            return {"ok": False, "code": TIMEOUT_CODE, "message": message}
+        except OSError:
+            return {"ok": False, "code": "world_lost", "message": f"worker {index} died"}
+        finally:
+            worker.pending.pop(request_id, None)
 
     # --- failure and shutdown -----------------------------------------------------
     async def _watch(self, worker: WorkerHandle) -> None:
@@ -356,9 +383,7 @@ class Fleet:
         for task in list(self._tasks):
             task.cancel()
         for worker in self.workers:
-            with contextlib.suppress(OSError, ValueError):
-                asyncio.get_running_loop().remove_reader(worker.sock.fileno())
-            worker.sock.close()  # the worker sees the end of its channel and shuts down
+            await worker.channel.close()  # the worker sees the end and shuts down
         # One deadline for all: they shut down side by side, so a pod's grace period
         # need only outlast STOP_WAIT, not STOP_WAIT per worker.
         waits = [asyncio.ensure_future(w.process.wait()) for w in self.workers]

@@ -1,58 +1,36 @@
 """One fleet worker: a CommServer that listens on nothing and serves what its front hands it.
 
 The front (``server/fleet.py``) accepts each connection, reads its hello frame, and
-passes the socket here with ``socket.send_fds`` over a Unix SOCK_SEQPACKET pair, with
-the hello's bytes; this process then talks to the client directly.  The same channel
+passes the socket here over a Unix stream pair (``server/fleet_channel.py``), with the
+hello's bytes; this process then talks to the client directly.  The same channel
 carries the world ops both ways: the front asks this worker to create, describe or
 remove a world it owns, and a control panel connected here asks the front (which
 places worlds and knows where each one lives) for create_world/list_worlds/remove_world.
+
+The channel's first message is this worker's settings: they never appear on its
+command line, where any local user could read the tokens (``ps``, /proc/PID/cmdline).
 """
 
 from __future__ import annotations
 
 import asyncio
 import itertools
-import json
 import os
 import socket
 import sys
 from typing import Any
 
-import msgpack
 import structlog
 
 from commserver.config import ServerConfig
 from commserver.exceptions import CommServerError
 from commserver.server.app import CommServer
+from commserver.server.fleet_channel import Channel, read_first
 from commserver.server.worlds import LocalHost
 
 log = structlog.get_logger("commserver")
-MAX_MESSAGE = 1 << 20  # bytes of one channel message (a list_worlds answer is the largest)
-
-
-class Channel:
-    """The worker's end of the front's socket pair: messages, each with at most one fd."""
-
-    def __init__(self, sock: socket.socket) -> None:
-        self.sock = sock
-        sock.setblocking(False)
-        self.closed = asyncio.Event()
-
-    def send(self, message: dict[str, Any]) -> None:
-        """One message (a SEQPACKET write is all or nothing; the pair is local)."""
-        self.sock.setblocking(True)
-        try:
-            self.sock.sendmsg([msgpack.packb(message)])
-        finally:
-            self.sock.setblocking(False)
-
-    def receive(self) -> tuple[dict[str, Any], socket.socket | None] | None:
-        """The next message and its fd, or None at end of stream."""
-        data, fds, _flags, _addr = socket.recv_fds(self.sock, MAX_MESSAGE, 1)
-        if not data:
-            return None
-        sock = socket.socket(fileno=fds[0]) if fds else None
-        return msgpack.unpackb(data), sock
+ASK_WAIT = 30.0  # seconds the front has to answer a world op before the panel is told so
+TIMEOUT_CODE = "fleet_timeout"  # a non-fatal answer: the other side of the channel is stuck
 
 
 class FrontHost:
@@ -63,12 +41,23 @@ class FrontHost:
         self._ids = itertools.count(1)
         self.pending: dict[int, asyncio.Future[Any]] = {}
 
-    def _ask(self, op: str, **args: object) -> asyncio.Future[Any]:
+    async def _ask(self, op: str, **args: object) -> Any:
+        """The front's answer, or a non-fatal ``fleet_timeout`` after ASK_WAIT seconds:
+        a panel's request is answered either way, never left hanging."""
         request_id = next(self._ids)
         future: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
         self.pending[request_id] = future
-        self.channel.send({"t": "ask", "id": request_id, "op": op, "args": args})
-        return future
+        try:
+            self.channel.send({"t": "ask", "id": request_id, "op": op, "args": args})
+            async with asyncio.timeout(ASK_WAIT):
+                return await future
+        except TimeoutError:
+            message = f"the fleet's front did not answer {op} within {ASK_WAIT:g} s"
+            raise CommServerError(message, code=TIMEOUT_CODE) from None
+        except OSError:
+            raise CommServerError("the fleet's front is gone", code="shutting_down") from None
+        finally:
+            self.pending.pop(request_id, None)
 
     def create_world(self, name: str, seed: object, radio: object) -> object:
         """create_world, placed by the front."""
@@ -93,6 +82,23 @@ class FrontHost:
             future.set_exception(CommServerError(message["message"], code=message["code"]))
 
 
+class WorkerServer(CommServer):
+    """A CommServer that tells its front when a connection it was handed ends: the
+    front holds the fleet's count of open connections (``max_connections`` is the
+    fleet's total per endpoint)."""
+
+    on_closed: Any = None  # endpoint -> None, set by the Worker
+
+    async def _accept(
+        self, endpoint: str, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
+    ) -> None:
+        try:
+            await super()._accept(endpoint, reader, writer)
+        finally:
+            if self.on_closed is not None:
+                self.on_closed(endpoint)
+
+
 class Worker:
     """Serves what the channel brings until the front closes it; worker 0 also serves the
     HTTP and metrics sockets the front bound (``listening``: endpoint to socket)."""
@@ -100,29 +106,20 @@ class Worker:
     def __init__(
         self,
         config: ServerConfig,
-        channel: Channel,
+        sock: socket.socket,
         listening: dict[str, socket.socket] | None = None,
     ) -> None:
-        self.server = CommServer(config)
-        self.channel = channel
+        self.server = WorkerServer(config)
+        self.channel = Channel(sock, self.handle)
+        self.server.on_closed = self._closed
         self.listening = listening or {}
-        self.front = FrontHost(channel)
+        self.front = FrontHost(self.channel)
         self.server._host = self.front
         self.local = LocalHost(self.server)
 
-    def on_readable(self) -> None:
-        """Handle every message waiting on the channel."""
-        while True:
-            try:
-                got = self.channel.receive()
-            except BlockingIOError:
-                return
-            except OSError:
-                got = None
-            if got is None:
-                self.channel.closed.set()
-                return
-            self.handle(*got)
+    def _closed(self, endpoint: str) -> None:
+        if not self.channel.closed.is_set():
+            self.channel.send({"t": "gone", "endpoint": endpoint})
 
     def handle(self, message: dict[str, Any], sock: socket.socket | None) -> None:
         """A connection to serve, a world op from the front, or the answer to an ask."""
@@ -150,14 +147,13 @@ class Worker:
 
     async def serve(self) -> None:
         """Run until the front closes the channel, then shut down in order."""
-        loop = asyncio.get_running_loop()
         await self.server.start(listen=False)
         await self._serve_http()
-        loop.add_reader(self.channel.sock.fileno(), self.on_readable)
+        self.channel.start()
         self.channel.send({"t": "ready"})  # the front accepts once every worker said so
         await self.channel.closed.wait()
-        loop.remove_reader(self.channel.sock.fileno())
         await self.server.close()
+        await self.channel.close()
 
     async def _serve_http(self) -> None:
         """aiohttp on the inherited sockets; the server's close() cleans the runners up."""
@@ -180,10 +176,12 @@ class Worker:
 
 
 def main(argv: list[str]) -> int:
-    """``python -m commserver.server.fleet_worker CONFIG_JSON FD [INDEX LISTENING_JSON]``:
-    LISTENING_JSON maps ``http``/``metrics`` to inherited listening sockets' fds."""
+    """``python -m commserver.server.fleet_worker FD INDEX``: the channel's first message
+    holds the settings (``config``) and the inherited listening sockets' fds by endpoint
+    (``listening``: ``http``/``metrics``, worker 0 only)."""
     import signal
 
+    from commserver.cli import event_loop_runner
     from commserver.logs import configure_logging
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the front, which stops us
@@ -191,13 +189,14 @@ def main(argv: list[str]) -> int:
     # every process, and a worker must not die under its front, which stops the workers
     # in order itself.  A front that dies closes the channel: the worker then stops.
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    config = ServerConfig(**json.loads(argv[0]))
+    sock = socket.socket(fileno=int(argv[0]))
+    index = int(argv[1])
+    first = read_first(sock)
+    config = ServerConfig(**first["config"])
     configure_logging(config.log_format, config.log_level)
-    index, listening = (int(argv[2]), json.loads(argv[3])) if len(argv) > 3 else (0, {})
     structlog.contextvars.bind_contextvars(worker=index)  # each line says whose it is
-    channel = Channel(socket.socket(fileno=int(argv[1])))
-    sockets = {endpoint: socket.socket(fileno=fd) for endpoint, fd in listening.items()}
-    asyncio.run(Worker(config, channel, sockets).serve())
+    sockets = {endpoint: socket.socket(fileno=fd) for endpoint, fd in first["listening"].items()}
+    event_loop_runner(config.loop)(Worker(config, sock, sockets).serve())
     return 0
 
 
