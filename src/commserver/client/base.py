@@ -1,4 +1,10 @@
-"""What every client shares: connect, hello, a reader task, frames in and out."""
+"""What every client shares: connect, hello, a reader task, frames in and out.
+
+Bounded queues: at most ``MAX_REPLIES`` replies wait for a caller.  Replies only answer
+requests, so more means the caller stopped awaiting them (a cancelled request) or the
+server sent what nobody asked for: the oldest is then dropped and counted in
+``replies_dropped`` (the closing error always gets in).
+"""
 
 from __future__ import annotations
 
@@ -14,6 +20,8 @@ from commserver.exceptions import ProtocolError, ServerReplyError
 from commserver.protocol.codec import pack, unpack, validate
 from commserver.protocol.common import Error
 from commserver.protocol.framing import DEFAULT_MAX_FRAME_BYTES, FrameDecoder, encode_frame
+
+MAX_REPLIES = 256  # replies waiting for a caller, at most
 
 
 def connection_closed() -> ServerReplyError:
@@ -63,7 +71,8 @@ class BaseClient:
         self.token = token if token is not None else _env(self.endpoint, "token")
         self.tls = tls_context(tls, ca_file)
         self._decoder = FrameDecoder(max_frame_bytes)
-        self._replies: asyncio.Queue[Any] = asyncio.Queue()
+        self._replies: asyncio.Queue[Any] = asyncio.Queue(MAX_REPLIES)
+        self.replies_dropped = 0  # replies nobody awaited, dropped over MAX_REPLIES
         self._reader_task: asyncio.Task[None] | None = None
         self._writer: asyncio.StreamWriter | None = None
         self.welcome: Any = None
@@ -115,6 +124,13 @@ class BaseClient:
         self._writer.write(encode_frame(pack(frame)))
         await self._writer.drain()
 
+    async def send_frames(self, frames: list[dict[str, Any]]) -> None:
+        """Write frames in one write (nothing another task sends can come between)."""
+        if self._writer is None:
+            raise connection_closed()
+        self._writer.write(b"".join(encode_frame(pack(frame)) for frame in frames))
+        await self._writer.drain()
+
     async def reply(self) -> Any:
         """The next reply frame; an error frame is raised as ServerReplyError."""
         frame = await self._replies.get()
@@ -130,11 +146,18 @@ class BaseClient:
 
     def route(self, frame: Any) -> None:
         """Where a decoded server frame goes; replies by default."""
-        self._replies.put_nowait(frame)
+        self._put_reply(frame)
 
     def closed(self, error: ServerReplyError) -> None:
         """The connection ended: wake whoever waits."""
-        self._replies.put_nowait(error)
+        self._put_reply(error)
+
+    def _put_reply(self, frame: Any) -> None:
+        """Queue a reply; over MAX_REPLIES the oldest goes, counted."""
+        if self._replies.full():
+            self._replies.get_nowait()
+            self.replies_dropped += 1
+        self._replies.put_nowait(frame)
 
     async def _read_loop(self, reader: asyncio.StreamReader) -> None:
         try:

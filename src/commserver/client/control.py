@@ -1,4 +1,10 @@
-"""ControlClient: every control-panel op as a typed method."""
+"""ControlClient: every control-panel op as a typed method.
+
+``events`` (a subscription's frames) holds at most ``MAX_EVENTS``: a panel that does
+not read them as fast as they come loses the oldest, counted in ``events_dropped``
+(the newest state is what a live view needs; reading the socket stays unblocked, so
+responses to requests are never held up behind unread events).
+"""
 
 from __future__ import annotations
 
@@ -13,6 +19,8 @@ from commserver.protocol import control as frames
 from commserver.protocol.common import Error
 
 from .base import BaseClient
+
+MAX_EVENTS = 10_000  # events waiting to be read, at most
 
 
 class ControlClient(BaseClient):
@@ -35,7 +43,10 @@ class ControlClient(BaseClient):
         super().__init__(host, port, token=token, world=world, tls=tls, ca_file=ca_file)
         self._ids = itertools.count(1)
         self._pending: dict[int | str, asyncio.Future[Any]] = {}
-        self.events: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue()  # None: closed
+        self.events: asyncio.Queue[dict[str, Any] | None] = asyncio.Queue(
+            MAX_EVENTS
+        )  # None: closed
+        self.events_dropped = 0  # the oldest events, dropped over MAX_EVENTS
 
     async def request(self, op: str, **args: Any) -> Any:
         """Run any op by name and return its result."""
@@ -62,7 +73,7 @@ class ControlClient(BaseClient):
                 assert frame.error is not None
                 future.set_exception(ServerReplyError(frame.error.code, frame.error.message))
         elif isinstance(frame, frames.Event):
-            self.events.put_nowait(frame.event)
+            self._put_event(frame.event)
         elif isinstance(frame, Error) and self._pending:
             self._fail_pending(ServerReplyError(frame.code, frame.message))
         else:
@@ -77,8 +88,15 @@ class ControlClient(BaseClient):
     def closed(self, error: ServerReplyError) -> None:
         """Every request in flight fails."""
         super().closed(error)
-        self.events.put_nowait(None)
+        self._put_event(None)
         self._fail_pending(error)
+
+    def _put_event(self, event: dict[str, Any] | None) -> None:
+        """Queue an event (None: closed); over MAX_EVENTS the oldest goes, counted."""
+        if self.events.full():
+            self.events.get_nowait()
+            self.events_dropped += 1
+        self.events.put_nowait(event)
 
     # --- system --------------------------------------------------------------------
     async def startup_all_links(self) -> dict[str, Any]:
@@ -235,7 +253,7 @@ class ControlClient(BaseClient):
     async def _next_event(self) -> dict[str, Any]:
         event = await self.events.get()
         if event is None:
-            self.events.put_nowait(None)  # every later call fails the same way
+            self._put_event(None)  # every later call fails the same way
             raise ServerReplyError("connection_closed", "the server closed the connection")
         return event
 

@@ -4,11 +4,21 @@ The receive path is as lean as the server's: each read's frames are decoded by m
 in one pass (into ``Deliver`` structs, content decoded to Python values), deliveries
 and markers go straight onto a deque, and ``receive()`` returns without suspending
 while one is waiting.
+
+Replies pair with their requests by order, which the server keeps (it answers frames in
+the order it read them), and error frames carry no request id.  So a request sent after
+fire-and-forget ``send`` frames is preceded, in the same write, by a ``ping`` barrier:
+an error arriving before the barrier's ``pong`` belongs to an earlier ``send``
+(``rate_limited``, ``invalid_message``) and is raised by ``receive()``; only what comes
+after it answers the request.  Each request also checks that its answer is of its kind
+(``joined`` for join, the pong of its own id for ping), dropping, and counting in
+``replies_dropped``, a reply left over from a request that was cancelled.
 """
 
 from __future__ import annotations
 
 import asyncio
+import itertools
 import ssl
 from collections import deque
 from collections.abc import AsyncIterator
@@ -24,6 +34,11 @@ from commserver.protocol.common import Error
 from .base import BaseClient, connection_closed
 
 Event = frames.Deliver | frames.Tick
+
+
+def _answers(reply: object, request: dict[str, Any]) -> bool:
+    """Whether a reply of the request's kind is its own (a pong carries the ping's id)."""
+    return not isinstance(reply, frames.Pong) or reply.id == request.get("id")
 
 
 class RobotClient(BaseClient):
@@ -55,6 +70,10 @@ class RobotClient(BaseClient):
         self._events: deque[Any] = deque()  # Deliver, Tick, Error or the closing error
         self._ready = asyncio.Event()  # set while _events holds something
         self._awaiting_reply = 0
+        self._unanswered = 0  # send frames written since the last barrier
+        self._barrier: str | None = None  # the ping id whose pong ends earlier frames' errors
+        self._barrier_ids = itertools.count(1)
+        self._one_request = asyncio.Lock()  # replies pair by order: one request at a time
 
     def hello(self) -> dict[str, Any]:
         """hello with name, comm_type, token and step_markers."""
@@ -77,6 +96,7 @@ class RobotClient(BaseClient):
 
     async def send(self, to: str, content: Any) -> None:
         """Point-to-point to a robot, or ``"broadcast"``."""
+        self._unanswered += 1
         await self.send_frame({"type": "send", "to": to, "content": content})
 
     async def broadcast(self, content: Any) -> None:
@@ -85,24 +105,24 @@ class RobotClient(BaseClient):
 
     async def multicast(self, group: str, content: Any) -> None:
         """Send to every member of a group."""
+        self._unanswered += 1
         await self.send_frame({"type": "send", "group": group, "content": content})
 
     async def join(self, group: str) -> None:
         """Join a group; returns once the server confirmed."""
-        await self._request({"type": "join", "group": group})
+        await self._request({"type": "join", "group": group}, frames.Joined)
 
     async def leave(self, group: str) -> None:
         """Leave a group; returns once the server confirmed."""
-        await self._request({"type": "leave", "group": group})
+        await self._request({"type": "leave", "group": group}, frames.Left)
 
     async def ping(self) -> None:
         """Returns once the server has handled every frame this robot sent before."""
-        await self._request({"type": "ping"})
+        await self._request({"type": "ping", "id": self._next_ping()}, frames.Pong)
 
     async def tx_queue(self) -> frames.TxQueue:
         """This robot's transmit queue (the medium): messages and bytes waiting to go."""
-        reply = await self._request({"type": "get_tx_queue"})
-        assert isinstance(reply, frames.TxQueue)
+        reply: frames.TxQueue = await self._request({"type": "get_tx_queue"}, frames.TxQueue)
         return reply
 
     async def bye(self) -> None:
@@ -152,32 +172,58 @@ class RobotClient(BaseClient):
                     return
                 raise
 
-    async def _request(self, frame: dict[str, Any]) -> Any:
-        self._awaiting_reply += 1
-        try:
-            await self.send_frame(frame)
-            return await self.reply()
-        finally:
-            self._awaiting_reply -= 1
+    def _next_ping(self) -> str:
+        return f"commserver-client-{next(self._barrier_ids)}"
+
+    async def _request(self, frame: dict[str, Any], kind: type) -> Any:
+        """Send a request and return its answer (an error answer is raised)."""
+        async with self._one_request:
+            self._awaiting_reply += 1
+            try:
+                if self._unanswered:  # their errors come before the barrier's pong
+                    self._barrier = self._next_ping()
+                    self._unanswered = 0
+                    await self.send_frames([{"type": "ping", "id": self._barrier}, frame])
+                else:
+                    await self.send_frame(frame)
+                while True:
+                    reply = await self.reply()
+                    if isinstance(reply, kind) and _answers(reply, frame):
+                        return reply
+                    self.replies_dropped += 1  # a cancelled request's late answer
+            finally:
+                self._awaiting_reply -= 1
 
     def decode(self, payload: bytes) -> Any:
         """One server frame in one msgspec pass."""
         return frames.SERVER_FRAMES(payload)
 
     def route(self, frame: Any) -> None:
-        """Replies go to whoever awaits one; deliveries, markers and errors to events."""
+        """Replies go to whoever awaits one; deliveries, markers and errors to events.
+
+        An error is a request's answer only while one is awaited and after its barrier's
+        pong: before it, the error was caused by an earlier frame."""
+        if type(frame) is frames.Pong and frame.id is not None and frame.id == self._barrier:
+            self._barrier = None
+            return
         is_reply = isinstance(
             frame, frames.Welcome | frames.Joined | frames.Left | frames.Pong | frames.TxQueue
         )
-        if is_reply or (isinstance(frame, frames.Error) and self._awaiting_reply):
+        answers = self._awaiting_reply and self._barrier is None
+        if is_reply or (isinstance(frame, frames.Error) and answers):
             super().route(frame)
         else:
             self._events.append(frame)
             self._ready.set()
 
     def closed(self, error: ServerReplyError) -> None:
-        """Both queues learn that the connection ended."""
-        super().closed(error)
+        """Both queues learn that the connection ended; a request still waiting gets the
+        fatal error that ended it, if that was the last frame (it went to the events)."""
+        last = self._events[-1] if self._events else None
+        if self._awaiting_reply and isinstance(last, frames.Error | Error):
+            super().closed(ServerReplyError(last.code, last.message))
+        else:
+            super().closed(error)
         self._events.append(error)
         self._ready.set()
 
