@@ -326,11 +326,10 @@ def _add_trace(parser: argparse.ArgumentParser) -> None:
 
 # --- watch ------------------------------------------------------------------------
 def _add_watch(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--host", default="127.0.0.1")
-    parser.add_argument("--port", type=int, default=7102, help="the control endpoint")
-    parser.add_argument("--token", default=None, help=f"or env {env_name('control_token')}")
+    from commserver.ctl import add_connection_arguments
+
+    add_connection_arguments(parser)  # the control endpoint, found as ctl finds it
     parser.add_argument("--ticks", type=int, default=None, help="stop after this many ticks")
-    parser.add_argument("--world", default=None, help="the world to watch (default: default)")
     parser.set_defaults(run=_run_watch)
 
 
@@ -352,17 +351,21 @@ async def until_signalled(work: Coroutine[Any, Any, object]) -> None:
 
 
 def _run_watch(args: argparse.Namespace) -> int:
-    import os
-
     from rich.console import Console
 
     from commserver.client import ControlClient, ServerReplyError
+    from commserver.ctl import connect_failure, resolve_connection
     from commserver.watch import watch
 
-    token = args.token or os.environ.get(env_name("control_token"))
+    try:
+        resolve_connection(args)
+    except ConfigError as exc:
+        print(f"commserver watch: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    panel = ControlClient(args.host, args.port, token=args.token, world=args.world)
 
     async def run() -> None:
-        async with ControlClient(args.host, args.port, token=token, world=args.world) as panel:
+        async with panel:
             await until_signalled(watch(panel, Console(), args.ticks))
 
     try:
@@ -370,10 +373,12 @@ def _run_watch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return 0  # Ctrl-C is how a watch ends
     except ServerReplyError as exc:
-        print(f"commserver watch: {exc.code}: {exc.server_message}", file=sys.stderr)
+        # Another endpoint is named as ctl names it; a refusal gives its code.
+        said = exc.server_message if exc.code == "wrong_endpoint" else str(exc)
+        print(f"commserver watch: {said}", file=sys.stderr)
         return 1
     except OSError as exc:
-        print(f"commserver watch: cannot reach {args.host}:{args.port}: {exc}", file=sys.stderr)
+        print(f"commserver watch: {connect_failure(panel.where, exc)}", file=sys.stderr)
         return 1
     return 0
 

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from commserver.exceptions import ConfigError
+from commserver.quoting import quote
 
 __all__ = ["ConfigError", "ServerConfig", "resolve"]
 
@@ -188,8 +189,36 @@ class ServerConfig:
 FIELDS = {f.name: f for f in dataclasses.fields(ServerConfig)}
 HINTS = typing.get_type_hints(ServerConfig)
 ENV_PREFIX = "COMMSERVER_"
+WORLD_VARIABLE = "COMMSERVER_WORLD"  # the world `ctl`, `watch` and the clients act on
 # Variables the clients and `commserver ctl` read (where to connect), not unknown to serve.
 OTHER_ENV = {f"COMMSERVER_{e}_HOST" for e in ("ROBOT", "ENVIRONMENT", "CONTROL")}
+OTHER_ENV.add(WORLD_VARIABLE)
+
+
+def client_variable(endpoint: str | None, setting: str) -> str:
+    """The variable a client reads: ``COMMSERVER_CONTROL_PORT``, ... (``endpoint`` None:
+    ``COMMSERVER_WORLD``)."""
+    return WORLD_VARIABLE if endpoint is None else f"{ENV_PREFIX}{endpoint}_{setting}".upper()
+
+
+def client_setting(
+    endpoint: str | None, setting: str, environ: Mapping[str, str] | None = None
+) -> Any:
+    """Where a client connects, from the environment: host, port or token of an
+    endpoint, or the world (``endpoint`` None); None when unset or empty.  A port that
+    is not one is a ConfigError naming the variable, never a traceback."""
+    environ = os.environ if environ is None else environ
+    variable = client_variable(endpoint, setting)
+    raw = environ.get(variable) or None
+    if raw is None or setting != "port":
+        return raw
+    try:
+        port = int(raw, 10)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise ConfigError(f"{variable}: expected a port number 0-65535, got {quote(raw)}")
+    return port
 
 
 def env_name(name: str) -> str:
@@ -208,8 +237,18 @@ def _kinds(name: str) -> tuple[object, ...]:
     return typing.get_args(kind) if typing.get_origin(kind) is types.UnionType else (kind,)
 
 
-def _coerce(name: str, value: Any) -> Any:
-    """A value from a flag, a variable (strings) or TOML as the setting's type."""
+def _coerce(name: str, value: Any, label: str | None = None) -> Any:
+    """A value from a flag, a variable (strings) or TOML as the setting's type; an error
+    names ``label`` (the variable a value came from), else the setting."""
+    try:
+        return _coerce_value(name, value)
+    except ConfigError as exc:
+        if label is None:
+            raise
+        raise ConfigError(label + str(exc)[len(name) :]) from None
+
+
+def _coerce_value(name: str, value: Any) -> Any:
     kinds = _kinds(name)
     if value is None or (value == "" and type(None) in kinds):
         return None
@@ -332,8 +371,12 @@ def resolve(
     """Merge default < TOML file < environment < flags (flags given as None are unset)."""
     environ = os.environ if environ is None else environ
     merged: dict[str, Any] = load_toml(config_file) if config_file else {}
+    labels: dict[str, str] = {}  # setting -> the variable its value came from
     for name in FIELDS:
         if env_name(name) in environ:
-            merged[name] = environ[env_name(name)]
-    merged.update({k: v for k, v in flags.items() if v is not None and k in FIELDS})
-    return _check(ServerConfig(**{k: _coerce(k, v) for k, v in merged.items()}))
+            merged[name], labels[name] = environ[env_name(name)], env_name(name)
+    given = {k: v for k, v in flags.items() if v is not None and k in FIELDS}
+    merged.update(given)
+    for name in given:
+        labels.pop(name, None)
+    return _check(ServerConfig(**{k: _coerce(k, v, labels.get(k)) for k, v in merged.items()}))

@@ -1,7 +1,10 @@
 """``commserver ctl``: one control-panel op, or with no op an interactive shell.
 
 Where to connect comes from ``--host/--port/--token``, else the variables ``commserver
-serve`` reads (``COMMSERVER_CONTROL_HOST``, ``_PORT``, ``_TOKEN``), else the defaults.
+serve`` reads (``COMMSERVER_CONTROL_HOST``, ``_PORT``, ``_TOKEN``), else the defaults;
+the world from ``--world``, else ``COMMSERVER_WORLD``, else ``default``.  The variables
+are read when ctl runs, not when the parser is built (every command builds it), so a
+malformed one is ctl's one-line error, never a traceback of another command.
 Every failure is one line naming what went wrong, never a traceback.
 """
 
@@ -18,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from commserver.client import ControlClient, ServerReplyError
+from commserver.config import ConfigError, client_setting, client_variable
 from commserver.exceptions import did_you_mean
 from commserver.protocol.ops import OPS
 from commserver.render import render
@@ -33,25 +37,64 @@ class CtlError(Exception):
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The ctl flags, their defaults read from the environment like serve's."""
-    host = os.environ.get("COMMSERVER_CONTROL_HOST") or "127.0.0.1"
-    port = os.environ.get("COMMSERVER_CONTROL_PORT") or "7102"
+    """The ctl flags; their defaults come from the environment like serve's."""
     parser.add_argument("op", nargs="?", help="the op, e.g. set_delay; none: a shell")
     parser.add_argument(
         "args", nargs="*", metavar="key=value", help="arguments; values parse as JSON if they can"
     )
-    parser.add_argument(
-        "--host", default=host, help=f"(default {host}; env COMMSERVER_CONTROL_HOST)"
-    )
-    parser.add_argument(
-        "--port", type=int, default=int(port), help=f"(default {port}; env COMMSERVER_CONTROL_PORT)"
-    )
-    parser.add_argument("--token", default=None, help="(default: env COMMSERVER_CONTROL_TOKEN)")
+    add_connection_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print results as indented JSON")
     parser.add_argument("--tls", action="store_true", help="connect over TLS (serve --tls-cert)")
     parser.add_argument(
         "--ca", default=None, help="CA certificate (PEM) to check it by; implies --tls"
     )
+
+
+def add_connection_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--host --port --token --world``, shared by ctl and watch.  Each is None when not
+    given; ``resolve_connection`` then reads its variable.  The help shows the variable's
+    text unparsed, so building the parser can never fail."""
+    shown = {key: os.environ.get(client_variable("control", key)) for key in ("host", "port")}
+    host, port = shown["host"] or "127.0.0.1", shown["port"] or "7102"
+    world = os.environ.get(client_variable(None, "world")) or "default"
+    parser.add_argument(
+        "--host", default=None, help=f"(default {host}; env {client_variable('control', 'host')})"
+    )
+    parser.add_argument(
+        "--port",
+        type=port_number,
+        default=None,
+        help=f"(default {port}; env {client_variable('control', 'port')})",
+    )
+    parser.add_argument(
+        "--token", default=None, help=f"(default: env {client_variable('control', 'token')})"
+    )
+    parser.add_argument(
+        "--world",
+        default=None,
+        help=f"the world to act on (default {world}; env {client_variable(None, 'world')})",
+    )
+
+
+def port_number(text: str) -> int:
+    """An argparse type: a TCP port, 0-65535."""
+    try:
+        port = int(text, 10)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number 0-65535, got {text!r}")
+    return port
+
+
+def resolve_connection(args: argparse.Namespace) -> None:
+    """Fill ``host``, ``port``, ``token`` and ``world`` not given as flags from their
+    variables, then the defaults (ConfigError naming a malformed variable)."""
+    args.host = args.host or client_setting("control", "host") or "127.0.0.1"
+    if args.port is None:
+        args.port = client_setting("control", "port") or 7102
+    args.token = args.token or client_setting("control", "token")
+    args.world = args.world or client_setting(None, "world")
 
 
 def parse_ctl_args(pairs: Sequence[str]) -> dict[str, Any]:
@@ -70,6 +113,11 @@ def parse_ctl_args(pairs: Sequence[str]) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Run one op, or the shell when no op is given."""
+    try:
+        resolve_connection(args)
+    except ConfigError as exc:
+        print(f"commserver ctl: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     if args.op is None:
         return shell(args)
     try:
@@ -106,34 +154,40 @@ def _failure(exc: Exception) -> str:
 
 
 async def connect(args: argparse.Namespace) -> ControlClient:
-    """A connected panel, or CtlError saying what answered instead."""
-    where = f"{args.host}:{args.port}"
-    token = args.token or os.environ.get("COMMSERVER_CONTROL_TOKEN") or None
+    """A connected panel, or CtlError saying what answered instead (the client's own
+    words for a closed port or another endpoint, as every client says them)."""
     tls = getattr(args, "tls", False)  # the README's cheat sheet builds its own Namespace
     panel = ControlClient(
-        args.host, args.port, token=token, tls=tls, ca_file=getattr(args, "ca", None)
+        args.host,
+        args.port,
+        token=args.token,
+        world=args.world,
+        tls=tls,
+        ca_file=getattr(args, "ca", None),
     )
+    where = panel.where
     try:
         async with asyncio.timeout(CONNECT_TIMEOUT):
             await panel.connect()
-    except ConnectionRefusedError:
-        raise CtlError(f"nothing listens on {where}: is `commserver serve` running?") from None
     except TimeoutError:
         raise CtlError(f"{where} accepted but never answered the handshake") from None
     except OSError as exc:
-        raise CtlError(f"cannot reach {where}: {exc.strerror or exc}") from None
+        raise CtlError(connect_failure(where, exc)) from None
     except ServerReplyError as exc:
         raise CtlError(_refused(where, exc)) from None
-    endpoint = getattr(panel.welcome, "endpoint", None) or "control"
-    if endpoint != "control":
-        await panel.close()
-        raise CtlError(f"{where} is commserver's {endpoint} endpoint, not its control endpoint")
     return panel
 
 
+def connect_failure(where: str, exc: OSError) -> str:
+    """A connection that could not be opened, in one line."""
+    if isinstance(exc, ConnectionRefusedError):
+        return str(exc.strerror)  # the client's "nothing listens on ..."
+    return f"cannot reach {where}: {exc.strerror or exc}"
+
+
 def _refused(where: str, exc: ServerReplyError) -> str:
-    if exc.code == "bad_hello":  # a control hello has no robot name
-        return f"{where} is commserver's robot endpoint, not its control endpoint"
+    if exc.code == "wrong_endpoint":
+        return exc.server_message
     if exc.code == "connection_closed":
         return f"{where} closed the connection: is it a commserver control endpoint?"
     return f"{where} refused the connection: {exc.code}: {exc.server_message}"

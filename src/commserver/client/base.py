@@ -1,5 +1,12 @@
 """What every client shares: connect, hello, a reader task, frames in and out.
 
+Every client says the same on a wrong or closed port (what ``commserver ctl`` says):
+a refused connection raises ConnectionRefusedError "nothing listens on HOST:PORT: is
+`commserver serve` running?", and another endpoint's answer raises ServerReplyError
+``wrong_endpoint`` "HOST:PORT is commserver's robot endpoint, not its control endpoint"
+(known by the ``endpoint`` of its welcome, or by the robot endpoint's ``bad_hello`` for a
+hello without a robot name).
+
 Bounded queues: at most ``MAX_REPLIES`` replies wait for a caller.  Replies only answer
 requests, so more means the caller stopped awaiting them (a cancelled request) or the
 server sent what nobody asked for: the oldest is then dropped and counted in
@@ -10,12 +17,12 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import os
 import ssl
 from typing import Any, Self
 
 from pydantic import TypeAdapter
 
+from commserver.config import client_setting
 from commserver.exceptions import ProtocolError, ServerReplyError
 from commserver.protocol.codec import pack, unpack, validate
 from commserver.protocol.common import Error
@@ -30,8 +37,9 @@ def connection_closed() -> ServerReplyError:
     return ServerReplyError("connection_closed", "the server closed the connection")
 
 
-def _env(endpoint: str, setting: str) -> str | None:
-    return os.environ.get(f"COMMSERVER_{endpoint.upper()}_{setting.upper()}") or None
+def _env(endpoint: str, setting: str) -> Any:
+    # Checked: a malformed COMMSERVER_ROBOT_PORT is a ConfigError naming it.
+    return client_setting(endpoint, setting)
 
 
 def tls_context(tls: bool | ssl.SSLContext, ca_file: str | None) -> ssl.SSLContext | None:
@@ -66,7 +74,7 @@ class BaseClient:
         # What is not given comes from the variables `commserver serve` reads
         # (COMMSERVER_ROBOT_PORT, COMMSERVER_CONTROL_TOKEN, ...), then the defaults.
         self.host = host or _env(self.endpoint, "host") or "127.0.0.1"
-        self.port = port if port is not None else int(_env(self.endpoint, "port") or 0)
+        self.port = port if port is not None else (_env(self.endpoint, "port") or 0)
         self.port = self.port or self.default_port
         self.token = token if token is not None else _env(self.endpoint, "token")
         self.tls = tls_context(tls, ca_file)
@@ -83,17 +91,61 @@ class BaseClient:
         world = {"world": self.world} if self.world is not None else {}
         return {"type": "hello", "token": self.token, **world}
 
+    @property
+    def where(self) -> str:
+        """``HOST:PORT`` as the messages name it."""
+        return f"{self.host}:{self.port}"
+
     async def connect(self) -> Self:
-        """Open the connection and complete the handshake (raises ServerReplyError)."""
-        reader, self._writer = await asyncio.open_connection(self.host, self.port, ssl=self.tls)
+        """Open the connection and complete the handshake (raises ServerReplyError;
+        ConnectionRefusedError naming the address when nothing listens there)."""
+        try:
+            reader, self._writer = await asyncio.open_connection(
+                self.host, self.port, ssl=self.tls
+            )
+        except ConnectionRefusedError as exc:
+            message = f"nothing listens on {self.where}: is `commserver serve` running?"
+            raise ConnectionRefusedError(exc.errno, message) from None
         self._reader_task = asyncio.create_task(self._read_loop(reader))
         try:
             await self.send_frame(self.hello())
             self.welcome = await self.reply()
+            answered = getattr(self.welcome, "endpoint", None)
+            if answered is not None and answered != self.endpoint:
+                raise self.wrong_endpoint(answered)
+        except ServerReplyError as exc:
+            await self.close()
+            raise self._refusal(exc) from None
         except BaseException:
             await self.close()
             raise
         return self
+
+    def wrong_endpoint(self, answered: str) -> ServerReplyError:
+        """The error for reaching another commserver endpoint than this client's."""
+        message = (
+            f"{self.where} is commserver's {answered} endpoint, not its {self.endpoint} endpoint"
+        )
+        return ServerReplyError("wrong_endpoint", message)
+
+    def _refusal(self, exc: ServerReplyError) -> ServerReplyError:
+        # A hello with no robot name is what the robot endpoint refuses this way.
+        if exc.code == "bad_hello" and self.endpoint != "robot" and "'name'" in exc.server_message:
+            return self.wrong_endpoint("robot")
+        return exc
+
+    def handshake_error(self, payload: bytes) -> ServerReplyError | None:
+        """For a first frame this client cannot decode: another endpoint's welcome?"""
+        if self.welcome is not None:
+            return None
+        try:
+            frame = unpack(payload)
+        except ProtocolError:
+            return None
+        answered = frame.get("endpoint") if frame.get("type") == "welcome" else None
+        if isinstance(answered, str) and answered != self.endpoint:
+            return self.wrong_endpoint(answered)
+        return None
 
     async def close(self) -> None:
         """Close the connection (idempotent)."""
@@ -160,12 +212,18 @@ class BaseClient:
         self._replies.put_nowait(frame)
 
     async def _read_loop(self, reader: asyncio.StreamReader) -> None:
+        ending: ServerReplyError | None = None
         try:
             while data := await reader.read(65536):
                 self._decoder.receive_data(data)
                 for payload in self._decoder.frames_received():
-                    self.route(self.decode(payload))
+                    try:
+                        frame = self.decode(payload)
+                    except ProtocolError:
+                        ending = self.handshake_error(payload)
+                        raise
+                    self.route(frame)
         except (ConnectionError, OSError, ProtocolError):
             pass
         finally:
-            self.closed(connection_closed())
+            self.closed(ending or connection_closed())

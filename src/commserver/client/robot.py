@@ -232,11 +232,16 @@ class RobotClient(BaseClient):
         # deque, with one wake-up for the whole read.
         receive_data, frames_received = self._decoder.receive_data, self._decoder.frames_received
         decode, events, deliver = frames.SERVER_FRAMES.decode_raw, self._events, frames.Deliver
+        ending: ServerReplyError | None = None
         try:
             while data := await reader.read(1 << 18):
                 receive_data(data)
                 for payload in frames_received():
-                    frame = decode(payload)
+                    try:
+                        frame = decode(payload)
+                    except msgspec.MsgspecError:
+                        ending = self.handshake_error(payload)  # another endpoint's welcome?
+                        raise
                     if type(frame) is deliver:
                         events.append(frame)
                     else:
@@ -245,4 +250,4 @@ class RobotClient(BaseClient):
         except (msgspec.MsgspecError, RecursionError, ConnectionError, OSError, ProtocolError):
             pass  # a broken stream ends the connection, as in BaseClient
         finally:
-            self.closed(connection_closed())
+            self.closed(ending or connection_closed())

@@ -90,12 +90,14 @@ class Bye(Frame, frozen=True, tag="bye"):
 
 # --- server -> robot ----------------------------------------------------------------
 class Welcome(Frame, frozen=True, tag="welcome"):
-    """Server -> robot: registered; ``tick`` is the current tick."""
+    """Server -> robot: registered; ``tick`` is the current tick; ``endpoint`` which
+    endpoint answered (as in the environment and control welcomes)."""
 
     name: str
     comm_type: int
     tick: int
     resumed: bool = False
+    endpoint: Literal["robot"] | None = None
 
 
 class Deliver(Frame, frozen=True, tag="deliver"):

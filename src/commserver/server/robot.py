@@ -108,6 +108,7 @@ class RobotSession(Session):
                 "comm_type": frame.comm_type,
                 "tick": core.tick,
                 "resumed": resumed,
+                "endpoint": "robot",  # which endpoint answered, as the other two welcomes say
             }
         )
         self.world.deliver([frame.name])
