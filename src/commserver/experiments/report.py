@@ -13,10 +13,15 @@ from commserver.experiments.metrics import PERCENTILES, flat
 
 
 def _num(value: Any, digits: int = 3) -> str:
+    """A number for the table: ``digits`` decimals, trailing zeros of the fraction cut
+    (never of the whole part: 159690.0 with no decimals is ``159690``, not ``15969``)."""
     if value is None:
         return "-"
     if isinstance(value, float):
-        return f"{value:.{digits}f}".rstrip("0").rstrip(".") if value == value else "nan"
+        if value != value:
+            return "nan"
+        text = f"{value:.{digits}f}"
+        return text.rstrip("0").rstrip(".") if "." in text else text
     return str(value)
 
 
