@@ -79,11 +79,15 @@ def _parser() -> argparse.ArgumentParser:
 
 
 # --- serve ------------------------------------------------------------------------
-def _add_serve(parser: argparse.ArgumentParser) -> None:
-    """One flag per field of ServerConfig: the field table is the only list of settings."""
+def _add_serve(parser: argparse.ArgumentParser, *, fleet: bool = False) -> None:
+    """One flag per field of ServerConfig: the field table is the only list of settings
+    (a ``fleet_only`` field, ``procs``, is left out of serve's help: serve takes it only
+    to warn that it runs one process).  An unset default reads as the field's ``unset``
+    words, else "off"."""
     parser.add_argument("--config", type=Path, help="a TOML file of settings")
     defaults = ServerConfig()
     for name, spec in FIELDS.items():
+        hidden = bool(spec.metadata.get("fleet_only")) and not fleet
         allowed = choices(name)
         default = getattr(defaults, name)
         if default is False:  # a switch: given means on
@@ -101,7 +105,10 @@ def _add_serve(parser: argparse.ArgumentParser) -> None:
             dest=name,
             default=None,
             metavar="{" + ",".join(allowed) + "}" if allowed else name.upper(),
-            help=f"{spec.metadata['help']} (default {'off' if default is None else default}; "
+            help=argparse.SUPPRESS
+            if hidden
+            else f"{spec.metadata['help']} "
+            f"(default {spec.metadata.get('unset', 'off') if default is None else default}; "
             f"env {env_name(name)})",
         )
     parser.set_defaults(run=_run_serve)
@@ -246,7 +253,7 @@ async def serve(config: ServerConfig, scenario: Scenario | None = None) -> None:
 # --- fleet ------------------------------------------------------------------------
 def _add_fleet(parser: argparse.ArgumentParser) -> None:
     """The serve flags; ``--procs`` is among them (the field table's ``procs``)."""
-    _add_serve(parser)
+    _add_serve(parser, fleet=True)
     parser.set_defaults(run=_run_fleet)
 
 

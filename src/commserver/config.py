@@ -48,7 +48,7 @@ class ServerConfig:
     )
     metrics_port: int | None = field(
         default=None,
-        metadata={"help": "Prometheus /metrics port (off by default)", "min": 0, "max": 65535},
+        metadata={"help": "Prometheus /metrics port", "min": 0, "max": 65535},
     )
     seed: int = field(default=0, metadata={"help": "seed of the per-copy loss draws"})
     max_frame_bytes: int = field(
@@ -82,8 +82,7 @@ class ServerConfig:
     clock: float | None = field(
         default=None,
         metadata={
-            "help": "seconds per tick of an internal clock while no "
-            "environment is connected (off by default)",
+            "help": "seconds per tick of an internal clock while no environment is connected",
             "min": 0.001,
         },
     )
@@ -91,7 +90,8 @@ class ServerConfig:
         default=10_000, metadata={"help": "registered robots at most", "min": 1}
     )
     max_connections: int = field(
-        default=11_000, metadata={"help": "open connections per endpoint at most", "min": 1}
+        default=11_000,
+        metadata={"help": "open connections per endpoint at most (a fleet: in total)", "min": 1},
     )
     handshake_timeout: float = field(
         default=5.0, metadata={"help": "seconds to send hello", "min": 0.001}
@@ -171,8 +171,9 @@ class ServerConfig:
     procs: int | None = field(
         default=None,
         metadata={
-            "help": "commserver fleet: worker processes, unset = one per CPU this process "
-            "may use (affinity and cgroup quota); 1 runs one server as serve does",
+            "help": "worker processes; 1 runs one server as serve does",
+            "unset": "one per CPU this process may use, by affinity and cgroup quota",
+            "fleet_only": True,
             "min": 1,
         },
     )

@@ -10,16 +10,44 @@ from typing import Any
 
 
 def render(value: Any) -> str:
-    """A result as a readable table: maps as key/value rows, nested keys dotted."""
+    """A result as a readable table: maps as key/value rows, nested keys dotted; a list
+    of maps (``list_worlds``' worlds, ``list_pairs``) as a table with a column per key,
+    under its key when the map holds more than that list."""
     if isinstance(value, dict):
-        rows = list(_flatten(value))
-        if not rows:
-            return "(empty)"
-        width = max(len(k) for k, _ in rows)
-        return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
+        lists = {k: v for k, v in value.items() if _is_records(v)}
+        rows = list(_flatten({k: v for k, v in value.items() if k not in lists}))
+        if not rows and len(lists) == 1:
+            return _columns(next(iter(lists.values())))
+        parts = [_pairs(rows)] if rows else []
+        parts += [f"{key}:\n{_columns(records)}" for key, records in lists.items()]
+        return "\n".join(parts) or "(empty)"
+    if _is_records(value):
+        return _columns(value)
     if isinstance(value, list):
         return "\n".join(_scalar(item) for item in value) or "(none)"
     return "ok" if value is None else _scalar(value)
+
+
+def _pairs(rows: list[tuple[str, str]]) -> str:
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
+
+
+def _is_records(value: Any) -> bool:
+    return isinstance(value, list) and bool(value) and all(isinstance(i, dict) for i in value)
+
+
+def _columns(records: list[dict[str, Any]]) -> str:
+    """Maps as a table: a header of every key (first seen first), a row per map."""
+    keys = list(dict.fromkeys(str(k) for record in records for k in record))
+    cells = [keys] + [
+        [_scalar(record[k]) if k in record else "-" for k in keys] for record in records
+    ]
+    widths = [max(len(row[i]) for row in cells) for i in range(len(keys))]
+    return "\n".join(
+        "  ".join(cell.ljust(width) for cell, width in zip(row, widths, strict=True)).rstrip()
+        for row in cells
+    )
 
 
 def _scalar(value: Any) -> str:

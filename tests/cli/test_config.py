@@ -129,11 +129,15 @@ def test_a_toml_typo_suggests_the_setting(tmp_path: Path) -> None:
         resolve({}, environ={}, config_file=path)
 
 
-def test_serve_has_a_flag_for_every_field(capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize("command", ["serve", "fleet"])
+def test_serve_has_a_flag_for_every_field(capsys: pytest.CaptureFixture[str], command: str) -> None:
+    # Every field has a flag; serve's help leaves out the fleet-only ones (procs).
     with pytest.raises(SystemExit):
-        main(["serve", "--help"])
+        main([command, "--help"])
     flags = set(re.findall(r"^  --([a-z-]+)", capsys.readouterr().out, re.MULTILINE))
-    assert flags - {"help", "config"} == {name.replace("_", "-") for name in FIELDS}
+    fleet_only = {name for name, spec in FIELDS.items() if spec.metadata.get("fleet_only")}
+    shown = FIELDS.keys() - (fleet_only if command == "serve" else set())
+    assert flags - {"help", "config"} == {name.replace("_", "-") for name in shown}
 
 
 def test_a_missing_or_broken_config_file_is_one_sentence(tmp_path: Path) -> None:
