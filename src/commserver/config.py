@@ -290,21 +290,23 @@ def _refuse(name: str, value: object, words: str) -> typing.NoReturn:
     raise ConfigError(f"{name}: expected {words}, got {value!r}")
 
 
-def _check(config: ServerConfig) -> ServerConfig:
+def _check(config: ServerConfig, labels: Mapping[str, str] | None = None) -> ServerConfig:
     """Every setting against its type's choices and its field's bounds, and the radio
-    profile against the radio models."""
+    profile against the radio models; an error names the variable a value came from
+    (``labels``), else the setting."""
+    labels = labels or {}
     for name, spec in FIELDS.items():
-        value = getattr(config, name)
+        value, label = getattr(config, name), labels.get(name, name)
         allowed = choices(name)
         if allowed and value not in allowed:
-            raise ConfigError(f"{name}: must be one of {', '.join(allowed)}, not {value!r}")
+            raise ConfigError(f"{label}: must be one of {', '.join(allowed)}, not {quote(value)}")
         if value is None or not isinstance(value, int | float):
             continue
         low, high = spec.metadata.get("min"), spec.metadata.get("max")
         if low is not None and value < low:
-            raise ConfigError(f"{name}: must be at least {low}, not {value!r}")
+            raise ConfigError(f"{label}: must be at least {low}, not {value!r}")
         if high is not None and value > high:
-            raise ConfigError(f"{name}: must be at most {high}, not {value!r}")
+            raise ConfigError(f"{label}: must be at most {high}, not {value!r}")
     if (config.tls_cert is None) != (config.tls_key is None):
         raise ConfigError("tls_cert and tls_key: give both (TLS on) or neither (TLS off)")
     if config.radio is not None:
@@ -380,4 +382,5 @@ def resolve(
     merged.update(given)
     for name in given:
         labels.pop(name, None)
-    return _check(ServerConfig(**{k: _coerce(k, v, labels.get(k)) for k, v in merged.items()}))
+    config = ServerConfig(**{k: _coerce(k, v, labels.get(k)) for k, v in merged.items()})
+    return _check(config, labels)

@@ -91,7 +91,7 @@ def test_bad_policy_is_named() -> None:
     ("flags", "environ", "message"),
     [
         ({"log_level": "verbose"}, {}, "log_level: must be one of debug, info, warning, error"),
-        ({}, {"COMMSERVER_LOG_LEVEL": "verbose"}, "log_level: must be one of"),
+        ({}, {"COMMSERVER_LOG_LEVEL": "verbose"}, "COMMSERVER_LOG_LEVEL: must be one of"),
         ({"shutdown_timeout": "-1"}, {}, "shutdown_timeout: must be at least 0"),
         ({"frame_timeout": "0"}, {}, "frame_timeout: must be at least"),
         ({"robot_port": "70000"}, {}, "robot_port: must be at most 65535"),

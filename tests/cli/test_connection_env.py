@@ -13,7 +13,7 @@ import pytest
 
 from commserver.client import ControlClient, EnvironmentClient, RobotClient, ServerReplyError
 from commserver.client.base import BaseClient
-from commserver.config import ConfigError, unknown_environment
+from commserver.config import ConfigError, resolve, unknown_environment
 from tests.server.harness import WAIT, Sim
 
 PYTHON = [sys.executable, "-m", "commserver"]
@@ -166,3 +166,29 @@ async def test_watch_on_the_robot_port_says_what_ctl_says(sim: Sim) -> None:
 async def test_the_robot_welcome_names_its_endpoint(sim: Sim) -> None:
     robot = await sim.robot("a")
     assert robot.welcome.endpoint == "robot"
+
+
+@pytest.mark.parametrize(
+    ("variable", "value", "said"),
+    [
+        (
+            "COMMSERVER_LOOP",
+            "bogus",
+            "COMMSERVER_LOOP: must be one of asyncio, uvloop, not 'bogus'",
+        ),
+        ("COMMSERVER_ROBOT_PORT", "99999", "COMMSERVER_ROBOT_PORT: must be at most 65535"),
+        ("COMMSERVER_TRACE_CONTENT", "maybe", "COMMSERVER_TRACE_CONTENT: expected true or false"),
+        ("COMMSERVER_SEED", "1.5", "COMMSERVER_SEED: expected an integer, got '1.5'"),
+    ],
+)
+def test_serve_names_the_variable_a_bad_value_came_from(
+    variable: str, value: str, said: str
+) -> None:
+    with pytest.raises(ConfigError) as info:
+        resolve({}, environ={variable: value})
+    assert str(info.value).startswith(said)
+
+
+def test_a_flag_overriding_a_bad_variable_is_named_as_the_setting() -> None:
+    with pytest.raises(ConfigError, match=r"^robot_port: must be at most 65535"):
+        resolve({"robot_port": "70000"}, environ={"COMMSERVER_ROBOT_PORT": "x"})

@@ -100,9 +100,7 @@ class BaseClient:
         """Open the connection and complete the handshake (raises ServerReplyError;
         ConnectionRefusedError naming the address when nothing listens there)."""
         try:
-            reader, self._writer = await asyncio.open_connection(
-                self.host, self.port, ssl=self.tls
-            )
+            reader, self._writer = await asyncio.open_connection(self.host, self.port, ssl=self.tls)
         except ConnectionRefusedError as exc:
             message = f"nothing listens on {self.where}: is `commserver serve` running?"
             raise ConnectionRefusedError(exc.errno, message) from None
