@@ -174,13 +174,6 @@ class BaseClient:
         self._writer.write(encode_frame(pack(frame)))
         await self._writer.drain()
 
-    async def send_frames(self, frames: list[dict[str, Any]]) -> None:
-        """Write frames in one write (nothing another task sends can come between)."""
-        if self._writer is None:
-            raise connection_closed()
-        self._writer.write(b"".join(encode_frame(pack(frame)) for frame in frames))
-        await self._writer.drain()
-
     async def reply(self) -> Any:
         """The next reply frame; an error frame is raised as ServerReplyError."""
         frame = await self._replies.get()

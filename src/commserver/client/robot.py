@@ -29,7 +29,9 @@ import msgspec
 from commserver.core.types import ALL_CAPABILITIES, BROADCAST_ADDRESS
 from commserver.exceptions import ProtocolError, ServerReplyError
 from commserver.protocol import robot as frames
+from commserver.protocol.codec import pack
 from commserver.protocol.common import Error
+from commserver.protocol.framing import encode_frame
 
 from .base import BaseClient, connection_closed
 
@@ -172,6 +174,13 @@ class RobotClient(BaseClient):
                     return
                 raise
 
+    async def _send_frames(self, frames_: list[dict[str, Any]]) -> None:
+        """Write frames in one write (nothing another task sends can come between)."""
+        if self._writer is None:
+            raise connection_closed()
+        self._writer.write(b"".join(encode_frame(pack(frame)) for frame in frames_))
+        await self._writer.drain()
+
     def _next_ping(self) -> str:
         return f"commserver-client-{next(self._barrier_ids)}"
 
@@ -183,7 +192,7 @@ class RobotClient(BaseClient):
                 if self._unanswered:  # their errors come before the barrier's pong
                     self._barrier = self._next_ping()
                     self._unanswered = 0
-                    await self.send_frames([{"type": "ping", "id": self._barrier}, frame])
+                    await self._send_frames([{"type": "ping", "id": self._barrier}, frame])
                 else:
                     await self.send_frame(frame)
                 while True:
