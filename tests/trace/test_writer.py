@@ -23,7 +23,7 @@ def test_trace_and_trace_content_are_settings_like_any_other() -> None:
     assert _parser().parse_args(["serve"]).trace_content is None  # unset: the default wins
     assert resolve({}, environ={}).trace_content is False
     assert resolve({}, environ={"COMMSERVER_TRACE_CONTENT": "yes"}).trace_content is True
-    with pytest.raises(ConfigError, match="trace_content: expected true or false"):
+    with pytest.raises(ConfigError, match="COMMSERVER_TRACE_CONTENT: expected true or false"):
         resolve({}, environ={"COMMSERVER_TRACE_CONTENT": "maybe"})
 
 
