@@ -48,6 +48,7 @@ class WatchState:
     link_drops: Counter[tuple[str, str]] = field(default_factory=Counter)
     tail: deque[str] = field(default_factory=lambda: deque(maxlen=TAIL))
     ticks_seen: int = 0
+    events_dropped: int = 0  # the client's count: events this view read too slowly to see
 
     def apply(self, event: dict[str, Any]) -> None:
         """Fold one event into the state."""
@@ -89,6 +90,9 @@ def render(state: WatchState) -> Group:
         str(state.tick),
         f"   {state.tick_rate:.1f} ticks/s",
         f"   delivered {state.delivered}   dropped {drops}",
+        (f"   {state.events_dropped} events missed (the view fell behind)", "bold")
+        if state.events_dropped
+        else "",
     )
     robots = Table("robot", "connected", "sent", "received", "drops", title="robots")
     busiest = sorted(state.robots.items(), key=lambda kv: -(kv[1].sent + kv[1].received))
@@ -124,6 +128,7 @@ async def watch(panel: ControlClient, console: Console, ticks: int | None = None
     with Live(render(state), console=console, auto_refresh=False) as live:
         while ticks is None or state.ticks_seen < ticks:
             state.apply(await panel.next_event())
+            state.events_dropped = panel.events_dropped
             if (now := time.monotonic()) - last >= 1 / REFRESH:
                 live.update(render(state), refresh=True)
                 last = now

@@ -45,3 +45,20 @@ async def test_ctl_list_worlds_prints_a_row_per_world(sim: Sim) -> None:
 def test_a_map_holding_rows_and_values_shows_both() -> None:
     shown = render({"tick": 3, "links": [{"a": 1, "b": 2}, {"a": 10}]})
     assert shown.splitlines() == ["tick  3", "links:", "a   b", "1   2", "10  -"]
+
+
+def test_watch_says_how_many_events_it_missed() -> None:
+    # ControlClient.events is bounded (issue 23 item 16): a view that fell behind says so.
+    from rich.console import Console
+
+    from commserver.watch import WatchState
+    from commserver.watch import render as render_watch
+
+    state = WatchState(events_dropped=7)
+    console = Console(width=120, color_system=None)
+    with console.capture() as captured:
+        console.print(render_watch(state))
+    assert "7 events missed (the view fell behind)" in captured.get()
+    with console.capture() as quiet:
+        console.print(render_watch(WatchState()))
+    assert "missed" not in quiet.get()
