@@ -118,7 +118,7 @@ async def test_a_large_create_world_and_list_worlds_are_answered(fleet: Fleet) -
 
 
 async def test_a_list_worlds_answer_larger_than_a_datagram_is_delivered() -> None:
-    # The describe answer of 1,000 worlds is over 100 KB: one message across the channel.
+    # 1,900 worlds with 64-character names: a 240 KB answer, one message on each channel.
     front = Fleet(make_config(max_worlds=2000), procs=2)
     await asyncio.wait_for(front.start(), START_WAIT)
     try:
@@ -169,21 +169,18 @@ async def test_the_front_times_out_a_worker_that_never_answers(
     assert "fleet worker 1 did not answer remove_world" in answer["message"]
 
 
-async def test_fleet_honours_the_loop_setting_as_serve_does() -> None:
+async def test_fleet_honours_the_loop_setting_as_serve_does(tmp_path: Path) -> None:
     # issue 23 item 9: without uvloop, `serve --loop uvloop` exits 2 with a clear line;
-    # `fleet` started on asyncio instead.
-    try:
-        import uvloop  # type: ignore[import-not-found,unused-ignore]  # noqa: F401
-    except ImportError:
-        pass
-    else:
-        pytest.skip("uvloop is installed: the refusal cannot be seen")
+    # `fleet` started on asyncio instead.  A uvloop that cannot be imported is put first
+    # on the path, so the test sees the refusal whether or not the extra is installed.
+    (tmp_path / "uvloop.py").write_text('raise ImportError("no uvloop in this test")\n')
+    path = os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])
     for variable in ({}, {"COMMSERVER_LOOP": "uvloop"}):
         flags = [] if variable else ["--loop", "uvloop"]
         process = await asyncio.create_subprocess_exec(
             *(sys.executable, "-m", "commserver", "fleet", "--procs", "2", *EPHEMERAL_NO_HTTP),
             *flags,
-            env={**os.environ, **variable},
+            env={**os.environ, **variable, "PYTHONPATH": path},
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.PIPE,
         )
