@@ -167,6 +167,10 @@ async def test_the_front_times_out_a_worker_that_never_answers(
     answer = await asyncio.wait_for(fleet.world_op("remove_world", {"name": "stuck"}), WAIT)
     assert answer["code"] == "fleet_timeout"
     assert "fleet worker 1 did not answer remove_world" in answer["message"]
+    # list_worlds says so too, rather than a list without worker 1's worlds.
+    listed = await asyncio.wait_for(fleet.world_op("list_worlds", {}), WAIT)
+    assert listed["code"] == "fleet_timeout"
+    assert "fleet worker 1 did not answer describe" in listed["message"]
 
 
 async def test_fleet_honours_the_loop_setting_as_serve_does(tmp_path: Path) -> None:

@@ -41,13 +41,17 @@ from commserver.protocol.framing import HEADER, encode_frame
 from commserver.quoting import quote
 from commserver.server.app import http_host
 from commserver.server.fleet_channel import Channel
-from commserver.server.fleet_worker import ASK_WAIT, TIMEOUT_CODE
+from commserver.server.fleet_worker import ASK_WAIT as WORKER_ASK_WAIT
+from commserver.server.fleet_worker import TIMEOUT_CODE
 from commserver.server.worlds import DEFAULT_WORLD
 
 log = structlog.get_logger("commserver")
 STOP_WAIT = 10.0  # seconds a worker has to shut down in order before it is killed
 READY_WAIT = 60.0  # seconds a worker has to start serving (an import on a loaded machine)
 HTTP_FACES = ("http", "metrics")  # bound by the front, served by worker 0
+# Seconds a worker has to answer the front: shorter than a worker's own wait for the
+# front, so a panel hears which worker was stuck, not only that the front was slow.
+ASK_WAIT = WORKER_ASK_WAIT * 0.8
 
 
 class WorkerHandle:
@@ -290,7 +294,8 @@ class Fleet:
     async def world_op(self, op: str, args: dict[str, Any]) -> dict[str, Any]:
         """create_world, list_worlds or remove_world across the fleet."""
         if op == "list_worlds":
-            return {"worlds": await self._list()}
+            worlds = await self._list()
+            return worlds if isinstance(worlds, dict) else {"worlds": worlds}
         name = args["name"]
         if op == "create_world":
             if name in self.placement:
@@ -324,7 +329,9 @@ class Fleet:
                 load[index] += 1
         return min(alive, key=lambda i: (load[i], i))
 
-    async def _list(self) -> list[dict[str, Any]]:
+    async def _list(self) -> list[dict[str, Any]] | dict[str, Any]:
+        """Every world, or the error of a live worker that did not answer (never a list
+        that silently leaves that worker's worlds out)."""
         out: list[dict[str, Any]] = []
         for worker in self.workers:
             names = [
@@ -332,7 +339,10 @@ class Fleet:
             ]
             if worker.alive and names:
                 done = await self._ask(worker.index, "describe", {"names": names})
-                out += [{**world, "worker": worker.index} for world in done.get("result", [])]
+                if done["ok"]:
+                    out += [{**world, "worker": worker.index} for world in done["result"]]
+                elif done["code"] != "world_lost":  # a dead worker's worlds show as lost
+                    return {"code": done["code"], "message": done["message"]}
         out += [{"name": n, "worker": self.placement[n], "lost": True} for n in sorted(self.lost)]
         return out
 
