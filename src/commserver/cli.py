@@ -369,7 +369,9 @@ def _run_watch(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"commserver watch: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    panel = ControlClient(args.host, args.port, token=args.token, world=args.world)
+    panel = ControlClient(
+        args.host, args.port, token=args.token, world=args.world, tls=args.tls, ca_file=args.ca
+    )
 
     async def run() -> None:
         async with panel:

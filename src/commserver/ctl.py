@@ -44,14 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_connection_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print results as indented JSON")
-    parser.add_argument("--tls", action="store_true", help="connect over TLS (serve --tls-cert)")
-    parser.add_argument(
-        "--ca", default=None, help="CA certificate (PEM) to check it by; implies --tls"
-    )
 
 
 def add_connection_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--host --port --token --world``, shared by ctl and watch.  Each is None when not
+    """``--host --port --token --world --tls --ca``, shared by ctl and watch.  Each is None when not
     given; ``resolve_connection`` then reads its variable.  The help shows the variable's
     text unparsed, so building the parser can never fail."""
     shown = {key: os.environ.get(client_variable("control", key)) for key in ("host", "port")}
@@ -73,6 +69,10 @@ def add_connection_arguments(parser: argparse.ArgumentParser) -> None:
         "--world",
         default=None,
         help=f"the world to act on (default {world}; env {client_variable(None, 'world')})",
+    )
+    parser.add_argument("--tls", action="store_true", help="connect over TLS (serve --tls-cert)")
+    parser.add_argument(
+        "--ca", default=None, help="CA certificate (PEM) to check it by; implies --tls"
     )
 
 

@@ -142,3 +142,17 @@ def test_an_unreadable_certificate_fails_serve_in_one_line(tmp_path: Path) -> No
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=dict(os.environ))
     assert result.returncode == 2
     assert "Traceback" not in result.stderr + result.stdout
+
+
+def test_watch_takes_tls_and_a_ca(server: Served, certificate: tuple[Path, Path]) -> None:
+    # watch finds the control endpoint as ctl does, TLS included (--ticks 0: subscribe
+    # over TLS, then stop).
+    base = [sys.executable, "-m", "commserver", "watch", "--ticks", "0"]
+    base += ["--port", str(server.ports["control"]), "--token", TOKEN]
+    good = subprocess.run(
+        [*base, "--ca", str(certificate[0])], capture_output=True, text=True, timeout=60
+    )
+    plain = subprocess.run(base, capture_output=True, text=True, timeout=60)
+    assert good.returncode == 0, good.stderr
+    assert plain.returncode == 1
+    assert "Traceback" not in plain.stderr
