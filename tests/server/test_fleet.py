@@ -186,6 +186,21 @@ async def test_worker_0_serves_the_http_face_for_the_fleet() -> None:
     assert listed == {"default": 0, "far": 1}
 
 
+async def test_the_fleets_http_face_is_bounded_as_serves_is() -> None:
+    # Worker 0 serves HTTP on the socket the front bound: an idle connection must be
+    # closed after the handshake timeout there too (a plain SockSite kept it an hour).
+    front = Fleet(make_config(http_port=0, handshake_timeout=1.0), procs=2)
+    await asyncio.wait_for(front.start(), START_WAIT)
+    try:
+        reader, writer = await asyncio.open_connection("127.0.0.1", front.ports["http"])
+        try:
+            assert await asyncio.wait_for(reader.read(), WAIT) == b""  # closed by the server
+        finally:
+            writer.close()
+    finally:
+        await asyncio.wait_for(front.close(), START_WAIT)
+
+
 async def test_a_port_in_use_fails_before_any_worker_starts() -> None:
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))

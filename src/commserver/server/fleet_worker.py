@@ -156,23 +156,17 @@ class Worker:
         await self.channel.close()
 
     async def _serve_http(self) -> None:
-        """aiohttp on the inherited sockets; the server's close() cleans the runners up."""
-        from aiohttp import web
-
+        """aiohttp on the inherited sockets, bounded as ``serve``'s are (header and idle
+        timeouts, the connection limit, the fd reserve); the server's close() cleans the
+        runners up."""
         from commserver.server import http
 
         makers = {"http": http.make_app, "metrics": http.metrics_app}
         for endpoint, sock in self.listening.items():
-            runner = web.AppRunner(
-                makers[endpoint](self.server),
-                access_log=None,
-                handle_signals=False,
-                shutdown_timeout=1.0,
-            )
-            await runner.setup()
-            await web.SockSite(runner, sock).start()
+            app = makers[endpoint](self.server)
+            runner, port = await http.start_site(self.server, app, endpoint, sock=sock)
             self.server._runners.append(runner)
-            self.server.ports[endpoint] = sock.getsockname()[1]
+            self.server.ports[endpoint] = port
 
 
 def main(argv: list[str]) -> int:
