@@ -57,6 +57,7 @@ STATUS = {  # error code -> HTTP status; anything else the peer caused is 400
     "method_not_allowed": 405,
     "name_in_use": 409,
     "server_full": 503,
+    "fleet_timeout": 504,
     "metrics_off": 404,
     "too_large": 413,
     "internal_error": 500,
