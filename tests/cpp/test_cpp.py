@@ -170,13 +170,50 @@ def test_the_step_loop_example_delivers_the_models_share(build: Path) -> None:
     assert abs(share - model) <= 4 * sigma, (share, model, sigma)
 
 
-def test_find_package_works_from_an_install(build: Path, tmp_path: Path) -> None:
-    prefix = tmp_path / "prefix"
+@pytest.fixture(scope="session")
+def installed(build: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The build installed to a fresh prefix (cmake --install)."""
+    prefix = tmp_path_factory.mktemp("cpp-prefix")
     run("cmake", "--install", build, "--prefix", prefix)
-    assert (prefix / "lib" / "cmake" / "commserver" / "commserverConfig.cmake").exists()
+    return prefix
+
+
+def test_find_package_works_from_an_install(installed: Path, tmp_path: Path) -> None:
+    assert (installed / "lib" / "cmake" / "commserver" / "commserverConfig.cmake").exists()
     consumer = tmp_path / "consumer"
     here = Path(__file__).parent / "consumer"
-    run("cmake", "-S", here, "-B", consumer, f"-DCMAKE_PREFIX_PATH={prefix}")
+    run("cmake", "-S", here, "-B", consumer, f"-DCMAKE_PREFIX_PATH={installed}")
     run("cmake", "--build", consumer)
     printed = run(consumer / "consumer").stdout.strip()
     assert printed == (GOLDEN / "bye.bin").read_bytes().hex()
+
+
+DOC = ROOT / "docs" / "cpp.md"
+BUILT = "// built and run by tests/cpp/test_cpp.py"
+SKETCH = "// a sketch, not built here"
+
+
+def doc_blocks(language: str) -> list[str]:
+    text = DOC.read_text()
+    return re.findall(rf"^```{language}\n(.*?)^```", text, re.MULTILINE | re.DOTALL)
+
+
+def test_every_cpp_block_of_the_docs_is_built_here_or_says_it_is_not() -> None:
+    blocks = doc_blocks("cpp")
+    assert [b.startswith(BUILT) for b in blocks].count(True) == 1
+    assert all(b.startswith((BUILT, SKETCH)) for b in blocks)
+
+
+def test_the_docs_program_builds_with_the_docs_cmake_and_runs_twice(
+    installed: Path, served: Served, tmp_path: Path
+) -> None:
+    (cmake,) = doc_blocks("cmake")
+    (program,) = [b for b in doc_blocks("cpp") if b.startswith(BUILT)]
+    (tmp_path / "CMakeLists.txt").write_text(cmake)
+    (tmp_path / "main.cpp").write_text(program)
+    out = tmp_path / "build"
+    run("cmake", "-S", tmp_path, "-B", out, f"-DCMAKE_PREFIX_PATH={installed}")
+    run("cmake", "--build", out)
+    for _run in range(2):  # twice: a program that only works on a fresh server fails
+        printed = run(out / "my_simulator", env=served.env()).stdout
+        assert re.fullmatch(r"r1 -> r2: x = 1\.5 \(sent at tick \d+\)\n", printed), printed
