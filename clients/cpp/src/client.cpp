@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
@@ -58,8 +59,14 @@ Connection::Connection(const char* endpoint, uint16_t default_port, Options opti
   host_ = !options_.host.empty() ? options_.host : env(endpoint, "host").value_or("127.0.0.1");
   port_ = options_.port;
   if (port_ == 0) {
-    auto text = env(endpoint, "port");
-    port_ = text ? static_cast<uint16_t>(std::stoi(*text)) : 0;
+    if (auto text = env(endpoint, "port")) {
+      char* end = nullptr;
+      long port = std::strtol(text->c_str(), &end, 10);
+      if (*end != '\0' || port < 1 || port > 65535)
+        throw Error(std::string("COMMSERVER_") + endpoint + "_PORT must be a port number 1-65535, not '" +
+                    *text + "'");
+      port_ = static_cast<uint16_t>(port);
+    }
   }
   if (port_ == 0) port_ = default_port;
   if (!options_.token) options_.token = env(endpoint, "token");
@@ -70,6 +77,7 @@ Connection::~Connection() {
 }
 
 void Connection::open_socket() {
+  if (fd_ >= 0) throw std::logic_error("connect(): this client is connected already");
   addrinfo hints{};
   hints.ai_family = AF_UNSPEC;
   hints.ai_socktype = SOCK_STREAM;
@@ -105,6 +113,9 @@ void Connection::open_socket() {
   ::freeaddrinfo(found);
   if (fd_ < 0) throw Error("cannot connect to " + where + ": " + reason);
   closed_ = false;
+  decoder_ = FrameDecoder(options_.max_frame_bytes);  // a reconnect starts a fresh stream
+  out_.clear();
+  out_start_ = 0;
 }
 
 void Connection::send_payload(const std::string& payload) {
