@@ -143,10 +143,19 @@ class Environment(Link):
 
     def tick(self, positions: Mapping[str, Sequence[float]] | None = None) -> dict[str, Any]:
         """Advance the clock by one; returns the tick_ack."""
+        self.start_tick(positions)
+        return self.finish_tick()
+
+    def start_tick(self, positions: Mapping[str, Sequence[float]] | None = None) -> None:
+        """Send the next tick without waiting (``finish_tick`` reads its ack), so the
+        ticks of many worlds are in flight together."""
         frame: dict[str, Any] = {"type": "tick", "tick": self.tick_now + 1}
         if positions:
             frame["positions"] = {name: [float(v) for v in p] for name, p in positions.items()}
         self.send(frame)
+
+    def finish_tick(self) -> dict[str, Any]:
+        """The ack of the tick ``start_tick`` sent."""
         ack = self.expect("tick_ack")
         self.tick_now += 1
         return ack
