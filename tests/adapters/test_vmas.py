@@ -33,7 +33,10 @@ def test_each_batch_index_is_its_own_world(server: LocalServer) -> None:
     radio = VectorRadio(3, AGENTS, ports=server.ports, prefix="iso")
     try:
         radio.step(positions(3, 0))
-        said = {"agent_0": [f"copy {b}" for b in range(3)], "agent_1": [None, None, None]}
+        said: dict[str, list[str | None]] = {
+            "agent_0": [f"copy {b}" for b in range(3)],
+            "agent_1": [None, None, None],
+        }
         inboxes = radio.step(positions(3, 1), said)
     finally:
         radio.close()
