@@ -3,7 +3,11 @@ One world per batch index, isolated, each with its own seed."""
 
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -89,3 +93,15 @@ def test_close_removes_the_worlds(server: LocalServer) -> None:
         panel.close()
     assert "default" in names
     assert names.isdisjoint({"gone-0", "gone-1"})
+
+
+def test_the_docs_code_block_runs_as_written() -> None:
+    doc = Path(__file__).resolve().parents[2] / "docs" / "vmas.md"
+    blocks = re.findall(r"^```python\n(.*?)^```", doc.read_text(), re.MULTILINE | re.DOTALL)
+    assert len(blocks) == 1
+    done = subprocess.run(
+        [sys.executable, "-c", blocks[0]], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert done.returncode == 0, done.stderr
+    share = float(done.stdout.split("delivered share")[1])
+    assert 0.0 < share < 0.8  # range-limited, then 80 % of what is in range

@@ -27,12 +27,17 @@ ROOT = Path(__file__).resolve().parents[2]
 SOURCE = ROOT / "clients" / "cpp"
 GOLDEN = ROOT / "protocol" / "golden"
 APT = "apt-get install -y cmake g++ libmsgpack-cxx-dev"
-WAIT = 120  # seconds a build step or a C++ program may take on a loaded machine
+WAIT = 120  # seconds a C++ program may take on a loaded machine
+BUILD_WAIT = 900  # seconds the one build may take on a loaded 2-core machine
+
+# The session's one build runs inside the first test that asks for it: its time counts.
+pytestmark = pytest.mark.timeout(BUILD_WAIT + 2 * WAIT)
 
 # clients/cpp/tests/integration.cpp, one process each (`integration --list`).
 CASES = [
     "bad_request_is_not_fatal",
     "broadcast_reaches_the_others",
+    "large_content_arrives_byte_for_byte",
     "metadata_delay_and_typed_ops",
     "multicast_join_and_leave",
     "non_blocking_loop",
@@ -56,14 +61,17 @@ def missing_toolchain() -> str | None:
 
 
 def run(
-    *command: str | Path, cwd: Path | None = None, env: dict[str, str] | None = None
+    *command: str | Path,
+    cwd: Path | None = None,
+    env: dict[str, str] | None = None,
+    timeout: float = WAIT,
 ) -> subprocess.CompletedProcess[str]:
     """Run a command; fail the test with its output if it exits non-zero."""
     done = subprocess.run(
         [str(c) for c in command],
         capture_output=True,
         text=True,
-        timeout=WAIT,
+        timeout=timeout,
         check=False,
         cwd=cwd,
         env=env,
@@ -80,7 +88,7 @@ def build(tmp_path_factory: pytest.TempPathFactory) -> Path:
         pytest.skip(reason)
     out = tmp_path_factory.mktemp("cpp-build")
     run("cmake", "-S", SOURCE, "-B", out, "-DCMAKE_BUILD_TYPE=Debug", "-DCMAKE_CXX_FLAGS=-O0")
-    run("cmake", "--build", out, "--parallel", "2")
+    run("cmake", "--build", out, "--parallel", "2", timeout=BUILD_WAIT)
     return out
 
 
@@ -183,7 +191,7 @@ def test_find_package_works_from_an_install(installed: Path, tmp_path: Path) -> 
     consumer = tmp_path / "consumer"
     here = Path(__file__).parent / "consumer"
     run("cmake", "-S", here, "-B", consumer, f"-DCMAKE_PREFIX_PATH={installed}")
-    run("cmake", "--build", consumer)
+    run("cmake", "--build", consumer, timeout=BUILD_WAIT)
     printed = run(consumer / "consumer").stdout.strip()
     assert printed == (GOLDEN / "bye.bin").read_bytes().hex()
 
@@ -213,7 +221,7 @@ def test_the_docs_program_builds_with_the_docs_cmake_and_runs_twice(
     (tmp_path / "main.cpp").write_text(program)
     out = tmp_path / "build"
     run("cmake", "-S", tmp_path, "-B", out, f"-DCMAKE_PREFIX_PATH={installed}")
-    run("cmake", "--build", out)
+    run("cmake", "--build", out, timeout=BUILD_WAIT)
     for _run in range(2):  # twice: a program that only works on a fresh server fails
         printed = run(out / "my_simulator", env=served.env()).stdout
         assert re.fullmatch(r"r1 -> r2: x = 1\.5 \(sent at tick \d+\)\n", printed), printed

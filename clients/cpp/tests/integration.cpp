@@ -300,6 +300,28 @@ void non_blocking_loop(Sim& sim) {
   CHECK(!b.try_receive());  // nothing more, and it did not block
 }
 
+// test_robot_content.py's promise: content comes back byte for byte, here near the cap
+// (800 kB: the kernel takes it in parts, the decoder reassembles it).
+void large_content_arrives_byte_for_byte(Sim& sim) {
+  RobotClient& a = sim.robot("lc-a");
+  sim.robot("lc-b");
+  std::string blob(800000, '\0');
+  for (std::size_t i = 0; i < blob.size(); ++i) blob[i] = static_cast<char>(i * 7 + 3);
+  Buffer buffer;
+  Packer packer(buffer);
+  packer.pack_map(2);
+  packer.pack(std::string("f32")).pack(1.0f);  // a float32 stays a float32
+  packer.pack(std::string("blob")).pack_bin(static_cast<uint32_t>(blob.size()));
+  packer.pack_bin_body(blob.data(), static_cast<uint32_t>(blob.size()));
+  a.send_packed("lc-b", buffer.str());
+  auto got = sim.step();
+  CHECK(got["lc-b"].size() == 1);
+  if (got["lc-b"].size() == 1) {
+    CHECK(got["lc-b"][0].content == buffer.str());
+    CHECK(got["lc-b"][0].content_value().at("f32").object().type == msgpack::type::FLOAT32);
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -314,6 +336,7 @@ int main(int argc, char** argv) {
       {"the_environment_blocks_a_link", the_environment_blocks_a_link},
       {"metadata_delay_and_typed_ops", metadata_delay_and_typed_ops},
       {"non_blocking_loop", non_blocking_loop},
+      {"large_content_arrives_byte_for_byte", large_content_arrives_byte_for_byte},
   };
   if (argc == 2 && std::string(argv[1]) == "--list") {
     for (auto& [name, run] : cases) std::cout << name << "\n";
