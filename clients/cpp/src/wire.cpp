@@ -142,7 +142,8 @@ std::optional<std::pair<std::size_t, std::size_t>> value_range(std::string_view 
 
 std::int64_t int_field(const Frame& f, std::string_view key) {
   if (!f.map.contains(key)) bad_field(f, key, "present");
-  const auto& o = f.map.at(key).object();
+  const Value value = f.map.at(key);  // held: object() refers into it
+  const auto& o = value.object();
   if (o.type == msgpack::type::POSITIVE_INTEGER && o.via.u64 <= uint64_t(INT64_MAX))
     return static_cast<std::int64_t>(o.via.u64);
   if (o.type == msgpack::type::NEGATIVE_INTEGER) return o.via.i64;
@@ -151,7 +152,8 @@ std::int64_t int_field(const Frame& f, std::string_view key) {
 
 std::optional<std::int64_t> opt_int(const Frame& f, const Value& v, std::string_view key) {
   if (!v.contains(key) || v.at(key).is_nil()) return std::nullopt;
-  const auto& o = v.at(key).object();
+  const Value value = v.at(key);  // held: object() refers into it
+  const auto& o = value.object();
   if (o.type == msgpack::type::POSITIVE_INTEGER && o.via.u64 <= uint64_t(INT64_MAX))
     return static_cast<std::int64_t>(o.via.u64);
   if (o.type == msgpack::type::NEGATIVE_INTEGER) return o.via.i64;
@@ -160,7 +162,8 @@ std::optional<std::int64_t> opt_int(const Frame& f, const Value& v, std::string_
 
 std::optional<double> opt_number(const Frame& f, const Value& v, std::string_view key) {
   if (!v.contains(key) || v.at(key).is_nil()) return std::nullopt;
-  const auto& o = v.at(key).object();
+  const Value value = v.at(key);  // held: object() refers into it
+  const auto& o = value.object();
   switch (o.type) {
     case msgpack::type::FLOAT32:
     case msgpack::type::FLOAT64:
@@ -186,7 +189,8 @@ std::string str_field(const Frame& f, std::string_view key, bool required = true
 
 bool bool_field(const Frame& f, const Value& v, std::string_view key) {
   if (!v.contains(key)) return false;
-  const auto& o = v.at(key).object();
+  const Value value = v.at(key);  // held: object() refers into it
+  const auto& o = value.object();
   if (o.type != msgpack::type::BOOLEAN) bad_field(f, key, "true or false");
   return o.via.boolean;
 }

@@ -39,6 +39,8 @@ Options at(uint16_t port) {
 
 // The harness of tests/server/harness.py: robots, one environment, one panel.
 struct Sim {
+  Sim(uint16_t robot, uint16_t environment, uint16_t control)
+      : robot_port(robot), environment_port(environment), control_port(control) {}
   uint16_t robot_port, environment_port, control_port;
   std::map<std::string, std::unique_ptr<RobotClient>> robots;
   std::unique_ptr<EnvironmentClient> env;

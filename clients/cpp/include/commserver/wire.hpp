@@ -172,7 +172,9 @@ class Value {
     if (is_nil()) return std::nullopt;
     return as<T>();
   }
-  const msgpack::object& object() const noexcept { return object_; }
+  // A copy (16 bytes): safe on a temporary (v.at("k").object()); what it points to lives
+  // as long as any Value of the same frame or result.
+  msgpack::object object() const noexcept { return object_; }
   std::string packed() const;  // msgpack bytes of this value (re-packed)
 
  private:
