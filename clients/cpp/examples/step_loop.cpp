@@ -89,7 +89,8 @@ class RadioBridge {
 std::vector<Pose> move(int robots, int step) {
   std::vector<Pose> poses;
   for (int i = 0; i < robots; ++i) {
-    double angle = 2 * M_PI * i / robots + 0.02 * (i + 1) * step;
+    const double pi = 3.14159265358979323846;
+    double angle = 2 * pi * i / robots + 0.02 * (i + 1) * step;
     poses.push_back({10 * std::cos(angle), 10 * std::sin(angle)});
   }
   return poses;
