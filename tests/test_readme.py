@@ -1,4 +1,6 @@
-"""The README's code runs as written: every python block against a live server, twice."""
+"""The README's and the docs pages' code runs as written: every python block against a
+live server, twice (docs/scaling.md's needs Ray: tests/ray_worlds; the recipes' blocks:
+tests/test_recipes.py)."""
 
 from __future__ import annotations
 
@@ -16,17 +18,33 @@ from commserver.config import FIELDS, env_name
 from tests.reliability.live import ServerThread, robot
 from tests.server.harness import running
 
-README = Path(__file__).resolve().parents[1] / "README.md"
-BLOCKS = re.findall(r"^```python\n(.*?)^```", README.read_text(), re.MULTILINE | re.DOTALL)
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+# Pages whose python blocks run elsewhere: scaling.md's needs Ray, the recipes have theirs.
+ELSEWHERE = {"docs/scaling.md"}
+PAGES = [README] + [
+    page
+    for page in sorted((ROOT / "docs").rglob("*.md"))
+    if str(page.relative_to(ROOT)) not in ELSEWHERE and "recipes" not in page.parts
+]
+BLOCKS = {
+    f"{page.relative_to(ROOT)}:{index}": code
+    for page in PAGES
+    for index, code in enumerate(
+        re.findall(r"^```python\n(.*?)^```", page.read_text(), re.MULTILINE | re.DOTALL)
+    )
+}
 WAIT = 60.0  # seconds for a snippet's interpreter to start and finish on a loaded machine
 
 
-def test_the_readme_has_python_blocks() -> None:
-    assert len(BLOCKS) >= 3
+def test_the_readme_and_the_docs_have_python_blocks() -> None:
+    assert sum(1 for where in BLOCKS if where.startswith("README.md:")) >= 3
+    assert sum(1 for where in BLOCKS if where.startswith("docs/")) >= 2
 
 
-@pytest.mark.parametrize("code", BLOCKS, ids=lambda code: code.split("import ")[2].split()[0])
-async def test_a_readme_python_block_runs_twice_against_a_live_server(code: str) -> None:
+@pytest.mark.parametrize("where", sorted(BLOCKS))
+async def test_a_documented_python_block_runs_twice_against_a_live_server(where: str) -> None:
+    code = BLOCKS[where]
     # Twice: a snippet that only works on a fresh server (a hard-coded tick) fails.
     async with running() as sim:
         ports = {f"COMMSERVER_{e.upper()}_PORT": str(p) for e, p in sim.server.ports.items()}
@@ -71,7 +89,7 @@ def test_the_configuration_table_has_a_row_for_every_field() -> None:
     # The table is prose, so it is checked against the one field table, not copied from it.
     rows = re.findall(
         r"^\| `--([a-z-]+)` \| `(COMMSERVER_[A-Z_]+)` \| `([a-z_]+)` \|",
-        README.read_text(),
+        (ROOT / "docs" / "configuration.md").read_text(),
         re.MULTILINE,
     )
     assert sorted(rows) == sorted((name.replace("_", "-"), env_name(name), name) for name in FIELDS)

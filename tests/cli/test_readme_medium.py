@@ -1,4 +1,4 @@
-"""The README's medium profiles are valid profiles, and its figure is in the repository."""
+"""The medium page's (docs/medium.md) profiles are valid profiles, and its figure is in the repository."""
 
 from __future__ import annotations
 
@@ -15,8 +15,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def medium_section() -> str:
-    text = (ROOT / "README.md").read_text()
-    return text.split("## The shared medium", 1)[1].split("\n## ", 1)[0]
+    return (ROOT / "docs" / "medium.md").read_text().split("<!-- medium-ops:start", 1)[0]
 
 
 def test_every_toml_block_of_the_medium_section_is_a_valid_profile(tmp_path: Path) -> None:
@@ -32,7 +31,7 @@ def test_every_toml_block_of_the_medium_section_is_a_valid_profile(tmp_path: Pat
 
 def test_the_figure_is_there() -> None:
     (image,) = re.findall(r"!\[[^]]*\]\(([^)]+)\)", medium_section())
-    assert (ROOT / image).read_bytes()[:4] == b"\x89PNG"
+    assert (ROOT / "docs" / image).read_bytes()[:4] == b"\x89PNG"
 
 
 def test_every_ctl_line_of_the_medium_section_runs_against_a_live_server(

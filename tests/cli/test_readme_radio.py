@@ -1,4 +1,4 @@
-"""The README's radio profiles are valid profiles, and its figure is in the repository."""
+"""The radio page's (docs/radio.md) profiles are valid profiles, and its figure is in the repository."""
 
 from __future__ import annotations
 
@@ -14,13 +14,12 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def radio_section() -> str:
-    text = (ROOT / "README.md").read_text()
-    return text.split("## Radio models", 1)[1].split("\n## ", 1)[0]
+    return (ROOT / "docs" / "radio.md").read_text()
 
 
 def test_every_toml_block_of_the_radio_section_is_a_valid_profile(tmp_path: Path) -> None:
     blocks = re.findall(r"```toml\n(.*?)```", radio_section(), re.S)
-    assert len(blocks) == 3  # scoped entries, SubT-like and netem-like
+    assert len(blocks) == 1  # scoped entries (the recipes' profiles: tests/test_recipes.py)
     for index, block in enumerate(blocks):
         path = tmp_path / f"profile{index}.toml"
         path.write_text(block)
@@ -29,7 +28,7 @@ def test_every_toml_block_of_the_radio_section_is_a_valid_profile(tmp_path: Path
 
 def test_the_figure_is_there() -> None:
     (image,) = re.findall(r"!\[[^]]*\]\(([^)]+)\)", radio_section())
-    assert (ROOT / image).read_bytes()[:4] == b"\x89PNG"
+    assert (ROOT / "docs" / image).read_bytes()[:4] == b"\x89PNG"
 
 
 def test_every_ctl_line_of_the_radio_section_runs_against_a_live_server(

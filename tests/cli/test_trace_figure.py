@@ -22,7 +22,7 @@ def test_the_demo_is_traced_replayed_and_drawn(tmp_path: Path) -> None:
 
 
 def test_the_readme_figure_is_in_the_repository() -> None:
-    assert "docs/trace-link-matrix.png" in (ROOT / "README.md").read_text()
+    assert "(trace-link-matrix.png)" in (ROOT / "docs" / "tracing.md").read_text()
     assert (ROOT / "docs" / "trace-link-matrix.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

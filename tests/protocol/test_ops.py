@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import inspect
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -164,23 +168,70 @@ def test_every_op_is_a_control_client_method_with_the_same_arguments() -> None:
         if not name.startswith("_")
         and name not in {"connect", "close", "request", "send_frame", "reply"}
     }
-    # The per-model radio ops (set_/get_ + scope + model) go through set_radio/get_radio,
-    # which name the op from the scope of the names they are given; the medium's too.
+    # The per-model radio and medium ops (set_/get_ + scope + model) are one typed method
+    # pair per model (client/models.py), the scope a keyword; set_radio/get_radio too.
     per_model = {
-        f"{verb}_{prefix}{model}": prefix
+        f"{verb}_{prefix}{model}": (verb, model, prefix)
         for verb in ("set", "get")
         for model in (*MODELS, *MEDIUM_MODELS)
         for prefix in RADIO_SCOPE_PREFIX.values()
         if f"{verb}_{prefix}{model}" in OPS
     }
-    assert methods - {"set_radio", "get_radio"} == set(OPS) - set(per_model)
+    typed = {f"{verb}_{model}" for verb, model, _ in per_model.values()}
+    assert methods - {"set_radio", "get_radio"} == (set(OPS) - set(per_model)) | typed
     for name, spec in OPS.items():
         if name in per_model:
             where = {arg: "x" for arg, _ in spec.args if arg != "params"}
-            assert radio_scope(where) == per_model[name], name
+            assert radio_scope(where) == per_model[name][2], name
             continue
         parameters = list(inspect.signature(getattr(ControlClient, name)).parameters)[1:]
         assert parameters == [arg for arg, _ in spec.args], name
+
+
+SCOPE_KEYWORD: dict[str, dict[str, Any]] = {
+    "": {},
+    "robot_": {"robot": "a"},
+    "pair_": {"pair": ("a", "b")},
+    "link_": {"link": ("a", "b")},
+}
+
+
+async def test_every_per_model_op_is_reached_by_its_typed_method_with_the_op_s_arguments() -> None:
+    # Each set_/get_ + scope + model op of the table, called through its typed method with
+    # that scope's keyword, is the request of that op name with exactly the op's arguments.
+    sent: list[tuple[str, dict[str, Any]]] = []
+
+    class Recording(ControlClient):
+        async def request(self, op: str, **args: Any) -> Any:
+            sent.append((op, args))
+            return {}
+
+    panel = Recording()
+    for verb in ("set", "get"):
+        for model in (*MODELS, *MEDIUM_MODELS):
+            for prefix, scope in SCOPE_KEYWORD.items():
+                op = f"{verb}_{prefix}{model}"
+                method = getattr(panel, f"{verb}_{model}")
+                if op not in OPS:
+                    with pytest.raises(TypeError):  # the method has no such scope keyword
+                        await method(*([{}] if verb == "set" else []), **scope)
+                    continue
+                await method(*([{"k": 1}] if verb == "set" else []), **scope)
+                name, args = sent.pop()
+                assert name == op
+                assert sorted(args) == sorted(arg for arg, _ in OPS[op].args)
+
+
+async def test_a_typed_model_method_refuses_two_scopes_at_once() -> None:
+    panel = ControlClient()
+    with pytest.raises(ValueError, match="give one of robot=, pair=, link="):
+        await panel.set_path_loss({}, robot="a", link=("a", "b"))
+
+
+def test_the_typed_model_methods_are_generated_from_the_current_tables() -> None:
+    script = Path(__file__).resolve().parents[2] / "scripts" / "gen_client_models.py"
+    result = subprocess.run([sys.executable, str(script), "--check"], check=False)
+    assert result.returncode == 0, "stale: run python scripts/gen_client_models.py"
 
 
 def test_reset_restores_defaults_and_keeps_robots(system: CommSystem) -> None:

@@ -14,7 +14,7 @@ from commserver.exceptions import ServerReplyError
 from commserver.server.metrics import METRICS, SERVER_METRICS, WORLD_METRICS
 from tests.server.harness import Sim, running
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+README = Path(__file__).resolve().parents[2] / "docs" / "panel.md"  # its metrics table
 
 
 async def scrape(port: int) -> dict[str, dict[tuple[tuple[str, str], ...], float]]:

@@ -1,4 +1,4 @@
-"""The README's "Seeing what happened" commands run as written, on a real trace."""
+"""The tracing page's commands (docs/tracing.md) run as written, on a real trace."""
 
 from __future__ import annotations
 
@@ -12,11 +12,11 @@ import pytest
 from commserver.cli import main
 from tests.trace.runs import traced_run
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+README = Path(__file__).resolve().parents[2] / "docs" / "tracing.md"
 
 
 def trace_lines() -> list[list[str]]:
-    section = README.read_text().split("## Seeing what happened", 1)[1]
+    section = README.read_text()
     block = re.search(r"```sh\n(.*?)```", section, re.S)
     assert block is not None
     lines = [shlex.split(line, comments=True) for line in block.group(1).splitlines()]

@@ -12,10 +12,16 @@ from commserver.protocol import control as frames
 from commserver.protocol.common import Error
 
 from .base import BaseClient
+from .models import ModelMethods
 
 
-class ControlClient(BaseClient):
-    """A control panel: ``await panel.set_delay(2)``; a failed op raises ServerReplyError."""
+class ControlClient(ModelMethods, BaseClient):
+    """A control panel: ``await panel.set_delay(2)``; a failed op raises ServerReplyError.
+
+    Every op is a method; the radio's and the medium's models are ``set_MODEL(params, *,
+    robot=, pair=, link=)`` and ``get_MODEL(...)`` (``ModelMethods``, generated from the
+    model tables).
+    """
 
     server_frames = frames.SERVER_FRAMES
     endpoint = "control"
@@ -268,7 +274,7 @@ class ControlClient(BaseClient):
         """Every op with its arguments and what it does."""
         return cast("dict[str, str]", await self.request("list_ops"))
 
-    # --- radio v2: the per-model ops are named set_/get_ + scope prefix + model ---
+    # --- radio v2: set_MODEL/get_MODEL (ModelMethods), or by model name here ---
     async def set_radio(self, model: str, params: dict[str, Any], **where: str) -> dict[str, Any]:
         """``set_[robot_|pair_|link_]MODEL``, the scope told by the names given:
         none (system), ``name``, ``robot1``/``robot2`` or ``sender``/``receiver``."""
