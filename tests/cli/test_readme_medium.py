@@ -1,4 +1,4 @@
-"""The medium page's (docs/medium.md) profiles are valid profiles, and its figure is in the repository."""
+"""The medium page's (docs/medium.md) profiles are valid profiles; its figure is there."""
 
 from __future__ import annotations
 

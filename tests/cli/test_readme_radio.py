@@ -1,4 +1,4 @@
-"""The radio page's (docs/radio.md) profiles are valid profiles, and its figure is in the repository."""
+"""The radio page's (docs/radio.md) profiles are valid profiles; its figure is there."""
 
 from __future__ import annotations
 
