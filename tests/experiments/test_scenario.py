@@ -59,8 +59,26 @@ AT = '[robots.a]\n\n[[at]]\ntick = 5\nop = "set_delay"\nargs = { delay = 1 }\n\n
 
 ERRORS = [
     ("not toml", "x = [\n", "s.toml: not valid TOML"),
-    ("unknown table", "[sytem]\ndelay = 1\n", "s.toml:1: sytem: Extra inputs are not permitted"),
-    ("unknown key", "[system]\ndelya = 1\n", "s.toml:2: system.delya: Extra inputs"),
+    (
+        "unknown table",
+        "[sytem]\ndelay = 1\n",
+        "s.toml:1: sytem: no such table (did you mean 'system'?); a scenario has scenario, system,",
+    ),
+    (
+        "unknown key",
+        "[system]\ndelya = 1\n",
+        "s.toml:2: system.delya: no such key (did you mean 'delay'?); [system] takes range, delay,",
+    ),
+    (
+        "unknown key of a robot",
+        "[robots.a]\nrnge = 3\n",
+        "s.toml:2: robots.a.rnge: no such key (did you mean 'range'?); robots.a takes comm_type,",
+    ),
+    (
+        "unknown key of an array entry",
+        '[[traffic]]\npattern = "broadcast"\nevry = 3\n',
+        "s.toml:3: [[traffic]] entry 1, evry: no such key (did you mean 'every'?); [[traffic]]",
+    ),
     (
         "wrong type",
         '[system]\nrange = "far"\n',

@@ -54,6 +54,15 @@ def test_a_setting_the_model_refuses_is_named_before_any_run() -> None:
         parse_axis("delay")
 
 
+def test_a_mistyped_sweep_name_is_refused_with_the_nearest_setting() -> None:
+    with pytest.raises(
+        ScenarioError, match=r"--sweep rang: no such setting \(did you mean 'range'\?\)"
+    ):
+        parse_axis("rang=10,20")
+    with pytest.raises(ScenarioError, match=r"system.rang: no such key \(did you mean 'range'\?\)"):
+        plan(DATA, [parse_axis("system.rang=10")], [0], "s.toml", Path(), None)
+
+
 def test_sweeps_reach_arrays_by_index() -> None:
     axis = parse_axis("traffic.0.every=1,5")
     settings, jobs = plan(DATA, [axis], [0], "s.toml", Path(), None)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from commserver.core.records import pair_key
-from commserver.exceptions import InvalidArgumentError
+from commserver.exceptions import InvalidArgumentError, did_you_mean
 from commserver.quoting import clip, quote
 
 Value = float | int | str | tuple[float, ...]
@@ -144,8 +144,10 @@ class ParamStore:
             argument = f"params.{clip(str(name))}"
             param = self.table.get(f"{model}.{name}")
             if param is None:
+                hint = did_you_mean(str(name), names)
                 raise InvalidArgumentError(
-                    argument, f"{model} has no parameter {quote(name)}; it takes {', '.join(names)}"
+                    argument,
+                    f"{model} has no parameter {quote(name)}{hint}; it takes {', '.join(names)}",
                 )
             if scope == "robot" and param.role is None:
                 raise InvalidArgumentError(

@@ -11,12 +11,14 @@ line and key before a server or a run starts.
 from __future__ import annotations
 
 import tomllib
+import types
+import typing
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from commserver.core import CommSystem
 from commserver.exceptions import (
@@ -24,6 +26,7 @@ from commserver.exceptions import (
     InvalidArgumentError,
     UnknownOpError,
     UnknownRobotError,
+    did_you_mean,
 )
 from commserver.experiments.locate import KeyLines
 from commserver.experiments.model import ScenarioFile
@@ -130,6 +133,8 @@ def from_dict(
         loc = _data_path(data, error["loc"])
         where = Scenario(source, ScenarioFile(), {}, [], [], base_dir, lines).where(loc)
         message = error["msg"].removeprefix("Value error, ")
+        if error["type"] == "extra_forbidden":
+            message = unknown_key(loc) or message
         raise ScenarioError(f"{where}: {message}") from None
     scenario = Scenario(source, table, {}, [], [], base_dir, lines)
     scenario.robots = _robots(scenario)
@@ -141,6 +146,45 @@ def from_dict(
     _check_named_robots(scenario)
     dry_run(scenario)
     return scenario
+
+
+def unknown_key(loc: Sequence[str | int]) -> str | None:
+    """What a key the scenario's tables do not have is called instead: the nearest
+    valid name and every one there (None where ``loc`` is not in a table)."""
+    known = _keys_at(loc[:-1])
+    if not loc or known is None:
+        return None
+    key = str(loc[-1])
+    hint = did_you_mean(key, known)
+    if len(loc) == 1:
+        return f"no such table{hint}; a scenario has {', '.join(known)}"
+    table = f"[{loc[0]}]" if len(loc) == 2 else key_name(loc[:-1])
+    return f"no such key{hint}; {table} takes {', '.join(known)}"
+
+
+def _keys_at(loc: Sequence[str | int]) -> list[str] | None:
+    """The keys of the table at ``loc`` in a scenario file, from its models."""
+    node: Any = ScenarioFile
+    for part in loc:
+        if isinstance(node, type) and issubclass(node, BaseModel):
+            field_info = node.model_fields.get(str(part))
+            node = None if field_info is None else field_info.annotation
+        else:  # inside a list or a table of tables: its items' type
+            args = typing.get_args(node)
+            node = args[-1] if args else None
+        node = _model_in(node)
+    if isinstance(node, type) and issubclass(node, BaseModel):
+        return list(node.model_fields)
+    return None
+
+
+def _model_in(annotation: Any) -> Any:
+    """The model inside ``X | None``, or the annotation itself."""
+    if typing.get_origin(annotation) not in (typing.Union, types.UnionType):
+        return annotation
+    members = typing.get_args(annotation)
+    models = [m for m in members if isinstance(m, type) and issubclass(m, BaseModel)]
+    return models[0] if models else annotation
 
 
 def _data_path(data: Any, loc: Sequence[str | int]) -> Loc:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
+from commserver.exceptions import did_you_mean
 from commserver.experiments.batch import run_scenario, tuned_gc
 from commserver.experiments.metrics import flat
 from commserver.experiments.scenario import ScenarioError, from_dict
@@ -51,6 +52,11 @@ def parse_axis(spec: str) -> Axis:
     name, sep, raw = spec.partition("=")
     if not sep or not name or not raw:
         raise ScenarioError(f"--sweep {spec!r}: expected name=v1,v2,...")
+    if "." not in name and name not in ALIASES:  # a table is not a setting: a typo
+        raise ScenarioError(
+            f"--sweep {name}: no such setting{did_you_mean(name, ALIASES)}; a short name "
+            f"({', '.join(ALIASES)}) or a dotted path into the file, such as system.range"
+        )
     path = ALIASES.get(name) or tuple(int(p) if p.isdigit() else p for p in name.split("."))
     return Axis(name, path, tuple(_value(v) for v in raw.split(",")))
 

@@ -10,6 +10,7 @@ Setters answer with the state they set.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -309,6 +310,9 @@ def run_op(system: Any, op: str, args: Mapping[str, Any]) -> object:
     unexpected = sorted(set(args) - set(expected))
     if unexpected:
         hint = did_you_mean(unexpected[0], expected)
+        if not hint and "params" in expected:  # a model's parameter given at the top level
+            key = json.dumps(clip(unexpected[0]))
+            hint = f": a model's parameters go in params, as params={{{key}: ...}}"
         raise InvalidArgumentError(
             clip(unexpected[0]), f"{op} takes no argument {quote(unexpected[0])}{hint}"
         )

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 from commserver.core.params import Changes, ParamStore, Scope
 from commserver.core.radio import MODELS, ROLE_MODELS
 from commserver.core.validate import check_name
-from commserver.exceptions import InvalidArgumentError
+from commserver.exceptions import InvalidArgumentError, did_you_mean
 
 SCOPED: dict[str, tuple[str, ...]] = {
     "robot": ("name",),
@@ -36,10 +36,13 @@ def check_profile(store: ParamStore, profile: Mapping[str, object], max_name: in
         elif key in MODELS:
             plan.append(("system", (), _model(store, f"radio.{key}", key, value, "system")))
         else:
+            from commserver.core.medium import MODELS as MEDIUM  # the medium's tables too
+
+            hint = did_you_mean(key, [*MODELS, *MEDIUM, *SCOPED, "link_stats"])
             raise InvalidArgumentError(
                 f"radio.{key}",
-                "is not a model or scope; the models "
-                f"are {', '.join(MODELS)}; the scopes "
+                f"is not a model or scope{hint}; the models "
+                f"are {', '.join(MODELS)} and the medium's {', '.join(MEDIUM)}; the scopes "
                 f"{', '.join(SCOPED)}; and link_stats",
             )
     return plan
