@@ -45,6 +45,18 @@ def _server_logs_captured() -> Iterator[None]:
     capture_server_logs()
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under xdist (scripts/test: ``-n 2 --dist loadgroup``) a module's tests stay on one
+    worker, so its module-scoped servers start once; every Ray test shares one worker, so
+    one local Ray starts (tests/ray_worlds/conftest.py)."""
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
+    for item in items:
+        module = item.nodeid.split("::", 1)[0]
+        group = "ray" if module.startswith("tests/ray_worlds/") else module
+        item.add_marker(pytest.mark.xdist_group(group))
+
+
 @pytest.fixture
 async def sim() -> AsyncIterator[Sim]:
     async with running() as s:
