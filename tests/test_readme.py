@@ -20,8 +20,13 @@ from tests.server.harness import running
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-# Pages whose python blocks run elsewhere: scaling.md's needs Ray, the recipes have theirs.
-ELSEWHERE = {"docs/scaling.md"}
+# Pages whose python blocks run elsewhere, against what they need, and where: the
+# recipes' in tests/test_recipes.py.
+ELSEWHERE = {
+    "docs/scaling.md": "tests/ray_worlds/test_cluster.py",  # a local Ray
+    "docs/security.md": "tests/server/test_security_doc.py",  # tokens, TLS
+    "docs/ip-mode.md": "tests/bridge/test_docs.py",  # root, network namespaces
+}
 PAGES = [README] + [
     page
     for page in sorted((ROOT / "docs").rglob("*.md"))
@@ -35,6 +40,12 @@ BLOCKS = {
     )
 }
 WAIT = 60.0  # seconds for a snippet's interpreter to start and finish on a loaded machine
+
+
+def test_a_page_whose_blocks_run_elsewhere_names_a_test_that_exists() -> None:
+    for page, test in ELSEWHERE.items():
+        if (ROOT / page).exists():
+            assert (ROOT / test).read_text().count(Path(page).name), (page, test)
 
 
 def test_the_readme_and_the_docs_have_python_blocks() -> None:
