@@ -46,6 +46,8 @@ nav:
   # - C++ client: cpp.md
   # - PettingZoo: pettingzoo.md
   # - IP mode: ip-mode.md
+  # - Clients in other languages: clients.md   (on main since this branch left it)
+  # - Reproducibility: reproducibility.md      (on main since this branch left it)
   # ---------------------------------------------------------------------------------------
   - Protocol:
       - protocol/README.md
