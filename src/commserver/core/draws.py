@@ -29,6 +29,7 @@ class Stream(IntEnum):
     DUPLICATION = 5
     JITTER = 6
     REORDER = 7
+    FADING = 8
 
 
 def seed_key(seed: int) -> bytes:

@@ -5,6 +5,12 @@ Prx = Ptx - PL(max(d, d0)) - extra_loss_db + N(0, sigma^2)  (dBm), with PL one o
 (ns-3's ThreeLogDistance) or ``friis`` (free space at ``frequency_hz``; distances in
 metres).  Shadowing is drawn per copy (coherence_ticks 0) or once per directed link
 and ``coherence_ticks``-tick window, so a link stays good or bad for a while.
+
+``fading`` (off by default) multiplies the received power by a small-scale fading gain of
+mean 1 (``fading.py``): ``nakagami`` (shape nakagami_m >= 0.5; 1 = Rayleigh, ns-3's
+NakagamiPropagationLossModel) or ``rician`` (rician_k, linear LOS/scatter power ratio),
+drawn from its own stream per copy (fading_coherence_ticks 0) or per directed link and
+window, like shadowing.
 """
 
 from __future__ import annotations
@@ -14,10 +20,12 @@ from collections.abc import Mapping
 
 from commserver.core.draws import Stream, standard_normal
 from commserver.core.params import Param, Value, at_least, choice, finite, numbers, whole
+from commserver.core.radio import fading
 from commserver.core.radio.context import CopyContext
 
 SPEED_OF_LIGHT = 299_792_458.0  # m/s
 KINDS = ("off", "log_distance", "three_log", "friis")
+FADING_KINDS = ("none", "nakagami", "rician")
 PARAMS = (
     Param("path_loss", "kind", "off", choice(*KINDS), doc="the path-loss model"),
     Param("path_loss", "ref_loss_db", 40.0, finite, doc="loss at ref_distance"),
@@ -41,11 +49,17 @@ PARAMS = (
     Param("path_loss", "tx_power_dbm", 20.0, finite, role="sender", doc="the sender's power"),
     Param("path_loss", "shadowing_sigma_db", 0.0, at_least(0), doc="log-normal shadowing"),
     Param("path_loss", "coherence_ticks", 0, whole(0), doc="0 = a draw per copy"),
+    # Fading: kind, Nakagami shape m (>= 0.5, unitless), Rician K (>= 0, linear), window.
+    Param("path_loss", "fading", "none", choice(*FADING_KINDS), doc="small-scale fading"),
+    Param("path_loss", "nakagami_m", 1.0, at_least(0.5), doc="nakagami shape (1 = Rayleigh)"),
+    Param("path_loss", "rician_k", 0.0, at_least(0), doc="rician K, linear (0 = Rayleigh)"),
+    Param("path_loss", "fading_coherence_ticks", 0, whole(0), doc="0 = a fading draw per copy"),
 )
 
 # Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
 # and these run once or more per copy.
 _SHADOWING = Stream.SHADOWING
+_FADING = Stream.FADING
 
 
 def active(values: Mapping[str, Value]) -> bool:
@@ -98,6 +112,30 @@ def shadowing_db(ctx: CopyContext) -> float:
     return sigma * standard_normal(u1, u2)
 
 
+def fading_db(ctx: CopyContext) -> float:
+    """The fading gain in dB: per copy, or per link and fading coherence window."""
+    kind = ctx.values["path_loss.fading"]
+    if kind == "none":
+        return 0.0
+    coherence = int(ctx.nums["path_loss.fading_coherence_ticks"])
+    if coherence:
+        window = ctx.sent_tick // coherence
+
+        def draw(k: int) -> float:
+            return ctx.window_uniform(_FADING, window, k)
+
+    else:
+
+        def draw(k: int) -> float:
+            return ctx.uniform(_FADING, k)
+
+    if kind == "nakagami":
+        gain = fading.nakagami_gain(ctx.nums["path_loss.nakagami_m"], draw)
+    else:
+        gain = fading.rician_gain(ctx.nums["path_loss.rician_k"], draw)
+    return fading.gain_db(gain)
+
+
 def receive_power(ctx: CopyContext) -> None:
     """Fill in the copy's path loss and received power."""
     assert ctx.distance is not None
@@ -107,4 +145,5 @@ def receive_power(ctx: CopyContext) -> None:
         - ctx.path_loss_db
         - ctx.extra_loss_db
         + shadowing_db(ctx)
+        + fading_db(ctx)
     )

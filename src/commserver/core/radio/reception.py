@@ -2,29 +2,130 @@
 
 ``threshold``: delivered if Prx >= sensitivity_dbm (else ``below_sensitivity``);
 ``logistic``: p = 1 / (1 + exp(-(Prx - midpoint_dbm) / width_db)) (Cooja-like PRR);
-``ber_qpsk``: p = (1 - BER)^bytes with BER = erfc(sqrt(SNR)), SNR linear over
-noise_floor_dbm, bytes the content's msgpack size: SubT's per-byte rule.  The last two
-drop as ``radio_loss``.  Applies only where path loss gives a received power.
+``subt_qpsk`` (``ber_qpsk`` is its older name, an alias): SubT's per-byte rule,
+p = (1 - erfc(sqrt(SNR)))^bytes, SNR linear over noise_floor_dbm and bytes the
+content's msgpack size.  It is not coherent QPSK: erfc(sqrt(SNR)) is twice QPSK's bit
+error rate at Eb/N0 = SNR, and the power is bytes, not bits.
+
+The standard kinds take SNR = Prx - (kT B + noise_figure_db), kT = -173.98 dBm/Hz,
+over a frame of the content's bytes plus ``overhead_bytes`` (``phy`` has the formulas):
+``wifi_ofdm`` (802.11a/g, ns-3's NistErrorRateModel at ofdm_rate_mbps), ``wifi_dsss``
+(802.11b, ns-3's DsssErrorRateModel at dsss_rate_mbps), ``oqpsk_802154`` (ns-3's
+LrWpanErrorModel), and the uncoded textbook ``bpsk``, ``qpsk``, ``qam16``, ``qam64``
+with p = (1 - p_b)^bits.  The two wifi kinds first apply ns-3's default preamble
+detection gate when ``preamble_detection`` is on: a copy below preamble_min_rssi_dbm or
+preamble_min_snr_db is not detected (``below_sensitivity``).  Random losses drop as
+``radio_loss``.  Applies only where path loss gives a received power.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import msgpack
 
 from commserver.core.draws import Stream
-from commserver.core.params import Param, at_least, choice, finite
+from commserver.core.params import Check, Param, Value, at_least, choice, finite, whole
+from commserver.core.radio import phy
 from commserver.core.radio.context import CopyContext
 from commserver.core.types import Reason
+from commserver.exceptions import InvalidArgumentError
+from commserver.quoting import quote
 
-KINDS = ("threshold", "logistic", "ber_qpsk")
+KINDS = (
+    "threshold",
+    "logistic",
+    "subt_qpsk",
+    "ber_qpsk",  # the v2 name of subt_qpsk, kept as an alias
+    "wifi_ofdm",
+    "wifi_dsss",
+    "oqpsk_802154",
+    *phy.UNCODED,
+)
+SUBT = ("subt_qpsk", "ber_qpsk")
+DERIVED_NOISE = ("wifi_ofdm", "wifi_dsss", "oqpsk_802154", *phy.UNCODED)
+
+
+def rate(*options: float) -> Check:
+    """One of the listed rates in Mb/s."""
+
+    def check(value: object, argument: str) -> Value:
+        number = finite(value, argument)
+        if number not in options:
+            raise InvalidArgumentError(
+                argument,
+                f"must be one of {', '.join(f'{o:g}' for o in options)}, not {quote(value)}",
+            )
+        return number
+
+    return check
+
+
+def boolean(value: object, argument: str) -> Value:
+    """true or false."""
+    if not isinstance(value, bool):
+        raise InvalidArgumentError(argument, f"must be true or false, not {quote(value)}")
+    return value
+
+
+# Bounds and units of each parameter (the table's source until the shared bounds table):
+# powers dBm, ratios dB, bandwidth Hz > 0, rates Mb/s from the standard's set, overhead
+# whole bytes >= 0.
 PARAMS = (
     Param("reception", "kind", "threshold", choice(*KINDS), doc="the reception rule"),
     Param("reception", "sensitivity_dbm", -90.0, finite, role="receiver", doc="threshold"),
     Param("reception", "midpoint_dbm", -92.0, finite, doc="logistic: p = 1/2 here"),
     Param("reception", "width_db", 1.0, at_least(0, strict=True), doc="logistic width"),
-    Param("reception", "noise_floor_dbm", -90.0, finite, role="receiver", doc="ber_qpsk"),
+    Param("reception", "noise_floor_dbm", -90.0, finite, role="receiver", doc="subt_qpsk"),
+    Param(
+        "reception",
+        "noise_figure_db",
+        7.0,
+        at_least(0),
+        role="receiver",
+        doc="standard kinds: noise = kT B + NF (dB; ns-3 wifi's 7)",
+    ),
+    Param(
+        "reception",
+        "bandwidth_hz",
+        20e6,
+        at_least(0, strict=True),
+        doc="standard kinds: the noise bandwidth B (Hz)",
+    ),
+    Param(
+        "reception",
+        "overhead_bytes",
+        0,
+        whole(0),
+        doc="standard kinds: bytes on air beyond the content (MAC, IP...)",
+    ),
+    Param("reception", "ofdm_rate_mbps", 6.0, rate(*phy.OFDM_RATES), doc="wifi_ofdm rate (Mb/s)"),
+    Param("reception", "dsss_rate_mbps", 1.0, rate(*phy.DSSS_RATES), doc="wifi_dsss rate (Mb/s)"),
+    Param(
+        "reception",
+        "preamble_detection",
+        True,
+        boolean,
+        role="receiver",
+        doc="wifi kinds: ns-3's threshold preamble-detection gate",
+    ),
+    Param(
+        "reception",
+        "preamble_min_rssi_dbm",
+        -82.0,
+        finite,
+        role="receiver",
+        doc="gate: detected from this power (dBm)",
+    ),
+    Param(
+        "reception",
+        "preamble_min_snr_db",
+        4.0,
+        finite,
+        role="receiver",
+        doc="gate: and from this SNR (dB)",
+    ),
 )
 
 # Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
@@ -60,18 +161,53 @@ def decide(ctx: CopyContext) -> Reason | None:
     """Apply the link's reception rule to the copy's received power."""
     assert ctx.rx_power_dbm is not None
     kind = ctx.values["reception.kind"]
-    ctx.snr_db = ctx.rx_power_dbm - ctx.nums["reception.noise_floor_dbm"]
     if kind == "threshold":
+        ctx.snr_db = ctx.rx_power_dbm - ctx.nums["reception.noise_floor_dbm"]
         if ctx.rx_power_dbm < ctx.nums["reception.sensitivity_dbm"]:
             return _BELOW_SENSITIVITY
         return None
     if kind == "logistic":
+        ctx.snr_db = ctx.rx_power_dbm - ctx.nums["reception.noise_floor_dbm"]
         p = logistic(
             ctx.rx_power_dbm,
             ctx.nums["reception.midpoint_dbm"],
             ctx.nums["reception.width_db"],
         )
-    else:
+    elif kind in SUBT:
+        ctx.snr_db = ctx.rx_power_dbm - ctx.nums["reception.noise_floor_dbm"]
         p = (1.0 - ber_qpsk(ctx.snr_db)) ** content_bytes(ctx.content)
+    else:
+        nums = ctx.nums
+        noise = phy.noise_floor_dbm(
+            nums["reception.bandwidth_hz"], nums["reception.noise_figure_db"]
+        )
+        ctx.snr_db = ctx.rx_power_dbm - noise
+        if (
+            kind in _GATED
+            and ctx.values["reception.preamble_detection"]
+            and (
+                ctx.rx_power_dbm < nums["reception.preamble_min_rssi_dbm"]
+                or ctx.snr_db < nums["reception.preamble_min_snr_db"]
+            )
+        ):
+            return _BELOW_SENSITIVITY  # the preamble is not detected: nothing to decode
+        p = standard_success(str(kind), nums, ctx.snr_db, content_bytes(ctx.content))
     ctx.draw = ctx.uniform(_RECEPTION)
     return _RADIO_LOSS if ctx.draw >= p else None
+
+
+_GATED = ("wifi_ofdm", "wifi_dsss")
+
+
+def standard_success(kind: str, nums: Mapping[str, float], snr_db: float, size: int) -> float:
+    """A standard kind's frame success at ``snr_db`` for ``size`` content bytes (plus
+    ``overhead_bytes``): the frame layouts and error rates of ``phy``."""
+    snr = 10.0 ** (snr_db / 10.0)
+    frame = size + int(nums["reception.overhead_bytes"])
+    if kind == "wifi_ofdm":
+        return phy.wifi_ofdm_success(nums["reception.ofdm_rate_mbps"], snr, frame)
+    if kind == "wifi_dsss":
+        return phy.wifi_dsss_success(nums["reception.dsss_rate_mbps"], snr, frame)
+    if kind == "oqpsk_802154":
+        return phy.oqpsk_802154_success(snr, frame)
+    return phy.packet_success(phy.uncoded_ber(kind, snr), 8 * frame)
