@@ -144,7 +144,8 @@ def logistic(rx_power_dbm: float, midpoint_dbm: float, width_db: float) -> float
 
 
 def ber_qpsk(snr_db: float) -> float:
-    """QPSK bit error rate erfc(sqrt(SNR)), SNR linear (as SubT computes it)."""
+    """SubT's per-byte error rate erfc(sqrt(SNR)), SNR linear.  SubT calls it the QPSK
+    bit error rate; coherent QPSK's is half of it (``phy.bpsk_ber`` at Eb/N0 = SNR)."""
     return math.erfc(math.sqrt(10.0 ** (snr_db / 10.0)))
 
 
@@ -178,18 +179,8 @@ def decide(ctx: CopyContext) -> Reason | None:
         p = (1.0 - ber_qpsk(ctx.snr_db)) ** content_bytes(ctx.content)
     else:
         nums = ctx.nums
-        noise = phy.noise_floor_dbm(
-            nums["reception.bandwidth_hz"], nums["reception.noise_figure_db"]
-        )
-        ctx.snr_db = ctx.rx_power_dbm - noise
-        if (
-            kind in _GATED
-            and ctx.values["reception.preamble_detection"]
-            and (
-                ctx.rx_power_dbm < nums["reception.preamble_min_rssi_dbm"]
-                or ctx.snr_db < nums["reception.preamble_min_snr_db"]
-            )
-        ):
+        ctx.snr_db = ctx.rx_power_dbm - noise_dbm(nums)
+        if kind in _GATED and not detected(ctx.values, nums, ctx.rx_power_dbm, ctx.snr_db):
             return _BELOW_SENSITIVITY  # the preamble is not detected: nothing to decode
         p = standard_success(str(kind), nums, ctx.snr_db, content_bytes(ctx.content))
     ctx.draw = ctx.uniform(_RECEPTION)
@@ -197,6 +188,24 @@ def decide(ctx: CopyContext) -> Reason | None:
 
 
 _GATED = ("wifi_ofdm", "wifi_dsss")
+
+
+def noise_dbm(nums: Mapping[str, float]) -> float:
+    """The standard kinds' noise floor: kT B + NF."""
+    return phy.noise_floor_dbm(nums["reception.bandwidth_hz"], nums["reception.noise_figure_db"])
+
+
+def detected(
+    values: Mapping[str, Value], nums: Mapping[str, float], rx_power_dbm: float, snr_db: float
+) -> bool:
+    """ns-3's ThresholdPreambleDetectionModel: detected when the gate is off, or when both
+    the power and the SNR reach their thresholds (ns-3 3.37: -82 dBm and 4 dB)."""
+    if not values["reception.preamble_detection"]:
+        return True
+    return (
+        rx_power_dbm >= nums["reception.preamble_min_rssi_dbm"]
+        and snr_db >= nums["reception.preamble_min_snr_db"]
+    )
 
 
 def standard_success(kind: str, nums: Mapping[str, float], snr_db: float, size: int) -> float:
