@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from commserver import profiles
 from commserver.exceptions import ConfigError
 
 __all__ = ["ConfigError", "ServerConfig", "resolve"]
@@ -120,7 +121,10 @@ class ServerConfig:
     )
     radio: str | None = field(
         default=None,
-        metadata={"help": "a TOML radio profile: its [radio] table sets the radio models"},
+        metadata={
+            "help": "a TOML radio profile (its [radio] table sets the radio models), or a "
+            f"shipped one by name: {', '.join(profiles.names())}"
+        },
     )
     trace: str | None = field(
         default=None,
@@ -283,14 +287,20 @@ def load_toml(path: Path) -> dict[str, Any]:
 
 
 def load_radio_profile(path: str | Path) -> dict[str, Any]:
-    """The ``[radio]`` table of a TOML file, checked against the radio models."""
+    """The ``[radio]`` table of a TOML file, checked against the radio models; a name
+    that is no file but a shipped profile (``wifi-a-6mbps``, see commserver.profiles)
+    loads that profile."""
     from commserver.core import CommSystem
     from commserver.exceptions import InvalidArgumentError
 
+    shipped = None if Path(path).exists() else profiles.text(str(path))
     try:
-        data = tomllib.loads(Path(path).read_text())
+        data = tomllib.loads(shipped if shipped is not None else Path(path).read_text())
     except OSError as exc:
-        raise ConfigError(f"cannot read radio profile {path}: {exc.strerror or exc}") from exc
+        raise ConfigError(
+            f"cannot read radio profile {path}: {exc.strerror or exc} "
+            f"(the shipped profiles are {', '.join(profiles.names())})"
+        ) from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"radio profile {path} is not valid TOML: {exc}") from exc
     profile = data.get("radio")

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import re
+import tomllib
 from pathlib import Path
 
 import pytest
 
+from commserver import profiles
 from commserver.cli import main
 from commserver.config import ConfigError, load_radio_profile, resolve
 
@@ -53,13 +55,16 @@ def test_serve_refuses_a_bad_profile_with_a_usage_error(
     assert "radio.reorder.gap" in capsys.readouterr().err
 
 
-def test_serve_radio_profile_and_nested_ctl_arguments_end_to_end(tmp_path: Path) -> None:
+@pytest.mark.parametrize("shipped", [False, True])
+def test_serve_radio_profile_and_nested_ctl_arguments_end_to_end(
+    tmp_path: Path, shipped: bool
+) -> None:
     import json
     import subprocess
 
     from tests.cli.test_cli import PYTHON, WAIT, free_port
 
-    profile = write(tmp_path, '[radio.path_loss]\nkind = "friis"\n')
+    profile = "subt" if shipped else write(tmp_path, '[radio.path_loss]\nkind = "friis"\n')
     control = free_port()
     ports = ["--robot-port", str(free_port()), "--environment-port", str(free_port())]
     server = subprocess.Popen(
@@ -97,7 +102,10 @@ def test_serve_radio_profile_and_nested_ctl_arguments_end_to_end(tmp_path: Path)
             )
             return json.loads(done.stdout)
 
-        assert ctl("get_path_loss") == {"kind": "friis"}
+        if shipped:  # by name: the packaged subt.toml
+            assert ctl("get_reception") == {"kind": "subt_qpsk", "noise_floor_dbm": -90.0}
+        else:
+            assert ctl("get_path_loss") == {"kind": "friis"}
         assert ctl("set_jitter", 'params={"amount": 2, "order": "reorder"}') == {
             "amount": 2.0,
             "order": "reorder",
@@ -164,3 +172,25 @@ def test_a_profile_sets_robot_pair_and_directed_link_scopes_before_robots_exist(
 def test_a_bad_scoped_entry_names_its_place(tmp_path: Path, text: str, named: str) -> None:
     with pytest.raises(ConfigError, match=re.escape(named)):
         load_radio_profile(write(tmp_path, text))
+
+
+@pytest.mark.parametrize("name", profiles.names())
+def test_every_shipped_profile_loads_by_name_and_says_what_it_models(name: str) -> None:
+    text = profiles.text(name)
+    assert text is not None
+    assert text.startswith(f"# {name}: ")  # the first line names what it models
+    assert "Left out" in text  # and each says what it leaves out
+    assert load_radio_profile(name) == tomllib.loads(text)["radio"]
+
+
+def test_a_file_of_a_profiles_name_wins_over_the_shipped_one(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    write(tmp_path, "[radio.jitter]\namount = 1.0\n", "subt")
+    assert load_radio_profile("subt") == {"jitter": {"amount": 1.0}}
+
+
+def test_an_unknown_profile_name_lists_the_shipped_ones() -> None:
+    with pytest.raises(ConfigError, match="the shipped profiles are 802154, netem-like"):
+        load_radio_profile("wifi-z")
