@@ -18,10 +18,12 @@ from __future__ import annotations
 
 import csv
 import math
+import tomllib
 from pathlib import Path
 
 import pytest
 
+from commserver import profiles
 from commserver.core.params import Value
 from commserver.core.radio import curves, phy
 
@@ -36,23 +38,15 @@ def rows(name: str) -> list[dict[str, str]]:
 
 
 def scenario(gate: bool, fading: str) -> dict[str, Value]:
-    """The ns-3 scenario as commserver parameters (the wifi-a-6mbps preset's values)."""
-    return curves.resolved(
-        {
-            "path_loss": {
-                "kind": "log_distance",
-                "exponent": 3.0,
-                "ref_loss_db": 46.6777,
-                "tx_power_dbm": 16.0206,
-                "fading": "nakagami" if fading == "nakagami1" else "none",
-            },
-            "reception": {
-                "kind": "wifi_ofdm",
-                "overhead_bytes": UDP_OVERHEAD,
-                "preamble_detection": gate,
-            },
-        }
-    )
+    """The ns-3 scenario: the shipped wifi-a-6mbps profile, gate on or off, Nakagami or not."""
+    text = profiles.text("wifi-a-6mbps")
+    assert text is not None
+    radio = tomllib.loads(text)["radio"]
+    assert radio["reception"]["overhead_bytes"] == UDP_OVERHEAD
+    radio["reception"]["preamble_detection"] = gate
+    if fading == "nakagami1":
+        radio["path_loss"].update(fading="nakagami", nakagami_m=1.0)
+    return curves.resolved(radio)
 
 
 def test_the_ports_give_ns3s_own_error_rates() -> None:
