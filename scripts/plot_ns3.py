@@ -179,7 +179,6 @@ def draw(rows: list[dict[str, Any]], count: int, out: Path) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--table", type=Path, default=TABLE, help="ns-3's delivered shares")
-    parser.add_argument("--rates", type=Path, help="ns-3's error rates (unused: the suite checks)")
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("--quick", action="store_true", help="300 messages a point")
     parser.add_argument("--report", action="store_true", help="print the comparison table")
