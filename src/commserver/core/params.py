@@ -73,6 +73,33 @@ def whole(low: int) -> Check:
     return check
 
 
+def between(low: float, high: float) -> Check:
+    """A finite number in [low, high] (the bounds table's ``Real(low, high)``)."""
+
+    def check(value: object, argument: str) -> Value:
+        number = _number(value, argument)
+        if not low <= number <= high:
+            raise InvalidArgumentError(
+                argument, f"must be between {low:g} and {high:g}, not {quote(value)}"
+            )
+        return number
+
+    return check
+
+
+def count(low: int, high: int) -> Check:
+    """An integer in [low, high] (the bounds table's ``Integer(low, high)``)."""
+
+    def check(value: object, argument: str) -> Value:
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise InvalidArgumentError(
+                argument, f"must be an integer from {low} to {high:g}, not {quote(value)}"
+            )
+        return value
+
+    return check
+
+
 def choice(*options: str) -> Check:
     """One of the named options."""
 

@@ -159,8 +159,9 @@ def test_ber_qpsk_is_subt_qpsk() -> None:
     [
         ({"ofdm_rate_mbps": 7}, "must be one of 6, 9, 12, 18, 24, 36, 48, 54"),
         ({"dsss_rate_mbps": 6}, "must be one of 1, 2, 5.5, 11"),
-        ({"bandwidth_hz": 0}, "must be > 0"),
-        ({"overhead_bytes": -1}, "integer >= 0"),
+        ({"bandwidth_hz": 0}, "must be between 1 and 1e\\+15"),
+        ({"overhead_bytes": 10**12 + 1}, "integer from 0 to 1e\\+12"),
+        ({"noise_figure_db": -1}, "must be between 0 and 100"),
         ({"preamble_detection": 1}, "true or false"),
         ({"kind": "qam256"}, "must be one of"),
     ],
@@ -169,3 +170,51 @@ def test_bad_values_are_named(params: dict[str, object], word: str) -> None:
     system = pair_system(1.0, metadata=False)
     with pytest.raises(InvalidArgumentError, match=word):
         system.set_radio_params("reception", params)
+
+
+@pytest.mark.parametrize(
+    ("params", "word"),
+    [
+        ({"fading": "rayleigh"}, "must be one of none, nakagami, rician"),
+        ({"nakagami_m": 0.4}, "must be between 0.5 and 1e\\+06"),
+        ({"rician_k": -1}, "must be between 0 and 1e\\+06"),
+        ({"fading_coherence_ticks": 1.5}, "integer from 0"),
+    ],
+)
+def test_bad_fading_values_are_named(params: dict[str, object], word: str) -> None:
+    system = pair_system(1.0, metadata=False)
+    with pytest.raises(InvalidArgumentError, match=word):
+        system.set_radio_params("path_loss", params)
+
+
+@pytest.mark.parametrize("kind", ["wifi_ofdm", "wifi_dsss", "oqpsk_802154", *phy.UNCODED])
+@pytest.mark.parametrize("tx_power_dbm", [-1e300, 1e300])
+def test_every_accepted_extreme_is_handled(kind: str, tx_power_dbm: float) -> None:
+    """A value we accept, we handle: the SNR saturates, sizes stay floats."""
+    for rate in (2.0, 11.0):
+        system = pair_system(1e12, metadata=False)
+        system.set_radio_params(
+            "path_loss",
+            {
+                "kind": "log_distance",
+                "tx_power_dbm": tx_power_dbm,
+                "fading": "nakagami",
+                "nakagami_m": 1e6,
+            },
+        )
+        system.set_radio_params(
+            "reception",
+            {
+                "kind": kind,
+                "overhead_bytes": 10**12,
+                "noise_figure_db": 100,
+                "bandwidth_hz": 1e15,
+                "dsss_rate_mbps": rate,
+                "preamble_detection": False,
+            },
+        )
+        # SNR saturates at +-300 dB: there even 8e12 bits all survive, or none do
+        expected = 5 if tx_power_dbm > 0 else 0
+        assert len(send_many(system, 5)) == expected
+        system.set_radio_params("reception", {"overhead_bytes": 0, "noise_figure_db": 0})
+        assert len(send_many(system, 5, b"x" * 100)) == expected  # SNR +-300 dB: 1 or 0

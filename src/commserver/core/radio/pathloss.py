@@ -19,7 +19,17 @@ import math
 from collections.abc import Mapping
 
 from commserver.core.draws import Stream, standard_normal
-from commserver.core.params import Param, Value, at_least, choice, finite, numbers, whole
+from commserver.core.params import (
+    Param,
+    Value,
+    at_least,
+    between,
+    choice,
+    count,
+    finite,
+    numbers,
+    whole,
+)
 from commserver.core.radio import fading
 from commserver.core.radio.context import CopyContext
 
@@ -49,11 +59,19 @@ PARAMS = (
     Param("path_loss", "tx_power_dbm", 20.0, finite, role="sender", doc="the sender's power"),
     Param("path_loss", "shadowing_sigma_db", 0.0, at_least(0), doc="log-normal shadowing"),
     Param("path_loss", "coherence_ticks", 0, whole(0), doc="0 = a draw per copy"),
-    # Fading: kind, Nakagami shape m (>= 0.5, unitless), Rician K (>= 0, linear), window.
+    # Fading, for the shared bounds table at merge: fading Choice; nakagami_m
+    # Real(0.5, 1e6), unitless shape; rician_k Real(0, 1e6), linear power ratio;
+    # fading_coherence_ticks Integer(0, MAX_DELAY) ticks.
     Param("path_loss", "fading", "none", choice(*FADING_KINDS), doc="small-scale fading"),
-    Param("path_loss", "nakagami_m", 1.0, at_least(0.5), doc="nakagami shape (1 = Rayleigh)"),
-    Param("path_loss", "rician_k", 0.0, at_least(0), doc="rician K, linear (0 = Rayleigh)"),
-    Param("path_loss", "fading_coherence_ticks", 0, whole(0), doc="0 = a fading draw per copy"),
+    Param("path_loss", "nakagami_m", 1.0, between(0.5, 1e6), doc="nakagami shape (1 = Rayleigh)"),
+    Param("path_loss", "rician_k", 0.0, between(0, 1e6), doc="rician K, linear (0 = Rayleigh)"),
+    Param(
+        "path_loss",
+        "fading_coherence_ticks",
+        0,
+        count(0, 10**12),
+        doc="0 = a fading draw per copy",
+    ),
 )
 
 # Members read once: an enum class attribute goes through its metaclass (~0.5 us here),

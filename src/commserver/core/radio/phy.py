@@ -200,6 +200,8 @@ def symbol_error_16cck(e2: float) -> float:
     GSL's qagiu there; here composite 24-point Gauss-Legendre over x + beta in
     [max(0, beta - 10), beta + 10] (phi is below 1e-22 outside), 16 panels."""
     beta = math.sqrt(2.0 * e2)
+    if beta > 40.0:  # SEP < 14 Q(40) ~ 1e-348: 0 in double (and t would lose its digits)
+        return 0.0
     low, high = max(0.0, beta - 10.0), beta + 10.0
     panels = 16
     width = (high - low) / panels
@@ -211,7 +213,7 @@ def symbol_error_16cck(e2: float) -> float:
             x = t - beta
             total += weight * math.erf(t * _SQRT1_2) ** 7 * math.exp(-0.5 * x * x)
     integral = total * 0.5 * width * _INV_SQRT_2PI
-    return 1.0 - integral
+    return min(max(1.0 - integral, 0.0), 1.0)  # quadrature rounding stays a probability
 
 
 def dsss_chunk_success(rate_mbps: float, snr: float, nbits: int) -> float:
@@ -220,8 +222,11 @@ def dsss_chunk_success(rate_mbps: float, snr: float, nbits: int) -> float:
         ber = 0.5 * math.exp(-snr * _CHIP_RATIO / 1e6)  # DBPSK, 1 Msym/s
         return math.pow(1.0 - ber, nbits)
     if rate_mbps == 2.0:
-        ber = _dqpsk_function(snr * _CHIP_RATIO / 1e6 / 2.0)  # DQPSK, 2 bits per symbol
-        return math.pow(1.0 - ber, nbits)
+        # DQPSK, 2 bits per symbol.  Ferrari and Corazza's bound passes 1 below about
+        # -23 dB SNR (and is infinite at 0): capped at 1 there, where ns-3 would return
+        # a success rate outside [0, 1].
+        ber = _dqpsk_function(max(snr, 1e-300) * _CHIP_RATIO / 1e6 / 2.0)
+        return packet_success(ber, nbits)
     if rate_mbps == 5.5:
         ebn0 = snr * _CHIP_RATIO / 1_375_000.0 / 4.0
         sep = symbol_error_16cck(4.0 * ebn0 / 2.0)

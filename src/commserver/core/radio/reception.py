@@ -26,7 +26,7 @@ from collections.abc import Mapping
 import msgpack
 
 from commserver.core.draws import Stream
-from commserver.core.params import Check, Param, Value, at_least, choice, finite, whole
+from commserver.core.params import Check, Param, Value, at_least, between, choice, count, finite
 from commserver.core.radio import phy
 from commserver.core.radio.context import CopyContext
 from commserver.core.types import Reason
@@ -69,9 +69,13 @@ def boolean(value: object, argument: str) -> Value:
     return value
 
 
-# Bounds and units of each parameter (the table's source until the shared bounds table):
-# powers dBm, ratios dB, bandwidth Hz > 0, rates Mb/s from the standard's set, overhead
-# whole bytes >= 0.
+# Bounds and units of the new parameters, for the shared bounds table at merge (in its
+# vocabulary): noise_figure_db Real(0, 100) dB; bandwidth_hz Real(1, 1e15) Hz;
+# overhead_bytes Integer(0, MAX_COUNT) bytes; ofdm_rate_mbps / dsss_rate_mbps a choice of
+# the standard's rates, Mb/s; preamble_detection Flag; preamble_min_rssi_dbm
+# Real(-1000, 1000) dBm; preamble_min_snr_db Real(-1000, 1000) dB.  Every accepted value
+# is safe at send time: the SNR saturates at +-SNR_LIMIT_DB (see standard_success).
+MAX_BYTES = 10**12
 PARAMS = (
     Param("reception", "kind", "threshold", choice(*KINDS), doc="the reception rule"),
     Param("reception", "sensitivity_dbm", -90.0, finite, role="receiver", doc="threshold"),
@@ -82,7 +86,7 @@ PARAMS = (
         "reception",
         "noise_figure_db",
         7.0,
-        at_least(0),
+        between(0, 100),
         role="receiver",
         doc="standard kinds: noise = kT B + NF (dB; ns-3 wifi's 7)",
     ),
@@ -90,14 +94,14 @@ PARAMS = (
         "reception",
         "bandwidth_hz",
         20e6,
-        at_least(0, strict=True),
+        between(1, 1e15),
         doc="standard kinds: the noise bandwidth B (Hz)",
     ),
     Param(
         "reception",
         "overhead_bytes",
         0,
-        whole(0),
+        count(0, MAX_BYTES),
         doc="standard kinds: bytes on air beyond the content (MAC, IP...)",
     ),
     Param("reception", "ofdm_rate_mbps", 6.0, rate(*phy.OFDM_RATES), doc="wifi_ofdm rate (Mb/s)"),
@@ -114,7 +118,7 @@ PARAMS = (
         "reception",
         "preamble_min_rssi_dbm",
         -82.0,
-        finite,
+        between(-1000, 1000),
         role="receiver",
         doc="gate: detected from this power (dBm)",
     ),
@@ -122,7 +126,7 @@ PARAMS = (
         "reception",
         "preamble_min_snr_db",
         4.0,
-        finite,
+        between(-1000, 1000),
         role="receiver",
         doc="gate: and from this SNR (dB)",
     ),
@@ -188,6 +192,7 @@ def decide(ctx: CopyContext) -> Reason | None:
 
 
 _GATED = ("wifi_ofdm", "wifi_dsss")
+SNR_LIMIT_DB = 300.0
 
 
 def noise_dbm(nums: Mapping[str, float]) -> float:
@@ -211,7 +216,9 @@ def detected(
 def standard_success(kind: str, nums: Mapping[str, float], snr_db: float, size: int) -> float:
     """A standard kind's frame success at ``snr_db`` for ``size`` content bytes (plus
     ``overhead_bytes``): the frame layouts and error rates of ``phy``."""
-    snr = 10.0 ** (snr_db / 10.0)
+    # Saturate: past +-300 dB every kind's success is exactly 1 or its floor, and 10^(x/10)
+    # must stay a float for any accepted power.
+    snr = 10.0 ** (min(max(snr_db, -SNR_LIMIT_DB), SNR_LIMIT_DB) / 10.0)
     frame = size + int(nums["reception.overhead_bytes"])
     if kind == "wifi_ofdm":
         return phy.wifi_ofdm_success(nums["reception.ofdm_rate_mbps"], snr, frame)
