@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Instructions the core alone executes per copy, in-process (no server, no sockets).
 
-scripts/core_cost.py                  this tree: p2p, broadcast 1->100, radio (workload 7's models)
+scripts/core_cost.py                  this tree: p2p, broadcast 1->100, radio (workload 7's
+                                      models), and p2p through each reception kind (rx ...)
 scripts/core_cost.py --against REV    also REV's core (git archive), side by side
 scripts/core_cost.py --child W N      run workload W at size N once (what valgrind runs)
 
@@ -97,10 +98,60 @@ def radio(n: int) -> int:
     return core.stats.created
 
 
+# One row per reception kind (issue 28): the p2p workload at 100 m with path loss on
+# and the kind's own parameters, so each copy pays path loss + that rule (+ its draw).
+# Powers are the wifi-a-6mbps profile's; noise figures put SNR in the transition.
+RECEPTION: dict[str, dict[str, dict[str, object]]] = {
+    "threshold": {"reception": {"kind": "threshold", "sensitivity_dbm": -100.0}},
+    "subt_qpsk": {"reception": {"kind": "subt_qpsk", "noise_floor_dbm": -95.0}},
+    "wifi_ofdm 6 Mb/s": {"reception": {"kind": "wifi_ofdm", "preamble_detection": False}},
+    "wifi_dsss 11 Mb/s": {
+        "reception": {"kind": "wifi_dsss", "dsss_rate_mbps": 11.0, "preamble_detection": False}
+    },
+    "oqpsk_802154": {"reception": {"kind": "oqpsk_802154", "noise_figure_db": 0.0}},
+    "bpsk": {"reception": {"kind": "bpsk", "noise_figure_db": 0.0}},
+    "qam64": {"reception": {"kind": "qam64", "noise_figure_db": 0.0}},
+    "wifi_ofdm + nakagami": {
+        "reception": {"kind": "wifi_ofdm", "preamble_detection": False},
+        "path_loss": {"fading": "nakagami", "nakagami_m": 1.5},
+    },
+}
+PATH_LOSS = {
+    "kind": "log_distance",
+    "exponent": 3.0,
+    "ref_loss_db": 46.6777,
+    "tx_power_dbm": 16.0206,
+}
+
+
+def reception(kind: str) -> Callable[[int], int]:
+    """n unicasts over 10 pairs 100 m apart through path loss and one reception kind."""
+
+    def run(n: int) -> int:
+        from commserver.core import CommSystem, Kind
+
+        core = CommSystem(1)
+        params = RECEPTION[kind]
+        core.set_radio_params("path_loss", {**PATH_LOSS, **params.get("path_loss", {})})
+        core.set_radio_params("reception", params["reception"])
+        for i in range(10):
+            core.register(f"s{i}", 7)
+            core.register(f"r{i}", 7)
+        core.update_geometry([[f"s{i}", f"r{i}", 100.0] for i in range(10)])
+        content = b"x" * 64
+        for _ in range(n // 10):
+            for i in range(10):
+                hand_out(core, core.send(f"s{i}", Kind.P2P, f"r{i}", content).due_now)
+        return core.stats.created
+
+    return run
+
+
 WORKLOADS: dict[str, tuple[Callable[[int], int], int, int]] = {
     "p2p": (p2p, 5_000, 15_000),
     "broadcast 1->100": (broadcast, 50, 150),
     "radio, 100 robots": (radio, 1, 2),
+    **{f"rx {kind}": (reception(kind), 1_000, 3_000) for kind in RECEPTION},
 }
 
 
@@ -142,6 +193,7 @@ def main() -> None:
     parser.add_argument("--against", metavar="REV")
     parser.add_argument("--child", nargs=2, metavar=("WORKLOAD", "N"))
     parser.add_argument("--out", type=Path)
+    parser.add_argument("--only", metavar="PREFIX", help="the workloads whose name starts so")
     args = parser.parse_args()
     if args.child:
         made = WORKLOADS[args.child[0]][0](int(args.child[1]))
@@ -157,6 +209,8 @@ def main() -> None:
             "  ratio" * bool(args.against),
         )
         for workload in WORKLOADS:
+            if args.only and not workload.startswith(args.only):
+                continue
             figures = [per_copy(src, workload) for src in trees.values()]
             ratio = f"  {figures[0] / figures[1]:.2f}" if len(figures) == 2 else ""
             print(f"{workload:20} " + " ".join(f"{f:14.0f}" for f in figures) + ratio, flush=True)

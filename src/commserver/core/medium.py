@@ -78,7 +78,7 @@ class Medium:
             v.get("bandwidth.tx_bits_per_tick")
             or v.get("rx_capacity.rx_bits_per_tick")
             or v.get("contention.half_duplex")
-            or v.get("contention.model") == "collision"
+            or v.get("contention.model", "none") != "none"
             for v in values
         )
         self.expiring = any(v.get("expiry.ttl_ticks", "none") != "none" for v in values)

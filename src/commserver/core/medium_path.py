@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from commserver.core.medium import Medium, whole
 from commserver.core.outcomes import Rejected
-from commserver.core.radio import contention, expiry, pathloss, rxcap
+from commserver.core.radio import contention, expiry, pathloss, rxcap, sinr
 from commserver.core.radio.bandwidth import Entry, size_of
 from commserver.core.radio_path import RadioPath
 from commserver.core.records import RobotRecord
@@ -26,7 +26,7 @@ from commserver.exceptions import TickNotIncreasingError
 class Slot:
     """One tick's transmissions on the air: who transmits, who collides, rx budgets."""
 
-    __slots__ = ("budgets", "colliding", "deaf", "first", "sizes", "tick")
+    __slots__ = ("budgets", "colliding", "deaf", "first", "interference", "sizes", "tick")
 
     def __init__(self, tick: int, sizes: dict[tuple[str, int], int]) -> None:
         self.tick = tick
@@ -36,6 +36,8 @@ class Slot:
             self.first.setdefault(sender, seq)  # sizes are in (sender, seq) order
         self.deaf: set[str] = set()  # half-duplex receivers that transmit in this tick
         self.colliding: dict[str, set[str]] = {}  # receiver -> senders that collide there
+        # sinr: receiver -> sender -> the others' summed power there (mW)
+        self.interference: dict[str, dict[str, float]] = {}
         self.budgets = rxcap.Budgets({})
 
     def reason(self, sender: str, receiver: str) -> Reason | None:
@@ -176,16 +178,21 @@ class MediumPath(RadioPath, WorldOps):
     # --- contention -------------------------------------------------------------------
     def _contend(self, slot: Slot, senders: list[str]) -> None:
         """Fill in the slot's deaf receivers and, per receiver, the colliding senders."""
-        collision = self.medium.params.system.get("contention.model") == "collision"
+        model = self.medium.params.system.get("contention.model", "none")
         transmitting = set(senders)
         for receiver in self._robots:
             values = self.medium.of(receiver)
             if values["contention.half_duplex"] and receiver in transmitting:
                 slot.deaf.add(receiver)
                 continue
-            if not collision:
+            if model == "none":
                 continue
             heard = [s for s in senders if s != receiver and self._hears(s, receiver)]
+            if model == "sinr":
+                found = sinr.interference(heard, self._powers(slot), receiver)
+                if found is not None:  # else no powers: aloha below
+                    slot.interference[receiver] = found
+                    continue
             margin = values["contention.capture_margin_db"]
             capture = None if margin == "none" else float(margin)  # type: ignore[arg-type]
             losers, _ = contention.losers(heard, self._powers(slot), receiver, capture)

@@ -83,6 +83,8 @@ class RadioPath(ThesisRules, RadioOps):
             link.nums,
         )
         ctx.content = message.content
+        if slot is not None and slot.interference:  # sinr contention (medium_path)
+            ctx.interference_mw = slot.interference.get(name, {}).get(sender, 0.0)
         self._created(sender, name)
         reason = self._decide(message, receiver, range_limit, link, ctx)
         if reason is None and slot is not None:

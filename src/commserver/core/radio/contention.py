@@ -1,16 +1,18 @@
 """Contention: transmissions that overlap at a receiver in the same tick collide.
 
-``collision`` (Cooja's UDGM, slotted ALOHA): a receiver hears every transmission whose
-sender is within the sender's interference_range of it (0 = twice the sender's range;
-unlimited range = heard everywhere; a blocked pair is not heard).  When it hears two or
-more senders in one tick, every copy it would get in that tick is lost (``collision``),
-unless capture is on (capture_margin_db a number, the receiver's) and the strongest
-sender's received power beats the next by at least the margin: that one gets through.
-Powers come from path loss (a sender's power in a tick is that of its first
-transmission in it); without path loss there is nothing to compare and no capture.
-Several messages of one sender in one tick are one transmitter: they never collide with
-each other.  ``half_duplex`` (gz-sim's busy receiver): a robot that transmits in a tick
-hears nothing in it (``half_duplex``), with or without the collision model.
+``aloha`` (``collision`` is its older name; Cooja's UDGM, slotted ALOHA): a receiver
+hears every transmission whose sender is within the sender's interference_range of it
+(0 = twice the sender's range; unlimited range = heard everywhere; a blocked pair is not
+heard).  When it hears two or more senders in one tick, every copy it would get in that
+tick is lost (``collision``), unless capture is on (capture_margin_db a number, the
+receiver's) and the strongest sender's received power beats the next by at least the
+margin: that one gets through.  Powers come from path loss (a sender's power in a tick
+is that of its first transmission in it); without path loss there is nothing to compare
+and no capture.  Several messages of one sender in one tick are one transmitter: they
+never collide with each other.  ``sinr`` hears the same senders but decides by their
+summed interference at each copy's reception rule (``sinr.py``).  ``half_duplex``
+(gz-sim's busy receiver): a robot that transmits in a tick hears nothing in it
+(``half_duplex``), with or without a contention model.
 """
 
 from __future__ import annotations
@@ -36,8 +38,16 @@ def boolean(value: object, argument: str) -> Value:
     return value
 
 
+MODELS = ("none", "aloha", "collision", "sinr")
+ALOHA = ("aloha", "collision")  # the v2 rule and its first name
 PARAMS = (
-    Param("contention", "model", "none", choice("none", "collision"), doc="none or collision"),
+    Param(
+        "contention",
+        "model",
+        "none",
+        choice(*MODELS),
+        doc="none, aloha (collision is its older name) or sinr",
+    ),
     Param("contention", "interference_range", 0.0, at_least(0), role="sender", doc="0 = 2x range"),
     Param("contention", "capture_margin_db", "none", margin, role="receiver", doc="'none' = off"),
     Param("contention", "half_duplex", False, boolean, role="receiver", doc="deaf while sending"),

@@ -33,6 +33,7 @@ class CopyContext:
         "draw",
         "extra_loss_db",
         "hasher",
+        "interference_mw",
         "key",
         "nums",
         "path_loss_db",
@@ -71,6 +72,7 @@ class CopyContext:
         self.rx_power_dbm: float | None = None
         self.snr_db: float | None = None
         self.draw: float | None = None  # the uniform that decided a drop, if any
+        self.interference_mw = 0.0  # sinr contention: the other transmissions heard
 
     def uniform(self, stream: Stream, k: int = 0, copy: int = 0) -> float:
         """This copy's draw ``k`` in ``stream`` (equal to ``draws.copy_uniform``)."""

@@ -27,7 +27,7 @@ import msgpack
 
 from commserver.core.draws import Stream
 from commserver.core.params import Check, Param, Value, at_least, between, choice, count, finite
-from commserver.core.radio import phy
+from commserver.core.radio import phy, sinr
 from commserver.core.radio.context import CopyContext
 from commserver.core.types import Reason
 from commserver.exceptions import InvalidArgumentError
@@ -136,6 +136,7 @@ PARAMS = (
 # and these run once or more per copy.
 _BELOW_SENSITIVITY = Reason.BELOW_SENSITIVITY
 _RADIO_LOSS = Reason.RADIO_LOSS
+_COLLISION = Reason.COLLISION
 _RECEPTION = Stream.RECEPTION
 
 
@@ -163,34 +164,57 @@ def content_bytes(content: object) -> int:
 
 
 def decide(ctx: CopyContext) -> Reason | None:
-    """Apply the link's reception rule to the copy's received power."""
+    """Apply the link's reception rule to the copy's received power (at its SINR when
+    ``sinr`` contention put interference on it: see ``sinr.py``)."""
     assert ctx.rx_power_dbm is not None
     kind = ctx.values["reception.kind"]
+    nums = ctx.nums
+    rx = ctx.rx_power_dbm
+    noise = nums["reception.noise_floor_dbm"] if kind in _POWER_KINDS else noise_dbm(nums)
+    ctx.snr_db = rx - noise  # without interference (what the copy's metadata shows)
+    interference = ctx.interference_mw
     if kind == "threshold":
-        ctx.snr_db = ctx.rx_power_dbm - ctx.nums["reception.noise_floor_dbm"]
-        if ctx.rx_power_dbm < ctx.nums["reception.sensitivity_dbm"]:
+        if rx < nums["reception.sensitivity_dbm"]:
             return _BELOW_SENSITIVITY
+        if (
+            interference
+            and sinr.effective_dbm(rx, noise, interference) < nums["reception.sensitivity_dbm"]
+        ):
+            return _COLLISION
         return None
-    if kind == "logistic":
-        ctx.snr_db = ctx.rx_power_dbm - ctx.nums["reception.noise_floor_dbm"]
-        p = logistic(
-            ctx.rx_power_dbm,
-            ctx.nums["reception.midpoint_dbm"],
-            ctx.nums["reception.width_db"],
-        )
-    elif kind in SUBT:
-        ctx.snr_db = ctx.rx_power_dbm - ctx.nums["reception.noise_floor_dbm"]
-        p = (1.0 - ber_qpsk(ctx.snr_db)) ** content_bytes(ctx.content)
-    else:
-        nums = ctx.nums
-        ctx.snr_db = ctx.rx_power_dbm - noise_dbm(nums)
-        if kind in _GATED and not detected(ctx.values, nums, ctx.rx_power_dbm, ctx.snr_db):
-            return _BELOW_SENSITIVITY  # the preamble is not detected: nothing to decode
-        p = standard_success(str(kind), nums, ctx.snr_db, content_bytes(ctx.content))
+    p = _probability(str(kind), ctx, rx, noise, 0.0)
+    if p is None:
+        return _BELOW_SENSITIVITY  # the preamble is not detected: nothing to decode
+    clean = p
+    if interference:
+        p = _probability(str(kind), ctx, rx, noise, interference)
+        if p is None:
+            return _COLLISION  # detected alone, not under the interference
     ctx.draw = ctx.uniform(_RECEPTION)
-    return _RADIO_LOSS if ctx.draw >= p else None
+    if ctx.draw < p:
+        return None
+    # lost: to interference if it would have got through without it
+    return _COLLISION if ctx.draw < clean else _RADIO_LOSS
 
 
+def _probability(
+    kind: str, ctx: CopyContext, rx: float, noise: float, interference: float
+) -> float | None:
+    """The rule's success probability at the power ``rx`` with ``interference`` mW on
+    top of the noise; None when the wifi preamble gate does not detect the copy."""
+    nums = ctx.nums
+    effective = sinr.effective_dbm(rx, noise, interference)
+    if kind == "logistic":
+        return logistic(effective, nums["reception.midpoint_dbm"], nums["reception.width_db"])
+    snr_db = effective - noise
+    if kind in SUBT:
+        return math.pow(1.0 - ber_qpsk(snr_db), content_bytes(ctx.content))
+    if kind in _GATED and not detected(ctx.values, nums, rx, snr_db):
+        return None  # ns-3's gate: the signal's power, and the SINR
+    return standard_success(kind, nums, snr_db, content_bytes(ctx.content))
+
+
+_POWER_KINDS = ("threshold", "logistic", *SUBT)
 _GATED = ("wifi_ofdm", "wifi_dsss")
 SNR_LIMIT_DB = 300.0
 
