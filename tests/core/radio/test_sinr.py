@@ -4,10 +4,12 @@ in its tick, by its own reception rule (contention.model = "sinr")."""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import pytest
 
 from commserver.core import CommSystem, Kind
+from commserver.core.params import Value
 from commserver.core.radio import curves, phy, sinr
 from tests.core.radio.helpers import drops
 
@@ -20,7 +22,7 @@ def rx_dbm(distance: float) -> float:
     return 20.0 - 40.0 - 25.0 * math.log10(distance)
 
 
-def world(model: str, far: float, reception: dict[str, object] | None = None) -> CommSystem:
+def world(model: str, far: float, reception: Mapping[str, object] | None = None) -> CommSystem:
     """Receiver r at the origin, sender near at 10, sender far at ``far`` (a line)."""
     system = CommSystem(seed=3, queue_limit=10_000)
     for name in ("r", "near", "far"):
@@ -85,7 +87,7 @@ def test_interference_sums_the_other_senders_in_linear_power() -> None:
 @pytest.mark.parametrize("kind", ["wifi_ofdm", "subt_qpsk", "logistic"])
 def test_a_drawing_kind_at_sinr_matches_its_formula(kind: str) -> None:
     """Many ticks of two senders: near's share is its rule's probability at the SINR."""
-    reception: dict[str, object] = {"kind": kind, "preamble_detection": False}
+    reception: dict[str, Value] = {"kind": kind, "preamble_detection": False}
     n = 2000
     # far's interference sets near's SINR near the rule's transition
     far = {"wifi_ofdm": 12.0, "subt_qpsk": 11.0, "logistic": 25.0}[kind]
