@@ -3,7 +3,8 @@ scripts/validate-ns3 generated with Debian's libns3-dev and checked into tests/c
 
 - ns3_error_rates.csv (scripts/ns3/error-rates.cc): ns-3's own chunk success rates;
   the ports must give the same numbers (to 1e-8: GSL's CCK integral has a relative
-  tolerance of 1e-7 on a value near 1, ours is a fixed quadrature);
+  tolerance of 1e-7 on a value near 1, ours is a fixed quadrature; the rest agree to
+  1e-14, the same sums in another order);
 - ns3_wifi_a_6mbps.csv (scripts/ns3/wifi-a-distance.cc): two 802.11a nodes at 6 Mb/s,
   log-distance n = 3, 46.6777 dB at 1 m, 16.0206 dBm, UDP broadcasts of 32..1024 bytes,
   10,000 per point; preamble-detection gate on and off; and Nakagami m = 1.

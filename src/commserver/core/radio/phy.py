@@ -110,17 +110,22 @@ _SPECTRUM: dict[int, tuple[int, tuple[float, ...]]] = {
 }
 
 
+def _horner(coefficients: tuple[float, ...], x: float) -> float:
+    total = 0.0
+    for c in reversed(coefficients):
+        total = total * x + c
+    return total
+
+
 def calculate_pe(p: float, b_value: int) -> float:
     """ns-3's ``CalculatePe``: the coded bit error bound from the uncoded rate ``p``,
-    sum of a_d D^d with D = sqrt(4 p (1 - p)) (hard-decision Viterbi)."""
+    sum of a_d D^d with D = sqrt(4 p (1 - p)) (hard-decision Viterbi).  Evaluated by
+    Horner's rule (ns-3 sums the powers one by one: the same value to a few ulps)."""
     d = math.sqrt(4.0 * p * (1.0 - p))
     start, weights = _SPECTRUM[b_value]
-    if b_value == 1:
-        # rate 1/2's distances step by 2
-        total = sum(w * d ** (start + 2 * i) for i, w in enumerate(weights))
-        return 0.5 * total
-    total = sum(w * d ** (start + i) for i, w in enumerate(weights))
-    return total / (2.0 * b_value)
+    if b_value == 1:  # rate 1/2's distances step by 2: a polynomial in D^2
+        return 0.5 * d**start * _horner(weights, d * d)
+    return d**start * _horner(weights, d) / (2.0 * b_value)
 
 
 def nist_chunk_success(rate_mbps: float, snr: float, nbits: int) -> float:
@@ -251,7 +256,8 @@ def wifi_dsss_success(rate_mbps: float, snr: float, psdu_bytes: int) -> float:
 
 # --- IEEE 802.15.4 2.4 GHz O-QPSK: ns-3's LrWpanErrorModel ------------------------------
 
-_BINOMIAL_16 = tuple(math.comb(16, k) * (-1) ** k for k in range(17))
+# (-1)^k C(16, k) and 20 (1/k - 1) for k = 2..16: the terms of the BER sum below
+_OQPSK_TERMS = tuple((math.comb(16, k) * (-1) ** k, 20.0 * (1.0 / k - 1.0)) for k in range(2, 17))
 OQPSK_SYNC_DB = -5.0  # ns-3's LrWpanPhy::StartRx: at or below -5 dB SINR it never syncs
 OQPSK_PHY_BYTES = 6  # SHR (preamble 4 + SFD 1) and PHR (1): received with the PSDU
 
@@ -259,7 +265,9 @@ OQPSK_PHY_BYTES = 6  # SHR (preamble 4 + SFD 1) and PHR (1): received with the P
 def oqpsk_chunk_success(snr: float, nbits: int) -> float:
     """ns-3's ``LrWpanErrorModel::GetChunkSuccessRate`` (802.15.4-2006 E.4.1.8):
     BER = 8/15 * 1/16 * sum_{k=2}^{16} (-1)^k C(16, k) exp(20 SNR (1/k - 1))."""
-    ber = sum(_BINOMIAL_16[k] * math.exp(20.0 * snr * (1.0 / k - 1.0)) for k in range(2, 17))
+    ber = 0.0
+    for coefficient, rate in _OQPSK_TERMS:  # in ns-3's order, k = 2..16
+        ber += coefficient * math.exp(rate * snr)
     ber = min(ber * 8.0 / 15.0 / 16.0, 1.0)
     # The alternating sum cancels to a few ulps below 0 at high SNR: that is BER 0.
     return math.pow(1.0 - max(ber, 0.0), nbits)
