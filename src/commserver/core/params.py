@@ -149,21 +149,28 @@ class Integer:
 
 @dataclass(frozen=True, slots=True)
 class Choice:
-    """One of the named options."""
+    """One of the named options, or of the listed numbers (a standard's rates in Mb/s):
+    a name matches only a name, a number only a number (stored as a float)."""
 
-    options: tuple[str, ...]
+    options: tuple[str | float, ...]
 
-    def __init__(self, *options: str) -> None:
+    def __init__(self, *options: str | float) -> None:
         object.__setattr__(self, "options", options)
 
     def __call__(self, value: object, argument: str) -> Value:
-        if not isinstance(value, str) or value not in self.options:
+        if isinstance(value, str):
+            if value in self.options:
+                return value
             raise _refuse(argument, self, value)
-        return value
+        number = _as_float(value)
+        if number is None or number not in self.options:
+            raise _refuse(argument, self, value)
+        return number
 
     def describe(self) -> str:
-        """``one of off, log_distance``."""
-        return f"one of {', '.join(self.options)}"
+        """``one of off, log_distance`` or ``one of 6, 9, 12``."""
+        shown = (o if isinstance(o, str) else _g(o) for o in self.options)
+        return f"one of {', '.join(shown)}"
 
 
 @dataclass(frozen=True, slots=True)
