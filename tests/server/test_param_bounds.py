@@ -89,9 +89,9 @@ async def _state(panel: ControlClient) -> str:
 async def _http(session: aiohttp.ClientSession, op: str, args: dict[str, Any]) -> dict[str, Any]:
     body, headers = json.dumps(args), {"Content-Type": "application/json"}
     async with session.post(f"/api/ops/{op}", data=body, headers=headers) as response:
-        body: dict[str, Any] = await response.json()
-        assert response.status == 400, (op, response.status, body)
-        return body["error"]  # type: ignore[no-any-return]
+        answer: dict[str, Any] = await response.json()
+        assert response.status == 400, (op, response.status, answer)
+        return answer["error"]  # type: ignore[no-any-return]
 
 
 async def _still_delivers(sim: Sim, panel: ControlClient) -> None:
