@@ -29,6 +29,15 @@ def test_each_workload_makes_the_copies_it_counts() -> None:
         "broadcast 1->100": core_cost.broadcast(2),
         "radio, 100 robots": core_cost.radio(1),
     }
+    # one row per reception kind: 20 unicasts over its 10 pairs, one copy each
+    rows = [name for name in core_cost.WORKLOADS if name.startswith("rx ")]
+    made.update({name: core_cost.WORKLOADS[name][0](20) for name in rows})
     # p2p: one copy per message; broadcast: 100 receivers each; radio: 100 x 99 copies.
-    assert made == {"p2p": 30, "broadcast 1->100": 200, "radio, 100 robots": 9900}
+    assert made == {
+        "p2p": 30,
+        "broadcast 1->100": 200,
+        "radio, 100 robots": 9900,
+        **dict.fromkeys(rows, 20),
+    }
+    assert len(rows) == len(core_cost.RECEPTION)
     assert sorted(made) == sorted(core_cost.WORKLOADS)
