@@ -3,11 +3,12 @@
 How a stage declares its parameters (the pattern for every module in ``core/radio/``):
 
 1. At module top, ``PARAMS = (Param(model, name, default, bounds, unit=..., doc=...), ...)``
-   where ``bounds`` is one of ``Real``, ``Integer``, ``Choice``, ``Flag`` or ``Reals``
-   below (``role="sender"``/``"receiver"`` if a robot may set its own).  A bounds object
-   is the check (``bounds(value, argument)`` returns the value or raises
-   ``invalid_args`` naming the argument and the bounds) *and* the description the
-   generated docs print (``bounds.describe()``): the two cannot drift apart.
+   where ``bounds`` is one of ``Real``, ``Integer``, ``Choice`` (names, or numbers such
+   as a standard's rates), ``Flag`` or ``Reals`` below (``role="sender"``/``"receiver"``
+   if a robot may set its own).  A bounds object is the check (``bounds(value,
+   argument)`` returns the value or raises ``invalid_args`` naming the argument and the
+   bounds) *and* the description the generated docs print (``bounds.describe()``): the
+   two cannot drift apart.
 2. Bounds are chosen so that every accepted value is safe at send time: no
    combination may overflow, divide by zero or leave the float range in the stage's
    formula, and no tick may pass ``NEVER_DUE`` (``validate.py`` keeps ticks and delays

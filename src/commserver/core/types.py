@@ -57,11 +57,12 @@ class Reason(StrEnum):
     OUT_OF_RANGE = "out_of_range"
     RAMP_LOSS = "ramp_loss"
     BELOW_SENSITIVITY = "below_sensitivity"
-    RADIO_LOSS = "radio_loss"  # logistic or BER reception
+    RADIO_LOSS = "radio_loss"  # a probabilistic reception kind (logistic, subt_qpsk, the PHY kinds)
     LOST = "lost"
     BURST_LOSS = "burst_loss"
     HALF_DUPLEX = "half_duplex"  # medium: the receiver was transmitting in that tick
-    COLLISION = "collision"  # medium: two or more senders heard in the same tick
+    # medium: aloha, two or more senders heard in one tick; sinr, lost to their interference
+    COLLISION = "collision"
     RX_OVERLOAD = "rx_overload"  # medium: past the receiver's bits per tick
     QUEUE_FULL = "queue_full"
     REMOVED = "removed"
