@@ -48,8 +48,16 @@ NOTES = {
     ),
     "contention": (
         "`half_duplex` acts on its own, with `model` `none` too: a receiver with it set "
-        "hears nothing in a tick in which it transmits (`half_duplex`). `collision` "
-        "needs `model` `collision`."
+        "hears nothing in a tick in which it transmits (`half_duplex`). `aloha` "
+        "(`collision` is its older name, still accepted): a receiver that hears two or "
+        "more senders in one tick loses every copy of that tick as `collision`, unless "
+        "capture lets the strongest through. `sinr` hears the same senders but adds "
+        "the others' received power, summed in mW, to each copy's noise, and the copy's "
+        "own reception rule decides at that SINR (`threshold` and `logistic` at the "
+        "power that gives that SINR over `noise_floor_dbm`), so a strong near sender "
+        "survives a weak far one; a copy lost only to the interference counts as "
+        "`collision`. Without path loss there are no powers and `sinr` acts as `aloha`. "
+        "Either model's drop reason is `collision`."
     ),
 }
 INTRO = (

@@ -5,6 +5,12 @@ Prx = Ptx - PL(max(d, d0)) - extra_loss_db + N(0, sigma^2)  (dBm), with PL one o
 (ns-3's ThreeLogDistance) or ``friis`` (free space at ``frequency_hz``; distances in
 metres).  Shadowing is drawn per copy (coherence_ticks 0) or once per directed link
 and ``coherence_ticks``-tick window, so a link stays good or bad for a while.
+
+``fading`` (off by default) multiplies the received power by a small-scale fading gain of
+mean 1 (``fading.py``): ``nakagami`` (shape nakagami_m >= 0.5; 1 = Rayleigh, ns-3's
+NakagamiPropagationLossModel) or ``rician`` (rician_k, linear LOS/scatter power ratio),
+drawn from its own stream per copy (fading_coherence_ticks 0) or per directed link and
+window, like shadowing.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from commserver.core.params import (
     Rule,
     Value,
 )
+from commserver.core.radio import fading
 from commserver.core.radio.context import CopyContext
 
 SPEED_OF_LIGHT = 299_792_458.0  # m/s
@@ -32,6 +39,7 @@ KINDS = ("off", "log_distance", "three_log", "friis")
 _DISTANCE = Real(MIN_DISTANCE, MAX_MAGNITUDE)
 _EXPONENT = Real(0, 20)  # ns-3's exponents are 1.9-3.8; 20 leaves room and keeps PL finite
 POWER_DBM = Real(-1000, 1000)
+FADING_KINDS = ("none", "nakagami", "rician")
 PARAMS = (
     Param("path_loss", "kind", "off", Choice(*KINDS), doc="the path-loss model"),
     Param("path_loss", "ref_loss_db", 40.0, Real(-300, 1000), doc="PL(d0), loss at d0", unit="dB"),
@@ -85,6 +93,29 @@ PARAMS = (
         doc="shadowing window W (0 = a draw per copy)",
         unit="ticks",
     ),
+    Param("path_loss", "fading", "none", Choice(*FADING_KINDS), doc="small-scale fading"),
+    Param(
+        "path_loss",
+        "nakagami_m",
+        1.0,
+        Real(0.5, 1e6),
+        doc="nakagami shape m (1 = Rayleigh)",
+    ),
+    Param(
+        "path_loss",
+        "rician_k",
+        0.0,
+        Real(0, 1e6),
+        doc="rician K, the LOS/scatter power ratio, linear (0 = Rayleigh)",
+    ),
+    Param(
+        "path_loss",
+        "fading_coherence_ticks",
+        0,
+        Integer(0, MAX_DELAY),
+        doc="fading window (0 = a fading draw per copy)",
+        unit="ticks",
+    ),
 )
 
 
@@ -109,6 +140,7 @@ RULES = (
 # Members read once: an enum class attribute goes through its metaclass (~0.5 us here),
 # and these run once or more per copy.
 _SHADOWING = Stream.SHADOWING
+_FADING = Stream.FADING
 
 
 def active(values: Mapping[str, Value]) -> bool:
@@ -161,6 +193,30 @@ def shadowing_db(ctx: CopyContext) -> float:
     return sigma * standard_normal(u1, u2)
 
 
+def fading_db(ctx: CopyContext) -> float:
+    """The fading gain in dB: per copy, or per link and fading coherence window."""
+    kind = ctx.values["path_loss.fading"]
+    if kind == "none":
+        return 0.0
+    coherence = int(ctx.nums["path_loss.fading_coherence_ticks"])
+    if coherence:
+        window = ctx.sent_tick // coherence
+
+        def draw(k: int) -> float:
+            return ctx.window_uniform(_FADING, window, k)
+
+    else:
+
+        def draw(k: int) -> float:
+            return ctx.uniform(_FADING, k)
+
+    if kind == "nakagami":
+        gain = fading.nakagami_gain(ctx.nums["path_loss.nakagami_m"], draw)
+    else:
+        gain = fading.rician_gain(ctx.nums["path_loss.rician_k"], draw)
+    return fading.gain_db(gain)
+
+
 def receive_power(ctx: CopyContext) -> None:
     """Fill in the copy's path loss and received power."""
     assert ctx.distance is not None
@@ -170,4 +226,5 @@ def receive_power(ctx: CopyContext) -> None:
         - ctx.path_loss_db
         - ctx.extra_loss_db
         + shadowing_db(ctx)
+        + fading_db(ctx)
     )
