@@ -21,6 +21,7 @@ nav:
   - Radio:
       - Channel models: radio.md
       - The shared medium: medium.md
+      - How realistic is it?: realism.md
   - Experiments: experiments.md
   - Tracing: tracing.md
   - Panel and HTTP API: panel.md
