@@ -33,7 +33,7 @@ async def _trace_event(sim: Sim, panel: Any) -> dict[str, Any]:
 
 
 async def test_a_full_disk_is_reported_while_running_not_only_at_stop(
-    capsys: pytest.CaptureFixture[str],
+    caplog: pytest.LogCaptureFixture,
 ) -> None:
     # /dev/full takes the open and refuses every write (ENOSPC): the header fails.
     async with running(trace="/dev/full") as sim:
@@ -51,7 +51,7 @@ async def test_a_full_disk_is_reported_while_running_not_only_at_stop(
         stats = await panel.request("stats")
         assert stats["trace_state"]["state"] == "failed"
         assert stats["server"]["counters"]["errors.trace_failed"] == 1
-        running_log = capsys.readouterr().out
+        running_log = caplog.text  # the suite routes in-process servers' logs to logging
         assert "trace_failed" in running_log  # logged when it happened, before any stop
         assert "trace_stopped" not in running_log
 

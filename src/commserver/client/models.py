@@ -80,15 +80,19 @@ class ModelMethods:
         ``params`` holds some of its parameters (None unsets one at that scope):
 
         - ``kind``: the path-loss model; default ``"off"``.
-        - ``ref_loss_db``: loss at ref_distance; default ``40.0``.
+        - ``ref_loss_db``: PL(d0), loss at d0; default ``40.0``.
         - ``ref_distance``: d0; default ``1.0``.
-        - ``exponent``: log_distance exponent; default ``2.5``.
+        - ``exponent``: log_distance exponent n; default ``2.5``.
         - ``breakpoints``: three_log d1, d2; default ``[200.0, 500.0]``.
         - ``exponents``: three_log n0, n1, n2; default ``[1.9, 3.8, 3.8]``.
-        - ``frequency_hz``: friis carrier; default ``2400000000.0``.
+        - ``frequency_hz``: friis carrier frequency f; default ``2400000000.0``.
         - ``tx_power_dbm``: the sender's power; default ``20.0`` (per sender).
-        - ``shadowing_sigma_db``: log-normal shadowing; default ``0.0``.
-        - ``coherence_ticks``: 0 = a draw per copy; default ``0``.
+        - ``shadowing_sigma_db``: log-normal shadowing sigma; default ``0.0``.
+        - ``coherence_ticks``: shadowing window W (0 = a draw per copy); default ``0``.
+        - ``fading``: small-scale fading; default ``"none"``.
+        - ``nakagami_m``: nakagami shape m (1 = Rayleigh); default ``1.0``.
+        - ``rician_k``: rician K, the LOS/scatter power ratio, linear (0 = Rayleigh); default ``0.0``.
+        - ``fading_coherence_ticks``: fading window (0 = a fading draw per copy); default ``0``.
         """
         op, names = model_op("set", "path_loss", robot=robot, pair=pair, link=link)
         return cast("dict[str, Any]", await self.request(op, **names, params=params))
@@ -119,10 +123,18 @@ class ModelMethods:
         ``params`` holds some of its parameters (None unsets one at that scope):
 
         - ``kind``: the reception rule; default ``"threshold"``.
-        - ``sensitivity_dbm``: threshold; default ``-90.0`` (per receiver).
+        - ``sensitivity_dbm``: threshold: delivered if Prx >= this; default ``-90.0`` (per receiver).
         - ``midpoint_dbm``: logistic: p = 1/2 here; default ``-92.0``.
-        - ``width_db``: logistic width; default ``1.0``.
-        - ``noise_floor_dbm``: ber_qpsk; default ``-90.0`` (per receiver).
+        - ``width_db``: logistic width w; default ``1.0``.
+        - ``noise_floor_dbm``: subt_qpsk: N in SNR = Prx - N (threshold, logistic: the noise under sinr); default ``-90.0`` (per receiver).
+        - ``noise_figure_db``: standard kinds: NF in the noise kT B + NF (ns-3 wifi's 7); default ``7.0`` (per receiver).
+        - ``bandwidth_hz``: standard kinds: the noise bandwidth B; default ``20000000.0``.
+        - ``overhead_bytes``: standard kinds: bytes on air beyond the content (MAC, IP...); default ``0``.
+        - ``ofdm_rate_mbps``: wifi_ofdm: the 802.11a/g rate; default ``6.0``.
+        - ``dsss_rate_mbps``: wifi_dsss: the 802.11b rate; default ``1.0``.
+        - ``preamble_detection``: wifi kinds: ns-3's threshold preamble-detection gate; default ``true`` (per receiver).
+        - ``preamble_min_rssi_dbm``: gate: detected from this power; default ``-82.0`` (per receiver).
+        - ``preamble_min_snr_db``: gate: and from this SNR; default ``4.0`` (per receiver).
         """
         op, names = model_op("set", "reception", robot=robot, pair=pair, link=link)
         return cast("dict[str, Any]", await self.request(op, **names, params=params))
@@ -179,7 +191,7 @@ class ModelMethods:
 
         ``params`` holds some of its parameters (None unsets one at that scope):
 
-        - ``prob``: mean extra copies per copy; default ``0.0``.
+        - ``prob``: P, the mean number of extra copies per copy (not a probability past 1); default ``0.0``.
         """
         op, names = model_op("set", "duplication", pair=pair, link=link)
         return cast("dict[str, Any]", await self.request(op, **names, params=params))
@@ -230,7 +242,7 @@ class ModelMethods:
 
         ``params`` holds some of its parameters (None unsets one at that scope):
 
-        - ``amount``: J in ticks; default ``0.0`` (per sender).
+        - ``amount``: J: uniform half-width or normal sigma; default ``0.0`` (per sender).
         - ``kind``: its distribution; default ``"uniform"``.
         - ``order``: may jitter reorder; default ``"fifo"``.
         """
@@ -261,7 +273,7 @@ class ModelMethods:
 
         ``params`` holds some of its parameters (None unsets one at that scope):
 
-        - ``prob``: chance a due copy skips the delay; default ``0.0``.
+        - ``prob``: chance (0-1, not v1's 0-100) a due copy skips the delay; default ``0.0``.
         - ``gap``: normal copies between two reorders, + 1; default ``1``.
         """
         op, names = model_op("set", "reorder", pair=pair, link=link)
@@ -325,10 +337,10 @@ class ModelMethods:
 
         ``params`` holds some of its parameters (None unsets one at that scope):
 
-        - ``model``: none or collision; default ``"none"``.
+        - ``model``: none, aloha (collision is its older name) or sinr; default ``"none"``.
         - ``interference_range``: 0 = 2x range; default ``0.0`` (per sender).
         - ``capture_margin_db``: 'none' = off; default ``"none"`` (per receiver).
-        - ``half_duplex``: deaf while sending; default ``false`` (per receiver).
+        - ``half_duplex``: deaf while sending (with any contention model, none included); default ``false`` (per receiver).
         """
         op, names = model_op("set", "contention", robot=robot)
         return cast("dict[str, Any]", await self.request(op, **names, params=params))

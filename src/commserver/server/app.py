@@ -240,8 +240,9 @@ class CommServer:
     def admit(self, endpoint: str, open_now: int) -> str | None:
         """Why a new connection to ``endpoint`` is refused, or None: its connection
         limit (``max_connections``, per endpoint), and the fd reserve: a connection is
-        not taken while it would leave another endpoint fewer fds than its
-        ``FD_FLOOR`` connections, or the process fewer than ``FD_SPARE`` spare."""
+        not taken while it would leave another endpoint fewer fds than its floor
+        (``FD_FLOOR`` connections) or the process fewer than ``FD_SPARE`` spare, both
+        scaled down under an fd limit too low to hold them."""
         if open_now >= self.config.max_connections:
             self.counters["connections.refused_server_full"] += 1
             return f"the {endpoint} endpoint is at its connection limit"
@@ -249,9 +250,16 @@ class CommServer:
             return None
         opened = dict(self._open) | {e: count() for e, count in self.http_connections.items()}
         opened[endpoint] = open_now  # the caller's count, with what it has not registered yet
-        floor = min(FD_FLOOR, self.config.max_connections)
+        # Under a low fd limit the reserve shrinks with what there is (a quarter kept
+        # spare, half of the rest shared out as floors), so every endpoint still takes
+        # connections: fixed floors of 32 would refuse every peer below ~130 fds.
+        room = max(0, self._fd_limit - self._fd_baseline)
+        spare = min(FD_SPARE, room // 4)
+        floor = min(
+            FD_FLOOR, self.config.max_connections, (room - spare) // (2 * max(1, len(self.ports)))
+        )
         reserve = sum(max(0, floor - opened.get(e, 0)) for e in self.ports if e != endpoint)
-        if self._fd_baseline + sum(opened.values()) + 1 + reserve + FD_SPARE > self._fd_limit:
+        if self._fd_baseline + sum(opened.values()) + 1 + reserve + spare > self._fd_limit:
             self.counters["connections.refused_fd_reserve"] += 1
             return "the server keeps its last file descriptors for its other endpoints"
         return None
