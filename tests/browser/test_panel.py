@@ -16,6 +16,7 @@ from typing import Any
 import pytest
 import pytest_asyncio
 
+from commserver.client.control import ControlClient
 from tests.browser.scene import ROBOTS, Scene
 from tests.server.harness import WAIT, running
 
@@ -229,3 +230,148 @@ async def test_the_page_decodes_msgpack_like_msgpack_does(page: Any) -> None:
         "(bytes) => window.decodeMsgpack(new Uint8Array(bytes).buffer)", packed
     )
     assert decoded == value
+
+
+# --- round 2 (issue 26) ---------------------------------------------------------------
+FRESHEST_LOST_MARK = """() => new Promise((done) => {
+  // The next frame after the panel's own draw: the marks it drew and their pixels.
+  const look = () => {
+    const s = window.commserverPanel;
+    const marks = s.drawnMarks.filter(([reason, , , alpha]) => reason === 'lost' && alpha > 0.6);
+    if (!marks.length) { requestAnimationFrame(look); return; }
+    const [, x, y, alpha] = marks[0];
+    const pixel = [...document.getElementById('map').getContext('2d')
+      .getImageData(Math.round(x), Math.round(y), 1, 1).data];
+    done({x, y, alpha, pixel, link: s.drawnMarks.length});
+  };
+  requestAnimationFrame(look);
+})"""
+
+
+async def test_lost_copies_are_marked_on_their_link(page: Any, scene: Scene) -> None:
+    panel = await scene.sim.control()
+    await page.evaluate("window.commserverPanel.marks = []; window.commserverPanel.marksSeen = {}")
+    # r0 -> r1 is lossy from the start; every other link loses copies only from here.
+    await page.evaluate(
+        "() => { window.lostElsewhere = null; window.onPanelTick = (e) => {"
+        " if (window.lostElsewhere === null && (e.copies || []).some((c) =>"
+        " c.outcome === 'lost' && c.sender !== 'r0')) window.lostElsewhere = e.tick; }; }"
+    )
+    await panel.set_delivery_prob(50)
+    since = scene.sim.server.core.tick
+    try:
+        await page.wait_for_function("window.lostElsewhere !== null", timeout=PAGE_WAIT_MS)
+        first = await page.evaluate("window.lostElsewhere")
+        # Two of eight robots send each tick at p=0.5: no lost copy for 12 ticks in a row
+        # has probability 0.25**12 < 1e-7.
+        assert first - since <= 12
+        seen = await page.evaluate(FRESHEST_LOST_MARK)
+        red, _green, blue, alpha = seen["pixel"]
+        assert alpha > 0  # painted where the mark is said to be
+        assert (red > 150, blue < 100) == (True, True)  # Okabe-Ito vermillion, #D55E00
+    finally:
+        await page.evaluate("window.onPanelTick = null")
+        await panel.set_delivery_prob(None)
+
+
+async def test_every_reason_has_its_own_style_in_one_legend(page: Any) -> None:
+    from commserver.core.types import Reason
+
+    copy_side = list(Reason)[list(Reason).index(Reason.RECEIVE_LINK_DOWN) :]
+    styles = await page.evaluate("window.REASONS")
+    wanted = {str(r) for r in copy_side} | {"system_link_down", "delivered"}
+    assert wanted <= set(styles)
+    pairs = [tuple(styles[r]) for r in wanted]
+    assert len(set(pairs)) == len(pairs)  # colour and glyph: no two reasons alike
+    legend = await page.eval_on_selector_all("#legend label", "ls => ls.map(l => l.dataset.reason)")
+    assert set(legend) == set(styles)
+    # Unticking a reason hides its marks on the map (and its bars in the chart).
+    await page.locator('#legend label[data-reason="lost"] input').uncheck()
+    assert await state(page, "s.hidden.has('lost')")
+    await page.evaluate(
+        "new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done)))"
+    )
+    assert not await state(page, "s.drawnMarks.some(([r]) => r === 'lost')")
+    await page.locator('#legend label[data-reason="lost"] input').check()
+
+
+async def test_the_event_strip_lists_every_robot_and_filters(page: Any, scene: Scene) -> None:
+    await scene.pause()
+    for name in ROBOTS:  # eight broadcasts in one tick: the old strip showed three
+        await scene.sim.robots[name].broadcast("all at once")
+    scene.resume()
+    every = " && ".join(
+        f"[...s.events].some((e) => e.kind === 'broadcast' && e.robots[0] === '{n}')"
+        for n in ROBOTS
+    )
+    await page.wait_for_function(
+        f"(() => {{ const s = window.commserverPanel; return {every}; }})()", timeout=PAGE_WAIT_MS
+    )
+    await page.fill("#event-robot", "r5")
+    await page.select_option("#event-kind", "broadcast")
+    lines = await page.eval_on_selector_all("#events li", "ls => ls.map(l => l.textContent)")
+    assert lines
+    assert all("broadcast r5" in line for line in lines)
+    await page.fill("#event-robot", "")
+    await page.select_option("#event-kind", "")
+
+
+async def test_fit_uses_the_whole_canvas(page: Any, scene: Scene) -> None:
+    last = await scene.pause()  # robots that stand still, so the fit is exact
+    await page.wait_for_function(f"window.commserverPanel.tick === {last}", timeout=PAGE_WAIT_MS)
+    await page.click("#fit")
+    box = await state(
+        page,
+        """(() => { const d = Object.values(s.drawn()), m = document.getElementById('map');
+          const xs = d.map((p) => p[0]), ys = d.map((p) => p[1]);
+          return {x0: Math.min(...xs), x1: Math.max(...xs), y0: Math.min(...ys),
+                  y1: Math.max(...ys), w: m.width, h: m.height}; })()""",
+    )
+    margin = 28
+    assert (box["x0"] >= margin - 1, box["x1"] <= box["w"] - margin + 1) == (True, True)
+    assert (box["y0"] >= margin - 1, box["y1"] <= box["h"] - margin + 1) == (True, True)
+    # The tighter dimension is filled ...
+    filled = max(
+        (box["x1"] - box["x0"]) / (box["w"] - 2 * margin),
+        (box["y1"] - box["y0"]) / (box["h"] - 2 * margin),
+    )
+    assert filled > 0.999
+    # ... and the other is centred.
+    assert abs((box["x0"] + box["x1"]) / 2 - box["w"] / 2) < box["w"] * 0.05
+
+
+async def test_a_world_in_the_address_shows_that_world_only(browser: Any, scene: Scene) -> None:
+    panel = await scene.sim.control()
+    await panel.request("create_world", name="alpha")
+    alpha = ["alpha-1", "alpha-2"]
+    for name in alpha:
+        await scene.sim.robot(name, world="alpha")
+    page = await browser.new_page(viewport={"width": 1280, "height": 900})
+    try:
+        await page.goto(f"http://127.0.0.1:{scene.sim.server.ports['http']}/?world=alpha")
+        await page.wait_for_function(
+            "window.commserverPanel.connected && window.commserverPanel.robots.size > 0",
+            timeout=PAGE_WAIT_MS,
+        )
+        assert sorted(await state(page, "[...s.robots.keys()]")) == alpha
+        rows = await page.eval_on_selector_all(
+            "#robots tbody tr", "rs => rs.map(r => r.dataset.robot)"
+        )
+        assert sorted(rows) == alpha
+        assert await page.input_value("#world") == "alpha"
+        assert "world=alpha" in page.url
+        # An op run from this page changes alpha, not the default world.
+        form = page.locator('form[data-op="set_delay"]')
+        await form.locator('input[name="delay"]').fill("4")
+        await form.locator("button").click()
+        await page.wait_for_function(
+            "document.querySelector('form[data-op=set_delay] output').textContent.includes('4')",
+            timeout=PAGE_WAIT_MS,
+        )
+        in_alpha = ControlClient(port=scene.sim.server.ports["control"], world="alpha")
+        async with in_alpha:
+            assert (await in_alpha.get_system())["delay"] == 4
+        assert (await panel.get_system())["delay"] == 0
+    finally:
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(page.close(), CLOSE_WAIT)

@@ -3,22 +3,41 @@
 // state and redraws the canvas at most once per animation frame.
 "use strict";
 
-const REASON_COLOURS = {
-  delivered: "#2a9d4b", out_of_range: "#9aa5b1", lost: "#d33", queue_full: "#8b4513",
-  receive_link_down: "#e377c2", no_capability: "#bcbd22", system_link_down: "#555",
-  removed: "#17becf", slow_consumer: "#ff7f0e",
+// One legend for the map and the strip chart: every copy's outcome, a colour from the
+// Okabe-Ito palette (colour-blind safe) and a glyph, so that reasons sharing a colour
+// still differ in shape.  Reasons the server adds later get grey circles until listed.
+const OI = { orange: "#E69F00", sky: "#56B4E9", green: "#009E73", yellow: "#F0E442",
+  blue: "#0072B2", vermillion: "#D55E00", purple: "#CC79A7", black: "#000000" };
+const REASONS = {
+  delivered: [OI.green, "line"],
+  lost: [OI.vermillion, "cross"], out_of_range: [OI.sky, "ring"],
+  below_sensitivity: [OI.blue, "square"], radio_loss: [OI.orange, "triangle"],
+  burst_loss: [OI.purple, "cross"], ramp_loss: [OI.yellow, "triangle"],
+  blocked: [OI.black, "square"], receive_link_down: [OI.purple, "ring"],
+  system_link_down: [OI.black, "cross"], half_duplex: [OI.orange, "ring"],
+  collision: [OI.vermillion, "square"], rx_overload: [OI.blue, "triangle"],
+  queue_full: [OI.yellow, "square"], removed: [OI.sky, "cross"],
+  slow_consumer: [OI.green, "triangle"], expired: [OI.green, "square"],
 };
+const reasonStyle = (reason) => REASONS[reason] || ["#999999", "ring"];
 const HISTORY = 120;       // ticks in the strip chart
 const MAX_TABLE_ROWS = 200; // robots listed at once (filter to find others)
-const MAX_EVENTS = 80;      // lines in the event strip
+const MAX_EVENTS = 5000;    // events kept in the page (paged, filtered)
+const EVENTS_PAGE = 80;     // lines in the event strip at once
 const FLASH_MS = 700;
+const MARK_MS = 1500;       // a drop mark fades over this long
+const DETAIL_SAMPLE = 500;  // per-copy records a tick brings (a uniform sample beyond)
+
+const WORLD = new URL(location.href).searchParams.get("world") || "default";
 
 const state = {
-  tick: null, tickRate: 0, robots: new Map(), positions: {}, links: new Map(),
-  flashes: [], history: [], events: [], drops: {}, system: {}, ops: [],
+  world: WORLD, tick: null, tickRate: 0, robots: new Map(), positions: {}, links: new Map(),
+  flashes: [], marks: [], marksSeen: {}, drawnMarks: [], hidden: new Set(), history: [],
+  events: [], eventsTotal: 0, eventPage: 0, system: {}, ops: [], worlds: [], linkRatio: {},
   view: { scale: 1, x: 0, y: 0, fitted: false }, connected: false, ticksSeen: 0,
 };
 window.commserverPanel = state;
+window.REASONS = REASONS;
 
 // --- HTTP with the control token (asked once, kept for the session) -------------
 function token() { return sessionStorage.getItem("commserver-token"); }
@@ -34,11 +53,14 @@ function token() { return sessionStorage.getItem("commserver-token"); }
   history.replaceState(null, "", url.pathname + url.search + url.hash);
 })();
 
+// Every request names the chosen world (the server's default when none is given).
+const inWorld = (path) => path + (path.includes("?") ? "&" : "?") + "world=" + encodeURIComponent(WORLD);
+
 async function api(path, body) {
   for (let attempt = 0; attempt < 2; attempt++) {
     const headers = { "Content-Type": "application/json" };
     if (token()) headers.Authorization = "Bearer " + token();
-    const response = await fetch(path, body === undefined
+    const response = await fetch(inWorld(path), body === undefined
       ? { headers } : { method: "POST", headers, body: JSON.stringify(body) });
     const data = await response.json();
     if (response.status === 401 && attempt === 0) {
@@ -105,19 +127,35 @@ function decodeMsgpack(buffer) {
 window.decodeMsgpack = decodeMsgpack;
 
 // --- the live stream -------------------------------------------------------------
+let socket = null;
 function connect() {
   const scheme = location.protocol === "https:" ? "wss://" : "ws://";
-  const ws = new WebSocket(scheme + location.host + "/api/events");
+  const ws = new WebSocket(scheme + location.host + inWorld("/api/events"));
+  socket = ws;
   ws.binaryType = "arraybuffer";
-  ws.onopen = () => ws.send(JSON.stringify(
-    { type: "subscribe", token: token(), links: true, format: "msgpack" }));
+  // detail: every copy's fate (a uniform sample of DETAIL_SAMPLE a tick), for the
+  // drop marks and the inspector; links: per-link counts of every copy.
+  ws.onopen = () => ws.send(JSON.stringify({ type: "subscribe", token: token(), links: true,
+    detail: document.getElementById("show-detail").checked, sample: DETAIL_SAMPLE,
+    format: "msgpack" }));
   ws.onmessage = (message) => {
     const frame = typeof message.data === "string" ? JSON.parse(message.data) : decodeMsgpack(message.data);
     if (frame.type === "subscribed") setStatus(true);
     else if (frame.type === "event") onEvent(frame.event);
-    else if (frame.type === "error") addEvent("error", frame.code + ": " + frame.message);
+    else if (frame.type === "error") addEvent("error", [], frame.code + ": " + frame.message);
   };
-  ws.onclose = () => { setStatus(false); setTimeout(connect, 1000); };
+  ws.onclose = () => {
+    setStatus(false);
+    if (socket === ws) setTimeout(connect, 1000);
+  };
+}
+
+function resubscribe() {
+  // Options are fixed at subscribe: a new socket with the new ones.
+  const old = socket;
+  socket = null;
+  if (old) old.close();
+  connect();
 }
 
 function setStatus(live) {
@@ -130,12 +168,14 @@ function setStatus(live) {
 function onEvent(event) {
   if (event.kind === "tick") onTick(event);
   else if (event.kind === "control") {
-    addEvent("control", `t${event.tick} ${event.op} ${JSON.stringify(event.args)} (${event.via})`);
+    const names = Object.entries(event.args || {}).filter(([k]) => /^(name|robot\d?|sender|receiver)$/.test(k))
+      .map(([, v]) => String(v));
+    addEvent("control", names, `t${event.tick} ${event.op} ${JSON.stringify(event.args)} (${event.via})`);
     scheduleRefresh();
   } else if (event.kind === "robot") {
-    addEvent("robot", `t${event.tick} ${event.name} ${event.event}`);
+    addEvent("robot", [event.name], `t${event.tick} ${event.name} ${event.event}`);
     scheduleRefresh();
-  } else if (event.kind === "unsubscribed") addEvent("error", "dropped: " + event.reason);
+  } else if (event.kind === "unsubscribed") addEvent("error", [], "dropped: " + event.reason);
 }
 
 function onTick(event) {
@@ -143,9 +183,6 @@ function onTick(event) {
   state.tickRate = event.tick_rate;
   state.ticksSeen += 1;
   if (event.positions) state.positions = event.positions;
-  for (const [name, [, , drops]] of Object.entries(event.robots || {})) {
-    state.drops[name] = (state.drops[name] || 0) + drops;
-  }
   for (const link of state.links.values()) { link.d *= 0.8; link.x *= 0.8; }
   for (const [sender, receiver, delivered, dropped] of event.links || []) {
     const key = sender + "\u0000" + receiver;
@@ -158,32 +195,84 @@ function onTick(event) {
   for (const [sender, kind, to, accepted] of event.messages || []) {
     if (accepted) state.flashes.push({ sender, kind, to, until: now + FLASH_MS });
   }
-  // Three messages per tick at most, broadcasts and multicasts first (p2p are many).
-  const listed = (event.messages || []).slice().sort((a, b) => (a[1] === "p2p") - (b[1] === "p2p"));
-  listed.slice(0, 3).forEach(([sender, kind, to]) =>
-    addEvent("message", `t${event.tick} ${kind} ${sender}${kind === "broadcast" ? "" : " -> " + to}`));
+  onCopies(event, now);
+  // Every message the tick lists (the server keeps a uniform sample of its messages
+  // when there are more), so no robot is favoured; the strip filters and pages them.
+  for (const [sender, kind, to, accepted] of event.messages || []) {
+    const text = `t${event.tick} ${kind} ${sender}${kind === "broadcast" ? "" : " -> " + to}` +
+      (accepted ? "" : " (rejected)");
+    addEvent(kind, kind === "p2p" ? [sender, to] : [sender], text, false);
+  }
+  if ((event.messages_total || 0) > (event.messages || []).length) {
+    addEvent("sampled", [], `t${event.tick} ${event.messages.length} of ${event.messages_total} messages listed (a uniform sample)`, false);
+  }
+  renderEventsSoon();
   state.history.push({ tick: event.tick, delivered: event.delivered, dropped: event.dropped });
   if (state.history.length > HISTORY) state.history.shift();
   document.getElementById("tick").textContent = event.tick;
   document.getElementById("tick-rate").textContent = event.tick_rate.toFixed(1);
+  if (window.onPanelTick) window.onPanelTick(event);
   dirty = true;
 }
 
-function addEvent(kind, text) {
-  state.events.unshift({ kind, text });
-  state.events.length = Math.min(state.events.length, MAX_EVENTS);
-  const list = document.getElementById("events");
-  const item = document.createElement("li");
-  item.className = kind;
-  item.textContent = text;
-  list.prepend(item);
-  while (list.children.length > MAX_EVENTS) list.lastChild.remove();
+function onCopies(event, now) {
+  // Each dropped copy of the sample becomes a mark on its link, in its reason's style.
+  for (const copy of event.copies || []) {
+    const key = copy.sender + "\u0000" + copy.receiver;
+    const recent = state.recent.get(key) || [];
+    recent.push({ tick: event.tick, ...copy });
+    if (recent.length > 20) recent.shift();
+    state.recent.set(key, recent);
+    if (copy.outcome === "delivered") continue;
+    state.marksSeen[copy.outcome] = (state.marksSeen[copy.outcome] || 0) + 1;
+    if (state.marks.length < 4000) {
+      state.marks.push({ sender: copy.sender, receiver: copy.receiver, reason: copy.outcome,
+        along: 0.45 + 0.4 * ((copy.seq * 0.618034) % 1), until: now + MARK_MS });
+    }
+  }
+}
+state.recent = new Map();
+
+// --- the event strip: everything kept, filtered by robot and kind, paged ------------
+function addEvent(kind, robots, text, render = true) {
+  state.events.unshift({ kind, robots, text });
+  state.eventsTotal += 1;
+  if (state.events.length > MAX_EVENTS) state.events.length = MAX_EVENTS;
+  if (render) renderEventsSoon();
+}
+
+let eventsTimer = null;
+function renderEventsSoon() {
+  if (!eventsTimer) eventsTimer = setTimeout(() => { eventsTimer = null; renderEvents(); }, 200);
+}
+
+function eventFilter() {
+  const robot = document.getElementById("event-robot").value.trim();
+  const kind = document.getElementById("event-kind").value;
+  return (e) => (!kind || e.kind === kind) && (!robot || e.robots.includes(robot));
+}
+
+function renderEvents() {
+  const shown = state.events.filter(eventFilter());
+  const pages = Math.max(1, Math.ceil(shown.length / EVENTS_PAGE));
+  state.eventPage = Math.min(state.eventPage, pages - 1);
+  const page = shown.slice(state.eventPage * EVENTS_PAGE, (state.eventPage + 1) * EVENTS_PAGE);
+  document.getElementById("events").replaceChildren(...page.map((e) => {
+    const item = document.createElement("li");
+    item.className = e.kind;
+    item.dataset.kind = e.kind;
+    item.textContent = e.text;
+    return item;
+  }));
+  document.getElementById("events-shown").textContent =
+    `${shown.length} of ${state.events.length} · page ${state.eventPage + 1}/${pages}`;
 }
 
 // --- the map -----------------------------------------------------------------------
 const map = document.getElementById("map");
 const ctx = map.getContext("2d");
 let dirty = true;
+const MARGIN = 28; // canvas pixels kept free around the fitted robots (and their rings)
 
 function toScreen(x, y) {
   const v = state.view;
@@ -191,12 +280,25 @@ function toScreen(x, y) {
 }
 
 function fit() {
-  const points = Object.values(state.positions);
-  if (!points.length) return;
-  const xs = points.map((p) => p[0]), ys = points.map((p) => p[1]);
-  const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
-  const scale = Math.min((map.width - 40) / Math.max(x1 - x0, 1), (map.height - 40) / Math.max(y1 - y0, 1));
-  state.view = { scale, x: 20 - x0 * scale, y: 20 - y0 * scale, fitted: true };
+  // The robots' bounding box (with their range rings when shown), scaled to the whole
+  // canvas less MARGIN on every side, and centred.
+  const rings = document.getElementById("show-ranges").checked;
+  const boxes = Object.entries(state.positions).map(([name, [x, y]]) => {
+    const robot = state.robots.get(name);
+    const r = rings && robot && robot.effective_range != null ? robot.effective_range : 0;
+    return [x - r, x + r, y - r, y + r];
+  });
+  if (!boxes.length) return;
+  const x0 = Math.min(...boxes.map((b) => b[0])), x1 = Math.max(...boxes.map((b) => b[1]));
+  const y0 = Math.min(...boxes.map((b) => b[2])), y1 = Math.max(...boxes.map((b) => b[3]));
+  const w = Math.max(map.width - 2 * MARGIN, 1), h = Math.max(map.height - 2 * MARGIN, 1);
+  const scale = Math.min(w / Math.max(x1 - x0, 1e-9), h / Math.max(y1 - y0, 1e-9));
+  const sane = Number.isFinite(scale) && scale > 0 ? Math.min(scale, 1e6) : 1;
+  state.view = {
+    scale: sane, fitted: true, auto: true,
+    x: MARGIN + (w - (x1 - x0) * sane) / 2 - x0 * sane,
+    y: MARGIN + (h - (y1 - y0) * sane) / 2 - y0 * sane,
+  };
   dirty = true;
 }
 
@@ -212,39 +314,57 @@ function draw() {
   requestAnimationFrame(draw);
   const now = performance.now();
   state.flashes = state.flashes.filter((f) => f.until > now);
-  if (!dirty && !state.flashes.length) return;
+  state.marks = state.marks.filter((m) => m.until > now);
+  if (!dirty && !state.flashes.length && !state.marks.length) return;
   dirty = false;
-  if (map.width !== map.clientWidth) { map.width = map.clientWidth; map.height = map.clientHeight; }
+  if (map.width !== map.clientWidth || map.height !== map.clientHeight) {
+    map.width = map.clientWidth; map.height = map.clientHeight;
+    if (state.view.auto) state.view.fitted = false;
+  }
   if (!state.view.fitted) fit();
   ctx.clearRect(0, 0, map.width, map.height);
+  if (window.drawOverlay) window.drawOverlay(ctx, toScreen);
   const at = drawn();
   if (document.getElementById("show-links").checked) drawLinks(at);
   if (document.getElementById("show-ranges").checked) drawRanges(at);
   drawFlashes(at, now);
-  ctx.fillStyle = "#1f2a36";
+  drawMarks(at, now);
   const names = document.getElementById("show-names").checked;
   for (const [name, [x, y]] of Object.entries(at)) {
     const robot = state.robots.get(name);
     ctx.fillStyle = robot && !robot.connected ? "#aaa" : "#1f2a36";
     ctx.fillRect(x - 2.5, y - 2.5, 5, 5);
-    if (names) ctx.fillText(name, x + 4, y - 4);
+    if (name === state.selected) { ctx.strokeStyle = "#000"; ctx.lineWidth = 1.5; ctx.strokeRect(x - 5, y - 5, 10, 10); }
+    if (names) { ctx.fillStyle = "#1f2a36"; ctx.fillText(name, x + 4, y - 4); }
   }
   document.getElementById("robot-count").textContent = state.robots.size;
 }
 
+function ratioColour(ratio, alpha) {
+  // Okabe-Ito vermillion (nothing delivered) to blue (everything): no red/green pair.
+  const mix = (a, b) => Math.round(a + (b - a) * ratio);
+  return `rgba(${mix(0xd5, 0x00)}, ${mix(0x5e, 0x72)}, ${mix(0x00, 0xb2)}, ${alpha})`;
+}
+
+function linkRatio(link) {
+  // link_stats (when on) over the last poll, else the decaying per-tick counts.
+  const polled = state.linkRatio[link.sender + "\u0000" + link.receiver];
+  return polled !== undefined ? polled : link.d / (link.d + link.x);
+}
+
 function drawLinks(at) {
-  ctx.lineWidth = 1;
+  ctx.lineWidth = 1.5;
   for (const link of state.links.values()) {
     const a = at[link.sender], b = at[link.receiver];
     if (!a || !b) continue;
-    const ratio = link.d / (link.d + link.x);
-    ctx.strokeStyle = `rgba(${Math.round(220 * (1 - ratio))}, ${Math.round(160 * ratio)}, 60, 0.35)`;
+    ctx.strokeStyle = ratioColour(linkRatio(link), 0.45);
     ctx.beginPath(); ctx.moveTo(a[0], a[1]); ctx.lineTo(b[0], b[1]); ctx.stroke();
   }
 }
 
 function drawRanges(at) {
-  ctx.strokeStyle = "rgba(58, 123, 213, 0.25)";
+  ctx.strokeStyle = "rgba(0, 114, 178, 0.25)";
+  ctx.lineWidth = 1;
   for (const [name, [x, y]] of Object.entries(at)) {
     const robot = state.robots.get(name);
     if (!robot || robot.effective_range == null) continue;
@@ -265,22 +385,61 @@ function drawFlashes(at, now) {
     if (!a) continue;
     const age = 1 - (flash.until - now) / FLASH_MS;
     if (flash.kind === "p2p" && at[flash.to]) {
-      ctx.strokeStyle = `rgba(58, 123, 213, ${1 - age})`;
+      ctx.strokeStyle = `rgba(86, 180, 233, ${0.8 * (1 - age)})`;
       ctx.beginPath(); ctx.moveTo(a[0], a[1]); ctx.lineTo(at[flash.to][0], at[flash.to][1]); ctx.stroke();
     } else if (flash.kind !== "p2p") {
-      ctx.strokeStyle = flash.kind === "broadcast" ? `rgba(232, 163, 61, ${1 - age})` : groupColour(flash.to);
+      ctx.strokeStyle = flash.kind === "broadcast" ? `rgba(230, 159, 0, ${1 - age})` : groupColour(flash.to);
       ctx.beginPath(); ctx.arc(a[0], a[1], 6 + 24 * age, 0, 2 * Math.PI); ctx.stroke();
     }
   }
 }
 
+function glyph(c, shape, x, y, r) {
+  c.beginPath();
+  if (shape === "cross") {
+    c.moveTo(x - r, y - r); c.lineTo(x + r, y + r); c.moveTo(x + r, y - r); c.lineTo(x - r, y + r); c.stroke();
+  } else if (shape === "ring") {
+    c.arc(x, y, r, 0, 2 * Math.PI); c.stroke();
+  } else if (shape === "square") {
+    c.fillRect(x - r, y - r, 2 * r, 2 * r);
+  } else if (shape === "triangle") {
+    c.moveTo(x, y - r); c.lineTo(x + r, y + r); c.lineTo(x - r, y + r); c.closePath(); c.fill();
+  } else {
+    c.fillRect(x - r, y - 1, 2 * r, 2);
+  }
+}
+
+function drawMarks(at, now) {
+  // A dropped copy: its reason's glyph on its link, fading like a delivery flash.
+  state.drawnMarks = [];
+  ctx.lineWidth = 2;
+  for (const mark of state.marks) {
+    if (state.hidden.has(mark.reason)) continue;
+    const a = at[mark.sender], b = at[mark.receiver];
+    if (!a || !b) continue;
+    const [colour, shape] = reasonStyle(mark.reason);
+    const x = a[0] + (b[0] - a[0]) * mark.along, y = a[1] + (b[1] - a[1]) * mark.along;
+    ctx.globalAlpha = Math.max(0.15, (mark.until - now) / MARK_MS);
+    ctx.strokeStyle = colour; ctx.fillStyle = colour;
+    glyph(ctx, shape, x, y, 4);
+    state.drawnMarks.push([mark.reason, x, y, ctx.globalAlpha]);
+  }
+  ctx.globalAlpha = 1;
+}
+
 let drag = null;
-map.addEventListener("mousedown", (e) => { drag = [e.offsetX, e.offsetY]; });
-window.addEventListener("mouseup", () => { drag = null; });
+map.addEventListener("mousedown", (e) => { drag = [e.offsetX, e.offsetY, e.offsetX, e.offsetY]; });
+window.addEventListener("mouseup", (e) => {
+  if (drag && Math.abs(e.offsetX - drag[2]) + Math.abs(e.offsetY - drag[3]) < 4 && e.target === map) {
+    if (window.onMapClick) window.onMapClick(e.offsetX, e.offsetY);
+  }
+  drag = null;
+});
 map.addEventListener("mousemove", (e) => {
   if (drag) {
     state.view.x += e.offsetX - drag[0]; state.view.y -= e.offsetY - drag[1];
-    drag = [e.offsetX, e.offsetY]; dirty = true;
+    if (e.offsetX !== drag[0] || e.offsetY !== drag[1]) state.view.auto = false;
+    drag[0] = e.offsetX; drag[1] = e.offsetY; dirty = true;
   }
   hover(e.offsetX, e.offsetY);
 });
@@ -288,20 +447,28 @@ map.addEventListener("wheel", (e) => {
   e.preventDefault();
   const factor = e.deltaY < 0 ? 1.2 : 1 / 1.2, v = state.view, py = map.height - e.offsetY;
   v.x = e.offsetX - (e.offsetX - v.x) * factor; v.y = py - (py - v.y) * factor; v.scale *= factor;
+  v.auto = false;
   dirty = true;
 }, { passive: false });
 document.getElementById("fit").onclick = fit;
 for (const id of ["show-ranges", "show-links", "show-names"]) {
   document.getElementById(id).onchange = () => { dirty = true; };
 }
+document.getElementById("show-detail").onchange = resubscribe;
 
-function hover(x, y) {
-  const box = document.getElementById("hover");
-  let best = null, bestDistance = 64;
+function nearestRobot(x, y, within = 8) {
+  let best = null, bestDistance = within * within;
   for (const [name, [sx, sy]] of Object.entries(drawn())) {
     const d = (sx - x) ** 2 + (sy - y) ** 2;
     if (d < bestDistance) { best = name; bestDistance = d; }
   }
+  return best;
+}
+state.nearestRobot = nearestRobot;
+
+function hover(x, y) {
+  const box = document.getElementById("hover");
+  const best = nearestRobot(x, y);
   box.hidden = best === null;
   if (best !== null) {
     box.textContent = best;
@@ -309,30 +476,67 @@ function hover(x, y) {
   }
 }
 
-// --- the strip chart ----------------------------------------------------------------
+// --- the legend (map and strip chart) and the strip chart ----------------------------
+function legendSwatch(reason) {
+  const [colour, shape] = reasonStyle(reason);
+  const swatch = document.createElement("canvas");
+  swatch.width = 12; swatch.height = 12;
+  const c = swatch.getContext("2d");
+  c.strokeStyle = colour; c.fillStyle = colour; c.lineWidth = 2;
+  glyph(c, shape, 6, 6, 4);
+  return swatch;
+}
+
+function renderLegend() {
+  const legend = document.getElementById("legend");
+  legend.replaceChildren(...Object.keys(REASONS).map((reason) => {
+    const label = document.createElement("label");
+    label.dataset.reason = reason;
+    const box = document.createElement("input");
+    box.type = "checkbox"; box.checked = !state.hidden.has(reason);
+    box.onchange = () => {
+      if (box.checked) state.hidden.delete(reason); else state.hidden.add(reason);
+      dirty = true; drawChart();
+    };
+    const count = document.createElement("b");
+    label.append(box, legendSwatch(reason), reason, count);
+    return label;
+  }));
+}
+
+function updateLegendCounts() {
+  // Which reasons this page has seen, in the legend (the others are dimmed).
+  const seen = new Set(["delivered"]);
+  for (const row of state.history) for (const reason of Object.keys(row.dropped)) seen.add(reason);
+  for (const label of document.querySelectorAll("#legend label")) {
+    label.classList.toggle("unseen", !seen.has(label.dataset.reason));
+  }
+}
+
 function drawChart() {
   const chart = document.getElementById("chart"), c = chart.getContext("2d");
   chart.width = chart.clientWidth;
   c.clearRect(0, 0, chart.width, chart.height);
-  const rows = state.history, seen = new Set(["delivered"]);
-  const total = (r) => r.delivered + Object.values(r.dropped).reduce((a, b) => a + b, 0);
+  const rows = state.history;
+  const parts = (r) => [["delivered", r.delivered], ...Object.entries(r.dropped)]
+    .filter(([reason]) => !state.hidden.has(reason));
+  const total = (r) => parts(r).reduce((a, [, n]) => a + n, 0);
   const top = Math.max(1, ...rows.map(total)), w = chart.width / HISTORY;
   rows.forEach((row, i) => {
     let y = chart.height;
-    for (const [reason, n] of [["delivered", row.delivered], ...Object.entries(row.dropped)]) {
+    for (const [reason, n] of parts(row)) {
       const h = (n / top) * (chart.height - 10);
-      c.fillStyle = REASON_COLOURS[reason] || "#999";
+      c.fillStyle = reasonStyle(reason)[0];
       c.fillRect(i * w, y - h, Math.max(w - 1, 1), h);
-      y -= h; seen.add(reason);
+      y -= h;
     }
   });
   c.fillStyle = "#333"; c.fillText(String(top), 2, 10);
-  document.getElementById("chart-legend").innerHTML = [...seen].map((r) =>
-    `<span><i style="background:${REASON_COLOURS[r] || "#999"}"></i>${r}</span>`).join("");
+  updateLegendCounts();
 }
 setInterval(drawChart, 250);
 
-// --- robots, system, op forms ------------------------------------------------------
+// --- robots, system, worlds, op forms ------------------------------------------------
 let refreshTimer = null;
 function scheduleRefresh() {
   if (!refreshTimer) refreshTimer = setTimeout(() => { refreshTimer = null; refresh(); }, 150);
@@ -346,21 +550,84 @@ async function refresh() {
     state.system = system.result;
     renderSystem();
     renderRobots();
+    await pollLinkStats();
     dirty = true;
-  } catch (error) { addEvent("error", String(error.message)); }
+  } catch (error) { addEvent("error", [], String(error.message)); }
 }
 setInterval(refresh, 2000);
 
-function renderSystem() {
-  const table = document.getElementById("system");
-  table.replaceChildren(...Object.entries(state.system).map(([key, value]) => {
-    const row = document.createElement("tr");
-    row.innerHTML = "<td></td><td></td>";
-    row.cells[0].textContent = key;
-    row.cells[1].textContent = typeof value === "object" ? JSON.stringify(value) : String(value);
-    return row;
-  }));
+let lastLinkStats = new Map();
+async function pollLinkStats() {
+  // With link_stats on, each link's delivery ratio over the last poll colours it.
+  const answer = await runOp("link_stats", { query: { top: 500 } });
+  if (!answer.enabled) { state.linkRatio = {}; return; }
+  const now = new Map(answer.links.map((l) => [l.sender + "\u0000" + l.receiver, l]));
+  const ratio = {};
+  for (const [key, link] of now) {
+    const before = lastLinkStats.get(key) || { attempts: 0, delivered: 0 };
+    const attempts = link.attempts - before.attempts;
+    if (attempts > 0) ratio[key] = (link.delivered - before.delivered) / attempts;
+  }
+  state.linkRatio = ratio;
+  lastLinkStats = now;
 }
+
+function cell(row, text) {
+  const td = row.insertCell();
+  td.textContent = text;
+  return td;
+}
+
+function renderSystem() {
+  // Scalars one a row; the radio settings as a table of model, parameter, value.
+  const table = document.getElementById("system");
+  const rows = [];
+  for (const [key, value] of Object.entries(state.system)) {
+    if (key === "radio") continue;
+    const row = document.createElement("tr");
+    cell(row, key);
+    cell(row, value !== null && typeof value === "object" ? JSON.stringify(value) : String(value));
+    rows.push(row);
+  }
+  table.replaceChildren(...rows);
+  const radio = document.getElementById("radio");
+  const radioRows = [];
+  for (const [model, params] of Object.entries(state.system.radio || {})) {
+    for (const [name, value] of Object.entries(params)) {
+      const row = document.createElement("tr");
+      row.dataset.param = model + "." + name;
+      cell(row, model); cell(row, name);
+      cell(row, Array.isArray(value) ? value.join(", ") : String(value));
+      radioRows.push(row);
+    }
+  }
+  radio.tBodies[0].replaceChildren(...radioRows);
+  radio.hidden = radioRows.length === 0;
+}
+
+async function loadWorlds() {
+  const select = document.getElementById("world");
+  try {
+    state.worlds = (await runOp("list_worlds")).worlds.map((w) => w.name);
+  } catch (error) { state.worlds = [WORLD]; }
+  if (!state.worlds.includes(WORLD)) state.worlds.push(WORLD);
+  select.replaceChildren(...state.worlds.map((name) => new Option(name, name, false, name === WORLD)));
+}
+
+document.getElementById("world").onchange = (e) => {
+  // A world is a page: its own socket, robots and ops; the address says which.
+  const url = new URL(location.href);
+  url.searchParams.set("world", e.target.value);
+  location.assign(url.pathname + url.search);
+};
+
+(function worldInAddress() {
+  // The address always names the world shown, so a reload or a shared link keeps it.
+  const url = new URL(location.href);
+  if (url.searchParams.get("world") === WORLD) return;
+  url.searchParams.set("world", WORLD);
+  history.replaceState(null, "", url.pathname + url.search + url.hash);
+})();
 
 const CAPS = [["B", 1, "broadcast"], ["P", 2, "p2p"], ["M", 4, "multicast"]];
 
@@ -370,7 +637,7 @@ function toggle(name, label, on, startOp, stopOp) {
   box.title = (on ? stopOp : startOp) + "(" + name + ")";
   box.onchange = async () => {
     try { await runOp(box.checked ? startOp : stopOp, { name }); } catch (error) {
-      addEvent("error", error.message);
+      addEvent("error", [name], error.message);
     }
     scheduleRefresh();
   };
@@ -399,7 +666,7 @@ function renderRobots() {
     row.cells[6].textContent = r.groups.join(" ");
     row.cells[7].textContent = r.sent;
     row.cells[8].textContent = r.received;
-    row.cells[9].textContent = state.drops[r.name] || 0;
+    row.cells[9].textContent = r.queued;
     return row;
   }));
   document.getElementById("shown").textContent = `showing ${Math.min(all.length, MAX_TABLE_ROWS)} of ${all.length}`;
@@ -408,6 +675,10 @@ function renderRobots() {
     ? "no position yet: " + unplaced.slice(0, 50).join(", ") + (unplaced.length > 50 ? " ..." : "") : "";
 }
 document.getElementById("filter").oninput = renderRobots;
+document.getElementById("event-robot").oninput = () => { state.eventPage = 0; renderEvents(); };
+document.getElementById("event-kind").onchange = () => { state.eventPage = 0; renderEvents(); };
+document.getElementById("events-newer").onclick = () => { state.eventPage = Math.max(0, state.eventPage - 1); renderEvents(); };
+document.getElementById("events-older").onclick = () => { state.eventPage += 1; renderEvents(); };
 
 function parseValue(raw) {
   try { return JSON.parse(raw); } catch { return raw; } // like `commserver ctl` key=value
@@ -448,10 +719,12 @@ function renderForms() {
 }
 
 async function start() {
+  renderLegend();
   state.ops = (await api("/api/ops")).ops;
   renderForms();
+  await loadWorlds();
   await refresh();
   connect();
   requestAnimationFrame(draw);
 }
-start().catch((error) => addEvent("error", String(error.message)));
+start().catch((error) => addEvent("error", [], String(error.message)));

@@ -23,7 +23,7 @@ from aiohttp import web
 from aiohttp.http_exceptions import HttpProcessingError
 
 from commserver.core.radio import MODELS
-from commserver.exceptions import CommServerError
+from commserver.exceptions import CommServerError, InvalidArgumentError
 from commserver.protocol.ops import OPS
 from commserver.quoting import quote
 from commserver.server.control import STREAM_OPS, run_control_op
@@ -40,6 +40,7 @@ from commserver.server.websocket import SOCKETS, close_sockets, events_socket
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer
+    from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
 SERVER_KEY: web.AppKey[CommServer] = web.AppKey("server")
@@ -53,6 +54,7 @@ STATUS = {  # error code -> HTTP status; anything else the peer caused is 400
     "unsupported_media_type": 415,
     "unknown_op": 404,
     "unknown_robot": 404,
+    "unknown_world": 404,
     "not_found": 404,
     "method_not_allowed": 405,
     "name_in_use": 409,
@@ -184,9 +186,19 @@ async def run_op(request: web.Request) -> web.Response:
     return await _answer(request, op, args)
 
 
+def world_of(request: web.Request) -> World:
+    """The world a request's ``?world=NAME`` names (none: ``default``); unknown_world
+    (or invalid_args for several) is raised as the CommServerError it is."""
+    names = request.query.getall("world", [])
+    if len(names) > 1:
+        raise InvalidArgumentError("world", "give one ?world= parameter, not several")
+    return request.app[SERVER_KEY].worlds.get(names[0] if names else None)
+
+
 async def _answer(request: web.Request, op: str, args: dict[str, Any]) -> web.Response:
     try:
-        result = run_control_op(request.app[SERVER_KEY], op, args, "http")
+        world = world_of(request)
+        result = run_control_op(request.app[SERVER_KEY], op, args, "http", world)
         if inspect.isawaitable(result):  # a fleet worker's world op: its front answers
             result = await result
     except CommServerError as exc:
@@ -216,8 +228,12 @@ async def _json_args(request: web.Request) -> dict[str, Any] | web.Response:
 
 
 async def robots(request: web.Request) -> web.Response:
-    """Every robot's record, with its position when the environment sent one."""
-    core = request.app[SERVER_KEY].core
+    """Every robot's record in the ``?world=`` (default ``default``), with its position
+    when the environment sent one."""
+    try:
+        core = world_of(request).core
+    except CommServerError as exc:
+        return error_response(exc.code, exc.message)
     rows = []
     for record in sorted(core.records(), key=lambda r: r.name):
         row = record.snapshot(core.is_connected(record.name))
@@ -233,11 +249,12 @@ async def system(request: web.Request) -> web.Response:
     system-wide (``radio``: model -> parameters; the panel shows it as the profile)."""
     server = request.app[SERVER_KEY]
     try:
-        result = run_control_op(server, "get_system", {}, "http")
+        world = world_of(request)
+        result = run_control_op(server, "get_system", {}, "http", world)
     except CommServerError as exc:
         return error_response(exc.code, exc.message)
     assert isinstance(result, dict)
-    core = server.core
+    core = world.core
     result["radio"] = {m: p for m in MODELS if (p := core.get_radio_params(m, "system"))}
     return web.json_response({"result": result})
 
