@@ -344,8 +344,9 @@ async def test_a_world_in_the_address_shows_that_world_only(browser: Any, scene:
     panel = await scene.sim.control()
     await panel.request("create_world", name="alpha")
     alpha = ["alpha-1", "alpha-2"]
-    for name in alpha:
-        await scene.sim.robot(name, world="alpha")
+    stack = contextlib.AsyncExitStack()
+    for name in alpha:  # not the harness's robots: its step waits for its robots' ticks
+        await stack.enter_async_context(scene.sim.server_robot(name, world="alpha"))
     page = await browser.new_page(viewport={"width": 1280, "height": 900})
     try:
         await page.goto(f"http://127.0.0.1:{scene.sim.server.ports['http']}/?world=alpha")
@@ -375,3 +376,33 @@ async def test_a_world_in_the_address_shows_that_world_only(browser: Any, scene:
     finally:
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(page.close(), CLOSE_WAIT)
+        await stack.aclose()
+
+
+async def test_a_typed_radio_form_is_found_by_search_and_sets_one_parameter(
+    page: Any, scene: Scene
+) -> None:
+    panel = await scene.sim.control()
+    await page.fill("#op-search", "set_path_loss")
+    form = page.locator('form[data-op="set_path_loss"]')
+    assert await form.is_visible()
+    assert not await page.locator('form[data-op="set_delay"]').is_visible()
+    field = form.locator('input[name="param.exponent"]')
+    assert await field.get_attribute("placeholder") == "2.5"  # the table's default
+    await field.fill("3.5")
+    await form.locator("button").click()
+    try:
+
+        async def set_() -> bool:
+            return bool((await panel.request("get_path_loss")).get("exponent") == 3.5)
+
+        await until(set_)
+        # The System box lists it as a row of its radio table.
+        await page.wait_for_function(
+            "document.querySelector('#radio tr[data-param=\"path_loss.exponent\"]')"
+            "?.cells[2].textContent === '3.5'",
+            timeout=PAGE_WAIT_MS,
+        )
+    finally:
+        await panel.request("set_path_loss", params={"exponent": None})
+        await page.fill("#op-search", "")

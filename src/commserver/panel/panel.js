@@ -684,39 +684,145 @@ function parseValue(raw) {
   try { return JSON.parse(raw); } catch { return raw; } // like `commserver ctl` key=value
 }
 
-function renderForms() {
-  const forms = document.getElementById("forms");
-  forms.replaceChildren(...state.ops.map((op) => {
-    const form = document.createElement("form");
-    form.dataset.op = op.name;
-    form.innerHTML = "<b></b><small></small>";
-    form.querySelector("b").textContent = op.name;
-    form.querySelector("small").textContent = op.doc;
-    for (const arg of op.args) {
-      const input = document.createElement("input");
-      input.name = arg; input.placeholder = arg;
-      form.append(input);
+const OPEN_TOPICS = new Set(["system", "robots"]); // open at first; the others on a click
+
+function fieldInput(field) {
+  // One typed input per argument, from the op table (/api/ops "fields").
+  let input;
+  if (field.type === "boolean") {
+    input = document.createElement("select");
+    input.append(new Option("true", "true"), new Option("false", "false"));
+  } else {
+    input = document.createElement("input");
+    input.type = field.type === "number" ? "number" : "text";
+    if (field.type === "number") input.step = "any";
+    input.placeholder = field.name + (field.optional ? " = " + JSON.stringify(field.default) : "");
+  }
+  input.name = field.name;
+  input.dataset.type = field.type;
+  input.title = field.name + ": " + field.type + (field.optional ? " (optional)" : "");
+  return input;
+}
+
+function paramInput(param) {
+  // One input per radio or medium parameter: empty is "leave as is", null unsets.
+  const label = document.createElement("label");
+  label.className = "param";
+  const input = document.createElement("input");
+  input.name = "param." + param.name;
+  input.dataset.type = param.type;
+  input.type = "text"; // a number, "null" to unset, or a list "a, b"
+  input.placeholder = Array.isArray(param.default) ? param.default.join(", ") : String(param.default);
+  input.title = `${param.name} (${param.type}${param.role ? ", the " + param.role + "'s" : ""}), default ` +
+    input.placeholder + (param.doc ? ": " + param.doc : "");
+  label.append(param.name, input);
+  if (param.doc) { const unit = document.createElement("small"); unit.textContent = param.doc; label.append(unit); }
+  return label;
+}
+
+function readParam(input) {
+  const raw = input.value.trim();
+  if (raw === "null") return null;
+  if (input.dataset.type === "numbers") return raw.split(/[ ,]+/).filter(Boolean).map(Number);
+  if (input.dataset.type === "integer" || input.dataset.type === "number") {
+    const n = Number(raw);
+    return Number.isNaN(n) ? raw : n; // the server names a wrong value
+  }
+  return raw;
+}
+
+function formArgs(form, op) {
+  const args = {};
+  for (const field of op.fields) {
+    if (field.name === "params" && op.params.length) continue;
+    const raw = form.elements[field.name].value;
+    if (raw === "" && field.optional) continue;
+    if (field.type === "string") args[field.name] = raw;
+    else if (field.type === "boolean") args[field.name] = raw === "true";
+    else if (field.type === "number") args[field.name] = raw === "" ? null : Number(raw);
+    else args[field.name] = parseValue(raw);
+  }
+  if (op.params.length && op.fields.some((f) => f.name === "params")) {
+    args.params = {};
+    for (const input of form.querySelectorAll("input[name^='param.']")) {
+      if (input.value.trim() !== "") args.params[input.name.slice(6)] = readParam(input);
     }
-    const button = document.createElement("button");
-    button.textContent = op.read_only ? "get" : "run";
-    const output = document.createElement("output");
-    form.append(button, output);
-    form.onsubmit = async (e) => {
-      e.preventDefault();
-      const args = {};
-      for (const arg of op.args) args[arg] = parseValue(form.elements[arg].value);
-      try {
-        output.className = "";
-        output.textContent = JSON.stringify(await runOp(op.name, args), null, 1);
-      } catch (error) {
-        output.className = "error";
-        output.textContent = (error.code || "error") + ": " + error.message;
-      }
-      scheduleRefresh();
-    };
-    return form;
+  }
+  return args;
+}
+
+function opForm(op) {
+  const form = document.createElement("form");
+  form.dataset.op = op.name;
+  form.dataset.search = (op.name + " " + op.doc + " " + op.params.map((p) => p.name).join(" ")).toLowerCase();
+  form.innerHTML = "<b></b><small></small>";
+  form.querySelector("b").textContent = op.name;
+  form.querySelector("small").textContent = op.doc;
+  for (const field of op.fields) {
+    if (field.name === "params" && op.params.length) continue;
+    form.append(fieldInput(field));
+  }
+  if (op.params.length && op.fields.some((f) => f.name === "params")) {
+    const box = document.createElement("div");
+    box.className = "params";
+    box.append(...op.params.map(paramInput));
+    form.append(box);
+  }
+  const button = document.createElement("button");
+  button.textContent = op.read_only ? "get" : "run";
+  const output = document.createElement("output");
+  form.append(button, output);
+  form.onsubmit = async (e) => {
+    e.preventDefault();
+    try {
+      output.className = "";
+      output.textContent = JSON.stringify(await runOp(op.name, formArgs(form, op)), null, 1);
+    } catch (error) {
+      output.className = "error";
+      output.textContent = (error.code || "error") + ": " + error.message;
+    }
+    scheduleRefresh();
+  };
+  return form;
+}
+
+function renderForms() {
+  // Grouped by topic (from the op table), each group a <details>; the search box
+  // shows the forms whose name, doc or parameters match, opening their groups.
+  const topics = new Map();
+  for (const op of state.ops) {
+    if (!topics.has(op.topic)) topics.set(op.topic, []);
+    topics.get(op.topic).push(op);
+  }
+  const order = [...topics.keys()].sort((a, b) =>
+    (OPEN_TOPICS.has(b) - OPEN_TOPICS.has(a)) || a.localeCompare(b));
+  document.getElementById("forms").replaceChildren(...order.map((name) => {
+    const group = document.createElement("details");
+    group.dataset.topic = name;
+    group.open = OPEN_TOPICS.has(name);
+    const summary = document.createElement("summary");
+    summary.textContent = `${name} (${topics.get(name).length})`;
+    const grid = document.createElement("div");
+    grid.className = "grid";
+    grid.append(...topics.get(name).map(opForm));
+    group.append(summary, grid);
+    return group;
   }));
 }
+
+function searchOps() {
+  const words = document.getElementById("op-search").value.toLowerCase().split(/\s+/).filter(Boolean);
+  for (const group of document.querySelectorAll("#forms details")) {
+    let shown = 0;
+    for (const form of group.querySelectorAll("form")) {
+      const hit = words.every((w) => form.dataset.search.includes(w));
+      form.hidden = !hit; shown += hit;
+    }
+    group.hidden = shown === 0;
+    group.open = words.length ? shown > 0 : OPEN_TOPICS.has(group.dataset.topic);
+  }
+}
+document.getElementById("op-search").oninput = searchOps;
 
 async function start() {
   renderLegend();

@@ -24,6 +24,7 @@ from aiohttp.http_exceptions import HttpProcessingError
 
 from commserver.core.radio import MODELS
 from commserver.exceptions import CommServerError, InvalidArgumentError
+from commserver.protocol.op_fields import describe
 from commserver.protocol.ops import OPS
 from commserver.quoting import quote
 from commserver.server.control import STREAM_OPS, run_control_op
@@ -164,16 +165,7 @@ async def bearer_token(request: web.Request, handler: Handler) -> web.StreamResp
 # --- the API ------------------------------------------------------------------------
 async def list_ops(request: web.Request) -> web.Response:
     """Every op the API runs, with its arguments and what it does (the panel's forms)."""
-    ops = [
-        {
-            "name": name,
-            "args": [arg for arg, _ in op.args],
-            "doc": op.doc,
-            "read_only": op.read_only,
-        }
-        for name, op in OPS.items()
-        if name not in STREAM_OPS
-    ]
+    ops = [describe(name, op) for name, op in OPS.items() if name not in STREAM_OPS]
     return web.json_response({"ops": ops})
 
 
