@@ -406,3 +406,74 @@ async def test_a_typed_radio_form_is_found_by_search_and_sets_one_parameter(
     finally:
         await panel.request("set_path_loss", params={"exponent": None})
         await page.fill("#op-search", "")
+
+
+async def test_the_inspector_shows_the_scope_a_link_op_set_and_edits_a_link(
+    page: Any, scene: Scene
+) -> None:
+    panel = await scene.sim.control()
+    last = await scene.pause()  # robots that stand still, to click on one
+    try:
+        await page.wait_for_function(
+            f"window.commserverPanel.tick === {last}", timeout=PAGE_WAIT_MS
+        )
+        await panel.request(
+            "set_link_path_loss", sender="r2", receiver="r3", params={"exponent": 3.0}
+        )
+        x, y = await state(page, "s.drawn().r2")
+        box = await page.locator("#map").bounding_box()
+        await page.mouse.click(box["x"] + x, box["y"] + y)
+        await page.wait_for_function(
+            "document.querySelector('#inspector h3')?.textContent === 'robot r2'",
+            timeout=PAGE_WAIT_MS,
+        )
+        await page.click('#inspector a[data-link="r2>r3"]')
+        row = "document.querySelector('#link-radio tr[data-param=\"path_loss.exponent\"]')"
+        await page.wait_for_function(
+            f"{row}?.cells[3].textContent === 'link' && {row}.cells[2].textContent === '3'",
+            timeout=PAGE_WAIT_MS,
+        )
+        other = "document.querySelector('#link-radio tr[data-param=\"path_loss.ref_loss_db\"]')"
+        assert await page.evaluate(f"{other}.cells[3].textContent") == "default"
+        # Edit one parameter there: it is set at link scope, on this link only.
+        await page.select_option("#link-edit select[name=op]", "set_link_reception")
+        await page.select_option("#link-edit select[name=param]", "sensitivity_dbm")
+        await page.fill("#link-edit input[name=value]", "-80")
+        await page.click("#link-edit button")
+        sensitivity = (
+            "document.querySelector('#link-radio tr[data-param=\"reception.sensitivity_dbm\"]')"
+        )
+        await page.wait_for_function(
+            f"{sensitivity}?.cells[3].textContent === 'link'", timeout=PAGE_WAIT_MS
+        )
+        radio = await panel.request("get_link_radio", sender="r2", receiver="r3")
+        assert radio["models"]["reception"]["sensitivity_dbm"] == {"value": -80.0, "source": "link"}
+        back = await panel.request("get_link_radio", sender="r3", receiver="r2")
+        assert back["models"]["reception"]["sensitivity_dbm"]["source"] == "default"
+    finally:
+        for model, name in (("path_loss", "exponent"), ("reception", "sensitivity_dbm")):
+            await panel.request(
+                f"set_link_{model}", sender="r2", receiver="r3", params={name: None}
+            )
+        scene.resume()
+
+
+async def test_the_world_selector_puts_the_world_in_the_address(browser: Any, scene: Scene) -> None:
+    panel = await scene.sim.control()
+    if "beta" not in {w["name"] for w in (await panel.request("list_worlds"))["worlds"]}:
+        await panel.request("create_world", name="beta")
+    page = await browser.new_page()
+    try:
+        await page.goto(f"http://127.0.0.1:{scene.sim.server.ports['http']}/")
+        await page.wait_for_function("window.commserverPanel.connected", timeout=PAGE_WAIT_MS)
+        async with page.expect_navigation():
+            await page.select_option("#world", "beta")
+        await page.wait_for_function("window.commserverPanel.connected", timeout=PAGE_WAIT_MS)
+        assert (await page.evaluate("location.search"), await state(page, "s.world")) == (
+            "?world=beta",
+            "beta",
+        )
+        assert await page.input_value("#world") == "beta"
+    finally:
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(page.close(), CLOSE_WAIT)

@@ -616,18 +616,12 @@ async function loadWorlds() {
 
 document.getElementById("world").onchange = (e) => {
   // A world is a page: its own socket, robots and ops; the address says which.
+  // The default world is the address without ?world= (as `commserver serve` prints it).
   const url = new URL(location.href);
-  url.searchParams.set("world", e.target.value);
+  if (e.target.value === "default") url.searchParams.delete("world");
+  else url.searchParams.set("world", e.target.value);
   location.assign(url.pathname + url.search);
 };
-
-(function worldInAddress() {
-  // The address always names the world shown, so a reload or a shared link keeps it.
-  const url = new URL(location.href);
-  if (url.searchParams.get("world") === WORLD) return;
-  url.searchParams.set("world", WORLD);
-  history.replaceState(null, "", url.pathname + url.search + url.hash);
-})();
 
 const CAPS = [["B", 1, "broadcast"], ["P", 2, "p2p"], ["M", 4, "multicast"]];
 
@@ -823,6 +817,192 @@ function searchOps() {
   }
 }
 document.getElementById("op-search").oninput = searchOps;
+
+// --- the inspector: a robot or a link, clicked on the map ----------------------------
+state.selected = null;     // a robot's name
+state.selectedLink = null; // [sender, receiver]
+state.linkRadio = null;    // get_link_radio of the selected link
+
+function segmentDistance(px, py, a, b) {
+  const dx = b[0] - a[0], dy = b[1] - a[1], length = dx * dx + dy * dy;
+  const t = length ? Math.max(0, Math.min(1, ((px - a[0]) * dx + (py - a[1]) * dy) / length)) : 0;
+  return Math.hypot(px - (a[0] + t * dx), py - (a[1] + t * dy));
+}
+
+function nearestLink(x, y, within = 6) {
+  const at = drawn();
+  let best = null, bestDistance = within;
+  for (const link of state.links.values()) {
+    const a = at[link.sender], b = at[link.receiver];
+    if (!a || !b) continue;
+    const d = segmentDistance(x, y, a, b);
+    if (d < bestDistance) { best = [link.sender, link.receiver]; bestDistance = d; }
+  }
+  return best;
+}
+
+window.onMapClick = (x, y) => {
+  const robot = nearestRobot(x, y);
+  if (robot !== null) inspectRobot(robot);
+  else {
+    const link = nearestLink(x, y);
+    if (link !== null) inspectLink(link[0], link[1]);
+  }
+};
+
+function inspectRobot(name) {
+  state.selected = name; state.selectedLink = null; state.linkRadio = null;
+  dirty = true;
+  renderInspector();
+}
+
+async function inspectLink(sender, receiver) {
+  state.selected = null; state.selectedLink = [sender, receiver];
+  dirty = true;
+  await loadLinkRadio();
+}
+
+async function loadLinkRadio() {
+  const link = state.selectedLink;
+  if (!link) return;
+  try {
+    const [radio, stats] = await Promise.all([
+      runOp("get_link_radio", { sender: link[0], receiver: link[1] }),
+      runOp("link_stats", { query: { sender: link[0], receiver: link[1] } }),
+    ]);
+    if (state.selectedLink !== link) return; // another was clicked meanwhile
+    state.linkRadio = radio; state.linkStats = stats;
+  } catch (error) {
+    state.linkRadio = null; state.linkStats = null;
+    addEvent("error", link, error.message);
+  }
+  renderInspector();
+}
+
+function table(head, rows, cls) {
+  const t = document.createElement("table");
+  t.className = cls || "radio";
+  t.createTHead().insertRow().append(...head.map((h) => { const th = document.createElement("th"); th.textContent = h; return th; }));
+  const body = t.createTBody();
+  for (const cells of rows) {
+    const row = body.insertRow();
+    for (const c of cells) cell(row, c);
+  }
+  return t;
+}
+
+function heading(text) { const h = document.createElement("h3"); h.textContent = text; return h; }
+
+function renderInspector() {
+  const box = document.getElementById("inspector");
+  if (state.selected) return renderRobotInspector(box, state.selected);
+  if (!state.selectedLink) { box.textContent = "click a robot or a link on the map"; return; }
+  const [sender, receiver] = state.selectedLink;
+  const key = sender + "\u0000" + receiver, link = state.links.get(key);
+  const parts = [heading(`link ${sender} → ${receiver}`)];
+  const ratio = link && link.d + link.x > 0 ? link.d / (link.d + link.x) : null;
+  const live = document.createElement("p");
+  live.dataset.testid = "live-ratio";
+  live.textContent = "live delivery ratio: " + (ratio === null ? "no copies lately" : ratio.toFixed(2)) +
+    (state.linkRatio[key] !== undefined ? ` · link_stats last poll ${state.linkRatio[key].toFixed(2)}` : "");
+  parts.push(live);
+  const stats = state.linkStats;
+  if (stats) {
+    parts.push(stats.enabled && stats.links.length
+      ? table(["attempts", "delivered", "dropped"], stats.links.map((l) => [l.attempts, l.delivered, JSON.stringify(l.dropped)]))
+      : Object.assign(document.createElement("p"), { textContent: "link_stats off (set_link_stats true to count per link)" }));
+  }
+  const floor = state.linkRadio?.models?.reception?.noise_floor_dbm?.value;
+  const recent = (state.recent.get(key) || []).slice(-10).reverse();
+  parts.push(heading("recent copies"), table(["tick", "outcome", "rx dBm", "SNR dB", "distance"], recent.map((c) => [
+    c.tick, c.outcome, c.rx_power_dbm == null ? "-" : c.rx_power_dbm.toFixed(1),
+    c.rx_power_dbm == null || floor == null ? "-" : (c.rx_power_dbm - floor).toFixed(1),
+    c.distance == null ? "-" : c.distance.toFixed(1)])));
+  if (state.linkRadio) {
+    const rows = [];
+    for (const [model, params] of Object.entries(state.linkRadio.models)) {
+      for (const [name, { value, source }] of Object.entries(params)) {
+        rows.push([model, name, Array.isArray(value) ? value.join(", ") : String(value), source]);
+      }
+    }
+    const radio = table(["model", "parameter", "value", "source"], rows);
+    radio.id = "link-radio";
+    for (const row of radio.tBodies[0].rows) {
+      row.dataset.param = row.cells[0].textContent + "." + row.cells[1].textContent;
+      if (row.cells[3].textContent !== "default") row.classList.add("set");
+    }
+    parts.push(heading("effective radio (active: " + (state.linkRadio.active.join(", ") || "none") + ")"),
+      radio, linkEditor(sender, receiver));
+  }
+  box.replaceChildren(...parts);
+}
+
+function linkEditor(sender, receiver) {
+  // One parameter of this link, at link scope (set_link_MODEL); null unsets it.
+  const form = document.createElement("form");
+  form.id = "link-edit";
+  const models = state.ops.filter((op) => op.name.startsWith("set_link_") && op.params.length);
+  const model = document.createElement("select"); model.name = "op";
+  model.append(...models.map((op) => new Option(op.name.slice(9), op.name)));
+  const param = document.createElement("select"); param.name = "param";
+  const fill = () => {
+    const op = models.find((o) => o.name === model.value);
+    param.replaceChildren(...(op ? op.params : []).map((p) => new Option(p.name, p.name)));
+  };
+  model.onchange = fill; fill();
+  const value = document.createElement("input"); value.name = "value"; value.placeholder = "value (null unsets)";
+  const button = document.createElement("button"); button.textContent = "set on this link";
+  const output = document.createElement("output");
+  form.append(model, param, value, button, output);
+  form.onsubmit = async (e) => {
+    e.preventDefault();
+    const op = models.find((o) => o.name === model.value);
+    const spec = op.params.find((p) => p.name === param.value);
+    const input = Object.assign(document.createElement("input"), { value: value.value });
+    input.dataset.type = spec.type;
+    try {
+      await runOp(op.name, { sender, receiver, params: { [spec.name]: readParam(input) } });
+      output.className = ""; output.textContent = "set";
+      await loadLinkRadio();
+    } catch (error) {
+      output.className = "error"; output.textContent = (error.code || "error") + ": " + error.message;
+    }
+  };
+  return form;
+}
+
+function renderRobotInspector(box, name) {
+  const robot = state.robots.get(name);
+  const parts = [heading("robot " + name)];
+  if (robot) {
+    parts.push(table(["", ""], [["connected", robot.connected ? "yes" : "no"], ["sent", robot.sent],
+      ["received", robot.received], ["queued", robot.queued], ["range", robot.range ?? "-"],
+      ["effective range", robot.effective_range ?? "-"]], "kv"));
+  }
+  // Its outgoing links to every other robot (those with copies lately first), then
+  // the incoming ones that carried copies.
+  const out = [...state.robots.keys()].filter((other) => other !== name)
+    .map((other) => state.links.get(name + "\u0000" + other) || { sender: name, receiver: other, d: 0, x: 0 });
+  const incoming = [...state.links.values()].filter((l) => l.receiver === name);
+  const busy = (l) => -(l.d + l.x);
+  const list = document.createElement("ul");
+  list.className = "links";
+  for (const link of [...out.sort((a, b) => busy(a) - busy(b)), ...incoming].slice(0, 60)) {
+    const item = document.createElement("li");
+    const open = document.createElement("a");
+    open.href = "#"; open.dataset.link = link.sender + ">" + link.receiver;
+    open.textContent = `${link.sender} → ${link.receiver}`;
+    open.onclick = (e) => { e.preventDefault(); inspectLink(link.sender, link.receiver); };
+    const seen = link.d + link.x > 0.05 || state.linkRatio[link.sender + "\u0000" + link.receiver] !== undefined;
+    item.append(open, seen ? ` ratio ${linkRatio(link).toFixed(2)}` : " (no copies lately)");
+    list.append(item);
+  }
+  parts.push(heading("its links (click one to inspect)"), list);
+  box.replaceChildren(...parts);
+}
+setInterval(() => { if (state.selected || state.selectedLink) renderInspector(); }, 1000);
+setInterval(() => { if (state.selectedLink) loadLinkRadio(); }, 3000);
+state.inspectLink = inspectLink;
 
 async function start() {
   renderLegend();
