@@ -477,3 +477,40 @@ async def test_the_world_selector_puts_the_world_in_the_address(browser: Any, sc
     finally:
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(page.close(), CLOSE_WAIT)
+
+
+CORNER_PIXEL = """() => new Promise((done) =>
+  requestAnimationFrame(() => requestAnimationFrame(() => done([...document
+    .getElementById('map').getContext('2d').getImageData(3, 3, 1, 1).data]))))"""
+
+
+async def test_the_coverage_overlay_is_the_closed_form_drawn_as_a_heat_map(
+    page: Any, scene: Scene
+) -> None:
+    import math
+
+    panel = await scene.sim.control()
+    assert (await page.evaluate(CORNER_PIXEL))[3] == 0  # nothing drawn in the corner yet
+    await panel.request(
+        "set_path_loss", params={"kind": "log_distance", "exponent": 3.0, "ref_loss_db": 40.0}
+    )
+    try:
+        await page.check("#show-coverage")
+        await page.wait_for_function(
+            "window.commserverPanel.coverage !== null", timeout=PAGE_WAIT_MS
+        )
+        grid = await state(page, "s.coverage")
+        x0, y0, x1, y1 = grid["area"]
+        ox, oy = grid["origin"]
+        rows, cols = grid["rows"], grid["cols"]
+        for col, row in ((0, 0), (cols // 2, rows // 3), (cols - 1, rows - 1)):
+            x = x0 + (col + 0.5) * (x1 - x0) / cols
+            y = y0 + (row + 0.5) * (y1 - y0) / rows
+            d = max(math.hypot(x - ox, y - oy), 1.0)
+            power = 20.0 - (40.0 + 30.0 * math.log10(d))  # default tx power 20 dBm
+            assert abs(grid["rx_power_dbm"][row][col] - power) < 1e-3
+        assert (await page.evaluate(CORNER_PIXEL))[3] > 0  # the heat map covers the view
+        assert "log_distance" in await page.text_content("#coverage-note")
+    finally:
+        await page.uncheck("#show-coverage")
+        await panel.request("set_path_loss", params={"kind": "off"})

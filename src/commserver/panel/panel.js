@@ -1004,6 +1004,85 @@ setInterval(() => { if (state.selected || state.selectedLink) renderInspector();
 setInterval(() => { if (state.selectedLink) loadLinkRadio(); }, 3000);
 state.inspectLink = inspectLink;
 
+// --- the coverage overlay: one transmitter's mean rx power or delivery probability ---
+state.coverage = null;
+
+function toWorld(sx, sy) {
+  const v = state.view;
+  return [(sx - v.x) / v.scale, (map.height - sy - v.y) / v.scale];
+}
+
+function coverageTransmitter() {
+  if (state.selected && state.positions[state.selected]) return state.selected;
+  if (state.selectedLink && state.positions[state.selectedLink[0]]) return state.selectedLink[0];
+  return Object.keys(state.positions).sort()[0] || null;
+}
+
+async function loadCoverage() {
+  const note = document.getElementById("coverage-note");
+  if (!document.getElementById("show-coverage").checked) { state.coverage = null; note.textContent = ""; return; }
+  const robot = coverageTransmitter();
+  if (robot === null) { note.textContent = "no placed robot"; return; }
+  // The visible area, a cell per ~12 canvas pixels (the server allows 200 a side).
+  const [x0, y0] = toWorld(0, map.height), [x1, y1] = toWorld(map.width, 0);
+  const cols = Math.min(200, Math.max(1, Math.round(map.width / 12)));
+  const rows = Math.min(200, Math.max(1, Math.round(map.height / 12)));
+  const query = new URLSearchParams({ robot, x0, y0, x1, y1, cols, rows });
+  try {
+    state.coverage = await api("/api/coverage?" + query);
+    const mode = document.getElementById("coverage-mode").value;
+    const values = state.coverage[mode].flat();
+    note.textContent = `${robot}: ${state.coverage.path_loss} / ${state.coverage.reception}, ` +
+      (mode === "rx_power_dbm" ? `${Math.min(...values).toFixed(0)} to ${Math.max(...values).toFixed(0)} dBm`
+        : "probability 0 to 1") + " (shadowing excluded)";
+  } catch (error) {
+    state.coverage = null;
+    note.textContent = (error.code || "error") + ": " + error.message;
+  }
+  dirty = true;
+}
+setInterval(loadCoverage, 1500);
+document.getElementById("show-coverage").onchange = loadCoverage;
+document.getElementById("coverage-mode").onchange = loadCoverage;
+state.loadCoverage = loadCoverage;
+
+function heatColour(t) {
+  // Okabe-Ito blue (low) to yellow (high) through green: no red/green pair, monotone in
+  // lightness, so it reads in grey too.
+  const stops = [[0x00, 0x72, 0xb2], [0x00, 0x9e, 0x73], [0xf0, 0xe4, 0x42]];
+  const x = Math.max(0, Math.min(1, t)) * (stops.length - 1), i = Math.min(Math.floor(x), stops.length - 2);
+  const f = x - i, [a, b] = [stops[i], stops[i + 1]];
+  return `rgba(${a.map((v, k) => Math.round(v + (b[k] - v) * f)).join(", ")}, 0.55)`;
+}
+
+window.drawOverlay = (c, screen) => {
+  const grid = state.coverage;
+  if (!grid) return;
+  const mode = document.getElementById("coverage-mode").value, cells = grid[mode];
+  const flat = cells.flat(), low = Math.min(...flat), high = Math.max(...flat);
+  const [x0, y0, x1, y1] = grid.area, dx = (x1 - x0) / grid.cols, dy = (y1 - y0) / grid.rows;
+  for (let row = 0; row < grid.rows; row++) {
+    for (let col = 0; col < grid.cols; col++) {
+      const v = cells[row][col];
+      const t = mode === "delivery_prob" ? v : (high > low ? (v - low) / (high - low) : 1);
+      const [sx, sy] = screen(x0 + col * dx, y0 + (row + 1) * dy);
+      const [ex, ey] = screen(x0 + (col + 1) * dx, y0 + row * dy);
+      c.fillStyle = heatColour(t);
+      c.fillRect(sx, sy, ex - sx + 0.5, ey - sy + 0.5);
+    }
+  }
+  // The environment's obstructions on this transmitter's links: dashed, with their loss.
+  const origin = screen(grid.origin[0], grid.origin[1]);
+  c.save(); c.setLineDash([5, 4]); c.strokeStyle = "#000"; c.fillStyle = "#000"; c.lineWidth = 1.5;
+  for (const o of grid.obstructions) {
+    if (!o.position) continue;
+    const to = screen(o.position[0], o.position[1]);
+    c.beginPath(); c.moveTo(origin[0], origin[1]); c.lineTo(to[0], to[1]); c.stroke();
+    c.fillText(o.blocked ? "blocked" : `-${o.extra_loss_db} dB`, (origin[0] + to[0]) / 2 + 4, (origin[1] + to[1]) / 2);
+  }
+  c.restore();
+};
+
 async function start() {
   renderLegend();
   state.ops = (await api("/api/ops")).ops;

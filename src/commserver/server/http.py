@@ -27,6 +27,7 @@ from commserver.exceptions import CommServerError, InvalidArgumentError
 from commserver.protocol.op_fields import describe
 from commserver.protocol.ops import OPS
 from commserver.quoting import quote
+from commserver.server import coverage
 from commserver.server.control import STREAM_OPS, run_control_op
 from commserver.server.metrics import CONTENT_TYPE, registry_for, render
 from commserver.server.trust import (
@@ -315,6 +316,7 @@ def make_app(server: CommServer) -> web.Application:
     app.router.add_get("/api/stats", stats)
     app.router.add_get("/api/events", events_socket)
     app.router.add_get("/metrics", metrics)
+    coverage.add_routes(app)
     return app
 
 
