@@ -543,6 +543,7 @@ function scheduleRefresh() {
 }
 
 async function refresh() {
+  if (state.playback) return; // a recording: the frames carry the robots
   try {
     const [robots, system] = await Promise.all([api("/api/robots"), api("/api/system")]);
     state.robots = new Map(robots.robots.map((r) => [r.name, r]));
@@ -865,6 +866,7 @@ async function inspectLink(sender, receiver) {
 async function loadLinkRadio() {
   const link = state.selectedLink;
   if (!link) return;
+  if (state.playback) { renderInspector(); return; } // a trace holds outcomes, not the radio
   try {
     const [radio, stats] = await Promise.all([
       runOp("get_link_radio", { sender: link[0], receiver: link[1] }),
@@ -1020,6 +1022,8 @@ function coverageTransmitter() {
 
 async function loadCoverage() {
   const note = document.getElementById("coverage-note");
+  if (state.playback) return;
+  if (state.playback) return; // a trace has no coverage route
   if (!document.getElementById("show-coverage").checked) { state.coverage = null; note.textContent = ""; return; }
   const robot = coverageTransmitter();
   if (robot === null) { note.textContent = "no placed robot"; return; }
@@ -1083,8 +1087,84 @@ window.drawOverlay = (c, screen) => {
   c.restore();
 };
 
+// --- trace playback (python -m commserver.server.playback FILE) --------------------
+// The same page over a recorded trace: frames shaped like live tick events, played,
+// paused, stepped and sought; a seek rebuilds the strip chart and links from the
+// frames before it, so the view at tick T is the same however T was reached.
+const player = { frames: [], at: -1, timer: null };
+state.playback = null;
+
+async function startPlayback() {
+  const response = await fetch("/api/playback");
+  if (!response.ok) return false;
+  const data = await response.json();
+  state.playback = { file: data.file, world: data.world, ticks: data.frames.length,
+    frameTicks: data.frames.map((f) => f.tick) };
+  player.frames = data.frames;
+  document.body.classList.add("playback");
+  document.getElementById("playback").hidden = false;
+  document.getElementById("status").textContent = "playback: " + data.file;
+  document.getElementById("status").className = "status live";
+  const seek = document.getElementById("seek");
+  seek.max = String(Math.max(0, player.frames.length - 1));
+  seek.oninput = () => showFrame(Number(seek.value));
+  document.getElementById("play").onclick = togglePlay;
+  document.getElementById("step-back").onclick = () => { pause(); showFrame(player.at - 1); };
+  document.getElementById("step").onclick = () => { pause(); showFrame(player.at + 1); };
+  state.connected = true;
+  showFrame(0);
+  requestAnimationFrame(draw);
+  return true;
+}
+
+function togglePlay() {
+  if (player.timer) { pause(); return; }
+  if (player.at >= player.frames.length - 1) showFrame(0);
+  const every = 1000 / Number(document.getElementById("speed").value);
+  player.timer = setInterval(() => {
+    if (player.at >= player.frames.length - 1) pause(); else showFrame(player.at + 1, true);
+  }, every);
+  document.getElementById("play").textContent = "pause";
+}
+
+function pause() {
+  clearInterval(player.timer); player.timer = null;
+  document.getElementById("play").textContent = "play";
+}
+
+function showFrame(index, next = false) {
+  if (!player.frames.length) return;
+  index = Math.max(0, Math.min(player.frames.length - 1, index));
+  if (!(next && index === player.at + 1)) {
+    // A seek: the frames before it, without their flashes, marks and event lines.
+    state.links = new Map(); state.history = []; state.events = []; state.recent = new Map();
+    for (let i = Math.max(0, index - HISTORY); i < index; i++) onTick(player.frames[i]);
+    state.flashes = []; state.marks = [];
+  }
+  const frame = player.frames[index];
+  player.at = index;
+  onTick(frame);
+  state.robots = new Map(Object.entries(frame.robots).map(([name, [sent, received]]) => [name,
+    { name, sent, received, connected: true, comm_type: 7, send_link: true, receive_link: true,
+      range: null, effective_range: null, groups: [], queued: 0 }]));
+  document.getElementById("seek").value = String(index);
+  document.getElementById("playback-tick").textContent = `tick ${frame.tick} (${index + 1} of ${player.frames.length})`;
+  const counters = document.getElementById("playback-counters");
+  counters.replaceChildren(...Object.entries(frame.counters).map(([key, value]) => {
+    const item = document.createElement("span");
+    item.dataset.counter = key;
+    item.textContent = `${key} ${value}`;
+    return item;
+  }));
+  renderRobots();
+  if (state.selected || state.selectedLink) renderInspector();
+  dirty = true;
+}
+state.showFrame = showFrame;
+
 async function start() {
   renderLegend();
+  if (await startPlayback()) return;
   state.ops = (await api("/api/ops")).ops;
   renderForms();
   await loadWorlds();
