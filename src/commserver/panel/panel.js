@@ -32,7 +32,8 @@ const WORLD = new URL(location.href).searchParams.get("world") || "default";
 
 const state = {
   world: WORLD, tick: null, tickRate: 0, robots: new Map(), positions: {}, links: new Map(),
-  flashes: [], marks: [], marksSeen: {}, drawnMarks: [], hidden: new Set(), history: [],
+  // out_of_range is hidden at first: every distant pair has it, every tick.
+  flashes: [], marks: [], marksSeen: {}, drawnMarks: [], hidden: new Set(["out_of_range"]), history: [],
   events: [], eventsTotal: 0, eventPage: 0, system: {}, ops: [], worlds: [], linkRatio: {},
   view: { scale: 1, x: 0, y: 0, fitted: false }, connected: false, ticksSeen: 0,
 };
@@ -223,6 +224,12 @@ function onCopies(event, now) {
     recent.push({ tick: event.tick, ...copy });
     if (recent.length > 20) recent.shift();
     state.recent.set(key, recent);
+    // A link is drawn while copies on it are delivered or lost for a reason other than
+    // distance: with every copy followed, each out-of-range pair has "links" too.
+    if (copy.outcome !== "out_of_range") {
+      const link = state.links.get(key);
+      if (link) link.seen = event.tick;
+    }
     if (copy.outcome === "delivered") continue;
     state.marksSeen[copy.outcome] = (state.marksSeen[copy.outcome] || 0) + 1;
     if (state.marks.length < 4000) {
@@ -357,6 +364,8 @@ function drawLinks(at) {
   for (const link of state.links.values()) {
     const a = at[link.sender], b = at[link.receiver];
     if (!a || !b) continue;
+    const inRange = link.d >= 0.05 || (link.seen !== undefined && state.tick - link.seen < 20);
+    if (!inRange) continue;
     ctx.strokeStyle = ratioColour(linkRatio(link), 0.45);
     ctx.beginPath(); ctx.moveTo(a[0], a[1]); ctx.lineTo(b[0], b[1]); ctx.stroke();
   }
