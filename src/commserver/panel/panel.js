@@ -27,6 +27,7 @@ const EVENTS_PAGE = 80;     // lines in the event strip at once
 const FLASH_MS = 700;
 const MARK_MS = 1500;       // a drop mark fades over this long
 const DETAIL_SAMPLE = 500;  // per-copy records a tick brings (a uniform sample beyond)
+const DETAIL_ROBOTS = 200;  // drop marks start on up to this many robots (detail costs)
 
 const WORLD = new URL(location.href).searchParams.get("world") || "default";
 
@@ -1178,6 +1179,8 @@ async function start() {
   renderForms();
   await loadWorlds();
   await refresh();
+  // Detail makes the server follow every copy: on by default for a small world only.
+  document.getElementById("show-detail").checked = state.robots.size <= DETAIL_ROBOTS;
   connect();
   requestAnimationFrame(draw);
 }
