@@ -514,3 +514,22 @@ async def test_the_coverage_overlay_is_the_closed_form_drawn_as_a_heat_map(
     finally:
         await page.uncheck("#show-coverage")
         await panel.request("set_path_loss", params={"kind": "off"})
+
+
+async def test_a_link_losing_everything_is_coloured_from_link_stats(
+    page: Any, scene: Scene
+) -> None:
+    panel = await scene.sim.control()
+    await panel.request("set_robot_delivery_prob", robot1="r4", robot2="r5", prob=0)
+    await panel.request("set_link_stats", enabled=True)
+    try:
+        # Two polls (2 s apart) see r4 -> r5's attempts grow with none delivered.
+        # r2 -> r3 loses nothing: its ratio over the same polls is 1.
+        await page.wait_for_function(
+            "window.commserverPanel.linkRatio['r4\\u0000r5'] === 0 && "
+            "window.commserverPanel.linkRatio['r2\\u0000r3'] === 1",
+            timeout=PAGE_WAIT_MS,
+        )
+    finally:
+        await panel.request("set_link_stats", enabled=False)
+        await panel.request("set_robot_delivery_prob", robot1="r4", robot2="r5", prob=None)
