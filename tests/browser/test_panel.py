@@ -533,3 +533,24 @@ async def test_a_link_losing_everything_is_coloured_from_link_stats(
     finally:
         await panel.request("set_link_stats", enabled=False)
         await panel.request("set_robot_delivery_prob", robot1="r4", robot2="r5", prob=None)
+
+
+async def test_the_drops_column_comes_from_the_server_and_survives_a_reload(
+    page: Any, scene: Scene
+) -> None:
+    panel = await scene.sim.control()
+    cell = "document.querySelector('#robots tr[data-robot=\"r0\"]')?.cells[9].textContent"
+    assert await page.evaluate(cell) == "-"  # link_stats off: no count to show
+    await panel.request("set_link_stats", enabled=True)
+    try:
+        await page.wait_for_function(f"Number({cell}) >= 3", timeout=PAGE_WAIT_MS)  # r0->r1
+        before = int(await page.evaluate(cell))
+        await page.reload()
+        await page.wait_for_function(f"Number({cell}) > 0", timeout=PAGE_WAIT_MS)
+        shown = int(await page.evaluate(cell))
+        rows = (await panel.request("link_stats", query={"robot": "r0"}))["links"]
+        now = sum(sum(r["dropped"].values()) for r in rows if r["sender"] == "r0")
+        # The server's count, which only grows: not one started from zero at the reload.
+        assert before <= shown <= now
+    finally:
+        await panel.request("set_link_stats", enabled=False)

@@ -27,7 +27,8 @@ const EVENTS_PAGE = 80;     // lines in the event strip at once
 const FLASH_MS = 700;
 const MARK_MS = 1500;       // a drop mark fades over this long
 const DETAIL_SAMPLE = 500;  // per-copy records a tick brings (a uniform sample beyond)
-const DETAIL_ROBOTS = 200;  // drop marks start on up to this many robots (detail costs)
+const DETAIL_ROBOTS = 200;
+const LINK_STATS_TOP = 2000; // links link_stats is polled for (the most dropping first)  // drop marks start on up to this many robots (detail costs)
 
 const WORLD = new URL(location.href).searchParams.get("world") || "default";
 
@@ -36,7 +37,7 @@ const state = {
   // out_of_range is hidden at first: every distant pair has it, every tick.
   flashes: [], marks: [], marksSeen: {}, drawnMarks: [], hidden: new Set(["out_of_range"]), history: [],
   events: [], eventsTotal: 0, eventPage: 0, system: {}, ops: [], worlds: [], linkRatio: {},
-  view: { scale: 1, x: 0, y: 0, fitted: false }, connected: false, ticksSeen: 0,
+  view: { scale: 1, x: 0, y: 0, fitted: false }, connected: false, ticksSeen: 0, robotDrops: null,
 };
 window.commserverPanel = state;
 window.REASONS = REASONS;
@@ -559,9 +560,9 @@ async function refresh() {
     state.robots = new Map(robots.robots.map((r) => [r.name, r]));
     for (const r of robots.robots) if (r.position) state.positions[r.name] = r.position;
     state.system = system.result;
+    await pollLinkStats().catch((error) => addEvent("error", [], "link_stats: " + error.message));
     renderSystem();
     renderRobots();
-    await pollLinkStats();
     dirty = true;
   } catch (error) { addEvent("error", [], String(error.message)); }
 }
@@ -570,8 +571,15 @@ setInterval(refresh, 2000);
 let lastLinkStats = new Map();
 async function pollLinkStats() {
   // With link_stats on, each link's delivery ratio over the last poll colours it.
-  const answer = await runOp("link_stats", { query: { top: 500 } });
-  if (!answer.enabled) { state.linkRatio = {}; return; }
+  const answer = await runOp("link_stats", { query: { top: LINK_STATS_TOP } });
+  if (!answer.enabled) { state.linkRatio = {}; state.robotDrops = null; return; }
+  // Each robot's dropped sends, summed over its links (the top links by drops: every
+  // link that dropped anything, up to LINK_STATS_TOP of them).
+  state.robotDrops = {};
+  for (const link of answer.links) {
+    const n = Object.values(link.dropped).reduce((a, b) => a + b, 0);
+    state.robotDrops[link.sender] = (state.robotDrops[link.sender] || 0) + n;
+  }
   const now = new Map(answer.links.map((l) => [l.sender + "\u0000" + l.receiver, l]));
   const ratio = {};
   for (const [key, link] of now) {
@@ -656,7 +664,7 @@ function renderRobots() {
   body.replaceChildren(...all.slice(0, MAX_TABLE_ROWS).map((r) => {
     const row = document.createElement("tr");
     row.dataset.robot = r.name;
-    for (let i = 0; i < 10; i++) row.insertCell();
+    for (let i = 0; i < 11; i++) row.insertCell();
     row.cells[0].textContent = r.name;
     row.cells[1].className = "caps";
     for (const [letter, bit, kind] of CAPS) {
@@ -671,7 +679,8 @@ function renderRobots() {
     row.cells[6].textContent = r.groups.join(" ");
     row.cells[7].textContent = r.sent;
     row.cells[8].textContent = r.received;
-    row.cells[9].textContent = r.queued;
+    row.cells[9].textContent = state.robotDrops ? state.robotDrops[r.name] || 0 : "-";
+    row.cells[10].textContent = r.queued;
     return row;
   }));
   document.getElementById("shown").textContent = `showing ${Math.min(all.length, MAX_TABLE_ROWS)} of ${all.length}`;
