@@ -23,9 +23,11 @@ from aiohttp import web
 from aiohttp.http_exceptions import HttpProcessingError
 
 from commserver.core.radio import MODELS
-from commserver.exceptions import CommServerError
+from commserver.exceptions import CommServerError, InvalidArgumentError
+from commserver.protocol.op_fields import describe
 from commserver.protocol.ops import OPS
 from commserver.quoting import quote
+from commserver.server import coverage
 from commserver.server.control import STREAM_OPS, run_control_op
 from commserver.server.metrics import CONTENT_TYPE, registry_for, render
 from commserver.server.trust import (
@@ -40,6 +42,7 @@ from commserver.server.websocket import SOCKETS, close_sockets, events_socket
 
 if TYPE_CHECKING:
     from commserver.server.app import CommServer
+    from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
 SERVER_KEY: web.AppKey[CommServer] = web.AppKey("server")
@@ -53,6 +56,7 @@ STATUS = {  # error code -> HTTP status; anything else the peer caused is 400
     "unsupported_media_type": 415,
     "unknown_op": 404,
     "unknown_robot": 404,
+    "unknown_world": 404,
     "not_found": 404,
     "method_not_allowed": 405,
     "name_in_use": 409,
@@ -163,16 +167,7 @@ async def bearer_token(request: web.Request, handler: Handler) -> web.StreamResp
 # --- the API ------------------------------------------------------------------------
 async def list_ops(request: web.Request) -> web.Response:
     """Every op the API runs, with its arguments and what it does (the panel's forms)."""
-    ops = [
-        {
-            "name": name,
-            "args": [arg for arg, _ in op.args],
-            "doc": op.doc,
-            "read_only": op.read_only,
-        }
-        for name, op in OPS.items()
-        if name not in STREAM_OPS
-    ]
+    ops = [describe(name, op) for name, op in OPS.items() if name not in STREAM_OPS]
     return web.json_response({"ops": ops})
 
 
@@ -185,9 +180,19 @@ async def run_op(request: web.Request) -> web.Response:
     return await _answer(request, op, args)
 
 
+def world_of(request: web.Request) -> World:
+    """The world a request's ``?world=NAME`` names (none: ``default``); unknown_world
+    (or invalid_args for several) is raised as the CommServerError it is."""
+    names = request.query.getall("world", [])
+    if len(names) > 1:
+        raise InvalidArgumentError("world", "give one ?world= parameter, not several")
+    return request.app[SERVER_KEY].worlds.get(names[0] if names else None)
+
+
 async def _answer(request: web.Request, op: str, args: dict[str, Any]) -> web.Response:
     try:
-        result = run_control_op(request.app[SERVER_KEY], op, args, "http")
+        world = world_of(request)
+        result = run_control_op(request.app[SERVER_KEY], op, args, "http", world)
         if inspect.isawaitable(result):  # a fleet worker's world op: its front answers
             result = await result
     except CommServerError as exc:
@@ -217,8 +222,12 @@ async def _json_args(request: web.Request) -> dict[str, Any] | web.Response:
 
 
 async def robots(request: web.Request) -> web.Response:
-    """Every robot's record, with its position when the environment sent one."""
-    core = request.app[SERVER_KEY].core
+    """Every robot's record in the ``?world=`` (default ``default``), with its position
+    when the environment sent one."""
+    try:
+        core = world_of(request).core
+    except CommServerError as exc:
+        return error_response(exc.code, exc.message)
     rows = []
     for record in sorted(core.records(), key=lambda r: r.name):
         row = record.snapshot(core.is_connected(record.name))
@@ -234,11 +243,12 @@ async def system(request: web.Request) -> web.Response:
     system-wide (``radio``: model -> parameters; the panel shows it as the profile)."""
     server = request.app[SERVER_KEY]
     try:
-        result = run_control_op(server, "get_system", {}, "http")
+        world = world_of(request)
+        result = run_control_op(server, "get_system", {}, "http", world)
     except CommServerError as exc:
         return error_response(exc.code, exc.message)
     assert isinstance(result, dict)
-    core = server.core
+    core = world.core
     result["radio"] = {m: p for m in MODELS if (p := core.get_radio_params(m, "system"))}
     return web.json_response({"result": result})
 
@@ -307,6 +317,7 @@ def make_app(server: CommServer) -> web.Application:
     app.router.add_get("/api/stats", stats)
     app.router.add_get("/api/events", events_socket)
     app.router.add_get("/metrics", metrics)
+    coverage.add_routes(app)
     return app
 
 
