@@ -389,6 +389,8 @@ async def test_a_typed_radio_form_is_found_by_search_and_sets_one_parameter(
     assert not await page.locator('form[data-op="set_delay"]').is_visible()
     field = form.locator('input[name="param.exponent"]')
     assert await field.get_attribute("placeholder") == "2.5"  # the table's default
+    # Its bounds as the parameter table words them (the same text its errors use).
+    assert "accepts a number 0 to 20" in (await field.get_attribute("title") or "")
     await field.fill("3.5")
     await form.locator("button").click()
     try:

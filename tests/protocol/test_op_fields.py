@@ -26,6 +26,24 @@ def test_a_radio_setter_lists_its_models_parameters_with_their_defaults() -> Non
     assert row["topic"] == "radio: path_loss"
 
 
+def test_a_parameters_unit_and_bounds_come_from_the_parameter_table() -> None:
+    for model, params in {**radio.MODELS, **medium.MODELS}.items():
+        row = describe(f"set_{model}", OPS[f"set_{model}"])
+        for param, shown in zip(params, row["params"], strict=True):
+            assert shown["unit"] == param.unit, param.key
+            assert shown["accepts"] == param.check.describe(), param.key
+    exponent = next(
+        p
+        for p in describe("set_path_loss", OPS["set_path_loss"])["params"]
+        if p["name"] == "exponent"
+    )
+    assert (exponent["min"], exponent["max"]) == (0.0, 20.0)
+    kind = next(
+        p for p in describe("set_path_loss", OPS["set_path_loss"])["params"] if p["name"] == "kind"
+    )
+    assert "log_distance" in kind["options"]
+
+
 def test_per_robot_setters_offer_only_the_parameters_a_robot_can_hold() -> None:
     for model, params in {**radio.MODELS, **medium.MODELS}.items():
         name = f"set_robot_{model}"

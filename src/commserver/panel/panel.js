@@ -727,10 +727,13 @@ function paramInput(param) {
   input.dataset.type = param.type;
   input.type = "text"; // a number, "null" to unset, or a list "a, b"
   input.placeholder = Array.isArray(param.default) ? param.default.join(", ") : String(param.default);
-  input.title = `${param.name} (${param.type}${param.role ? ", the " + param.role + "'s" : ""}), default ` +
-    input.placeholder + (param.doc ? ": " + param.doc : "");
-  label.append(param.name, input);
-  if (param.doc) { const unit = document.createElement("small"); unit.textContent = param.doc; label.append(unit); }
+  // The unit and bounds come from the server's parameter table (/api/ops), as in its errors.
+  const unit = param.unit ? ` [${param.unit}]` : "";
+  input.title = `${param.name}${unit} (${param.type}${param.role ? ", the " + param.role + "'s" : ""}), default ` +
+    input.placeholder + (param.accepts ? "; accepts " + param.accepts : "") + (param.doc ? ": " + param.doc : "");
+  label.append(param.name + unit, input);
+  const about = [param.accepts, param.doc].filter(Boolean).join(" — ");
+  if (about) { const small = document.createElement("small"); small.textContent = about; label.append(small); }
   return label;
 }
 

@@ -3,8 +3,9 @@ the radio and medium parameter tables: each argument's type and default, the
 parameters a ``params`` argument takes (name, type, default, role, doc), and a topic
 to group the ops by.  The web panel builds its typed forms from this (``/api/ops``).
 
-Bounds are not here: a parameter's check is a closure, so the only limits shown are
-the ones its doc states.
+Each parameter also carries its unit and its bounds from the parameter table
+(``core/params.py``): ``accepts`` in words (the same text the docs and the error
+messages print), and ``min``/``max`` or ``options`` where the bounds have them.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from collections.abc import Callable
 from typing import Any
 
 from commserver.core import medium, radio
-from commserver.core.params import Param
+from commserver.core.params import Choice, Integer, Param, Real, Reals
 from commserver.protocol import ops as table
 
 ARG_TYPES: dict[Callable[[str, object], object], str] = {
@@ -75,10 +76,23 @@ def _params(name: str) -> list[dict[str, Any]]:
             "default": list(p.default) if isinstance(p.default, tuple) else p.default,
             "role": p.role,
             "doc": p.doc,
+            "unit": p.unit,
+            "accepts": p.check.describe(),
+            **_limits(p),
         }
         for p in found[1]
         if not robot_scope or p.role is not None  # per robot: only a role's parameters
     ]
+
+
+def _limits(param: Param) -> dict[str, Any]:
+    """``min``/``max`` of a number (each item's, for a list), or a choice's ``options``."""
+    check = param.check.each if isinstance(param.check, Reals) else param.check
+    if isinstance(check, Real | Integer):
+        return {"min": check.low, "max": check.high}
+    if isinstance(check, Choice):
+        return {"options": list(check.options)}
+    return {}
 
 
 def _value_type(default: object) -> str:

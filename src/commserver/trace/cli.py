@@ -53,6 +53,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     show.add_argument("--to", dest="last", type=int, help="last tick")
     show.add_argument("--reason", help="a drop or rejection reason")
     show.add_argument("--type", action="append", help="record type (repeatable)")
+    show.add_argument(
+        "--panel",
+        action="store_true",
+        help="serve the web panel over the trace instead (play, pause, step, seek)",
+    )
+    show.add_argument("--host", default="127.0.0.1", help="with --panel: default loopback only")
+    show.add_argument("--port", type=int, default=8090, help="with --panel: the HTTP port")
     parser.set_defaults(run=run)
 
 
@@ -188,6 +195,11 @@ def _export(args: argparse.Namespace) -> int:
 
 def _show(args: argparse.Namespace) -> int:
     from commserver.trace.show import Filter, shown
+
+    if args.panel:  # the panel's playback face (server/playback.py) over this file
+        from commserver.server import playback
+
+        return playback.main([str(args.file), "--host", args.host, "--port", str(args.port)])
 
     link = None
     if args.link:
