@@ -14,6 +14,7 @@ import argparse
 import json
 import subprocess
 import sys
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -81,7 +82,19 @@ def _params_doc(model: str) -> list[str]:
     lines = []
     for p in table:
         own = f" (per {p.role})" if p.role else ""
-        lines.append(f"        - ``{p.name}``: {p.doc}; default ``{json.dumps(p.default)}``{own}.")
+        item = f"- ``{p.name}``: {p.doc}; default ``{json.dumps(p.default)}``{own}."
+        # Wrapped to the project's line length (ruff E501), continuation lines indented
+        # under the item so the docstring's list stays a list.
+        lines.extend(
+            textwrap.wrap(
+                item,
+                width=100,
+                initial_indent=" " * 8,
+                subsequent_indent=" " * 10,
+                break_long_words=False,
+                break_on_hyphens=False,
+            )
+        )
     return lines
 
 

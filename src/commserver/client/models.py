@@ -91,7 +91,8 @@ class ModelMethods:
         - ``coherence_ticks``: shadowing window W (0 = a draw per copy); default ``0``.
         - ``fading``: small-scale fading; default ``"none"``.
         - ``nakagami_m``: nakagami shape m (1 = Rayleigh); default ``1.0``.
-        - ``rician_k``: rician K, the LOS/scatter power ratio, linear (0 = Rayleigh); default ``0.0``.
+        - ``rician_k``: rician K, the LOS/scatter power ratio, linear (0 = Rayleigh); default
+          ``0.0``.
         - ``fading_coherence_ticks``: fading window (0 = a fading draw per copy); default ``0``.
         """
         op, names = model_op("set", "path_loss", robot=robot, pair=pair, link=link)
@@ -123,17 +124,23 @@ class ModelMethods:
         ``params`` holds some of its parameters (None unsets one at that scope):
 
         - ``kind``: the reception rule; default ``"threshold"``.
-        - ``sensitivity_dbm``: threshold: delivered if Prx >= this; default ``-90.0`` (per receiver).
+        - ``sensitivity_dbm``: threshold: delivered if Prx >= this; default ``-90.0`` (per
+          receiver).
         - ``midpoint_dbm``: logistic: p = 1/2 here; default ``-92.0``.
         - ``width_db``: logistic width w; default ``1.0``.
-        - ``noise_floor_dbm``: subt_qpsk: N in SNR = Prx - N (threshold, logistic: the noise under sinr); default ``-90.0`` (per receiver).
-        - ``noise_figure_db``: standard kinds: NF in the noise kT B + NF (ns-3 wifi's 7); default ``7.0`` (per receiver).
+        - ``noise_floor_dbm``: subt_qpsk: N in SNR = Prx - N (threshold, logistic: the noise under
+          sinr); default ``-90.0`` (per receiver).
+        - ``noise_figure_db``: standard kinds: NF in the noise kT B + NF (ns-3 wifi's 7); default
+          ``7.0`` (per receiver).
         - ``bandwidth_hz``: standard kinds: the noise bandwidth B; default ``20000000.0``.
-        - ``overhead_bytes``: standard kinds: bytes on air beyond the content (MAC, IP...); default ``0``.
+        - ``overhead_bytes``: standard kinds: bytes on air beyond the content (MAC, IP...); default
+          ``0``.
         - ``ofdm_rate_mbps``: wifi_ofdm: the 802.11a/g rate; default ``6.0``.
         - ``dsss_rate_mbps``: wifi_dsss: the 802.11b rate; default ``1.0``.
-        - ``preamble_detection``: wifi kinds: ns-3's threshold preamble-detection gate; default ``true`` (per receiver).
-        - ``preamble_min_rssi_dbm``: gate: detected from this power; default ``-82.0`` (per receiver).
+        - ``preamble_detection``: wifi kinds: ns-3's threshold preamble-detection gate; default
+          ``true`` (per receiver).
+        - ``preamble_min_rssi_dbm``: gate: detected from this power; default ``-82.0`` (per
+          receiver).
         - ``preamble_min_snr_db``: gate: and from this SNR; default ``4.0`` (per receiver).
         """
         op, names = model_op("set", "reception", robot=robot, pair=pair, link=link)
@@ -191,7 +198,8 @@ class ModelMethods:
 
         ``params`` holds some of its parameters (None unsets one at that scope):
 
-        - ``prob``: P, the mean number of extra copies per copy (not a probability past 1); default ``0.0``.
+        - ``prob``: P, the mean number of extra copies per copy (not a probability past 1); default
+          ``0.0``.
         """
         op, names = model_op("set", "duplication", pair=pair, link=link)
         return cast("dict[str, Any]", await self.request(op, **names, params=params))
@@ -340,7 +348,8 @@ class ModelMethods:
         - ``model``: none, aloha (collision is its older name) or sinr; default ``"none"``.
         - ``interference_range``: 0 = 2x range; default ``0.0`` (per sender).
         - ``capture_margin_db``: 'none' = off; default ``"none"`` (per receiver).
-        - ``half_duplex``: deaf while sending (with any contention model, none included); default ``false`` (per receiver).
+        - ``half_duplex``: deaf while sending (with any contention model, none included); default
+          ``false`` (per receiver).
         """
         op, names = model_op("set", "contention", robot=robot)
         return cast("dict[str, Any]", await self.request(op, **names, params=params))
