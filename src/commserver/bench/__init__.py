@@ -296,7 +296,33 @@ def _main(argv: list[str] | None) -> int:
         action="store_true",
         help="IP mode (root): packets/s and added latency through the bridge vs a veth pair",
     )
+    parser.add_argument(
+        "--swarm",
+        action="store_true",
+        help="the swarm workload: robots held in real time (docs/performance.md)",
+    )
+    parser.add_argument(
+        "--robots",
+        help="comma-separated swarm sizes with --swarm (default 250,500,1000,2000)",
+    )
+    parser.add_argument(
+        "--c-relay",
+        action="store_true",
+        help="the C relay beside the Python relay and commserver: deliveries/s "
+        "(and instructions per delivery with --instructions)",
+    )
     args = parser.parse_args(argv)
+    if args.swarm:
+        from commserver.bench import swarm
+
+        robots = tuple(int(n) for n in args.robots.split(",")) if args.robots else None
+        print(swarm.report(args.quick, robots, args.json))
+        return 0
+    if args.c_relay:
+        from commserver.bench import c_relay
+
+        print(c_relay.report(args.quick, args.instructions, args.json))
+        return 0
     if args.ip_mode:
         from commserver.bench.ip_mode import report as ip_mode_report
 

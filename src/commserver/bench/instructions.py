@@ -79,10 +79,20 @@ def valgrind() -> str:
     return path
 
 
-async def count(python: str | None, workload: Workload, sizes: Sizes, loop_kind: str) -> int:
+Launch = Callable[[tuple[str, ...]], Target]  # a server under a tool prefix
+
+
+async def count(
+    python: str | None,
+    workload: Workload,
+    sizes: Sizes,
+    loop_kind: str,
+    launch: Launch | None = None,
+) -> int:
     """Instructions of one fresh server process that ran the workload once.
 
-    ``python`` is the interpreter of the commserver build to run; None runs the relay.
+    ``python`` is the interpreter of the commserver build to run; None runs the relay
+    (or what ``launch`` starts under the prefix it is given: the C relay).
     """
     with tempfile.TemporaryDirectory(prefix="commserver-cg-") as tmp:
         out, log = Path(tmp) / "cachegrind.out", Path(tmp) / "valgrind.log"
@@ -93,7 +103,9 @@ async def count(python: str | None, workload: Workload, sizes: Sizes, loop_kind:
             f"--log-file={log}",  # its cache-geometry warnings would drown the table
             f"--cachegrind-out-file={out}",
         )
-        if python is None:
+        if launch is not None:
+            target = launch(prefix)
+        elif python is None:
             target = launch_relay(loop_kind, prefix)
         else:
             target = launch_commserver(loop_kind, python=python, prefix=prefix)
@@ -112,11 +124,13 @@ async def count(python: str | None, workload: Workload, sizes: Sizes, loop_kind:
         return int(match.group(1))
 
 
-async def per_delivery(python: str | None, workload: Workload, loop_kind: str) -> float:
+async def per_delivery(
+    python: str | None, workload: Workload, loop_kind: str, launch: Launch | None = None
+) -> float:
     """(instructions at the large size - at the small size) / the extra deliveries."""
     small, large = await asyncio.gather(
-        count(python, workload, workload.small, loop_kind),
-        count(python, workload, workload.large, loop_kind),
+        count(python, workload, workload.small, loop_kind, launch),
+        count(python, workload, workload.large, loop_kind, launch),
     )
     extra = workload.deliveries(workload.large) - workload.deliveries(workload.small)
     return (large - small) / extra
