@@ -383,7 +383,8 @@ async def instruction_rows(
             continue
         this = await per_delivery(sys.executable, workload, loop_kind)
         other = await per_delivery(other_python, workload, loop_kind) if other_python else None
-        has_relay = not workload.name.startswith("5")  # the relay has no environment
+        # The relay has no environment, nor a radio.
+        has_relay = not workload.name.startswith(("5", "7"))
         relay = await per_delivery(None, workload, loop_kind) if has_relay else None
         target = "<= 45k" if workload.name.startswith("1") else ""
         row = Row(workload.name, workload.figure, this, relay, target, against=other)

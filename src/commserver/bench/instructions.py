@@ -21,7 +21,13 @@ from pathlib import Path
 
 from commserver.bench.peers import forget_environment
 from commserver.bench.targets import Target, launch_commserver, launch_relay, wait_listening
-from commserver.bench.workloads import Sizes, broadcast_fanout, p2p_throughput, tick_cost
+from commserver.bench.workloads import (
+    Sizes,
+    broadcast_fanout,
+    p2p_throughput,
+    radio_broadcast,
+    tick_cost,
+)
 
 VALGRIND_START = 300.0  # seconds: Python's start-up under valgrind on a loaded machine
 VALGRIND_STOP = 300.0
@@ -41,7 +47,9 @@ class Workload:
 
 
 def workloads(sizes: Sizes, scale: int) -> list[Workload]:
-    """p2p and broadcast, each at ``scale`` and 3 x ``scale`` units of work; the tick
+    """p2p and broadcast, each at ``scale`` and 3 x ``scale`` units of work; the radio
+    workload (every robot broadcasting to every other, path loss, shadowing, burst loss
+    and jitter on) at 1 and 3 rounds, per created copy; the tick
     of ``sizes.tick_positions`` positions, 2 and 6 times (its first tick, which places
     every robot anew, is in both counts and cancels out)."""
     one = replace(sizes, repeats=1)
@@ -59,6 +67,14 @@ def workloads(sizes: Sizes, scale: int) -> list[Workload]:
             replace(one, broadcasts=max(1, scale // 10)),
             replace(one, broadcasts=max(3, 3 * scale // 10)),
             lambda s: s.broadcasts * s.receivers,
+        ),
+        Workload(
+            f"7 radio, {sizes.radio_robots} robots",
+            radio_broadcast,
+            replace(one, radio_rounds=1),
+            replace(one, radio_rounds=3),
+            lambda s: s.radio_rounds * s.burst * s.radio_robots * (s.radio_robots - 1),
+            "instructions/created copy",
         ),
         Workload(
             f"5 tick, {sizes.tick_positions} positions",
