@@ -22,6 +22,7 @@ import msgspec
 from commserver.core.outcomes import Delivered, Dropped, Outcome, Queued, Rejected
 from commserver.exceptions import ProtocolError
 from commserver.protocol.framing import HEADER, FrameDecoder
+from commserver.quoting import quote
 
 FORMAT = "commserver-trace"
 VERSION = 1
@@ -54,6 +55,8 @@ RECORDS: dict[str, tuple[str, ...]] = {
     "drop_due": ("name", "reason"),
     "op": ("op", "args"),
     "end": ("tick", "stats"),
+    # the writer failed: the last record of a trace that stopped early (nothing follows)
+    "stopped": ("tick", "error", "records"),
     # outcomes (core/outcomes.py)
     "rejected": ("tick", "sender", "seq", "reason"),
     "queued": ("tick", "sender", "seq", "receiver", "copy", "received_tick"),
@@ -70,7 +73,8 @@ RECORDS: dict[str, tuple[str, ...]] = {
     ),
     "delivered": ("tick", "sender", "seq", "receiver", "received_tick"),
 }
-INPUTS = frozenset(RECORDS) - {"header", "end", "rejected", "queued", "dropped", "delivered"}
+ENDS = frozenset({"end", "stopped"})  # a complete trace's last record; stopped: cut short
+INPUTS = frozenset(RECORDS) - {"header", *ENDS, "rejected", "queued", "dropped", "delivered"}
 OUTCOMES = frozenset({"rejected", "queued", "dropped", "delivered"})
 # Every input may carry "failed": true — the core refused it (replay expects the same).
 _OUTCOME_TYPES: dict[type, tuple[str, tuple[str, ...]]] = {
@@ -140,7 +144,7 @@ def decode_payload(payload: bytes) -> dict[str, Any]:
     if not isinstance(record, dict) or not isinstance(record.get("type"), str):
         raise ProtocolError("a trace record must be a map with a string 'type'", code="bad_trace")
     if record["type"] not in RECORDS:
-        raise ProtocolError(f"unknown trace record type {record['type']!r}", code="bad_trace")
+        raise ProtocolError(f"unknown trace record type {quote(record['type'])}", code="bad_trace")
     return record
 
 
@@ -150,7 +154,7 @@ def check_header(record: Mapping[str, Any]) -> None:
         raise ProtocolError("not a commserver trace (no header record first)", code="bad_trace")
     if record.get("version") != VERSION:
         raise ProtocolError(
-            f"trace version {record.get('version')!r}; this build reads version {VERSION}",
+            f"trace version {quote(record.get('version'))}; this build reads version {VERSION}",
             code="bad_trace",
         )
 

@@ -264,7 +264,7 @@ async def panel_file(request: web.Request) -> web.Response:
     """The panel's static files, shipped in the package (no CDN, no build step)."""
     name = request.match_info.get("name", "index.html")
     if name not in PANEL_FILES:
-        return error_response("not_found", f"no panel file {name!r}")
+        return error_response("not_found", f"no panel file {quote(name)}")
     body = resources.files("commserver.panel").joinpath(name).read_bytes()
     return web.Response(body=body, content_type=PANEL_FILES[name], charset="utf-8")
 
