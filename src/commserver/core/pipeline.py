@@ -20,11 +20,20 @@ MAX_CACHED_LINKS = 200_000  # resolved links kept; past this the cache starts ag
 
 
 class Link:
-    """One directed link's effective parameters and which stages are on."""
+    """One directed link's effective parameters and which stages are on.
+
+    ``loss_at``/``loss_db``: the path loss at the last distance seen on the link.  It
+    depends only on the distance (and the link's parameters, fixed for a Link), and a
+    distance changes only when positions do, once per tick: the copies of one tick on
+    a link compute it once.  Reused only for the very same distance, so the value is
+    exactly what computing it again gives.
+    """
 
     __slots__ = (
         "burst",
         "duplication",
+        "loss_at",
+        "loss_db",
         "needs_distance",
         "nums",
         "path_loss",
@@ -33,8 +42,19 @@ class Link:
         "values",
     )
 
-    def __init__(self, values: dict[str, Value], state: LinkState) -> None:
+    def __init__(
+        self, values: dict[str, Value], state: LinkState, like: Link | None = None
+    ) -> None:
+        """``like``: a link with the very same ``values`` (shared, never written), whose
+        derived numbers and flags are taken instead of computed again."""
         self.values, self.state = values, state
+        self.loss_at = -1.0  # no distance is negative: the first copy computes it
+        self.loss_db = 0.0
+        if like is not None:
+            self.nums, self.ramp, self.path_loss = like.nums, like.ramp, like.path_loss
+            self.burst, self.duplication = like.burst, like.duplication
+            self.needs_distance = like.needs_distance
+            return
         self.nums = numbers_of(values)
         self.ramp = ramp.active(values)
         self.path_loss = pathloss.active(values)
@@ -54,6 +74,7 @@ class Pipeline:
         self.states: dict[tuple[str, str], LinkState] = {}
         self._stateless = LinkState()  # never written: see _state
         self._links: dict[tuple[str, str], Link] = {}
+        self._template: Link | None = None  # system scope only: every link's values
         self._version = -1
         self.forced = False  # something wants the per-copy path even with no model on
         self.active = False
@@ -67,15 +88,28 @@ class Pipeline:
         """The resolved directed link (cached per parameter version)."""
         if self._version != self.params.version:
             self._links.clear()
+            self._template = None
             self._version = self.params.version
         key = (sender, receiver)
         found = self._links.get(key)
         if found is None:
             if len(self._links) >= MAX_CACHED_LINKS:
                 self._links.clear()
-            values = self.params.effective(sender, receiver)
-            found = self._links[key] = Link(values, self._state(key, values))
+            found = self._links[key] = self._resolve(key)
         return found
+
+    def _resolve(self, key: tuple[str, str]) -> Link:
+        """A new Link; with only system-wide values set every link has the same values,
+        so they (and what derives from them) are resolved once per parameter version."""
+        params = self.params
+        if params.link or params.pair or params.robot:
+            values = params.effective(*key)
+            return Link(values, self._state(key, values))
+        template = self._template
+        if template is None:
+            values = params.effective(*key)
+            template = self._template = Link(values, self._stateless)
+        return Link(template.values, self._state(key, template.values), template)
 
     def _state(self, key: tuple[str, str], values: dict[str, Value]) -> LinkState:
         """The link's own state if a stateful stage is on (burst, FIFO jitter, reorder);
@@ -112,7 +146,12 @@ class Pipeline:
             if reason is not None:
                 return reason
         if link.path_loss:
-            pathloss.receive_power(ctx)
+            distance = ctx.distance
+            if distance != link.loss_at:  # once per link and tick (see Link)
+                assert distance is not None
+                link.loss_db = pathloss.loss_db(ctx.values, distance)
+                link.loss_at = distance
+            pathloss.receive_power(ctx, link.loss_db)
             return reception.decide(ctx)
         return None
 

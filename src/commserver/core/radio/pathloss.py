@@ -161,10 +161,13 @@ def shadowing_db(ctx: CopyContext) -> float:
     return sigma * standard_normal(u1, u2)
 
 
-def receive_power(ctx: CopyContext) -> None:
-    """Fill in the copy's path loss and received power."""
+def receive_power(ctx: CopyContext, path_loss_db: float | None = None) -> None:
+    """Fill in the copy's path loss and received power (``path_loss_db``: the link's
+    ``loss_db`` at this copy's distance, when the caller already has it)."""
     assert ctx.distance is not None
-    ctx.path_loss_db = loss_db(ctx.values, ctx.distance)
+    if path_loss_db is None:
+        path_loss_db = loss_db(ctx.values, ctx.distance)
+    ctx.path_loss_db = path_loss_db
     ctx.rx_power_dbm = (
         ctx.nums["path_loss.tx_power_dbm"]
         - ctx.path_loss_db
