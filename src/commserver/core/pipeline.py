@@ -41,6 +41,12 @@ class Link:
         "state",
         "values",
     )
+    nums: dict[str, float]
+    ramp: bool
+    path_loss: bool
+    burst: bool
+    duplication: bool
+    needs_distance: bool
 
     def __init__(
         self, values: dict[str, Value], state: LinkState, like: Link | None = None
