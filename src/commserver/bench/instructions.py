@@ -53,6 +53,9 @@ def workloads(sizes: Sizes, scale: int) -> list[Workload]:
     of ``sizes.tick_positions`` positions, 2 and 6 times (its first tick, which places
     every robot anew, is in both counts and cancels out)."""
     one = replace(sizes, repeats=1)
+    # 40 robots make 7,800 copies a round: enough for a per-copy figure, and minutes
+    # rather than tens of minutes under valgrind (100 make 49,500).
+    radio = min(sizes.radio_robots, 40)
     return [
         Workload(
             "1 p2p",
@@ -69,10 +72,10 @@ def workloads(sizes: Sizes, scale: int) -> list[Workload]:
             lambda s: s.broadcasts * s.receivers,
         ),
         Workload(
-            f"7 radio, {sizes.radio_robots} robots",
+            f"7 radio, {radio} robots",
             radio_broadcast,
-            replace(one, radio_rounds=1),
-            replace(one, radio_rounds=3),
+            replace(one, radio_rounds=1, radio_robots=radio),
+            replace(one, radio_rounds=3, radio_robots=radio),
             lambda s: s.radio_rounds * s.burst * s.radio_robots * (s.radio_robots - 1),
             "instructions/created copy",
         ),
