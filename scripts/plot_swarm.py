@@ -55,9 +55,10 @@ def draw(document: dict[str, Any], out: Path) -> None:
     ack.plot(n, [s["tick_ack_ms_p50"] for s in sizes], "o-", label="p50")
     ack.plot(n, [s["tick_ack_ms_p99"] for s in sizes], "s-", label="p99")
     ack.axhline(100.0, color="grey", linestyle="--", label="period (100 ms)")
-    for s in sizes:
-        if not s["real_time"]:
-            ack.annotate("late", (s["robots"], s["tick_ack_ms_p99"]), textcoords="offset points",
+    for s in sizes:  # latency from sending a tick; whether it was sent on time is here
+        held = f"held {s['ticks_held']}/{s['ticks']}" if "ticks" in s else "late"
+        if s["real_time"] or "ticks" in s:
+            ack.annotate(held, (s["robots"], s["tick_ack_ms_p99"]), textcoords="offset points",
                          xytext=(4, 4), fontsize=8)  # fmt: skip
     ack.set_yscale("log")
     ack.set_xlabel("robots")
