@@ -23,7 +23,8 @@ from commserver.core.radio import MODELS, ROLE_MODELS, RULES
 from commserver.core.radio.delay import MIN_SPEED
 from commserver.core.radio.duplicate import MAX_PROB
 from commserver.core.radio.pathloss import SPEED_OF_LIGHT
-from commserver.core.radio.reception import MAX_SNR_DB
+from commserver.core.radio.phy import NOISE_DENSITY_DBM_HZ, OQPSK_SYNC_DB
+from commserver.core.radio.reception import MAX_SNR_DB, SNR_LIMIT_DB
 from commserver.core.validate import THESIS
 from commserver.protocol.ops import OPS, run_op
 
@@ -69,16 +70,39 @@ NOTES: dict[str, str] = {
         "`coherence_ticks` W is 0, else once per directed link and window "
         "floor(tick / W): windows are aligned on multiples of W (ticks [kW, (k+1)W)), "
         "not on when the link first carried a copy; the tick is the one the copy was "
-        "sent (with the medium on, the tick it went on the air)."
+        "sent (with the medium on, the tick it went on the air). `fading` (`none` by "
+        "default) adds a small-scale fading gain of mean 1 (in dB) to Prx: `nakagami` "
+        "(power gain Gamma(m, 1/m), shape `nakagami_m`; 1 = Rayleigh, ns-3's "
+        "NakagamiPropagationLossModel) or `rician` (`rician_k` K, the line-of-sight "
+        "over scattered power, linear; 0 = Rayleigh), drawn from its own stream (so no "
+        "other draw shifts) per copy when `fading_coherence_ticks` is 0, else once per "
+        "directed link and window, aligned as for shadowing."
     ),
     "reception": (
         "Applies only where path loss gives a received power Prx. `threshold`: "
         "delivered if Prx >= `sensitivity_dbm`, else `below_sensitivity`. `logistic`: "
-        "p = 1 / (1 + exp(-(Prx - midpoint_dbm) / width_db)). `ber_qpsk` (SubT's rule): "
-        "snr_db = Prx - noise_floor_dbm, SNR = 10^(snr_db / 10) **linear** (not dB) in "
-        "BER = erfc(sqrt(SNR)), and p = (1 - BER)^L with L the content's msgpack size in "
-        f"bytes (the medium's overhead is not counted); past {MAX_SNR_DB:g} dB the BER is "
-        "0. `logistic` and `ber_qpsk` drop as `radio_loss` when the copy's draw u >= p."
+        "p = 1 / (1 + exp(-(Prx - midpoint_dbm) / width_db)). `subt_qpsk` (SubT's "
+        "rule; `ber_qpsk` is its older name, an alias): snr_db = Prx - noise_floor_dbm, "
+        "SNR = 10^(snr_db / 10) **linear** (not dB) in BER = erfc(sqrt(SNR)), and "
+        "p = (1 - BER)^L with L the content's msgpack size in bytes (the medium's "
+        f"overhead is not counted); past {MAX_SNR_DB:g} dB the BER is 0. It is not "
+        "coherent QPSK: erfc(sqrt(SNR)) is twice QPSK's bit error rate, and the power "
+        "is bytes, not bits. The standard kinds take snr_db = Prx - N with the noise "
+        f"N = {NOISE_DENSITY_DBM_HZ:.2f} dBm/Hz + 10 log10(`bandwidth_hz`) + "
+        "`noise_figure_db` (kT B + NF, ns-3's), over a frame of the content's msgpack "
+        "bytes plus `overhead_bytes`: `wifi_ofdm` (802.11a/g at `ofdm_rate_mbps`, "
+        "ns-3 3.37's NistErrorRateModel with its L-SIG + DATA layout), `wifi_dsss` "
+        "(802.11b at `dsss_rate_mbps`, ns-3's DsssErrorRateModel, PLCP header + "
+        "payload), `oqpsk_802154` (ns-3's LrWpanErrorModel, SHR + PHR + PSDU; at or "
+        f"below {OQPSK_SYNC_DB:g} dB it never syncs), and the uncoded textbook `bpsk`, "
+        "`qpsk`, `qam16`, `qam64` with p = (1 - BER)^bits; their SNR saturates at "
+        f"+-{SNR_LIMIT_DB:g} dB. The two wifi kinds first apply ns-3's threshold "
+        "preamble-detection gate while `preamble_detection` is true: a copy below "
+        "`preamble_min_rssi_dbm` or `preamble_min_snr_db` is not detected "
+        "(`below_sensitivity`). Every kind but `threshold` drops as `radio_loss` when "
+        "the copy's draw u >= p. Under `sinr` contention (see the medium's "
+        "`contention`) each rule is evaluated at the copy's SINR instead, and a copy "
+        "lost only to the interference counts as `collision`."
     ),
     "burst_loss": (
         "A Gilbert-Elliott chain per directed link (netem's `loss gemodel`): each copy "
@@ -123,8 +147,9 @@ LINK_NOTES = (
     "Delivery metadata (a robot's hello `radio_metadata`): `distance` is the pair's "
     "distance whenever the geometry knows one (null otherwise), even if no model uses "
     "it; `path_loss_db`, `rx_power_dbm` and `snr_db` are null unless path loss is on "
-    "for the link, and `snr_db` (Prx - `noise_floor_dbm`) is filled for every reception "
-    "kind, not only `ber_qpsk`."
+    "for the link, and `snr_db` is filled for every reception kind: Prx - "
+    "`noise_floor_dbm` for `threshold`, `logistic` and `subt_qpsk`, Prx - (kT B + NF) "
+    "for the standard kinds, without the interference of `sinr` contention in both."
 )
 SCOPE_ARGS = {
     "": {},

@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from commserver.experiments.scenario import Scenario
 
 EXIT_USAGE = 2
+UVLOOP_MISSING = "commserver: --loop uvloop needs the 'fast' extra (pip install 'commserver[fast]')"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -78,11 +79,15 @@ def _parser() -> argparse.ArgumentParser:
 
 
 # --- serve ------------------------------------------------------------------------
-def _add_serve(parser: argparse.ArgumentParser) -> None:
-    """One flag per field of ServerConfig: the field table is the only list of settings."""
+def _add_serve(parser: argparse.ArgumentParser, *, fleet: bool = False) -> None:
+    """One flag per field of ServerConfig: the field table is the only list of settings
+    (a ``fleet_only`` field, ``procs``, is left out of serve's help: serve takes it only
+    to warn that it runs one process).  An unset default reads as the field's ``unset``
+    words, else "off"."""
     parser.add_argument("--config", type=Path, help="a TOML file of settings")
     defaults = ServerConfig()
     for name, spec in FIELDS.items():
+        hidden = bool(spec.metadata.get("fleet_only")) and not fleet
         allowed = choices(name)
         default = getattr(defaults, name)
         if default is False:  # a switch: given means on
@@ -100,7 +105,10 @@ def _add_serve(parser: argparse.ArgumentParser) -> None:
             dest=name,
             default=None,
             metavar="{" + ",".join(allowed) + "}" if allowed else name.upper(),
-            help=f"{spec.metadata['help']} (default {'off' if default is None else default}; "
+            help=argparse.SUPPRESS
+            if hidden
+            else f"{spec.metadata['help']} "
+            f"(default {spec.metadata.get('unset', 'off') if default is None else default}; "
             f"env {env_name(name)})",
         )
     parser.set_defaults(run=_run_serve)
@@ -133,12 +141,9 @@ def _run_serve(args: argparse.Namespace) -> int:
             return EXIT_USAGE
     configure_logging(config.log_format, config.log_level)
     try:
-        _event_loop_runner(config.loop)(serve(config, scenario))
+        event_loop_runner(config.loop)(serve(config, scenario))
     except ImportError:
-        print(
-            "commserver: --loop uvloop needs the 'fast' extra (pip install 'commserver[fast]')",
-            file=sys.stderr,
-        )
+        print(UVLOOP_MISSING, file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:
         _log_serve_error(exc)
@@ -165,7 +170,8 @@ def _log_serve_error(exc: OSError) -> None:
         log.error("serve_failed", error=str(exc))
 
 
-def _event_loop_runner(kind: str) -> Callable[[Coroutine[Any, Any, None]], None]:
+def event_loop_runner(kind: str) -> Callable[[Coroutine[Any, Any, None]], None]:
+    """``asyncio.run`` or ``uvloop.run`` (the ``loop`` setting); ImportError without uvloop."""
     if kind == "uvloop":
         import uvloop  # type: ignore[import-not-found,unused-ignore]
 
@@ -247,7 +253,7 @@ async def serve(config: ServerConfig, scenario: Scenario | None = None) -> None:
 # --- fleet ------------------------------------------------------------------------
 def _add_fleet(parser: argparse.ArgumentParser) -> None:
     """The serve flags; ``--procs`` is among them (the field table's ``procs``)."""
-    _add_serve(parser)
+    _add_serve(parser, fleet=True)
     parser.set_defaults(run=_run_fleet)
 
 
@@ -282,7 +288,12 @@ def _run_fleet(args: argparse.Namespace) -> int:
     chosen_by = "procs setting" if config.procs else "CPUs available (affinity, cgroup quota)"
     structlog.get_logger("commserver").info("fleet", procs=procs, chosen_by=chosen_by)
     try:
-        asyncio.run(fleet(config, procs))
+        run = event_loop_runner(config.loop)  # the front's loop; each worker's alike
+    except ImportError:
+        print(UVLOOP_MISSING, file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        run(fleet(config, procs))
     except OSError as exc:
         _log_serve_error(exc)
         return EXIT_USAGE
@@ -322,11 +333,10 @@ def _add_trace(parser: argparse.ArgumentParser) -> None:
 
 # --- watch ------------------------------------------------------------------------
 def _add_watch(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--host", default="127.0.0.1")
-    parser.add_argument("--port", type=int, default=7102, help="the control endpoint")
-    parser.add_argument("--token", default=None, help=f"or env {env_name('control_token')}")
+    from commserver.ctl import add_connection_arguments
+
+    add_connection_arguments(parser)  # the control endpoint, found as ctl finds it
     parser.add_argument("--ticks", type=int, default=None, help="stop after this many ticks")
-    parser.add_argument("--world", default=None, help="the world to watch (default: default)")
     parser.set_defaults(run=_run_watch)
 
 
@@ -348,17 +358,23 @@ async def until_signalled(work: Coroutine[Any, Any, object]) -> None:
 
 
 def _run_watch(args: argparse.Namespace) -> int:
-    import os
-
     from rich.console import Console
 
     from commserver.client import ControlClient, ServerReplyError
+    from commserver.ctl import connect_failure, resolve_connection
     from commserver.watch import watch
 
-    token = args.token or os.environ.get(env_name("control_token"))
+    try:
+        resolve_connection(args)
+    except ConfigError as exc:
+        print(f"commserver watch: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    panel = ControlClient(
+        args.host, args.port, token=args.token, world=args.world, tls=args.tls, ca_file=args.ca
+    )
 
     async def run() -> None:
-        async with ControlClient(args.host, args.port, token=token, world=args.world) as panel:
+        async with panel:
             await until_signalled(watch(panel, Console(), args.ticks))
 
     try:
@@ -366,10 +382,12 @@ def _run_watch(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return 0  # Ctrl-C is how a watch ends
     except ServerReplyError as exc:
-        print(f"commserver watch: {exc.code}: {exc.server_message}", file=sys.stderr)
+        # Another endpoint is named as ctl names it; a refusal gives its code.
+        said = exc.server_message if exc.code == "wrong_endpoint" else str(exc)
+        print(f"commserver watch: {said}", file=sys.stderr)
         return 1
     except OSError as exc:
-        print(f"commserver watch: cannot reach {args.host}:{args.port}: {exc}", file=sys.stderr)
+        print(f"commserver watch: {connect_failure(panel.where, exc)}", file=sys.stderr)
         return 1
     return 0
 

@@ -18,7 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from commserver import profiles
 from commserver.exceptions import ConfigError
+from commserver.quoting import quote
 
 __all__ = ["ConfigError", "ServerConfig", "resolve"]
 
@@ -47,7 +49,7 @@ class ServerConfig:
     )
     metrics_port: int | None = field(
         default=None,
-        metadata={"help": "Prometheus /metrics port (off by default)", "min": 0, "max": 65535},
+        metadata={"help": "Prometheus /metrics port", "min": 0, "max": 65535},
     )
     seed: int = field(default=0, metadata={"help": "seed of the per-copy loss draws"})
     max_frame_bytes: int = field(
@@ -81,8 +83,7 @@ class ServerConfig:
     clock: float | None = field(
         default=None,
         metadata={
-            "help": "seconds per tick of an internal clock while no "
-            "environment is connected (off by default)",
+            "help": "seconds per tick of an internal clock while no environment is connected",
             "min": 0.001,
         },
     )
@@ -90,7 +91,8 @@ class ServerConfig:
         default=10_000, metadata={"help": "registered robots at most", "min": 1}
     )
     max_connections: int = field(
-        default=11_000, metadata={"help": "open connections per endpoint at most", "min": 1}
+        default=11_000,
+        metadata={"help": "open connections per endpoint at most (a fleet: in total)", "min": 1},
     )
     handshake_timeout: float = field(
         default=5.0, metadata={"help": "seconds to send hello", "min": 0.001}
@@ -139,7 +141,10 @@ class ServerConfig:
     )
     radio: str | None = field(
         default=None,
-        metadata={"help": "a TOML radio profile: its [radio] table sets the radio models"},
+        metadata={
+            "help": "a TOML radio profile (its [radio] table sets the radio models), or a "
+            f"shipped one by name: {', '.join(profiles.names())}"
+        },
     )
     trace: str | None = field(
         default=None,
@@ -170,8 +175,9 @@ class ServerConfig:
     procs: int | None = field(
         default=None,
         metadata={
-            "help": "commserver fleet: worker processes, unset = one per CPU this process "
-            "may use (affinity and cgroup quota); 1 runs one server as serve does",
+            "help": "worker processes; 1 runs one server as serve does",
+            "unset": "one per CPU this process may use, by affinity and cgroup quota",
+            "fleet_only": True,
             "min": 1,
         },
     )
@@ -188,8 +194,36 @@ class ServerConfig:
 FIELDS = {f.name: f for f in dataclasses.fields(ServerConfig)}
 HINTS = typing.get_type_hints(ServerConfig)
 ENV_PREFIX = "COMMSERVER_"
+WORLD_VARIABLE = "COMMSERVER_WORLD"  # the world `ctl`, `watch` and the clients act on
 # Variables the clients and `commserver ctl` read (where to connect), not unknown to serve.
 OTHER_ENV = {f"COMMSERVER_{e}_HOST" for e in ("ROBOT", "ENVIRONMENT", "CONTROL")}
+OTHER_ENV.add(WORLD_VARIABLE)
+
+
+def client_variable(endpoint: str | None, setting: str) -> str:
+    """The variable a client reads: ``COMMSERVER_CONTROL_PORT``, ... (``endpoint`` None:
+    ``COMMSERVER_WORLD``)."""
+    return WORLD_VARIABLE if endpoint is None else f"{ENV_PREFIX}{endpoint}_{setting}".upper()
+
+
+def client_setting(
+    endpoint: str | None, setting: str, environ: Mapping[str, str] | None = None
+) -> Any:
+    """Where a client connects, from the environment: host, port or token of an
+    endpoint, or the world (``endpoint`` None); None when unset or empty.  A port that
+    is not one is a ConfigError naming the variable, never a traceback."""
+    environ = os.environ if environ is None else environ
+    variable = client_variable(endpoint, setting)
+    raw = environ.get(variable) or None
+    if raw is None or setting != "port":
+        return raw
+    try:
+        port = int(raw, 10)
+    except ValueError:
+        port = -1
+    if not 0 <= port <= 65535:
+        raise ConfigError(f"{variable}: expected a port number 0-65535, got {quote(raw)}")
+    return port
 
 
 def env_name(name: str) -> str:
@@ -208,8 +242,18 @@ def _kinds(name: str) -> tuple[object, ...]:
     return typing.get_args(kind) if typing.get_origin(kind) is types.UnionType else (kind,)
 
 
-def _coerce(name: str, value: Any) -> Any:
-    """A value from a flag, a variable (strings) or TOML as the setting's type."""
+def _coerce(name: str, value: Any, label: str | None = None) -> Any:
+    """A value from a flag, a variable (strings) or TOML as the setting's type; an error
+    names ``label`` (the variable a value came from), else the setting."""
+    try:
+        return _coerce_value(name, value)
+    except ConfigError as exc:
+        if label is None:
+            raise
+        raise ConfigError(label + str(exc)[len(name) :]) from None
+
+
+def _coerce_value(name: str, value: Any) -> Any:
     kinds = _kinds(name)
     if value is None or (value == "" and type(None) in kinds):
         return None
@@ -250,21 +294,23 @@ def _refuse(name: str, value: object, words: str) -> typing.NoReturn:
     raise ConfigError(f"{name}: expected {words}, got {value!r}")
 
 
-def _check(config: ServerConfig) -> ServerConfig:
+def _check(config: ServerConfig, labels: Mapping[str, str] | None = None) -> ServerConfig:
     """Every setting against its type's choices and its field's bounds, and the radio
-    profile against the radio models."""
+    profile against the radio models; an error names the variable a value came from
+    (``labels``), else the setting."""
+    labels = labels or {}
     for name, spec in FIELDS.items():
-        value = getattr(config, name)
+        value, label = getattr(config, name), labels.get(name, name)
         allowed = choices(name)
         if allowed and value not in allowed:
-            raise ConfigError(f"{name}: must be one of {', '.join(allowed)}, not {value!r}")
+            raise ConfigError(f"{label}: must be one of {', '.join(allowed)}, not {quote(value)}")
         if value is None or not isinstance(value, int | float):
             continue
         low, high = spec.metadata.get("min"), spec.metadata.get("max")
         if low is not None and value < low:
-            raise ConfigError(f"{name}: must be at least {low}, not {value!r}")
+            raise ConfigError(f"{label}: must be at least {low}, not {value!r}")
         if high is not None and value > high:
-            raise ConfigError(f"{name}: must be at most {high}, not {value!r}")
+            raise ConfigError(f"{label}: must be at most {high}, not {value!r}")
     if (config.tls_cert is None) != (config.tls_key is None):
         raise ConfigError("tls_cert and tls_key: give both (TLS on) or neither (TLS off)")
     if config.radio is not None:
@@ -304,14 +350,20 @@ def load_toml(path: Path) -> dict[str, Any]:
 
 
 def load_radio_profile(path: str | Path) -> dict[str, Any]:
-    """The ``[radio]`` table of a TOML file, checked against the radio models."""
+    """The ``[radio]`` table of a TOML file, checked against the radio models; a name
+    that is no file but a shipped profile (``wifi-a-6mbps``, see commserver.profiles)
+    loads that profile."""
     from commserver.core import CommSystem
     from commserver.exceptions import InvalidArgumentError
 
+    shipped = None if Path(path).exists() else profiles.text(str(path))
     try:
-        data = tomllib.loads(Path(path).read_text())
+        data = tomllib.loads(shipped if shipped is not None else Path(path).read_text())
     except OSError as exc:
-        raise ConfigError(f"cannot read radio profile {path}: {exc.strerror or exc}") from exc
+        raise ConfigError(
+            f"cannot read radio profile {path}: {exc.strerror or exc} "
+            f"(the shipped profiles are {', '.join(profiles.names())})"
+        ) from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"radio profile {path} is not valid TOML: {exc}") from exc
     profile = data.get("radio")
@@ -332,8 +384,13 @@ def resolve(
     """Merge default < TOML file < environment < flags (flags given as None are unset)."""
     environ = os.environ if environ is None else environ
     merged: dict[str, Any] = load_toml(config_file) if config_file else {}
+    labels: dict[str, str] = {}  # setting -> the variable its value came from
     for name in FIELDS:
         if env_name(name) in environ:
-            merged[name] = environ[env_name(name)]
-    merged.update({k: v for k, v in flags.items() if v is not None and k in FIELDS})
-    return _check(ServerConfig(**{k: _coerce(k, v) for k, v in merged.items()}))
+            merged[name], labels[name] = environ[env_name(name)], env_name(name)
+    given = {k: v for k, v in flags.items() if v is not None and k in FIELDS}
+    merged.update(given)
+    for name in given:
+        labels.pop(name, None)
+    config = ServerConfig(**{k: _coerce(k, v, labels.get(k)) for k, v in merged.items()})
+    return _check(config, labels)

@@ -4,11 +4,21 @@ The receive path is as lean as the server's: each read's frames are decoded by m
 in one pass (into ``Deliver`` structs, content decoded to Python values), deliveries
 and markers go straight onto a deque, and ``receive()`` returns without suspending
 while one is waiting.
+
+Replies pair with their requests by order, which the server keeps (it answers frames in
+the order it read them), and error frames carry no request id.  So a request sent after
+fire-and-forget ``send`` frames is preceded, in the same write, by a ``ping`` barrier:
+an error arriving before the barrier's ``pong`` belongs to an earlier ``send``
+(``rate_limited``, ``invalid_message``) and is raised by ``receive()``; only what comes
+after it answers the request.  Each request also checks that its answer is of its kind
+(``joined`` for join, the pong of its own id for ping), dropping, and counting in
+``replies_dropped``, a reply left over from a request that was cancelled.
 """
 
 from __future__ import annotations
 
 import asyncio
+import itertools
 import ssl
 from collections import deque
 from collections.abc import AsyncIterator
@@ -19,11 +29,18 @@ import msgspec
 from commserver.core.types import ALL_CAPABILITIES, BROADCAST_ADDRESS
 from commserver.exceptions import ProtocolError, ServerReplyError
 from commserver.protocol import robot as frames
+from commserver.protocol.codec import pack
 from commserver.protocol.common import Error
+from commserver.protocol.framing import encode_frame
 
 from .base import BaseClient, connection_closed
 
 Event = frames.Deliver | frames.Tick
+
+
+def _answers(reply: object, request: dict[str, Any]) -> bool:
+    """Whether a reply of the request's kind is its own (a pong carries the ping's id)."""
+    return not isinstance(reply, frames.Pong) or reply.id == request.get("id")
 
 
 class RobotClient(BaseClient):
@@ -55,6 +72,10 @@ class RobotClient(BaseClient):
         self._events: deque[Any] = deque()  # Deliver, Tick, Error or the closing error
         self._ready = asyncio.Event()  # set while _events holds something
         self._awaiting_reply = 0
+        self._unanswered = 0  # send frames written since the last barrier
+        self._barrier: str | None = None  # the ping id whose pong ends earlier frames' errors
+        self._barrier_ids = itertools.count(1)
+        self._one_request = asyncio.Lock()  # replies pair by order: one request at a time
 
     def hello(self) -> dict[str, Any]:
         """hello with name, comm_type, token and step_markers."""
@@ -77,6 +98,7 @@ class RobotClient(BaseClient):
 
     async def send(self, to: str, content: Any) -> None:
         """Point-to-point to a robot, or ``"broadcast"``."""
+        self._unanswered += 1
         await self.send_frame({"type": "send", "to": to, "content": content})
 
     async def broadcast(self, content: Any) -> None:
@@ -85,24 +107,24 @@ class RobotClient(BaseClient):
 
     async def multicast(self, group: str, content: Any) -> None:
         """Send to every member of a group."""
+        self._unanswered += 1
         await self.send_frame({"type": "send", "group": group, "content": content})
 
     async def join(self, group: str) -> None:
         """Join a group; returns once the server confirmed."""
-        await self._request({"type": "join", "group": group})
+        await self._request({"type": "join", "group": group}, frames.Joined)
 
     async def leave(self, group: str) -> None:
         """Leave a group; returns once the server confirmed."""
-        await self._request({"type": "leave", "group": group})
+        await self._request({"type": "leave", "group": group}, frames.Left)
 
     async def ping(self) -> None:
         """Returns once the server has handled every frame this robot sent before."""
-        await self._request({"type": "ping"})
+        await self._request({"type": "ping", "id": self._next_ping()}, frames.Pong)
 
     async def tx_queue(self) -> frames.TxQueue:
         """This robot's transmit queue (the medium): messages and bytes waiting to go."""
-        reply = await self._request({"type": "get_tx_queue"})
-        assert isinstance(reply, frames.TxQueue)
+        reply: frames.TxQueue = await self._request({"type": "get_tx_queue"}, frames.TxQueue)
         return reply
 
     async def bye(self) -> None:
@@ -152,32 +174,65 @@ class RobotClient(BaseClient):
                     return
                 raise
 
-    async def _request(self, frame: dict[str, Any]) -> Any:
-        self._awaiting_reply += 1
-        try:
-            await self.send_frame(frame)
-            return await self.reply()
-        finally:
-            self._awaiting_reply -= 1
+    async def _send_frames(self, frames_: list[dict[str, Any]]) -> None:
+        """Write frames in one write (nothing another task sends can come between)."""
+        if self._writer is None:
+            raise connection_closed()
+        self._writer.write(b"".join(encode_frame(pack(frame)) for frame in frames_))
+        await self._writer.drain()
+
+    def _next_ping(self) -> str:
+        return f"commserver-client-{next(self._barrier_ids)}"
+
+    async def _request(self, frame: dict[str, Any], kind: type) -> Any:
+        """Send a request and return its answer (an error answer is raised)."""
+        async with self._one_request:
+            self._awaiting_reply += 1
+            try:
+                if self._unanswered:  # their errors come before the barrier's pong
+                    self._barrier = self._next_ping()
+                    self._unanswered = 0
+                    await self._send_frames([{"type": "ping", "id": self._barrier}, frame])
+                else:
+                    await self.send_frame(frame)
+                while True:
+                    reply = await self.reply()
+                    if isinstance(reply, kind) and _answers(reply, frame):
+                        return reply
+                    self.replies_dropped += 1  # a cancelled request's late answer
+            finally:
+                self._awaiting_reply -= 1
 
     def decode(self, payload: bytes) -> Any:
         """One server frame in one msgspec pass."""
         return frames.SERVER_FRAMES(payload)
 
     def route(self, frame: Any) -> None:
-        """Replies go to whoever awaits one; deliveries, markers and errors to events."""
+        """Replies go to whoever awaits one; deliveries, markers and errors to events.
+
+        An error is a request's answer only while one is awaited and after its barrier's
+        pong: before it, the error was caused by an earlier frame."""
+        if type(frame) is frames.Pong and frame.id is not None and frame.id == self._barrier:
+            self._barrier = None
+            return
         is_reply = isinstance(
             frame, frames.Welcome | frames.Joined | frames.Left | frames.Pong | frames.TxQueue
         )
-        if is_reply or (isinstance(frame, frames.Error) and self._awaiting_reply):
+        answers = self._awaiting_reply and self._barrier is None
+        if is_reply or (isinstance(frame, frames.Error) and answers):
             super().route(frame)
         else:
             self._events.append(frame)
             self._ready.set()
 
     def closed(self, error: ServerReplyError) -> None:
-        """Both queues learn that the connection ended."""
-        super().closed(error)
+        """Both queues learn that the connection ended; a request still waiting gets the
+        fatal error that ended it, if that was the last frame (it went to the events)."""
+        last = self._events[-1] if self._events else None
+        if self._awaiting_reply and isinstance(last, frames.Error | Error):
+            super().closed(ServerReplyError(last.code, last.message))
+        else:
+            super().closed(error)
         self._events.append(error)
         self._ready.set()
 
@@ -186,11 +241,16 @@ class RobotClient(BaseClient):
         # deque, with one wake-up for the whole read.
         receive_data, frames_received = self._decoder.receive_data, self._decoder.frames_received
         decode, events, deliver = frames.SERVER_FRAMES.decode_raw, self._events, frames.Deliver
+        ending: ServerReplyError | None = None
         try:
             while data := await reader.read(1 << 18):
                 receive_data(data)
                 for payload in frames_received():
-                    frame = decode(payload)
+                    try:
+                        frame = decode(payload)
+                    except msgspec.MsgspecError:
+                        ending = self.handshake_error(payload)  # another endpoint's welcome?
+                        raise
                     if type(frame) is deliver:
                         events.append(frame)
                     else:
@@ -199,4 +259,4 @@ class RobotClient(BaseClient):
         except (msgspec.MsgspecError, RecursionError, ConnectionError, OSError, ProtocolError):
             pass  # a broken stream ends the connection, as in BaseClient
         finally:
-            self.closed(connection_closed())
+            self.closed(ending or connection_closed())

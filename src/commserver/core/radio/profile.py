@@ -16,7 +16,7 @@ from commserver.core import medium
 from commserver.core.params import Changes, ParamStore, Scope
 from commserver.core.radio import MODELS, ROLE_MODELS
 from commserver.core.validate import check_name
-from commserver.exceptions import InvalidArgumentError
+from commserver.exceptions import InvalidArgumentError, did_you_mean
 from commserver.quoting import clip
 
 SCOPED: dict[str, tuple[str, ...]] = {
@@ -42,9 +42,10 @@ def check_profile(store: ParamStore, profile: Mapping[str, object], max_name: in
         elif key in MODELS:
             plan.append(("system", (), _model(store, f"radio.{key}", key, value, "system")))
         else:
+            hint = did_you_mean(str(key), [*ALL_MODELS, *SCOPED, "link_stats"])
             raise InvalidArgumentError(
                 f"radio.{clip(str(key))}",
-                f"is not a model or scope; the models are {', '.join(ALL_MODELS)}; "
+                f"is not a model or scope{hint}; the models are {', '.join(ALL_MODELS)}; "
                 f"the scopes {', '.join(SCOPED)}; and link_stats",
             )
     return plan

@@ -1,4 +1,4 @@
-"""docs/performance.md's commands run as written (the swarm and its figure, in their
+"""docs/swarm.md's commands run as written (the swarm and its figure, in their
 quick mode) or name only flags the benchmark has (the valgrind ones, minutes long)."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-DOC = ROOT / "docs" / "performance.md"
+DOC = ROOT / "docs" / "swarm.md"
 
 
 def commands() -> list[list[str]]:
