@@ -39,6 +39,7 @@ nav:
       - Configuration: configuration.md
   - Performance:
       - performance.md
+      - Swarm scale and the C relay: swarm.md
       - Scaling: scaling.md
   - Reliability: reliability.md
   - Security: security.md

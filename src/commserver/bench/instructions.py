@@ -21,7 +21,13 @@ from pathlib import Path
 
 from commserver.bench.peers import forget_environment
 from commserver.bench.targets import Target, launch_commserver, launch_relay, wait_listening
-from commserver.bench.workloads import Sizes, broadcast_fanout, p2p_throughput, tick_cost
+from commserver.bench.workloads import (
+    Sizes,
+    broadcast_fanout,
+    p2p_throughput,
+    radio_broadcast,
+    tick_cost,
+)
 
 VALGRIND_START = 300.0  # seconds: Python's start-up under valgrind on a loaded machine
 VALGRIND_STOP = 300.0
@@ -41,10 +47,15 @@ class Workload:
 
 
 def workloads(sizes: Sizes, scale: int) -> list[Workload]:
-    """p2p and broadcast, each at ``scale`` and 3 x ``scale`` units of work; the tick
+    """p2p and broadcast, each at ``scale`` and 3 x ``scale`` units of work; the radio
+    workload (every robot broadcasting to every other, path loss, shadowing, burst loss
+    and jitter on) at 1 and 3 rounds, per created copy; the tick
     of ``sizes.tick_positions`` positions, 2 and 6 times (its first tick, which places
     every robot anew, is in both counts and cancels out)."""
     one = replace(sizes, repeats=1)
+    # 40 robots make 7,800 copies a round: enough for a per-copy figure, and minutes
+    # rather than tens of minutes under valgrind (100 make 49,500).
+    radio = min(sizes.radio_robots, 40)
     return [
         Workload(
             "1 p2p",
@@ -59,6 +70,14 @@ def workloads(sizes: Sizes, scale: int) -> list[Workload]:
             replace(one, broadcasts=max(1, scale // 10)),
             replace(one, broadcasts=max(3, 3 * scale // 10)),
             lambda s: s.broadcasts * s.receivers,
+        ),
+        Workload(
+            f"7 radio, {radio} robots",
+            radio_broadcast,
+            replace(one, radio_rounds=1, radio_robots=radio),
+            replace(one, radio_rounds=3, radio_robots=radio),
+            lambda s: s.radio_rounds * s.burst * s.radio_robots * (s.radio_robots - 1),
+            "instructions/created copy",
         ),
         Workload(
             f"5 tick, {sizes.tick_positions} positions",
@@ -79,10 +98,20 @@ def valgrind() -> str:
     return path
 
 
-async def count(python: str | None, workload: Workload, sizes: Sizes, loop_kind: str) -> int:
+Launch = Callable[[tuple[str, ...]], Target]  # a server under a tool prefix
+
+
+async def count(
+    python: str | None,
+    workload: Workload,
+    sizes: Sizes,
+    loop_kind: str,
+    launch: Launch | None = None,
+) -> int:
     """Instructions of one fresh server process that ran the workload once.
 
-    ``python`` is the interpreter of the commserver build to run; None runs the relay.
+    ``python`` is the interpreter of the commserver build to run; None runs the relay
+    (or what ``launch`` starts under the prefix it is given: the C relay).
     """
     with tempfile.TemporaryDirectory(prefix="commserver-cg-") as tmp:
         out, log = Path(tmp) / "cachegrind.out", Path(tmp) / "valgrind.log"
@@ -93,7 +122,9 @@ async def count(python: str | None, workload: Workload, sizes: Sizes, loop_kind:
             f"--log-file={log}",  # its cache-geometry warnings would drown the table
             f"--cachegrind-out-file={out}",
         )
-        if python is None:
+        if launch is not None:
+            target = launch(prefix)
+        elif python is None:
             target = launch_relay(loop_kind, prefix)
         else:
             target = launch_commserver(loop_kind, python=python, prefix=prefix)
@@ -112,11 +143,13 @@ async def count(python: str | None, workload: Workload, sizes: Sizes, loop_kind:
         return int(match.group(1))
 
 
-async def per_delivery(python: str | None, workload: Workload, loop_kind: str) -> float:
+async def per_delivery(
+    python: str | None, workload: Workload, loop_kind: str, launch: Launch | None = None
+) -> float:
     """(instructions at the large size - at the small size) / the extra deliveries."""
     small, large = await asyncio.gather(
-        count(python, workload, workload.small, loop_kind),
-        count(python, workload, workload.large, loop_kind),
+        count(python, workload, workload.small, loop_kind, launch),
+        count(python, workload, workload.large, loop_kind, launch),
     )
     extra = workload.deliveries(workload.large) - workload.deliveries(workload.small)
     return (large - small) / extra
