@@ -48,7 +48,7 @@ def check_area(x0: float, y0: float, x1: float, y1: float, cols: int, rows: int)
     """The area, or an InvalidArgumentError naming what is wrong with it."""
     for name, value in (("x0", x0), ("y0", y0), ("x1", x1), ("y1", y1)):
         if not math.isfinite(value):
-            raise InvalidArgumentError(name, f"must be a finite number, not {value!r}")
+            raise InvalidArgumentError(name, f"must be a finite number, not {quote(value)}")
     if not (x1 > x0 and y1 > y0):
         raise InvalidArgumentError("x1", "the area must have x1 > x0 and y1 > y0")
     for name, count in (("cols", cols), ("rows", rows)):
