@@ -441,6 +441,12 @@ async def test_the_inspector_shows_the_scope_a_link_op_set_and_edits_a_link(
         await page.select_option("#link-edit select[name=op]", "set_link_reception")
         await page.select_option("#link-edit select[name=param]", "sensitivity_dbm")
         await page.fill("#link-edit input[name=value]", "-80")
+        # The inspector re-renders once a second: what was chosen and typed must survive
+        # it (a rebuilt editor reset to its first model and sent set_link_ramp instead).
+        await page.evaluate("document.querySelector('#inspector p').dataset.old = '1'")
+        await page.wait_for_function(
+            "!document.querySelector('#inspector p[data-old]')", timeout=PAGE_WAIT_MS
+        )
         await page.click("#link-edit button")
         sensitivity = (
             "document.querySelector('#link-radio tr[data-param=\"reception.sensitivity_dbm\"]')"

@@ -955,8 +955,14 @@ function renderInspector() {
       row.dataset.param = row.cells[0].textContent + "." + row.cells[1].textContent;
       if (row.cells[3].textContent !== "default") row.classList.add("set");
     }
+    // The editor is kept across the once-a-second re-render of the same link: a new one
+    // each time reset what the user had chosen or was typing.
+    const editing = sender + ">" + receiver;
+    if (!state.editor || state.editor.link !== editing) {
+      state.editor = { link: editing, form: linkEditor(sender, receiver) };
+    }
     parts.push(heading("effective radio (active: " + (state.linkRadio.active.join(", ") || "none") + ")"),
-      radio, linkEditor(sender, receiver));
+      radio, state.editor.form);
   }
   box.replaceChildren(...parts);
 }
