@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import os
-import shutil
 from collections.abc import AsyncIterator
 from typing import Any
 
@@ -17,16 +15,11 @@ import pytest
 import pytest_asyncio
 
 from commserver.client.control import ControlClient
+from tests.browser import chromium
 from tests.browser.scene import ROBOTS, Scene
 from tests.server.harness import WAIT, running
 
-CHROMIUM = os.environ.get("COMMSERVER_CHROMIUM") or shutil.which("chromium")
-if CHROMIUM is None:
-    pytest.skip(
-        "browser tests skipped: no Chromium found (apt-get install chromium, "
-        "or set COMMSERVER_CHROMIUM to a Chromium executable)",
-        allow_module_level=True,
-    )
+CHROMIUM = chromium.executable()
 playwright = pytest.importorskip("playwright.async_api", reason="pip install playwright")
 
 pytestmark = pytest.mark.asyncio(loop_scope="module")

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import os
-import shutil
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
@@ -17,15 +15,10 @@ from aiohttp import web
 
 from commserver.server.playback import make_app
 from commserver.trace.analysis import tables
+from tests.browser import chromium
 from tests.trace.runs import load, traced_run
 
-CHROMIUM = os.environ.get("COMMSERVER_CHROMIUM") or shutil.which("chromium")
-if CHROMIUM is None:
-    pytest.skip(
-        "browser tests skipped: no Chromium found (apt-get install chromium, "
-        "or set COMMSERVER_CHROMIUM to a Chromium executable)",
-        allow_module_level=True,
-    )
+CHROMIUM = chromium.executable()
 playwright = pytest.importorskip("playwright.async_api", reason="pip install playwright")
 
 pytestmark = pytest.mark.asyncio(loop_scope="module")

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import os
-import shutil
 from collections.abc import AsyncIterator
 from typing import Any
 
@@ -19,15 +17,10 @@ import pytest
 import pytest_asyncio
 from aiohttp import web
 
+from tests.browser import chromium
 from tests.server.harness import Sim, running
 
-CHROMIUM = os.environ.get("COMMSERVER_CHROMIUM") or shutil.which("chromium")
-if CHROMIUM is None:
-    pytest.skip(
-        "browser tests skipped: no Chromium found (apt-get install chromium, "
-        "or set COMMSERVER_CHROMIUM to a Chromium executable)",
-        allow_module_level=True,
-    )
+CHROMIUM = chromium.executable()
 playwright = pytest.importorskip("playwright.async_api", reason="pip install playwright")
 
 pytestmark = pytest.mark.asyncio(loop_scope="module")

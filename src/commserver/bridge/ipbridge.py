@@ -10,7 +10,6 @@ receiver's TUN, where its kernel takes it as if it came off a wire.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import os
 from collections import Counter
 from dataclasses import dataclass, field
@@ -19,6 +18,7 @@ from commserver.client import RobotClient
 from commserver.exceptions import ServerReplyError
 from commserver.protocol import robot as frames
 
+from . import pump
 from .packets import Addressing, route
 
 READ_BURST = 256  # packets read off one TUN before yielding to the loop
@@ -143,16 +143,4 @@ async def connect_ports(
 
 async def run(ports: list[Port], stop: asyncio.Event) -> str:
     """Pump every port until ``stop`` is set or a connection ends; what ended it."""
-    tasks = [asyncio.create_task(p.outbound()) for p in ports]
-    tasks += [asyncio.create_task(p.inbound()) for p in ports]
-    stopped = asyncio.create_task(stop.wait())
-    done, _ = await asyncio.wait([*tasks, stopped], return_when=asyncio.FIRST_COMPLETED)
-    for task in [*tasks, stopped]:
-        task.cancel()
-    await asyncio.gather(*tasks, stopped, return_exceptions=True)
-    for p in ports:
-        with contextlib.suppress(ServerReplyError, OSError):
-            await p.client.bye()
-    if stopped in done:
-        return "stopped"
-    return "the server closed a robot's connection"
+    return await pump.run(ports, stop, closing=lambda: None)

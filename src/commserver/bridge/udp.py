@@ -20,7 +20,6 @@ Config (TOML)::
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import functools
 import ipaddress
 import socket
@@ -34,6 +33,7 @@ from commserver.client import RobotClient
 from commserver.exceptions import ServerReplyError
 from commserver.protocol import robot as frames
 
+from . import pump
 from .plan import ROBOT_RULE, PlanError
 
 BROADCAST = "broadcast"
@@ -206,15 +206,4 @@ def close(sides: list[RobotSide]) -> None:
 
 async def run(sides: list[RobotSide], stop: asyncio.Event) -> str:
     """Pump until ``stop`` is set or a connection ends; what ended it."""
-    tasks = [asyncio.create_task(s.outbound()) for s in sides]
-    tasks += [asyncio.create_task(s.inbound()) for s in sides]
-    stopped = asyncio.create_task(stop.wait())
-    done, _ = await asyncio.wait([*tasks, stopped], return_when=asyncio.FIRST_COMPLETED)
-    for task in [*tasks, stopped]:
-        task.cancel()
-    await asyncio.gather(*tasks, stopped, return_exceptions=True)
-    close(sides)
-    for side in sides:
-        with contextlib.suppress(ServerReplyError, OSError):
-            await side.client.bye()
-    return "stopped" if stopped in done else "the server closed a robot's connection"
+    return await pump.run(sides, stop, closing=lambda: close(sides))
