@@ -29,14 +29,8 @@ CLOSE_WAIT = 30.0  # seconds for Chromium and its driver to exit at the end
 
 @pytest_asyncio.fixture(loop_scope="module", scope="module")
 async def browser() -> AsyncIterator[Any]:
-    driver = await playwright.async_playwright().start()
-    chromium = await driver.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
-    yield chromium
-    # Bounded: a loaded machine must not turn a slow browser exit into a hung suite.
-    with contextlib.suppress(TimeoutError):
-        await asyncio.wait_for(chromium.close(), CLOSE_WAIT)
-    with contextlib.suppress(TimeoutError):
-        await asyncio.wait_for(driver.stop(), CLOSE_WAIT)
+    async with chromium.launched(CHROMIUM) as launched:
+        yield launched
 
 
 @pytest_asyncio.fixture(loop_scope="module", scope="module")

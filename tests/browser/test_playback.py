@@ -3,8 +3,6 @@ the trace report's per-tick table says about T."""
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
@@ -40,18 +38,15 @@ async def played(tmp_path_factory: pytest.TempPathFactory) -> AsyncIterator[tupl
 
 @pytest_asyncio.fixture(loop_scope="module", scope="module")
 async def page(played: tuple[str, Path]) -> AsyncIterator[Any]:
-    driver = await playwright.async_playwright().start()
-    chromium = await driver.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
-    page = await chromium.new_page(viewport={"width": 1280, "height": 900})
     errors: list[str] = []
-    page.on("pageerror", lambda error: errors.append(str(error)))
-    await page.goto(played[0])
-    await page.wait_for_function("window.commserverPanel.playback !== null", timeout=PAGE_WAIT_MS)
-    yield page
-    with contextlib.suppress(TimeoutError):
-        await asyncio.wait_for(chromium.close(), CLOSE_WAIT)
-    with contextlib.suppress(TimeoutError):
-        await asyncio.wait_for(driver.stop(), CLOSE_WAIT)
+    async with chromium.launched(CHROMIUM) as browser:
+        page = await browser.new_page(viewport={"width": 1280, "height": 900})
+        page.on("pageerror", lambda error: errors.append(str(error)))
+        await page.goto(played[0])
+        await page.wait_for_function(
+            "window.commserverPanel.playback !== null", timeout=PAGE_WAIT_MS
+        )
+        yield page
     assert errors == []
 
 

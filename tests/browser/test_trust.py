@@ -45,13 +45,8 @@ ws.onclose = () => { window.seen.closed = true; };
 
 @pytest_asyncio.fixture(loop_scope="module", scope="module")
 async def browser() -> AsyncIterator[Any]:
-    driver = await playwright.async_playwright().start()
-    chromium = await driver.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
-    yield chromium
-    with contextlib.suppress(TimeoutError):
-        await asyncio.wait_for(chromium.close(), CLOSE_WAIT)
-    with contextlib.suppress(TimeoutError):
-        await asyncio.wait_for(driver.stop(), CLOSE_WAIT)
+    async with chromium.launched(CHROMIUM) as launched:
+        yield launched
 
 
 @contextlib.asynccontextmanager
