@@ -121,7 +121,7 @@ async def test_run_equals_the_same_scenario_through_the_tcp_server() -> None:
     async with running(seed=11) as sim:
         actual = await server_deliveries(sim, scenario)
         live = sim.server.scenario
-        assert live is not None
+        assert isinstance(live, LiveScenario)
         assert (live.applied, live.errors) == (7, 0)
     assert len(expected) > 50  # the scenario exercises range, loss, delay and the timeline
     assert expected == actual

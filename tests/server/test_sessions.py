@@ -12,6 +12,7 @@ from commserver.exceptions import ServerReplyError
 from commserver.protocol import robot as frames
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import FrameDecoder, encode_frame
+from commserver.server.robot import RobotSession
 from tests.server.harness import WAIT, Sim, running, senders, until_marker
 
 
@@ -215,6 +216,7 @@ async def test_internal_clock_ticks_while_no_environment_is_connected() -> None:
 async def test_accepted_connections_use_tcp_keepalive(sim: Sim) -> None:
     await sim.robot("k")
     (session,) = sim.server.robots.values()
+    assert isinstance(session, RobotSession)
     sock = session.writer.get_extra_info("socket")
     assert sock.getsockopt(socket.SOL_SOCKET, socket.SO_KEEPALIVE) == 1
 

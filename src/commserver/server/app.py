@@ -26,13 +26,22 @@ from commserver.config import ServerConfig
 from commserver.core import CommSystem
 from commserver.exceptions import CommServerError, ListenError
 from commserver.server.connection import Session
-from commserver.server.control import ControlSession
+from commserver.server.control import ControlSession, run_control_op
 from commserver.server.environment import EnvironmentSession
 from commserver.server.events import EventHub
+from commserver.server.host import Described, Host
 from commserver.server.robot import RobotSession
 from commserver.server.trace import TraceWriter, set_aside
 from commserver.server.trust import is_loopback, server_context
-from commserver.server.worlds import LocalHost, World, WorldHost, WorldRegistry, trace_path
+from commserver.server.worlds import (
+    LocalHost,
+    Peer,
+    RobotPeer,
+    World,
+    WorldHost,
+    WorldRegistry,
+    trace_path,
+)
 from commserver.trace.recorder import TracedCore, header
 
 log = structlog.get_logger("commserver")
@@ -40,6 +49,12 @@ SESSIONS: dict[str, type[Session]] = {
     "robot": RobotSession,
     "environment": EnvironmentSession,
     "control": ControlSession,
+}
+TOKENS: dict[str, Callable[[ServerConfig], str | None]] = {
+    "robot": lambda config: config.robot_token,
+    "environment": lambda config: config.environment_token,
+    "control": lambda config: config.control_token,
+    "http": lambda config: config.control_token,  # the HTTP API is a control face
 }
 ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are cancelled
 FD_FLOOR = 32  # connections each endpoint keeps for itself: no other may take their fds
@@ -106,9 +121,26 @@ class CommServer:
         self._tasks: set[asyncio.Task[Any]] = set()
         self._closed = asyncio.Event()
         self._close_task: asyncio.Future[None] | None = None
-        # ``serve --scenario``'s timeline (typed Any: the server does not import the
+        # ``serve --scenario``'s timeline (a Described: the server does not import the
         # experiments package above it); it runs on its world's ``tick_hooks``.
-        self.scenario: Any = None
+        self.scenario: Described | None = None
+
+    # --- the Host (server/host.py): what sessions and faces ask of the server --------
+    def world(self, name: str | None = None) -> World:
+        """The world named ``name`` (None: ``default``); UnknownWorldError if none."""
+        return self.worlds.get(name)
+
+    def token(self, endpoint: str) -> str | None:
+        """The token ``endpoint`` expects; the HTTP API's is the control token."""
+        return TOKENS[endpoint](self.config)
+
+    def count(self, key: str, n: int = 1) -> None:
+        """Add ``n`` to the server counter ``key``."""
+        self.counters[key] += n
+
+    def run_op(self, world: World, op: str, args: dict[str, Any], via: str) -> object:
+        """One op through the dispatcher (server/ops.py), as every face runs it."""
+        return run_control_op(self, op, args, via, world)
 
     # --- start and accept --------------------------------------------------------
     async def start(self, *, listen: bool = True) -> None:
@@ -331,12 +363,12 @@ class CommServer:
         return self.worlds.default.core
 
     @property
-    def robots(self) -> dict[str, RobotSession]:
+    def robots(self) -> dict[str, RobotPeer]:
         """The default world's robot sessions by name."""
         return self.worlds.default.robots
 
     @property
-    def environment(self) -> EnvironmentSession | None:
+    def environment(self) -> Peer | None:
         """The default world's environment connection."""
         return self.worlds.default.environment
 
@@ -474,3 +506,7 @@ class CommServer:
 
     async def __aexit__(self, *exc_info: object) -> None:
         await self.close()
+
+
+def _implements_host(server: CommServer) -> Host:
+    return server  # mypy checks here that CommServer is a Host

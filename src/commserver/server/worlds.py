@@ -36,10 +36,7 @@ from commserver.server.events import EventHub
 from commserver.trace.recorder import TracedCore
 
 if TYPE_CHECKING:
-    from commserver.server.app import CommServer
-    from commserver.server.connection import Session
-    from commserver.server.environment import EnvironmentSession
-    from commserver.server.robot import RobotSession
+    from commserver.server.outbox import Outbox
     from commserver.server.trace import TraceWriter
 
 log = structlog.get_logger("commserver")
@@ -57,6 +54,34 @@ __all__ = [
     "WorldRegistry",
     "WorldRemovedError",
 ]
+
+
+class Peer(Protocol):
+    """A connection as a world sees it (any endpoint's session): it can be closed."""
+
+    @property
+    def endpoint(self) -> str:
+        """``robot``, ``environment`` or ``control``."""
+        ...
+
+    @property
+    def outbox(self) -> Outbox:
+        """Its frames waiting to be written."""
+        ...
+
+    def kick(self, code: str, message: str) -> None:
+        """Close it from the server's side with a final error frame."""
+        ...
+
+
+class RobotPeer(Peer, Protocol):
+    """A robot's connection as its world delivers to it."""
+
+    name: str | None  # None until its hello registered it
+    step_markers: bool  # it asked for a ``tick`` frame after each tick's deliveries
+    radio_metadata: bool  # its deliver frames carry the receiver's radio metadata
+    slow_episode: bool  # its outbox refused a copy and has not drained since
+    slow_timer: asyncio.TimerHandle | None  # the episode's grace (slow_consumer disconnect)
 
 
 class World:
@@ -85,9 +110,9 @@ class World:
             self.core.load_radio_profile(radio)
         elif config.radio is not None:
             self.core.load_radio_profile(load_radio_profile(config.radio))
-        self.robots: dict[str, RobotSession] = {}
-        self.environment: EnvironmentSession | None = None
-        self.sessions: set[Session] = set()
+        self.robots: dict[str, RobotPeer] = {}
+        self.environment: Peer | None = None
+        self.sessions: set[Peer] = set()
         self.clock_task: asyncio.Task[None] | None = None
         # This world's live events and per-tick log line (its own subscribers only).
         self.events: EventHub = EventHub(self.core, self.seed, name)
@@ -122,7 +147,7 @@ class World:
             if n in robots and core.is_robot_exist(n) and core.is_connected(n)
         )
 
-    def _deliver_one(self, session: RobotSession, frames: dict[tuple[int, int], bytes]) -> int:
+    def _deliver_one(self, session: RobotPeer, frames: dict[tuple[int, int], bytes]) -> int:
         assert session.name is not None
         name, outbox, total = session.name, session.outbox, 0
         if outbox.sealed:
@@ -149,7 +174,7 @@ class World:
             if len(batch) < limit:
                 return total
 
-    def _outbox_full(self, session: RobotSession) -> None:
+    def _outbox_full(self, session: RobotPeer) -> None:
         """The outbox refused a copy: an episode starts (counted under either policy;
         it ends when the outbox drains), then ``drop`` drops what is due and
         ``disconnect`` arms the episode's grace."""
@@ -167,7 +192,7 @@ class World:
                 self.config.slow_consumer_grace, self._check_slow, session
             )
 
-    def _check_slow(self, session: RobotSession) -> None:
+    def _check_slow(self, session: RobotPeer) -> None:
         # Runs only while the episode that armed it lasts: on_space and on_close cancel it.
         # Its grace is over either way: a later refusal starts a new episode.
         session.slow_timer = None
@@ -320,10 +345,29 @@ class WorldHost(Protocol):
     def remove_world(self, name: str) -> object: ...
 
 
+class WorldOwner(Protocol):
+    """What ``LocalHost`` runs the world ops on: one server's own worlds."""
+
+    @property
+    def worlds(self) -> WorldRegistry:
+        """Every hosted world, by name."""
+        ...
+
+    def create_world(
+        self, name: str, seed: int | None = None, radio: dict[str, Any] | None = None
+    ) -> World:
+        """A new world (its clock and trace started as the server runs them)."""
+        ...
+
+    def remove_world(self, name: str) -> World:
+        """Forget a world and close its connections."""
+        ...
+
+
 class LocalHost:
     """The world ops of one server: its own registry."""
 
-    def __init__(self, server: CommServer) -> None:
+    def __init__(self, server: WorldOwner) -> None:
         self.server = server
 
     def create_world(self, name: str, seed: object, radio: object) -> dict[str, object]:
