@@ -101,6 +101,14 @@ class ServerConfig:
         default=30.0,
         metadata={"help": "seconds a frame may take from its first byte to its last", "min": 0.001},
     )
+    op_timeout: float = field(
+        default=35.0,
+        metadata={
+            "help": "seconds an op's answer may take when it waits on another process "
+            "(a fleet's world ops); then the error op_timeout",
+            "min": 0.001,
+        },
+    )
     max_name_length: int = field(default=64, metadata={"help": "robot and group names", "min": 1})
     max_groups_per_robot: int = field(
         default=64, metadata={"help": "groups one robot joins", "min": 0}

@@ -11,7 +11,7 @@ import aiohttp
 import pytest
 
 from commserver.protocol.ops import OPS
-from commserver.server.control import STREAM_OPS
+from commserver.server.ops import STREAM_OPS
 from tests.server.harness import Sim, running
 
 TOKEN = "s3cret"

@@ -33,10 +33,10 @@ from commserver.experiments.motion import motion_for
 from commserver.experiments.scenario import Scenario, apply_setup
 from commserver.experiments.timeline import Timeline
 from commserver.experiments.traffic import TrafficPlan
-from commserver.protocol.ops import run_op
+from commserver.server.host import VIA_SCENARIO
 
 if TYPE_CHECKING:
-    from commserver.server import CommServer
+    from commserver.server.host import Host
     from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
@@ -50,7 +50,7 @@ def driven(scenario: Scenario) -> bool:
 class LiveScenario:
     """A scenario attached to one running server."""
 
-    def __init__(self, server: CommServer, scenario: Scenario) -> None:
+    def __init__(self, server: Host, scenario: Scenario) -> None:
         self.server, self.scenario = server, scenario
         self.world = _world(server, server.config.scenario_world)
         clocked = bool(server.config.clock)  # without a clock, time and motion come from outside
@@ -63,17 +63,10 @@ class LiveScenario:
         server.scenario = self
 
     def run(self, op: str, args: Mapping[str, Any]) -> object:
-        """One op, with the server-side effect the control endpoint adds: a robot the op
-        removes (``remove_robot``, or ``reset`` with its list of removed) is kicked."""
-        result = run_op(self.world.core, op, args)
-        removed: list[str] = []
-        if op == "remove_robot":
-            removed = [args["name"]]
-        elif op == "reset" and isinstance(result, dict):
-            removed = list(result.get("removed", ()))
-        for name in removed:
-            self.world.kick_robot(name, "removed", "the scenario removed this robot")
-        return result
+        """One op through the server's dispatcher (server/ops.py), as the scenario runs
+        them: on the model, a robot the op removes (``remove_robot``, or ``reset`` with
+        its list of removed) kicked, not counted as a peer's op."""
+        return self.server.run_op(self.world, op, dict(args), VIA_SCENARIO)
 
     def on_tick(self, tick: int) -> None:
         """Run every entry due at ``tick`` (called after the clock moved, before delivery);
@@ -191,8 +184,8 @@ class Driver:
                 world.latency.update(core.tick - c.message.sent_tick for c in copies)
 
 
-def _world(server: CommServer, name: str | None) -> World:
+def _world(server: Host, name: str | None) -> World:
     """The scenario's world: ``default`` (None), an existing one, or a new one."""
     if name is None or name in {w.name for w in server.worlds}:
-        return server.worlds.get(name)
+        return server.world(name)
     return server.create_world(name)

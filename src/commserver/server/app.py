@@ -26,13 +26,14 @@ from commserver.config import ServerConfig
 from commserver.core import CommSystem
 from commserver.exceptions import CommServerError, ListenError
 from commserver.server.connection import Session
-from commserver.server.control import ControlSession, run_control_op
+from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
 from commserver.server.events import EventHub
 from commserver.server.host import Described, Host
+from commserver.server.ops import Dispatcher
 from commserver.server.robot import RobotSession
 from commserver.server.trace import TraceWriter, set_aside
-from commserver.server.trust import is_loopback, server_context
+from commserver.server.trust import http_host, is_loopback, server_context
 from commserver.server.worlds import (
     LocalHost,
     Peer,
@@ -74,16 +75,6 @@ def _fds_open() -> int:
         return 16
 
 
-def http_host(config: ServerConfig, endpoint: str) -> str:
-    """Where the HTTP or metrics endpoint binds (``serve`` and the fleet's front)."""
-    # The panel can cut every link: with no control token it stays on loopback.
-    host = config.host
-    if endpoint == "http" and config.control_token is None and not is_loopback(host):
-        log.warning("http_loopback_only", host=host, reason="no control token is set")
-        return "127.0.0.1"
-    return host
-
-
 class CommServer:
     """The standalone communication model server (Chapter 11 §4.2)."""
 
@@ -105,7 +96,10 @@ class CommServer:
         self._closing_traces: set[asyncio.Task[None]] = set()  # of removed worlds
         self._started = False
         self._host: WorldHost | None = None  # a fleet worker puts its front's proxy here
-        self.op_counts: Counter[tuple[str, str]] = Counter()  # (op, ok or error code)
+        # The one op dispatcher of every face (server/ops.py); it counts them too.
+        self.ops = Dispatcher(
+            lambda: self.host, self.server_stats, self.effective_config, config.op_timeout
+        )
         self._open: Counter[str] = Counter()  # open connections per endpoint
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
@@ -140,7 +134,12 @@ class CommServer:
 
     def run_op(self, world: World, op: str, args: dict[str, Any], via: str) -> object:
         """One op through the dispatcher (server/ops.py), as every face runs it."""
-        return run_control_op(self, op, args, via, world)
+        return self.ops.run(world, op, args, via)
+
+    @property
+    def op_counts(self) -> Counter[tuple[str, str]]:
+        """Ops run by peers: (op, ``ok`` or the error code) -> how many."""
+        return self.ops.counts
 
     # --- start and accept --------------------------------------------------------
     async def start(self, *, listen: bool = True) -> None:
@@ -237,14 +236,33 @@ class CommServer:
                 continue
             host = self._http_host(endpoint)
             try:
-                runner, bound = await http.start_site(self, make(self), endpoint, host, port)
+                bound = await self.serve_http(endpoint, make(self), host=host, port=port)
             except OSError as exc:
                 raise ListenError(endpoint, host, port, exc) from exc
-            self._runners.append(runner)
-            self.ports[endpoint] = bound
             log.info("listening", endpoint=endpoint, host=host, port=bound)
         if "http" in self.ports:
             log.info("panel", url=self.panel_url())
+
+    async def serve_http(
+        self, endpoint: str, app: Any, *, host: str | None = None, port: int = 0, sock: Any = None
+    ) -> int:
+        """Serve an aiohttp ``app`` as ``endpoint`` (on ``host:port`` or an inherited
+        ``sock``), admitted as every endpoint is; ``close()`` cleans it up.  The port."""
+        from commserver.server import http
+
+        runner, bound, connections = await http.start_site(
+            app,
+            functools.partial(self.admit, endpoint),
+            tls=self.tls,
+            handshake_timeout=self.config.handshake_timeout,
+            host=host,
+            port=port,
+            sock=sock,
+        )
+        self._runners.append(runner)
+        self.http_connections[endpoint] = connections
+        self.ports[endpoint] = bound
+        return bound
 
     def _http_host(self, endpoint: str) -> str:
         return http_host(self.config, endpoint)

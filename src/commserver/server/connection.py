@@ -33,10 +33,11 @@ from commserver.protocol.codec import pack, unpack, validate
 from commserver.protocol.common import error_frame
 from commserver.protocol.framing import FrameDecoder, encode_frame
 from commserver.server.outbox import Outbox
-from commserver.server.trust import GUARDED, is_loopback, refusal
+from commserver.server.trust import token_refusal
+from commserver.server.worlds import UnknownWorldError
 
 if TYPE_CHECKING:
-    from commserver.server.app import CommServer
+    from commserver.server.host import Host
     from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
@@ -53,11 +54,11 @@ class Session:
     client_frames: ClassVar[TypeAdapter[Any]]
 
     def __init__(
-        self, server: CommServer, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
+        self, host: Host, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
     ) -> None:
-        self.server = server
-        self.config = server.config
-        self.world: World = server.worlds.default  # until hello names another
+        self.host = host
+        self.config = host.config
+        self.world: World = host.world()  # the default world, until hello names another
         self.reader = reader
         self.writer = writer
         self.conn_id = next(_conn_ids)
@@ -105,13 +106,13 @@ class Session:
                 await self._serve()
             except CommServerError as exc:  # fatal, or a refusal during the handshake
                 log.warning("protocol_error", code=exc.code, error=exc.message)
-                self.server.counters[f"errors.{exc.code}"] += 1
+                self.host.count(f"errors.{exc.code}")
                 self._send_final(exc.code, exc.message)
             except (ConnectionError, OSError) as exc:
                 log.info("connection_lost", error=str(exc))
             except Exception:
                 log.exception("internal_error")
-                self.server.counters["errors.internal_error"] += 1
+                self.host.count("errors.internal_error")
                 self._send_final("internal_error", "the server failed to handle a frame")
             finally:
                 self.on_close()
@@ -183,7 +184,7 @@ class Session:
     def reject(self, exc: CommServerError) -> None:
         """The peer's non-fatal fault: a warning and an error frame; the session goes on."""
         log.warning("request_refused", code=exc.code, error=exc.message)
-        self.server.counters[f"errors.{exc.code}"] += 1
+        self.host.count(f"errors.{exc.code}")
         self.send_error(exc.code, exc.message)
 
     async def _batches(self) -> AsyncIterator[list[bytes]]:
@@ -240,24 +241,26 @@ class Session:
 
     def bind_world(self, name: str | None) -> World:
         """Look the hello's world up once (fatal ``unknown_world`` if there is none)."""
-        self.world = self.server.worlds.lookup_for_hello(name)
+        try:
+            self.world = self.host.world(name)
+        except UnknownWorldError as exc:  # fatal here: the connection has no world
+            raise ProtocolError(exc.message, code=exc.code) from None
         self.world.sessions.add(self)
         return self.world
 
-    def check_token(self, expected: str | None, given: str | None) -> None:
-        """The one token check (``trust.refusal``): a missing or wrong token, or a
+    def check_token(self, given: str | None) -> None:
+        """The one token check (``trust.token_refusal``): a missing or wrong token, or a
         non-loopback control peer while no control token is set, is fatal ``unauthorized``."""
         peer = self.writer.get_extra_info("peername")
-        why = refusal(
-            expected,
+        refused = token_refusal(
+            self.endpoint,
+            self.host.token(self.endpoint),
             given,
-            guarded=self.endpoint in GUARDED,
-            peer_loopback=is_loopback(peer[0] if isinstance(peer, tuple) else None),
+            peer[0] if isinstance(peer, tuple) else None,
             trust_loopback=self.config.trust_loopback,
         )
-        if why is not None:
-            message = f"a valid {self.endpoint} token is required" if expected else why
-            raise ProtocolError(message, code="unauthorized")
+        if refused is not None:
+            raise ProtocolError(refused[1], code=refused[0])
 
     def kick(self, code: str, message: str) -> None:
         """Close this connection from the server's side with a final error frame.
@@ -291,7 +294,7 @@ class Session:
             await writer_task
         if unsent := self.outbox.unsent():
             # Deliveries handed to this connection that it never wrote: counted, not lost.
-            self.server.counters["frames.unsent_at_close"] += unsent
+            self.host.count("frames.unsent_at_close", unsent)
             log.warning("unsent_at_close", frames=unsent)
         if self.outbox.congested:
             self.writer.transport.abort()  # the peer is not reading: do not wait for it

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Awaitable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import structlog
 
@@ -16,86 +16,12 @@ from commserver.exceptions import CommServerError
 from commserver.protocol import control as frames
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
-from commserver.protocol.ops import OPS, run_op
 from commserver.server.connection import Session
+from commserver.server.host import VIA_CONTROL
+from commserver.server.ops import STREAM_OPS
 from commserver.server.subscription import check_unsubscribe_args, subscribe_options
 
-if TYPE_CHECKING:
-    from commserver.server.app import CommServer
-    from commserver.server.worlds import World
-
 log = structlog.get_logger("commserver")
-STREAM_OPS = ("subscribe", "unsubscribe")  # ops of a connection, not of the model
-
-
-def run_control_op(
-    server: CommServer, op: str, args: dict[str, Any], via: str, world: World | None = None
-) -> object:
-    """One model op as the control endpoint and the HTTP API both run it, counted; on
-    ``world`` (default: the default world).  A fleet worker's world ops return an
-    awaitable (the front answers them)."""
-    label = op if op in OPS else "unknown"  # a bounded label set for the metrics
-    world = world or server.worlds.default
-    try:
-        result = _run(server, world, op, args)
-    except CommServerError as exc:
-        server.op_counts[(label, exc.code)] += 1
-        raise
-    if inspect.isawaitable(result):
-        return _counted_later(server, label, result)
-    _done(server, world, label, op, args, via)
-    return result
-
-
-async def _counted_later(server: CommServer, label: str, pending: Awaitable[object]) -> object:
-    try:
-        result = await pending
-    except CommServerError as exc:
-        server.op_counts[(label, exc.code)] += 1
-        raise
-    server.op_counts[(label, "ok")] += 1
-    return result
-
-
-def _done(
-    server: CommServer, world: World, label: str, op: str, args: dict[str, Any], via: str
-) -> None:
-    server.op_counts[(label, "ok")] += 1
-    if not OPS[op].read_only:
-        log.info("control_op", op=op, args=args, via=via, world=world.name)
-        world.events.control(op, args, via)
-
-
-def _run(server: CommServer, world: World, op: str, args: dict[str, Any]) -> object:
-    if op in STREAM_OPS:
-        raise CommServerError(f"{op} is a stream op of the control endpoint", code="stream_op")
-    spec = OPS.get(op)
-    if spec is not None and spec.server:  # the worlds themselves: create, list, remove
-        return run_op(server.host, op, args)
-    result = run_op(world.core, op, args)
-    if op == "stats":
-        assert isinstance(result, dict)
-        result["server"] = server.server_stats()
-        result["world"] = world.name
-        result["trace_state"] = _trace_state(world)
-    elif op == "get_config":
-        assert isinstance(result, dict)
-        result.update(server.effective_config())
-        result.update(world=world.name, seed=world.seed)  # this world's own
-        result["trace_state"] = _trace_state(world)
-    elif op == "remove_robot":
-        world.kick_robot(args["name"], "removed", "the control panel removed this robot")
-    elif op == "reset":
-        assert isinstance(result, dict)
-        for name in result["removed"]:
-            world.kick_robot(name, "removed", "the control panel reset the server")
-    return result
-
-
-def _trace_state(world: World) -> dict[str, object] | None:
-    """The world's trace (serve --trace), or None when it is not traced here."""
-    trace = world.trace
-    return trace.state() if trace is not None and trace.started else None
 
 
 class StreamSubscriber:
@@ -121,7 +47,7 @@ class StreamSubscriber:
         its world was removed)."""
         self.session.subscriber = None
         if reason == "slow_subscriber":
-            self.session.server.counters["events.subscribers_dropped"] += 1
+            self.session.host.count("events.subscribers_dropped")
         self.session.send({"type": "event", "event": {"kind": "unsubscribed", "reason": reason}})
 
 
@@ -134,7 +60,7 @@ class ControlSession(Session):
 
     async def on_hello(self, frame: Any) -> None:
         """Accept the panel if its token is right."""
-        self.check_token(self.config.control_token, frame.token)
+        self.check_token(frame.token)
         self.bind_world(frame.world)
         self.send({"type": "welcome", "tick": self.world.core.tick, "endpoint": "control"})
 
@@ -151,7 +77,7 @@ class ControlSession(Session):
                 result = self._stream_op(request.op, request.args)
             else:
                 args, world = request.args, self.world
-                result = run_control_op(self.server, request.op, args, "control", world)
+                result = self.host.run_op(world, request.op, args, VIA_CONTROL)
         except CommServerError as exc:
             self._refuse(request.id, request.op, exc)
             return None
@@ -171,7 +97,7 @@ class ControlSession(Session):
     def _refuse(self, request_id: int | str | None, op: object, exc: CommServerError) -> None:
         shown = op if isinstance(op, str) and len(op) <= 64 else "?"  # the log stays bounded
         log.warning("control_refused", op=shown, code=exc.code, error=exc.message)
-        self.server.counters[f"errors.{exc.code}"] += 1
+        self.host.count(f"errors.{exc.code}")
         error = {"code": exc.code, "message": exc.message}
         self.send({"type": "response", "id": request_id, "ok": False, "error": error})
 

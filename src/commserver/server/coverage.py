@@ -14,6 +14,7 @@ from aiohttp import web
 
 from commserver.core.coverage import check_area, of_transmitter
 from commserver.exceptions import CommServerError, InvalidArgumentError
+from commserver.server.web import error_response, world_of
 
 
 def _one(request: web.Request, name: str) -> str | None:
@@ -49,8 +50,6 @@ def _float(request: web.Request, name: str) -> float:
 
 async def coverage_route(request: web.Request) -> web.Response:
     """The grid as JSON, or the JSON error naming what was wrong."""
-    from commserver.server.http import error_response, world_of  # http registers this module
-
     try:
         robot = _one(request, "robot")
         if robot is None:

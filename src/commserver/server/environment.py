@@ -30,7 +30,7 @@ class EnvironmentSession(Session):
 
     async def on_hello(self, frame: Any) -> None:
         """Accept one environment; a second gets fatal ``environment_busy``."""
-        self.check_token(self.config.environment_token, frame.token)
+        self.check_token(frame.token)
         self.bind_world(frame.world)
         if self.world.environment is not None:
             raise ProtocolError("another environment is connected", code="environment_busy")

@@ -39,10 +39,9 @@ from commserver.protocol.codec import pack
 from commserver.protocol.common import error_frame
 from commserver.protocol.framing import HEADER, encode_frame
 from commserver.quoting import quote
-from commserver.server.app import http_host
-from commserver.server.fleet_channel import Channel
-from commserver.server.fleet_worker import ASK_WAIT as WORKER_ASK_WAIT
-from commserver.server.fleet_worker import TIMEOUT_CODE
+from commserver.server.fleet_channel import ASK_WAIT as WORKER_ASK_WAIT
+from commserver.server.fleet_channel import TIMEOUT_CODE, Channel
+from commserver.server.trust import http_host
 from commserver.server.worlds import DEFAULT_WORLD
 
 log = structlog.get_logger("commserver")

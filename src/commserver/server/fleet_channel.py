@@ -29,6 +29,8 @@ import msgpack
 LENGTH = struct.Struct(">I")  # a message's length prefix
 READ_SIZE = 1 << 18  # bytes per read
 MAX_FDS = 8  # descriptors one read can carry (the kernel stops a read after each send's)
+ASK_WAIT = 30.0  # seconds a worker waits for its front's answer to a world op
+TIMEOUT_CODE = "fleet_timeout"  # a non-fatal answer: the other side of the channel is stuck
 
 Handler = Callable[[dict[str, Any], socket.socket | None], None]
 

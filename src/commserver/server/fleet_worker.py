@@ -25,12 +25,10 @@ import structlog
 from commserver.config import ServerConfig
 from commserver.exceptions import CommServerError
 from commserver.server.app import CommServer
-from commserver.server.fleet_channel import Channel, read_first
+from commserver.server.fleet_channel import ASK_WAIT, TIMEOUT_CODE, Channel, read_first
 from commserver.server.worlds import LocalHost
 
 log = structlog.get_logger("commserver")
-ASK_WAIT = 30.0  # seconds the front has to answer a world op before the panel is told so
-TIMEOUT_CODE = "fleet_timeout"  # a non-fatal answer: the other side of the channel is stuck
 
 
 class FrontHost:
@@ -163,10 +161,7 @@ class Worker:
 
         makers = {"http": http.make_app, "metrics": http.metrics_app}
         for endpoint, sock in self.listening.items():
-            app = makers[endpoint](self.server)
-            runner, port = await http.start_site(self.server, app, endpoint, sock=sock)
-            self.server._runners.append(runner)
-            self.server.ports[endpoint] = port
+            await self.server.serve_http(endpoint, makers[endpoint](self.server), sock=sock)
 
 
 def main(argv: list[str]) -> int:

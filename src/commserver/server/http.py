@@ -14,7 +14,7 @@ import inspect
 import json
 import logging
 import ssl
-from collections.abc import Awaitable, Callable
+from collections.abc import Callable
 from importlib import resources
 from typing import TYPE_CHECKING, Any
 
@@ -23,56 +23,26 @@ from aiohttp import web
 from aiohttp.http_exceptions import HttpProcessingError
 
 from commserver.core.radio import MODELS
-from commserver.exceptions import CommServerError, InvalidArgumentError
+from commserver.exceptions import CommServerError
 from commserver.protocol.op_fields import describe
 from commserver.protocol.ops import OPS
 from commserver.quoting import quote
-from commserver.server import coverage
-from commserver.server.control import STREAM_OPS, run_control_op
+from commserver.server.coverage import add_routes as add_coverage_routes
+from commserver.server.host import VIA_HTTP
 from commserver.server.metrics import CONTENT_TYPE, registry_for, render
-from commserver.server.trust import (
-    bearer,
-    host_allowed,
-    is_loopback,
-    names,
-    origin_allowed,
-    refusal,
-)
+from commserver.server.ops import STREAM_OPS
+from commserver.server.trust import bearer, host_allowed, names, origin_allowed
+from commserver.server.web import HOST_KEY, Handler, error_response, http_refusal, world_of
 from commserver.server.websocket import SOCKETS, close_sockets, events_socket
 
 if TYPE_CHECKING:
-    from commserver.server.app import CommServer
-    from commserver.server.worlds import World
+    from commserver.server.host import Host
 
 log = structlog.get_logger("commserver")
-SERVER_KEY: web.AppKey[CommServer] = web.AppKey("server")
+__all__ = ["Handler", "error_response", "http_refusal", "make_app", "metrics_app", "start_site"]
 ROUTES_KEY: web.AppKey[str] = web.AppKey("routes")  # what a 404 points to on this port
 MAX_BODY = 1 << 20  # bytes of JSON an op may carry
 REFUSED_LINGER = 1.0  # seconds a refused connection may take to read its 503
-STATUS = {  # error code -> HTTP status; anything else the peer caused is 400
-    "unauthorized": 401,
-    "forbidden": 403,
-    "frame_timeout": 408,
-    "unsupported_media_type": 415,
-    "unknown_op": 404,
-    "unknown_robot": 404,
-    "unknown_world": 404,
-    "not_found": 404,
-    "method_not_allowed": 405,
-    "name_in_use": 409,
-    "server_full": 503,
-    "fleet_timeout": 504,
-    "metrics_off": 404,
-    "too_large": 413,
-    "internal_error": 500,
-}
-Handler = Callable[[web.Request], Awaitable[web.StreamResponse]]
-
-
-def error_response(code: str, message: str) -> web.Response:
-    """The JSON error body every failing route answers with."""
-    body = {"error": {"code": code, "message": message}}
-    return web.json_response(body, status=STATUS.get(code, 400))
 
 
 @web.middleware
@@ -103,7 +73,7 @@ async def browser_rules(request: web.Request, handler: Handler) -> web.StreamRes
     cannot forge, no foreign ``Origin`` on the API, the events or /metrics, and JSON as
     the only body (a page's CORS-simple text/plain or form POST never runs an op).
     Clients that are not browsers send no Origin and are not affected."""
-    config = request.app[SERVER_KEY].config
+    config = request.app[HOST_KEY].config
     host = request.headers.get("Host")
     if host is not None and not host_allowed(host, names(config.allowed_host)):
         return error_response(
@@ -127,26 +97,6 @@ async def browser_rules(request: web.Request, handler: Handler) -> web.StreamRes
             f"not {quote(request.content_type)}",
         )
     return await handler(request)
-
-
-def http_refusal(request: web.Request, token: str | None) -> tuple[str, str] | None:
-    """The error code and message refusing this request's peer and token, or None
-    (``trust.refusal``, the same check as the control endpoint's)."""
-    config = request.app[SERVER_KEY].config
-    why = refusal(
-        config.control_token,
-        token,
-        guarded=True,
-        peer_loopback=is_loopback(request.remote),
-        trust_loopback=config.trust_loopback,
-    )
-    if why is None:
-        return None
-    if config.control_token is None:
-        return "forbidden", why
-    if token is None and request.headers.get("Authorization"):
-        return "unauthorized", "Authorization must be 'Bearer TOKEN' (the scheme is required)"
-    return "unauthorized", "a valid control token is required"
 
 
 @web.middleware
@@ -180,19 +130,10 @@ async def run_op(request: web.Request) -> web.Response:
     return await _answer(request, op, args)
 
 
-def world_of(request: web.Request) -> World:
-    """The world a request's ``?world=NAME`` names (none: ``default``); unknown_world
-    (or invalid_args for several) is raised as the CommServerError it is."""
-    names = request.query.getall("world", [])
-    if len(names) > 1:
-        raise InvalidArgumentError("world", "give one ?world= parameter, not several")
-    return request.app[SERVER_KEY].worlds.get(names[0] if names else None)
-
-
 async def _answer(request: web.Request, op: str, args: dict[str, Any]) -> web.Response:
     try:
         world = world_of(request)
-        result = run_control_op(request.app[SERVER_KEY], op, args, "http", world)
+        result = request.app[HOST_KEY].run_op(world, op, args, VIA_HTTP)
         if inspect.isawaitable(result):  # a fleet worker's world op: its front answers
             result = await result
     except CommServerError as exc:
@@ -202,7 +143,7 @@ async def _answer(request: web.Request, op: str, args: dict[str, Any]) -> web.Re
 
 
 async def _json_args(request: web.Request) -> dict[str, Any] | web.Response:
-    config = request.app[SERVER_KEY].config
+    config = request.app[HOST_KEY].config
     try:  # a body trickled in a byte at a time must not hold the connection open
         async with asyncio.timeout(config.frame_timeout):
             raw = await request.read()
@@ -241,10 +182,9 @@ async def robots(request: web.Request) -> web.Response:
 async def system(request: web.Request) -> web.Response:
     """The system parameters and the tick (get_system), and the radio models set
     system-wide (``radio``: model -> parameters; the panel shows it as the profile)."""
-    server = request.app[SERVER_KEY]
     try:
         world = world_of(request)
-        result = run_control_op(server, "get_system", {}, "http", world)
+        result = request.app[HOST_KEY].run_op(world, "get_system", {}, VIA_HTTP)
     except CommServerError as exc:
         return error_response(exc.code, exc.message)
     assert isinstance(result, dict)
@@ -260,10 +200,10 @@ async def stats(request: web.Request) -> web.Response:
 
 async def metrics(request: web.Request) -> web.Response:
     """The Prometheus text format, when metrics are on."""
-    server = request.app[SERVER_KEY]
-    if server.config.metrics_port is None:
+    host = request.app[HOST_KEY]
+    if host.config.metrics_port is None:
         return error_response("metrics_off", "metrics are off; serve with --metrics-port")
-    body = render(registry_for(server))
+    body = render(registry_for(host))
     return web.Response(body=body, headers={"Content-Type": CONTENT_TYPE})
 
 
@@ -300,11 +240,11 @@ class PeerFaults(logging.Filter):
 logging.getLogger("aiohttp.server").addFilter(PeerFaults())
 
 
-def make_app(server: CommServer) -> web.Application:
+def make_app(host: Host) -> web.Application:
     """The aiohttp application of the HTTP endpoint."""
     middlewares = [json_errors, browser_rules, bearer_token]
     app = web.Application(middlewares=middlewares, client_max_size=MAX_BODY)
-    app[SERVER_KEY] = server
+    app[HOST_KEY] = host
     app[ROUTES_KEY] = "see /api/ops"
     app[SOCKETS] = set()
     app.on_shutdown.append(close_sockets)
@@ -317,15 +257,15 @@ def make_app(server: CommServer) -> web.Application:
     app.router.add_get("/api/stats", stats)
     app.router.add_get("/api/events", events_socket)
     app.router.add_get("/metrics", metrics)
-    coverage.add_routes(app)
+    add_coverage_routes(app)
     return app
 
 
-def metrics_app(server: CommServer) -> web.Application:
+def metrics_app(host: Host) -> web.Application:
     """The metrics port's application: /metrics only.  Not a browser face: Prometheus
     names its targets by DNS names (a Host check would refuse them), and it holds counts."""
     app = web.Application(middlewares=[json_errors])
-    app[SERVER_KEY] = server
+    app[HOST_KEY] = host
     app[ROUTES_KEY] = "this port serves /metrics only"
     app.router.add_get("/metrics", metrics)
     return app
@@ -362,7 +302,7 @@ class Refused(asyncio.Protocol):
 
 class GuardedSite(web.BaseSite):
     """A TCPSite (or SockSite) whose every new connection is first admitted by the
-    server (``CommServer.admit``: the connection limit and the fd reserve)."""
+    server (``admit``: the connection limit and the fd reserve)."""
 
     def __init__(
         self,
@@ -423,15 +363,18 @@ class GuardedSite(web.BaseSite):
 
 
 async def start_site(
-    server: CommServer,
     app: web.Application,
-    endpoint: str,
+    admit: Callable[[int], str | None],
+    *,
+    tls: ssl.SSLContext | None,
+    handshake_timeout: float,
     host: str | None = None,
     port: int = 0,
     sock: Any = None,
-) -> tuple[web.AppRunner, int]:
-    """Listen with ``app`` on ``host:port`` (or an inherited ``sock``); return the
-    runner (to clean up) and the bound port.
+) -> tuple[web.AppRunner, int, Callable[[], int]]:
+    """Listen with ``app`` on ``host:port`` (or an inherited ``sock``), each new
+    connection first ``admit``-ted (its open count: why it is refused, or None); return
+    the runner (to clean up), the bound port and a count of its open connections.
 
     A request's headers must arrive within ``handshake_timeout`` of the connection
     opening or of its previous answer, and an idle keep-alive connection closes after
@@ -441,17 +384,17 @@ async def start_site(
         access_log=None,
         handle_signals=False,
         shutdown_timeout=1.0,
-        keepalive_timeout=server.config.handshake_timeout,
+        keepalive_timeout=handshake_timeout,
     )
     await runner.setup()
     site = GuardedSite(
         runner,
-        lambda open_now: server.admit(endpoint, open_now),
+        admit,
         host=host,
         port=port,
         sock=sock,
-        ssl_context=server.tls,
-        handshake_timeout=server.config.handshake_timeout,
+        ssl_context=tls,
+        handshake_timeout=handshake_timeout,
     )
     try:
         await site.start()
@@ -460,6 +403,5 @@ async def start_site(
         raise
     web_server = runner.server
     assert web_server is not None
-    server.http_connections[endpoint] = lambda: len(web_server.connections)
     bound = runner.addresses[0][1]
-    return runner, int(bound)
+    return runner, int(bound), lambda: len(web_server.connections)

@@ -27,18 +27,18 @@ from prometheus_client.registry import Collector, CollectorRegistry
 
 if TYPE_CHECKING:
     from commserver.core import Reason
-    from commserver.server.app import CommServer
+    from commserver.server.host import Host
     from commserver.server.worlds import World
 
 LATENCY_BUCKETS = (0, 1, 2, 5, 10, 20, 50, 100, 1000)  # ticks
 CONTENT_TYPE = CONTENT_TYPE_PLAIN_0_0_4
-Family = Callable[["CommServer", str, str], Metric]
+Family = Callable[["Host", str, str], Metric]
 MetricKind = type[CounterMetricFamily] | type[GaugeMetricFamily]
 
 
 # --- per-world families: one series per hosted world, labelled ``world`` --------------
 def _per_world(kind: MetricKind, value: Callable[[World], float]) -> Family:
-    def family(server: CommServer, name: str, doc: str) -> Metric:
+    def family(server: Host, name: str, doc: str) -> Metric:
         metric = kind(name, doc, labels=["world"])
         for world in server.worlds:
             metric.add_metric([world.name], value(world))
@@ -56,7 +56,7 @@ def _gauge(value: Callable[[World], float]) -> Family:
 
 
 def _by_reason(values: Callable[[World], Mapping[Reason, int]]) -> Family:
-    def family(server: CommServer, name: str, doc: str) -> Metric:
+    def family(server: Host, name: str, doc: str) -> Metric:
         metric = CounterMetricFamily(name, doc, labels=["world", "reason"])
         for world in server.worlds:
             for reason, count in sorted((str(r), n) for r, n in values(world).items()):
@@ -66,7 +66,7 @@ def _by_reason(values: Callable[[World], Mapping[Reason, int]]) -> Family:
     return family
 
 
-def _latency(server: CommServer, name: str, doc: str) -> Metric:
+def _latency(server: Host, name: str, doc: str) -> Metric:
     metric = HistogramMetricFamily(name, doc, labels=["world"])
     for world in server.worlds:
         counts = world.latency or Counter()
@@ -81,10 +81,8 @@ def _latency(server: CommServer, name: str, doc: str) -> Metric:
 
 
 # --- server-wide families: connections and ops, before and across worlds --------------
-def _labelled(
-    kind: MetricKind, label: str, values: Callable[[CommServer], dict[str, float]]
-) -> Family:
-    def family(server: CommServer, name: str, doc: str) -> Metric:
+def _labelled(kind: MetricKind, label: str, values: Callable[[Host], dict[str, float]]) -> Family:
+    def family(server: Host, name: str, doc: str) -> Metric:
         metric = kind(name, doc, labels=[label])
         for key, value in sorted(values(server).items()):
             metric.add_metric([key], value)
@@ -93,19 +91,19 @@ def _labelled(
     return family
 
 
-def _server_gauge(value: Callable[[CommServer], float]) -> Family:
+def _server_gauge(value: Callable[[Host], float]) -> Family:
     return lambda s, name, doc: GaugeMetricFamily(name, doc, value=value(s))
 
 
-def _ops(server: CommServer, name: str, doc: str) -> Metric:
+def _ops(server: Host, name: str, doc: str) -> Metric:
     metric = CounterMetricFamily(name, doc, labels=["op", "outcome"])
     for (op, outcome), count in sorted(server.op_counts.items()):
         metric.add_metric([op, outcome], count)
     return metric
 
 
-def _prefixed(prefix: str) -> Callable[[CommServer], dict[str, float]]:
-    def values(server: CommServer) -> dict[str, float]:
+def _prefixed(prefix: str) -> Callable[[Host], dict[str, float]]:
+    def values(server: Host) -> dict[str, float]:
         return {k[len(prefix) :]: n for k, n in server.counters.items() if k.startswith(prefix)}
 
     return values
@@ -195,7 +193,7 @@ WORLD_METRICS = frozenset(METRICS) - SERVER_METRICS  # one series per world, lab
 class CoreCollector(Collector):
     """Every metric of ``METRICS``, computed from the live counters at each scrape."""
 
-    def __init__(self, server: CommServer) -> None:
+    def __init__(self, server: Host) -> None:
         self.server = server
 
     def collect(self) -> Iterator[Metric]:
@@ -204,7 +202,7 @@ class CoreCollector(Collector):
             yield family(self.server, name, doc)
 
 
-def registry_for(server: CommServer) -> CollectorRegistry:
+def registry_for(server: Host) -> CollectorRegistry:
     """A registry of its own (not the process-global one) holding the server's collector."""
     registry = CollectorRegistry(auto_describe=False)
     registry.register(CoreCollector(server))

@@ -81,7 +81,7 @@ class RobotSession(Session):
 
     async def on_hello(self, frame: Any) -> None:
         """Register or resume the robot named in hello (a fatal error refuses it)."""
-        self.check_token(self.config.robot_token, frame.token)
+        self.check_token(frame.token)
         self.bind_world(frame.world)
         core = self.world.core
         try:
@@ -148,7 +148,7 @@ class RobotSession(Session):
     def _on_send(self, frame: frames.Send) -> None:
         # The sender is always this connection's name: any 'from' key was ignored.
         if self.bucket is not None and not self.bucket.take():
-            self.server.counters["messages.rate_limited"] += 1
+            self.host.count("messages.rate_limited")
             raise RateLimitedError(f"more than {self.config.rate_limit} messages per second")
         to, group, content = frame.to, frame.group, frame.content
         if group is not None and to is None:

@@ -17,7 +17,11 @@ import secrets
 import ssl
 from collections.abc import Iterable
 
+import structlog
+
 from commserver.config import ServerConfig
+
+log = structlog.get_logger("commserver")
 
 GUARDED = frozenset({"control", "http"})  # the faces that can change the radio
 LOOPBACK_NAMES = frozenset({"localhost", "localhost.", "ip6-localhost", "ip6-loopback"})
@@ -66,6 +70,46 @@ def refusal(
     if given is not None and hmac.compare_digest(expected.encode(), given.encode()):
         return None
     return "a valid token is required"
+
+
+def token_refusal(
+    endpoint: str,
+    expected: str | None,
+    given: str | None,
+    peer: str | None,
+    *,
+    trust_loopback: bool,
+) -> tuple[str, str] | None:
+    """The one token check of every face (robot, environment, control, ``http`` for the
+    API and its WebSocket): the error code and message refusing a peer at address
+    ``peer`` with token ``given``, or None when it is admitted (``refusal``).
+
+    A wrong or missing token is ``unauthorized``; a non-loopback peer of a guarded face
+    while no control token is set is ``unauthorized`` on TCP, ``forbidden`` on HTTP.
+    """
+    why = refusal(
+        expected,
+        given,
+        guarded=endpoint in GUARDED,
+        peer_loopback=is_loopback(peer),
+        trust_loopback=trust_loopback,
+    )
+    if why is None:
+        return None
+    if expected is None:
+        return ("forbidden" if endpoint == "http" else "unauthorized"), why
+    face = "control" if endpoint == "http" else endpoint  # the API takes the control token
+    return "unauthorized", f"a valid {face} token is required"
+
+
+def http_host(config: ServerConfig, endpoint: str) -> str:
+    """Where the HTTP or metrics endpoint binds (``serve`` and the fleet's front): the
+    panel can cut every link, so with no control token it stays on loopback."""
+    host = config.host
+    if endpoint == "http" and config.control_token is None and not is_loopback(host):
+        log.warning("http_loopback_only", host=host, reason="no control token is set")
+        return "127.0.0.1"
+    return host
 
 
 def bearer(header: str | None) -> str | None:

@@ -24,9 +24,10 @@ from commserver.protocol.codec import pack
 from commserver.quoting import quote
 from commserver.server.subscription import subscribe_options
 from commserver.server.trust import bearer
+from commserver.server.web import HOST_KEY, error_response, http_refusal, world_of
 
 if TYPE_CHECKING:
-    from commserver.server.app import CommServer
+    from commserver.server.host import Host
     from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
@@ -74,11 +75,9 @@ class SocketSubscriber:
 
 async def events_socket(request: web.Request) -> web.StreamResponse:
     """Accept, authenticate and subscribe one WebSocket; stream until either side ends."""
-    from commserver.server.http import SERVER_KEY, error_response, http_refusal
-
-    server: CommServer = request.app[SERVER_KEY]
+    host = request.app[HOST_KEY]
     header = bearer(request.headers.get("Authorization"))
-    if server.config.control_token is None and (refused := http_refusal(request, None)):
+    if host.token("http") is None and (refused := http_refusal(request, None)):
         return error_response(*refused)  # before any upgrade: a plain JSON 403
     ws = web.WebSocketResponse(heartbeat=30.0, max_msg_size=1 << 16)
     await ws.prepare(request)
@@ -88,7 +87,7 @@ async def events_socket(request: web.Request) -> web.StreamResponse:
         options, token, binary = _subscribe_message(first)
         if refused := http_refusal(request, token or header):
             raise CommServerError(refused[1], code=refused[0])
-        world = _world(server, request.query.getall("world", []))
+        world = world_of(request)
     except (CommServerError, TimeoutError) as exc:
         code = exc.code if isinstance(exc, CommServerError) else "handshake_timeout"
         message = exc.message if isinstance(exc, CommServerError) else "no subscribe message"
@@ -98,7 +97,7 @@ async def events_socket(request: web.Request) -> web.StreamResponse:
     sockets = request.app[SOCKETS]
     sockets.add(ws)
     try:
-        await _stream(server, world, ws, SocketSubscriber(options, binary))
+        await _stream(host, world, ws, SocketSubscriber(options, binary))
     finally:
         sockets.discard(ws)
     return ws
@@ -133,15 +132,8 @@ def _subscribe_message(message: Any) -> tuple[dict[str, Any], str | None, bool]:
     return options, token if isinstance(token, str) else None, encoding == "msgpack"
 
 
-def _world(server: CommServer, names: list[str]) -> World:
-    """The world of ``?world=NAME`` (none: ``default``); unknown_world when not hosted."""
-    if len(names) > 1:
-        raise CommServerError("world: give one ?world= parameter, not several", code="invalid_args")
-    return server.worlds.get(names[0] if names else None)
-
-
 async def _stream(
-    server: CommServer, world: World, ws: web.WebSocketResponse, sub: SocketSubscriber
+    host: Host, world: World, ws: web.WebSocketResponse, sub: SocketSubscriber
 ) -> None:
     hello = {"type": "subscribed", "world": world.name, "tick": world.core.tick}
     await ws.send_str(json.dumps({**hello, "options": sub.options}))
@@ -156,7 +148,7 @@ async def _stream(
             task.cancel()
         await asyncio.gather(writer, reader, return_exceptions=True)
         if sub.slow:
-            server.counters["events.subscribers_dropped"] += 1
+            host.count("events.subscribers_dropped")
         with contextlib.suppress(ConnectionError, asyncio.CancelledError):
             await _close(ws, world, sub)
 

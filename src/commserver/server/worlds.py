@@ -21,7 +21,6 @@ from commserver.core import CommSystem, Reason
 from commserver.core.validate import check_name, check_seed
 from commserver.exceptions import (  # the world errors are re-exported from here
     InvalidArgumentError,
-    ProtocolError,
     TooManyWorldsError,
     UnknownWorldError,
     WorldExistsError,
@@ -295,13 +294,6 @@ class WorldRegistry:
         if world is None:
             raise UnknownWorldError(f"no world named {quote(name)}; create_world makes one")
         return world
-
-    def lookup_for_hello(self, name: str | None) -> World:
-        """As ``get``, but an unknown world refuses the connection (fatal)."""
-        try:
-            return self.get(name)
-        except UnknownWorldError as exc:
-            raise ProtocolError(exc.message, code=exc.code) from None
 
     def create(
         self, name: str, seed: int | None = None, radio: dict[str, Any] | None = None
