@@ -11,6 +11,7 @@ from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 
+import aiohttp
 import pytest
 
 from commserver.client import ControlClient, RobotClient
@@ -234,5 +235,38 @@ async def test_max_connections_is_the_fleets_total_per_endpoint(
         robots.append(await asyncio.wait_for(RobotClient("e", port=port).connect(), WAIT))
         for robot in robots:
             await robot.close()
+    finally:
+        await asyncio.wait_for(front.close(), START_WAIT)
+
+
+@pytest.mark.timeout(300)
+async def test_a_world_op_whose_answer_never_comes_is_answered_with_op_timeout(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # issue 24 point 4: a result that never completes must not wedge its caller.  The
+    # front takes each ask and never answers; the worker's dispatcher answers the panel
+    # and the API with op_timeout after op_timeout seconds, far below the fleet's 30 s.
+    front = Fleet(make_config(http_port=0, op_timeout=0.5), procs=2)
+    await asyncio.wait_for(front.start(), START_WAIT)
+    never = asyncio.Event()
+
+    async def silent(worker: WorkerHandle, ask: dict[str, Any]) -> None:
+        await never.wait()
+
+    monkeypatch.setattr(front, "_answer", silent)
+    try:
+        async with ControlClient(port=front.ports["control"]) as panel:
+            with pytest.raises(ServerReplyError) as info:
+                await asyncio.wait_for(panel.list_worlds(), WAIT)
+            assert info.value.code == "op_timeout"
+            assert info.value.server_message == "list_worlds was not answered within 0.5 s"
+            assert await panel.get_system()  # the connection still answers
+        url = f"http://127.0.0.1:{front.ports['http']}"
+        async with aiohttp.ClientSession(url) as session:
+            async with asyncio.timeout(WAIT):
+                response = await session.post("/api/ops/create_world", json={"name": "w"})
+                body = await response.json()
+        assert response.status == 504
+        assert body["error"]["code"] == "op_timeout"
     finally:
         await asyncio.wait_for(front.close(), START_WAIT)

@@ -107,7 +107,7 @@ class Dispatcher:
                 result = await pending
         except TimeoutError:
             self._count(face, label, TIMEOUT_CODE)
-            message = f"{op} was not answered within {self.timeout:g} s (op_timeout)"
+            message = f"{op} was not answered within {self.timeout:g} s"
             raise CommServerError(message, code=TIMEOUT_CODE) from None
         except CommServerError as exc:
             self._count(face, label, exc.code)
