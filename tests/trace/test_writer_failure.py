@@ -154,8 +154,8 @@ async def test_a_failed_set_aside_never_lets_a_new_world_overwrite_the_old_trace
 
 async def _closed(sim: Sim) -> None:
     """Until the removed world's trace is finished (its close ran in the background)."""
-    while sim.server._closing_traces:
-        await asyncio.gather(*sim.server._closing_traces)
+    while sim.server.traces.closing:
+        await asyncio.gather(*sim.server.traces.closing)
 
 
 async def test_the_largest_accepted_delays_and_propagation_serialize_and_replay(

@@ -10,10 +10,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
-import datetime
 import functools
-import os
-import resource
 import socket
 import ssl
 from collections import Counter
@@ -25,6 +22,7 @@ import structlog
 from commserver.config import ServerConfig
 from commserver.core import CommSystem
 from commserver.exceptions import CommServerError, ListenError
+from commserver.server.admission import AcceptErrors, Admission
 from commserver.server.connection import Session
 from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
@@ -32,7 +30,8 @@ from commserver.server.events import EventHub
 from commserver.server.host import Described, Host
 from commserver.server.ops import Dispatcher
 from commserver.server.robot import RobotSession
-from commserver.server.trace import TraceWriter, set_aside
+from commserver.server.trace import TraceWriter
+from commserver.server.tracing import Traces
 from commserver.server.trust import http_host, is_loopback, server_context
 from commserver.server.worlds import (
     LocalHost,
@@ -41,9 +40,7 @@ from commserver.server.worlds import (
     World,
     WorldHost,
     WorldRegistry,
-    trace_path,
 )
-from commserver.trace.recorder import TracedCore, header
 
 log = structlog.get_logger("commserver")
 SESSIONS: dict[str, type[Session]] = {
@@ -58,21 +55,6 @@ TOKENS: dict[str, Callable[[ServerConfig], str | None]] = {
     "http": lambda config: config.control_token,  # the HTTP API is a control face
 }
 ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are cancelled
-FD_FLOOR = 32  # connections each endpoint keeps for itself: no other may take their fds
-FD_SPARE = 32  # fds kept for files, traces, a fleet's channels: never given to a peer
-ACCEPT_LOG_EVERY = 10.0  # seconds between two log lines of failing accept() calls
-
-
-def _fd_limit() -> int | None:
-    soft, _hard = resource.getrlimit(resource.RLIMIT_NOFILE)
-    return None if soft == resource.RLIM_INFINITY else int(soft)
-
-
-def _fds_open() -> int:
-    try:
-        return len(os.listdir("/proc/self/fd"))
-    except OSError:  # no /proc: a guess at the listeners, logs and the loop's own
-        return 16
 
 
 class CommServer:
@@ -89,29 +71,23 @@ class CommServer:
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
         self.worlds = WorldRegistry(config, self.counters)
-        # serve --trace: one decision trace per world (worlds.trace_path), each its
-        # world's TracedCore's; the default world's is made here, the others' as created.
-        if isinstance(self.core, TracedCore) and config.trace:
-            self._trace_writer(self.worlds.default, config.trace)
-        self._closing_traces: set[asyncio.Task[None]] = set()  # of removed worlds
+        # serve --trace: one decision trace per world (server/tracing.py); the default
+        # world's writer is made here, the others' as they are created.
+        self.traces = Traces(config, self.counters, self.effective_config, self.limits)
+        self.traces.attach(self.worlds.default)
         self._started = False
         self._host: WorldHost | None = None  # a fleet worker puts its front's proxy here
         # The one op dispatcher of every face (server/ops.py); it counts them too.
         self.ops = Dispatcher(
             lambda: self.host, self.server_stats, self.effective_config, config.op_timeout
         )
-        self._open: Counter[str] = Counter()  # open connections per endpoint
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
         self._runners: list[Any] = []  # aiohttp AppRunners of the HTTP and metrics ports
-        # Open connections of the HTTP and metrics ports (aiohttp counts them).
-        self.http_connections: dict[str, Callable[[], int]] = {}
+        # Each endpoint's connection limit and the fd reserve (server/admission.py).
+        self.admission = Admission(config.max_connections, self.counters, self.ports)
+        self._accept_errors = AcceptErrors(self.counters)
         self.tls: ssl.SSLContext | None = None  # every endpoint's, with tls_cert/tls_key
-        self._fd_limit = _fd_limit()
-        self._fd_baseline = 0  # fds open before the first connection (set at start)
-        self._accept_errors = 0  # failing accept() calls not yet logged
-        self._accept_logged: float | None = None  # loop time of the last such log line
-        self._loop_handler: Any = None  # the loop's exception handler before ours
         self._tasks: set[asyncio.Task[Any]] = set()
         self._closed = asyncio.Event()
         self._close_task: asyncio.Future[None] | None = None
@@ -151,8 +127,8 @@ class CommServer:
         self.warn_if_open()
         self.tls = server_context(self.config)  # a bad certificate fails before listening
         for world in self.worlds:  # first: a path it cannot write fails before listening
-            self._start_trace(world)
-        self._watch_accept_errors()
+            self.traces.start(world)
+        self._accept_errors.watch()
         try:
             for endpoint, port in self.config.endpoint_ports().items():
                 try:
@@ -178,33 +154,8 @@ class CommServer:
         except OSError:
             await self._stop_listening()
             raise
-        self._fd_baseline = _fds_open() - sum(self._open.values())
+        self.admission.settle()
         self._start_clocks()
-
-    def _trace_writer(self, world: World, path: str) -> TraceWriter:
-        """A world's trace writer, whose failure is counted and published at once."""
-        assert isinstance(world.core, TracedCore)
-        writer = world.trace = TraceWriter(world.core, path, self.config.trace_content)
-
-        def failed(writer: TraceWriter) -> None:
-            self.counters["errors.trace_failed"] += 1
-            world.events.publish(
-                {"kind": "trace", "tick": world.core.tick, "event": "failed", **writer.state()}
-            )
-
-        writer.on_failure = failed
-        return writer
-
-    def _start_trace(self, world: World, *, fresh: bool = False) -> None:
-        """Open a world's trace file and write its header (its own seed and radio);
-        ``fresh``: a world created while running never overwrites a file there."""
-        if world.trace is None:
-            return
-        assert isinstance(world.core, TracedCore)
-        config = {**self.effective_config(), "seed": world.seed, "world": world.name}
-        created = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-        first = header(world.core, config, self.config.trace_content, self.limits, created)
-        world.trace.start(first, fresh=fresh)
 
     def _start_clocks(self) -> None:
         self._started = True
@@ -260,7 +211,7 @@ class CommServer:
             sock=sock,
         )
         self._runners.append(runner)
-        self.http_connections[endpoint] = connections
+        self.admission.http_connections[endpoint] = connections
         self.ports[endpoint] = bound
         return bound
 
@@ -289,52 +240,8 @@ class CommServer:
 
     def admit(self, endpoint: str, open_now: int) -> str | None:
         """Why a new connection to ``endpoint`` is refused, or None: its connection
-        limit (``max_connections``, per endpoint), and the fd reserve: a connection is
-        not taken while it would leave another endpoint fewer fds than its floor
-        (``FD_FLOOR`` connections) or the process fewer than ``FD_SPARE`` spare, both
-        scaled down under an fd limit too low to hold them."""
-        if open_now >= self.config.max_connections:
-            self.counters["connections.refused_server_full"] += 1
-            return f"the {endpoint} endpoint is at its connection limit"
-        if self._fd_limit is None:
-            return None
-        opened = dict(self._open) | {e: count() for e, count in self.http_connections.items()}
-        opened[endpoint] = open_now  # the caller's count, with what it has not registered yet
-        # Under a low fd limit the reserve shrinks with what there is (a quarter kept
-        # spare, half of the rest shared out as floors), so every endpoint still takes
-        # connections: fixed floors of 32 would refuse every peer below ~130 fds.
-        room = max(0, self._fd_limit - self._fd_baseline)
-        spare = min(FD_SPARE, room // 4)
-        floor = min(
-            FD_FLOOR, self.config.max_connections, (room - spare) // (2 * max(1, len(self.ports)))
-        )
-        reserve = sum(max(0, floor - opened.get(e, 0)) for e in self.ports if e != endpoint)
-        if self._fd_baseline + sum(opened.values()) + 1 + reserve + spare > self._fd_limit:
-            self.counters["connections.refused_fd_reserve"] += 1
-            return "the server keeps its last file descriptors for its other endpoints"
-        return None
-
-    def _watch_accept_errors(self) -> None:
-        """Put a rate limit on asyncio's log of failing accept() calls (EMFILE): one
-        line per ``ACCEPT_LOG_EVERY`` seconds with a count, not a traceback per retry."""
-        loop = asyncio.get_running_loop()
-        self._loop_handler = loop.get_exception_handler()
-        loop.set_exception_handler(self._on_loop_error)
-
-    def _on_loop_error(self, loop: asyncio.AbstractEventLoop, context: dict[str, Any]) -> None:
-        if not str(context.get("message", "")).startswith("socket.accept()"):
-            if self._loop_handler is not None:
-                self._loop_handler(loop, context)
-            else:
-                loop.default_exception_handler(context)
-            return
-        self.counters["errors.accept_failed"] += 1
-        self._accept_errors += 1
-        now = loop.time()
-        if self._accept_logged is None or now - self._accept_logged >= ACCEPT_LOG_EVERY:
-            error = context.get("exception")
-            log.error("accept_failed", error=str(error), failures=self._accept_errors)
-            self._accept_errors, self._accept_logged = 0, now
+        limit (``max_connections``, per endpoint) and the fd reserve (server/admission.py)."""
+        return self.admission.refusal(endpoint, open_now)
 
     async def _accept(
         self, endpoint: str, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
@@ -342,10 +249,10 @@ class CommServer:
         task = asyncio.current_task()
         assert task is not None
         session = SESSIONS[endpoint](self, reader, writer)
-        if (why := self.admit(endpoint, self._open[endpoint])) is not None:
+        if (why := self.admit(endpoint, self.admission.open[endpoint])) is not None:
             session.kick("server_full", why)
         self.sessions.add(session)
-        self._open[endpoint] += 1
+        self.admission.open[endpoint] += 1
         self._tasks.add(task)
         self.counters[f"connections.{endpoint}"] += 1
         try:
@@ -356,7 +263,7 @@ class CommServer:
             log.warning("session_cancelled", conn_id=session.conn_id, endpoint=endpoint)
         finally:
             self.sessions.discard(session)
-            self._open[endpoint] -= 1
+            self.admission.open[endpoint] -= 1
             self._tasks.discard(task)
 
     # --- the default world (what the server was before it hosted many) ------------
@@ -408,18 +315,16 @@ class CommServer:
     ) -> World:
         """A new world (create_world); its clock runs if the server has one."""
         world = self.worlds.create(name, seed, radio)
-        if world.trace is None and isinstance(world.core, TracedCore) and self.config.trace:
-            path = trace_path(self.config.trace, name)
-            self._trace_writer(world, path)
-            if self._started and self._listeners:  # a worker that never listened: no files
-                try:
-                    self._start_trace(world, fresh=True)
-                except OSError as exc:
-                    self.worlds.remove(name)
-                    reason = exc.strerror or str(exc)
-                    raise CommServerError(
-                        f"cannot write the world's trace {path}: {reason}", code="trace_failed"
-                    ) from None
+        path = self.traces.attach(world)
+        if path is not None and self._started and self._listeners:  # a worker: no files
+            try:
+                self.traces.start(world, fresh=True)
+            except OSError as exc:
+                self.worlds.remove(name)
+                reason = exc.strerror or str(exc)
+                raise CommServerError(
+                    f"cannot write the world's trace {path}: {reason}", code="trace_failed"
+                ) from None
         if self.config.clock and self._started:
             world.start_clock(self.config.clock)
         log.info("world_created", world=name, seed=world.seed)
@@ -428,11 +333,7 @@ class CommServer:
     def remove_world(self, name: str) -> World:
         """Forget a world (remove_world); its trace, if any, is finished in the background."""
         world = self.worlds.remove(name)
-        if world.trace is not None and world.trace.started:
-            set_aside(world.trace)  # a new world of this name must never overwrite it
-            task = asyncio.ensure_future(world.trace.close())
-            self._closing_traces.add(task)
-            task.add_done_callback(self._closing_traces.discard)
+        self.traces.retire(world)
         return world
 
     @property
@@ -496,13 +397,8 @@ class CommServer:
                 task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await asyncio.gather(*pending, return_exceptions=True)
-        for world in self.worlds:
-            if world.trace is not None and world.trace.started:
-                await world.trace.close()
-        if self._closing_traces:  # of worlds removed while running
-            await asyncio.gather(*self._closing_traces)
-        if self._loop_handler is not None or self._accept_logged is not None:
-            asyncio.get_running_loop().set_exception_handler(self._loop_handler)
+        await self.traces.close(self.worlds)
+        self._accept_errors.unwatch()
         log.info("stopped")
         self._closed.set()
 
