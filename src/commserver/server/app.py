@@ -79,7 +79,7 @@ class CommServer:
         self._host: WorldHost | None = None  # a fleet worker puts its front's proxy here
         # The one op dispatcher of every face (server/ops.py); it counts them too.
         self.ops = Dispatcher(
-            lambda: self.host, self.server_stats, self.effective_config, config.op_timeout
+            lambda: self.world_host, self.server_stats, self.effective_config, config.op_timeout
         )
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
@@ -337,7 +337,7 @@ class CommServer:
         return world
 
     @property
-    def host(self) -> WorldHost:
+    def world_host(self) -> WorldHost:
         """What the world ops (create_world, list_worlds, remove_world) run on."""
         return self._host if self._host is not None else LocalHost(self)
 
