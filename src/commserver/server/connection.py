@@ -28,13 +28,12 @@ import structlog
 from pydantic import TypeAdapter
 from structlog.contextvars import bound_contextvars
 
-from commserver.exceptions import CommServerError, ProtocolError
+from commserver.exceptions import CommServerError, ProtocolError, UnknownWorldError
 from commserver.protocol.codec import pack, unpack, validate
 from commserver.protocol.common import error_frame
 from commserver.protocol.framing import FrameDecoder, encode_frame
 from commserver.server.outbox import Outbox
 from commserver.server.trust import token_refusal
-from commserver.server.worlds import UnknownWorldError
 
 if TYPE_CHECKING:
     from commserver.server.host import Host
