@@ -10,10 +10,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
-import datetime
 import functools
-import os
-import resource
 import socket
 import ssl
 from collections import Counter
@@ -25,15 +22,25 @@ import structlog
 from commserver.config import ServerConfig
 from commserver.core import CommSystem
 from commserver.exceptions import CommServerError, ListenError
+from commserver.server.admission import AcceptErrors, Admission
 from commserver.server.connection import Session
 from commserver.server.control import ControlSession
 from commserver.server.environment import EnvironmentSession
 from commserver.server.events import EventHub
+from commserver.server.host import Described, Host
+from commserver.server.ops import Dispatcher
 from commserver.server.robot import RobotSession
-from commserver.server.trace import TraceWriter, set_aside
-from commserver.server.trust import is_loopback, server_context
-from commserver.server.worlds import LocalHost, World, WorldHost, WorldRegistry, trace_path
-from commserver.trace.recorder import TracedCore, header
+from commserver.server.trace import TraceWriter
+from commserver.server.tracing import Traces
+from commserver.server.trust import http_host, is_loopback, server_context
+from commserver.server.worlds import (
+    LocalHost,
+    Peer,
+    RobotPeer,
+    World,
+    WorldHost,
+    WorldRegistry,
+)
 
 log = structlog.get_logger("commserver")
 SESSIONS: dict[str, type[Session]] = {
@@ -41,32 +48,13 @@ SESSIONS: dict[str, type[Session]] = {
     "environment": EnvironmentSession,
     "control": ControlSession,
 }
+TOKENS: dict[str, Callable[[ServerConfig], str | None]] = {
+    "robot": lambda config: config.robot_token,
+    "environment": lambda config: config.environment_token,
+    "control": lambda config: config.control_token,
+    "http": lambda config: config.control_token,  # the HTTP API is a control face
+}
 ABORT_GRACE = 0.5  # seconds for aborted connections to finish before they are cancelled
-FD_FLOOR = 32  # connections each endpoint keeps for itself: no other may take their fds
-FD_SPARE = 32  # fds kept for files, traces, a fleet's channels: never given to a peer
-ACCEPT_LOG_EVERY = 10.0  # seconds between two log lines of failing accept() calls
-
-
-def _fd_limit() -> int | None:
-    soft, _hard = resource.getrlimit(resource.RLIMIT_NOFILE)
-    return None if soft == resource.RLIM_INFINITY else int(soft)
-
-
-def _fds_open() -> int:
-    try:
-        return len(os.listdir("/proc/self/fd"))
-    except OSError:  # no /proc: a guess at the listeners, logs and the loop's own
-        return 16
-
-
-def http_host(config: ServerConfig, endpoint: str) -> str:
-    """Where the HTTP or metrics endpoint binds (``serve`` and the fleet's front)."""
-    # The panel can cut every link: with no control token it stays on loopback.
-    host = config.host
-    if endpoint == "http" and config.control_token is None and not is_loopback(host):
-        log.warning("http_loopback_only", host=host, reason="no control token is set")
-        return "127.0.0.1"
-    return host
 
 
 class CommServer:
@@ -83,32 +71,51 @@ class CommServer:
         self.sessions: set[Session] = set()
         self.counters: Counter[str] = Counter()
         self.worlds = WorldRegistry(config, self.counters)
-        # serve --trace: one decision trace per world (worlds.trace_path), each its
-        # world's TracedCore's; the default world's is made here, the others' as created.
-        if isinstance(self.core, TracedCore) and config.trace:
-            self._trace_writer(self.worlds.default, config.trace)
-        self._closing_traces: set[asyncio.Task[None]] = set()  # of removed worlds
+        # serve --trace: one decision trace per world (server/tracing.py); the default
+        # world's writer is made here, the others' as they are created.
+        self.traces = Traces(config, self.counters, self.effective_config, self.limits)
+        self.traces.attach(self.worlds.default)
         self._started = False
         self._host: WorldHost | None = None  # a fleet worker puts its front's proxy here
-        self.op_counts: Counter[tuple[str, str]] = Counter()  # (op, ok or error code)
-        self._open: Counter[str] = Counter()  # open connections per endpoint
+        # The one op dispatcher of every face (server/ops.py); it counts them too.
+        self.ops = Dispatcher(
+            lambda: self.world_host, self.server_stats, self.effective_config, config.op_timeout
+        )
         self.ports: dict[str, int] = {}
         self._listeners: dict[str, asyncio.Server] = {}
         self._runners: list[Any] = []  # aiohttp AppRunners of the HTTP and metrics ports
-        # Open connections of the HTTP and metrics ports (aiohttp counts them).
-        self.http_connections: dict[str, Callable[[], int]] = {}
+        # Each endpoint's connection limit and the fd reserve (server/admission.py).
+        self.admission = Admission(config.max_connections, self.counters, self.ports)
+        self._accept_errors = AcceptErrors(self.counters)
         self.tls: ssl.SSLContext | None = None  # every endpoint's, with tls_cert/tls_key
-        self._fd_limit = _fd_limit()
-        self._fd_baseline = 0  # fds open before the first connection (set at start)
-        self._accept_errors = 0  # failing accept() calls not yet logged
-        self._accept_logged: float | None = None  # loop time of the last such log line
-        self._loop_handler: Any = None  # the loop's exception handler before ours
         self._tasks: set[asyncio.Task[Any]] = set()
         self._closed = asyncio.Event()
         self._close_task: asyncio.Future[None] | None = None
-        # ``serve --scenario``'s timeline (typed Any: the server does not import the
+        # ``serve --scenario``'s timeline (a Described: the server does not import the
         # experiments package above it); it runs on its world's ``tick_hooks``.
-        self.scenario: Any = None
+        self.scenario: Described | None = None
+
+    # --- the Host (server/host.py): what sessions and faces ask of the server --------
+    def world(self, name: str | None = None) -> World:
+        """The world named ``name`` (None: ``default``); UnknownWorldError if none."""
+        return self.worlds.get(name)
+
+    def token(self, endpoint: str) -> str | None:
+        """The token ``endpoint`` expects; the HTTP API's is the control token."""
+        return TOKENS[endpoint](self.config)
+
+    def count(self, key: str, n: int = 1) -> None:
+        """Add ``n`` to the server counter ``key``."""
+        self.counters[key] += n
+
+    def run_op(self, world: World, op: str, args: dict[str, Any], via: str) -> object:
+        """One op through the dispatcher (server/ops.py), as every face runs it."""
+        return self.ops.run(world, op, args, via)
+
+    @property
+    def op_counts(self) -> Counter[tuple[str, str]]:
+        """Ops run by peers: (op, ``ok`` or the error code) -> how many."""
+        return self.ops.counts
 
     # --- start and accept --------------------------------------------------------
     async def start(self, *, listen: bool = True) -> None:
@@ -120,8 +127,8 @@ class CommServer:
         self.warn_if_open()
         self.tls = server_context(self.config)  # a bad certificate fails before listening
         for world in self.worlds:  # first: a path it cannot write fails before listening
-            self._start_trace(world)
-        self._watch_accept_errors()
+            self.traces.start(world)
+        self._accept_errors.watch()
         try:
             for endpoint, port in self.config.endpoint_ports().items():
                 try:
@@ -147,33 +154,8 @@ class CommServer:
         except OSError:
             await self._stop_listening()
             raise
-        self._fd_baseline = _fds_open() - sum(self._open.values())
+        self.admission.settle()
         self._start_clocks()
-
-    def _trace_writer(self, world: World, path: str) -> TraceWriter:
-        """A world's trace writer, whose failure is counted and published at once."""
-        assert isinstance(world.core, TracedCore)
-        writer = world.trace = TraceWriter(world.core, path, self.config.trace_content)
-
-        def failed(writer: TraceWriter) -> None:
-            self.counters["errors.trace_failed"] += 1
-            world.events.publish(
-                {"kind": "trace", "tick": world.core.tick, "event": "failed", **writer.state()}
-            )
-
-        writer.on_failure = failed
-        return writer
-
-    def _start_trace(self, world: World, *, fresh: bool = False) -> None:
-        """Open a world's trace file and write its header (its own seed and radio);
-        ``fresh``: a world created while running never overwrites a file there."""
-        if world.trace is None:
-            return
-        assert isinstance(world.core, TracedCore)
-        config = {**self.effective_config(), "seed": world.seed, "world": world.name}
-        created = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-        first = header(world.core, config, self.config.trace_content, self.limits, created)
-        world.trace.start(first, fresh=fresh)
 
     def _start_clocks(self) -> None:
         self._started = True
@@ -205,14 +187,33 @@ class CommServer:
                 continue
             host = self._http_host(endpoint)
             try:
-                runner, bound = await http.start_site(self, make(self), endpoint, host, port)
+                bound = await self.serve_http(endpoint, make(self), host=host, port=port)
             except OSError as exc:
                 raise ListenError(endpoint, host, port, exc) from exc
-            self._runners.append(runner)
-            self.ports[endpoint] = bound
             log.info("listening", endpoint=endpoint, host=host, port=bound)
         if "http" in self.ports:
             log.info("panel", url=self.panel_url())
+
+    async def serve_http(
+        self, endpoint: str, app: Any, *, host: str | None = None, port: int = 0, sock: Any = None
+    ) -> int:
+        """Serve an aiohttp ``app`` as ``endpoint`` (on ``host:port`` or an inherited
+        ``sock``), admitted as every endpoint is; ``close()`` cleans it up.  The port."""
+        from commserver.server import http
+
+        runner, bound, connections = await http.start_site(
+            app,
+            functools.partial(self.admit, endpoint),
+            tls=self.tls,
+            handshake_timeout=self.config.handshake_timeout,
+            host=host,
+            port=port,
+            sock=sock,
+        )
+        self._runners.append(runner)
+        self.admission.http_connections[endpoint] = connections
+        self.ports[endpoint] = bound
+        return bound
 
     def _http_host(self, endpoint: str) -> str:
         return http_host(self.config, endpoint)
@@ -239,52 +240,8 @@ class CommServer:
 
     def admit(self, endpoint: str, open_now: int) -> str | None:
         """Why a new connection to ``endpoint`` is refused, or None: its connection
-        limit (``max_connections``, per endpoint), and the fd reserve: a connection is
-        not taken while it would leave another endpoint fewer fds than its floor
-        (``FD_FLOOR`` connections) or the process fewer than ``FD_SPARE`` spare, both
-        scaled down under an fd limit too low to hold them."""
-        if open_now >= self.config.max_connections:
-            self.counters["connections.refused_server_full"] += 1
-            return f"the {endpoint} endpoint is at its connection limit"
-        if self._fd_limit is None:
-            return None
-        opened = dict(self._open) | {e: count() for e, count in self.http_connections.items()}
-        opened[endpoint] = open_now  # the caller's count, with what it has not registered yet
-        # Under a low fd limit the reserve shrinks with what there is (a quarter kept
-        # spare, half of the rest shared out as floors), so every endpoint still takes
-        # connections: fixed floors of 32 would refuse every peer below ~130 fds.
-        room = max(0, self._fd_limit - self._fd_baseline)
-        spare = min(FD_SPARE, room // 4)
-        floor = min(
-            FD_FLOOR, self.config.max_connections, (room - spare) // (2 * max(1, len(self.ports)))
-        )
-        reserve = sum(max(0, floor - opened.get(e, 0)) for e in self.ports if e != endpoint)
-        if self._fd_baseline + sum(opened.values()) + 1 + reserve + spare > self._fd_limit:
-            self.counters["connections.refused_fd_reserve"] += 1
-            return "the server keeps its last file descriptors for its other endpoints"
-        return None
-
-    def _watch_accept_errors(self) -> None:
-        """Put a rate limit on asyncio's log of failing accept() calls (EMFILE): one
-        line per ``ACCEPT_LOG_EVERY`` seconds with a count, not a traceback per retry."""
-        loop = asyncio.get_running_loop()
-        self._loop_handler = loop.get_exception_handler()
-        loop.set_exception_handler(self._on_loop_error)
-
-    def _on_loop_error(self, loop: asyncio.AbstractEventLoop, context: dict[str, Any]) -> None:
-        if not str(context.get("message", "")).startswith("socket.accept()"):
-            if self._loop_handler is not None:
-                self._loop_handler(loop, context)
-            else:
-                loop.default_exception_handler(context)
-            return
-        self.counters["errors.accept_failed"] += 1
-        self._accept_errors += 1
-        now = loop.time()
-        if self._accept_logged is None or now - self._accept_logged >= ACCEPT_LOG_EVERY:
-            error = context.get("exception")
-            log.error("accept_failed", error=str(error), failures=self._accept_errors)
-            self._accept_errors, self._accept_logged = 0, now
+        limit (``max_connections``, per endpoint) and the fd reserve (server/admission.py)."""
+        return self.admission.refusal(endpoint, open_now)
 
     async def _accept(
         self, endpoint: str, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
@@ -292,10 +249,10 @@ class CommServer:
         task = asyncio.current_task()
         assert task is not None
         session = SESSIONS[endpoint](self, reader, writer)
-        if (why := self.admit(endpoint, self._open[endpoint])) is not None:
+        if (why := self.admit(endpoint, self.admission.open[endpoint])) is not None:
             session.kick("server_full", why)
         self.sessions.add(session)
-        self._open[endpoint] += 1
+        self.admission.open[endpoint] += 1
         self._tasks.add(task)
         self.counters[f"connections.{endpoint}"] += 1
         try:
@@ -306,7 +263,7 @@ class CommServer:
             log.warning("session_cancelled", conn_id=session.conn_id, endpoint=endpoint)
         finally:
             self.sessions.discard(session)
-            self._open[endpoint] -= 1
+            self.admission.open[endpoint] -= 1
             self._tasks.discard(task)
 
     # --- the default world (what the server was before it hosted many) ------------
@@ -331,12 +288,12 @@ class CommServer:
         return self.worlds.default.core
 
     @property
-    def robots(self) -> dict[str, RobotSession]:
+    def robots(self) -> dict[str, RobotPeer]:
         """The default world's robot sessions by name."""
         return self.worlds.default.robots
 
     @property
-    def environment(self) -> EnvironmentSession | None:
+    def environment(self) -> Peer | None:
         """The default world's environment connection."""
         return self.worlds.default.environment
 
@@ -358,18 +315,16 @@ class CommServer:
     ) -> World:
         """A new world (create_world); its clock runs if the server has one."""
         world = self.worlds.create(name, seed, radio)
-        if world.trace is None and isinstance(world.core, TracedCore) and self.config.trace:
-            path = trace_path(self.config.trace, name)
-            self._trace_writer(world, path)
-            if self._started and self._listeners:  # a worker that never listened: no files
-                try:
-                    self._start_trace(world, fresh=True)
-                except OSError as exc:
-                    self.worlds.remove(name)
-                    reason = exc.strerror or str(exc)
-                    raise CommServerError(
-                        f"cannot write the world's trace {path}: {reason}", code="trace_failed"
-                    ) from None
+        path = self.traces.attach(world)
+        if path is not None and self._started and self._listeners:  # a worker: no files
+            try:
+                self.traces.start(world, fresh=True)
+            except OSError as exc:
+                self.worlds.remove(name)
+                reason = exc.strerror or str(exc)
+                raise CommServerError(
+                    f"cannot write the world's trace {path}: {reason}", code="trace_failed"
+                ) from None
         if self.config.clock and self._started:
             world.start_clock(self.config.clock)
         log.info("world_created", world=name, seed=world.seed)
@@ -378,15 +333,11 @@ class CommServer:
     def remove_world(self, name: str) -> World:
         """Forget a world (remove_world); its trace, if any, is finished in the background."""
         world = self.worlds.remove(name)
-        if world.trace is not None and world.trace.started:
-            set_aside(world.trace)  # a new world of this name must never overwrite it
-            task = asyncio.ensure_future(world.trace.close())
-            self._closing_traces.add(task)
-            task.add_done_callback(self._closing_traces.discard)
+        self.traces.retire(world)
         return world
 
     @property
-    def host(self) -> WorldHost:
+    def world_host(self) -> WorldHost:
         """What the world ops (create_world, list_worlds, remove_world) run on."""
         return self._host if self._host is not None else LocalHost(self)
 
@@ -446,13 +397,8 @@ class CommServer:
                 task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await asyncio.gather(*pending, return_exceptions=True)
-        for world in self.worlds:
-            if world.trace is not None and world.trace.started:
-                await world.trace.close()
-        if self._closing_traces:  # of worlds removed while running
-            await asyncio.gather(*self._closing_traces)
-        if self._loop_handler is not None or self._accept_logged is not None:
-            asyncio.get_running_loop().set_exception_handler(self._loop_handler)
+        await self.traces.close(self.worlds)
+        self._accept_errors.unwatch()
         log.info("stopped")
         self._closed.set()
 
@@ -474,3 +420,7 @@ class CommServer:
 
     async def __aexit__(self, *exc_info: object) -> None:
         await self.close()
+
+
+def _implements_host(server: CommServer) -> Host:
+    return server  # mypy checks here that CommServer is a Host
