@@ -6,9 +6,8 @@ import argparse
 import asyncio
 import gc
 import os
-import signal
 import sys
-from collections.abc import Callable, Coroutine, Sequence
+from collections.abc import Coroutine, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -116,6 +115,7 @@ def _add_serve(parser: argparse.ArgumentParser, *, fleet: bool = False) -> None:
 
 def _run_serve(args: argparse.Namespace) -> int:
     from commserver.logs import configure_logging
+    from commserver.server.runner import event_loop_runner
 
     for warning in unknown_environment():
         print(f"commserver: warning: {warning}", file=sys.stderr)
@@ -170,15 +170,6 @@ def _log_serve_error(exc: OSError) -> None:
         log.error("serve_failed", error=str(exc))
 
 
-def event_loop_runner(kind: str) -> Callable[[Coroutine[Any, Any, None]], None]:
-    """``asyncio.run`` or ``uvloop.run`` (the ``loop`` setting); ImportError without uvloop."""
-    if kind == "uvloop":
-        import uvloop  # type: ignore[import-not-found,unused-ignore]
-
-        return uvloop.run  # type: ignore[no-any-return,unused-ignore]
-    return asyncio.run
-
-
 def _tune_gc() -> None:
     # A tick can allocate tens of thousands of small objects; with the default
     # threshold (700) the cyclic collector then runs full passes over the whole heap
@@ -216,21 +207,10 @@ def _announce_panel(config: ServerConfig, url: str | None, token: str | None = N
             print(f"commserver panel with the token: {with_token}", flush=True)
 
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # what ends serve, fleet and watch
-
-
-def stop_on_signals() -> asyncio.Event:
-    """An event set by SIGINT or SIGTERM, through the running loop's own handlers (so
-    they work even where SIGINT was ignored at start, as in a shell's background job)."""
-    stop, loop = asyncio.Event(), asyncio.get_running_loop()
-    for signum in STOP_SIGNALS:
-        loop.add_signal_handler(signum, stop.set)
-    return stop
-
-
 async def serve(config: ServerConfig, scenario: Scenario | None = None) -> None:
     """Run until SIGINT or SIGTERM, then shut down in order."""
     from commserver.server import CommServer
+    from commserver.server.runner import stop_on_signals
     from commserver.server.trust import expose
 
     config, made_up = expose(config)  # a network face without a token gets one
@@ -262,6 +242,7 @@ def _run_fleet(args: argparse.Namespace) -> int:
 
     from commserver.cpus import available_cpus
     from commserver.logs import configure_logging
+    from commserver.server.runner import event_loop_runner
 
     try:
         config = resolve({name: getattr(args, name) for name in FIELDS}, config_file=args.config)
@@ -303,6 +284,7 @@ def _run_fleet(args: argparse.Namespace) -> int:
 async def fleet(config: ServerConfig, procs: int) -> None:
     """Run a fleet until SIGINT or SIGTERM, then stop every worker."""
     from commserver.server.fleet import Fleet
+    from commserver.server.runner import stop_on_signals
     from commserver.server.trust import expose
 
     config, made_up = expose(config)  # made up here: every worker checks the same one
@@ -342,6 +324,8 @@ def _add_watch(parser: argparse.ArgumentParser) -> None:
 
 async def until_signalled(work: Coroutine[Any, Any, object]) -> None:
     """Run ``work`` until it ends or SIGINT/SIGTERM arrives (``stop_on_signals``)."""
+    from commserver.server.runner import STOP_SIGNALS, stop_on_signals
+
     stop = stop_on_signals()
     task, stopped = asyncio.ensure_future(work), asyncio.ensure_future(stop.wait())
     try:

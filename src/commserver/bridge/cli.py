@@ -128,8 +128,8 @@ def _run_up(args: argparse.Namespace) -> int:
 
 
 async def _bridge(args: argparse.Namespace, plan: NetPlan, fds: dict[str, int]) -> int:
-    from commserver.cli import stop_on_signals
     from commserver.exceptions import ServerReplyError
+    from commserver.server.runner import stop_on_signals
 
     from . import ipbridge, netns
 
@@ -262,8 +262,8 @@ def _run_udp(args: argparse.Namespace) -> int:
 
 
 async def _udp(args: argparse.Namespace, config: UdpConfig) -> int:
-    from commserver.cli import stop_on_signals
     from commserver.exceptions import ServerReplyError
+    from commserver.server.runner import stop_on_signals
 
     from . import udp
 

@@ -175,8 +175,8 @@ def main(argv: list[str]) -> int:
     (``listening``: ``http``/``metrics``, worker 0 only)."""
     import signal
 
-    from commserver.cli import event_loop_runner
     from commserver.logs import configure_logging
+    from commserver.server.runner import event_loop_runner
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the front, which stops us
     # SIGTERM too: systemd (KillMode=control-group) or a kill of the process group signals

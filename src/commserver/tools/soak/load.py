@@ -7,8 +7,7 @@ import contextlib
 import json
 import random
 import time
-from collections import Counter
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +16,7 @@ from commserver.exceptions import ServerReplyError
 from commserver.protocol import robot as frames
 from commserver.tools.fuzz.health import identities_hold
 from commserver.tools.process import ServerProcess
-from commserver.tools.soak.report import Sample, percentiles
+from commserver.tools.soak.report import Sample, Tally, percentiles
 
 PROBES = ("probe-a", "probe-b")
 GROUPS = ("north", "south", "relay")
@@ -33,18 +32,6 @@ class Load:
     control_hz: float = 2.0
     lifetime_s: float = 20.0  # mean life of a robot's connection
     probe_hz: float = 50.0
-
-
-@dataclass
-class Tally:
-    """What the load did (counted by the load itself)."""
-
-    connects: int = 0
-    leaves: Counter[str] = field(default_factory=Counter)
-    control: Counter[str] = field(default_factory=Counter)
-    probes_sent: int = 0
-    latencies: list[float] = field(default_factory=list)
-    all_latencies: list[float] = field(default_factory=list)
 
 
 class Soak:

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import statistics
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
-if TYPE_CHECKING:
-    from commserver.tools.soak.load import Soak
+
+class _Process(Protocol):
+    def alive(self) -> bool: ...
 
 
 @dataclass
@@ -44,7 +46,21 @@ def percentiles(values: list[float]) -> dict[str, float]:
     }
 
 
-def verdict(soak: Soak, samples: list[Sample]) -> dict[str, Any]:
+class Run(Protocol):
+    """What the summary reads from a soak (``load.Soak`` is one): its counts and its
+    server process.  A protocol, so this module need not import the load."""
+
+    @property
+    def server(self) -> _Process: ...
+
+    @property
+    def tally(self) -> Tally: ...
+
+    @property
+    def probes_received(self) -> int: ...
+
+
+def verdict(soak: Run, samples: list[Sample]) -> dict[str, Any]:
     """The summary and what was wrong (RSS and fds are reported; a person judges flat)."""
     problems = []
     if not all(s.identities for s in samples):
@@ -73,3 +89,15 @@ def verdict(soak: Soak, samples: list[Sample]) -> dict[str, Any]:
 
 def _first_last_max(values: list[float]) -> list[float]:
     return [values[0], values[-1], max(values)] if values else []
+
+
+@dataclass
+class Tally:
+    """What the load did (counted by the load itself)."""
+
+    connects: int = 0
+    leaves: Counter[str] = field(default_factory=Counter)
+    control: Counter[str] = field(default_factory=Counter)
+    probes_sent: int = 0
+    latencies: list[float] = field(default_factory=list)
+    all_latencies: list[float] = field(default_factory=list)
