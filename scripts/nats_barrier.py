@@ -44,7 +44,7 @@ from typing import Any
 
 import msgpack
 
-from commserver.core.draw import loss_draw, seed_key
+from commserver.core.draws import loss_draw, seed_key
 
 WAIT = 30  # seconds any one step (server start, a shard's barrier) may take before giving up
 WARMUP = 5  # first ticks left out of the latency figures (connection set-up, imports warming)

@@ -67,3 +67,15 @@ def test_the_trace_records_and_replay_do_no_io(path: Path) -> None:
     # The trace's recorder, replay and readers are sans I/O (files are opened by the
     # CLI); the file writer, with its thread, is at the server's edge.
     assert imported_modules(path) & FORBIDDEN == set()
+
+
+def test_no_class_in_the_core_has_more_than_two_bases() -> None:
+    # The core is composed of parts held as attributes (core/system.py), not a tower of
+    # mixins sharing private state (a class may still add, say, a Generic or Protocol).
+    towers = [
+        f"{path.relative_to(SRC)}:{node.lineno} {node.name}({len(node.bases)} bases)"
+        for path in sorted((SRC / "core").rglob("*.py"))
+        for node in ast.walk(ast.parse(path.read_text()))
+        if isinstance(node, ast.ClassDef) and len(node.bases) > 2
+    ]
+    assert towers == []

@@ -11,15 +11,25 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "build-compiled"
-# CommSystem's parts (multiple inheritance, subclassed by tests and the trace recorder),
+# CommSystem and its parts (subclassed by the trace recorder and the tests' mutants),
 # the value types, and the modules that see a peer's arguments before they are checked.
 INTERPRETED = {
     "commserver/core/types.py",
     "commserver/core/system.py",
     "commserver/core/state.py",
+    "commserver/core/ledger.py",
     "commserver/core/rules.py",
+    "commserver/core/robots.py",
+    "commserver/core/groups.py",
+    "commserver/core/thesis_params.py",
     "commserver/core/radio_path.py",
+    "commserver/core/radio_ops.py",
+    "commserver/core/slot.py",
     "commserver/core/medium_path.py",
+    "commserver/core/medium_ops.py",
+    "commserver/core/traffic.py",
+    "commserver/core/clock.py",
+    "commserver/core/positions.py",
     "commserver/core/params.py",
     "commserver/core/validate.py",
     "commserver/core/geometry.py",

@@ -13,7 +13,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from commserver.core.draw import loss_draw, seed_key
+from commserver.core.draws import loss_draw, seed_key
 
 BITS = {"broadcast": 1, "p2p": 2, "multicast": 4}
 

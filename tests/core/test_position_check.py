@@ -1,7 +1,7 @@
 """The core's check of a tick's positions: its C-level passes over the whole map
 agree with the per-position check on every input, accepted or refused.
 
-The passes (``WorldOps._all_plain``) only decide that everything is plain; anything
+The passes (``Positions._all_plain``) only decide that everything is plain; anything
 else goes to the per-position loop, which names the first fault.  The reference here
 is that loop alone, on a fresh model in the same state.
 """
@@ -15,6 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from commserver.core import CommSystem
+from commserver.core.positions import Positions
 from commserver.exceptions import InvalidArgumentError
 
 coordinates = st.one_of(
@@ -33,11 +34,12 @@ names = st.one_of(st.sampled_from(["a", "b", "held", "robot", "bad name", "broad
 position_maps = st.dictionaries(names, points, max_size=6)
 
 
-def model() -> CommSystem:
+def model() -> Positions:
+    """The positions part of a model that holds a robot and a placed name."""
     system = CommSystem(seed=1)
     system.register("robot", 7)
     system.update_geometry(positions={"held": [1.0, 2.0]})
-    return system
+    return system._positions
 
 
 def outcome(check: Any, positions: dict[Any, Any]) -> Any:

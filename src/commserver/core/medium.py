@@ -63,6 +63,11 @@ class Medium:
     """Medium parameters (system and robot scope), queues and counters."""
 
     def __init__(self) -> None:
+        self.clear()
+
+    def clear(self) -> None:
+        """Off, as it started: no parameter, no queue, no counter (a reset; the parts
+        that hold this medium keep holding it)."""
         self.params = ParamStore(TABLE)
         self.robots: dict[str, RobotMedium] = {}
         self.boundary = False  # resolve transmissions at the tick boundary

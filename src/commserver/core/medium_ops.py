@@ -9,16 +9,30 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from commserver.core.medium import MODELS, ROBOT_MODELS, RobotMedium
-from commserver.core.medium_path import MediumPath
+from commserver.core.medium import MODELS, ROBOT_MODELS, Medium, RobotMedium
 from commserver.core.params import Changes, Scope, Value
+from commserver.core.radio_ops import RadioOps
+from commserver.core.robots import Robots
+from commserver.core.state import ModelState
 from commserver.core.validate import check_name
 from commserver.exceptions import InvalidArgumentError
 from commserver.quoting import quote
 
 
-class MediumOps(MediumPath):
-    """set_/get_ medium parameters, get_tx_queue, and the medium in get_robot."""
+class MediumOps:
+    """set_/get_ medium parameters, get_tx_queue, the medium in get_robot, and the
+    whole radio profile (the radio's models and the medium's)."""
+
+    __slots__ = ("_radio_ops", "_robots", "_state", "medium", "profile")
+
+    def __init__(
+        self, state: ModelState, medium: Medium, radio_ops: RadioOps, robots: Robots
+    ) -> None:
+        self._state = state
+        self.medium = medium
+        self._radio_ops = radio_ops
+        self._robots = robots
+        self.profile: Mapping[str, object] | None = None  # the loaded radio profile
 
     def set_medium_params(
         self, model: str, params: Mapping[str, object], scope: Scope = "system", *names: str
@@ -53,29 +67,21 @@ class MediumOps(MediumPath):
                 "scope", f"{scope} scope takes {int(scope == 'robot')} names"
             )
         for name in names:
-            self._record(name)
+            self._state.record(name)
 
     def _medium_changed(self) -> None:
         self.medium.refresh()
-        self._ttl_on = self.medium.expiring
-        self.stats.show_transmitting = self.medium.seen
-        self._refresh_forced()
-
-    def _refresh_forced(self) -> None:
-        """The medium needs the per-copy path too (contention, capacity, TTL per copy)."""
-        super()._refresh_forced()
-        if self.medium.boundary or self.medium.expiring:
-            self.radio.forced = True
-            self.radio.refresh()
+        self._state.stats.show_transmitting = self.medium.seen
+        self._radio_ops.refresh_forced()  # the medium needs the per-copy path too
 
     def get_tx_queue(self, name: str) -> dict[str, object]:
         """A robot's transmit queue: depth in messages and bytes, and its bounds."""
-        self._record(name)
+        self._state.record(name)
         values = self.medium.of(name)
         robot = self.medium.robots.get(name)
         return {
             "name": name,
-            "tick": self.tick,
+            "tick": self._state.tick,
             "messages": len(robot.queue) if robot else 0,
             "bytes": robot.queue.bytes if robot else 0,
             "tx_bits_per_tick": values["bandwidth.tx_bits_per_tick"],
@@ -85,8 +91,7 @@ class MediumOps(MediumPath):
 
     def get_robot(self, name: str) -> dict[str, object]:
         """One robot's full record; with the medium ever on, its ``medium`` part too."""
-        view = super().get_robot(name)  # type: ignore[misc]
-        assert isinstance(view, dict)
+        view = self._robots.get_robot(name)
         if self.medium.seen:
             view["medium"] = (self.medium.robots.get(name) or RobotMedium()).snapshot()
         return view
@@ -103,7 +108,7 @@ class MediumOps(MediumPath):
         entries = rest.get("robot")
         if isinstance(entries, list):
             rest["robot"] = [self._robot_entry(i, e, plan) for i, e in enumerate(entries)]
-        super().load_radio_profile(rest)
+        self._radio_ops.load_radio_profile(rest)
         self.profile = profile  # all of it: a reset applies the medium's part anew too
         store = self.medium.params
         for scope, names, changes in plan:
@@ -117,7 +122,7 @@ class MediumOps(MediumPath):
         if not isinstance(entry, Mapping) or not any(k in MODELS for k in entry):
             return entry
         at = f"radio.robot[{index}]"
-        name = check_name(entry.get("name"), f"{at}.name", self.max_name_length)
+        name = check_name(entry.get("name"), f"{at}.name", self._state.max_name_length)
         for model in (m for m in entry if m in MODELS):
             changes = self._check_entry(f"{at}.{model}", model, entry[model], "robot")
             plan.append(("robot", (name,), changes))

@@ -1,75 +1,56 @@
-"""The shared medium at work: transmit queues, the tick boundary, and its ops.
+"""The shared medium at work: transmit queues, air time, contention, expiry.
 
 With bandwidth, receive capacity or contention on (``Medium.boundary``), ``send`` puts
-an accepted message in its sender's transmit queue instead of fanning it out.  When the
-clock moves to ``new``, every transmission leaving at a tick d <= new is resolved, tick
-by tick, in the canonical order (tick, sender, sender seq, receiver): the sender checks
-run again first (a message they refuse is rejected and never goes on the air), then the
-copies go through part 1's stages, then contention (half-duplex, collision) and receive
-capacity, and are queued due at d + their delay.  Nothing depends on the order frames arrived in.
-With a TTL set, copies older than it are dropped when the clock moves past it (a copy
-keeps the TTL it was sent with, even when the TTL is unset later).
+an accepted message in its sender's transmit queue instead of fanning it out: only a
+message the sender checks passed comes here (``Traffic.send`` runs them first).  When
+the clock moves to ``new``, every transmission leaving at a tick d <= new is resolved,
+tick by tick, in the canonical order (tick, sender, sender seq, receiver): the sender
+checks run again first (this part is built with the thesis's rules; a message they now
+refuse is rejected and never goes on the air), then the copies go through part 1's
+stages (``RadioPath``), then contention (half-duplex, collision) and receive capacity
+(``Slot``), and are queued due at d + their delay.  Nothing depends on the order frames
+arrived in.  With a TTL set, copies older than it are dropped when the clock moves past
+it (a copy keeps the TTL it was sent with, even when the TTL is unset later).
 """
 
 from __future__ import annotations
 
+from commserver.core.ledger import Ledger
 from commserver.core.medium import Medium, whole
-from commserver.core.outcomes import Rejected
-from commserver.core.radio import contention, expiry, pathloss, rxcap, sinr
+from commserver.core.radio import contention, pathloss, rxcap, sinr
+from commserver.core.radio import expiry as expiry_rule
 from commserver.core.radio.bandwidth import Entry, size_of
 from commserver.core.radio_path import RadioPath
 from commserver.core.records import RobotRecord
-from commserver.core.types import Kind, Message, Reason, SendResult
-from commserver.core.validate import check_tick
-from commserver.core.world import WorldOps
-from commserver.exceptions import TickNotIncreasingError
+from commserver.core.rules import ThesisRules
+from commserver.core.slot import Slot
+from commserver.core.state import ModelState
+from commserver.core.types import Message, Reason, SendResult
 
 
-class Slot:
-    """One tick's transmissions on the air: who transmits, who collides, rx budgets."""
+class MediumPath:
+    """Transmit queues, the resolution at the tick boundary, and expiry."""
 
-    __slots__ = ("budgets", "colliding", "deaf", "first", "interference", "sizes", "tick")
+    __slots__ = ("_ledger", "_radio", "_rules", "_state", "medium")
 
-    def __init__(self, tick: int, sizes: dict[tuple[str, int], int]) -> None:
-        self.tick = tick
-        self.sizes = sizes  # (sender, seq) -> L + O bytes of each transmission
-        self.first: dict[str, int] = {}  # sender -> its first seq in this tick
-        for sender, seq in sizes:
-            self.first.setdefault(sender, seq)  # sizes are in (sender, seq) order
-        self.deaf: set[str] = set()  # half-duplex receivers that transmit in this tick
-        self.colliding: dict[str, set[str]] = {}  # receiver -> senders that collide there
-        # sinr: receiver -> sender -> the others' summed power there (mW)
-        self.interference: dict[str, dict[str, float]] = {}
-        self.budgets = rxcap.Budgets({})
-
-    def reason(self, sender: str, receiver: str) -> Reason | None:
-        """half_duplex or collision for the copy sender -> receiver, else None."""
-        if receiver in self.deaf:
-            return Reason.HALF_DUPLEX
-        if sender in self.colliding.get(receiver, ()):
-            return Reason.COLLISION
-        return None
-
-    def overload(self, receiver: str, sender: str, seq: int) -> Reason | None:
-        """Receive capacity: ``rx_overload`` unless this copy's 8(L + O) bits fit (and
-        are then taken from the receiver's budget)."""
-        if self.budgets.admit(receiver, 8 * self.sizes[(sender, seq)]):
-            return None
-        return Reason.RX_OVERLOAD
-
-
-class MediumPath(RadioPath, WorldOps):
-    """Transmit queues, the boundary resolution, expiry, and the medium's ops."""
-
-    medium: Medium
-    _slot: Slot | None = None
-
-    def _sender_check(self, record: RobotRecord, kind: Kind, to: str) -> Reason | None:
-        raise NotImplementedError  # the thesis's sender checks, in ``CommSystem``
+    def __init__(
+        self,
+        state: ModelState,
+        rules: ThesisRules,
+        ledger: Ledger,
+        radio: RadioPath,
+        medium: Medium,
+    ) -> None:
+        self._state = state
+        self._rules = rules  # the sender checks, run again as a message leaves
+        self._ledger = ledger
+        self._radio = radio
+        self.medium = medium
 
     # --- sending: into the transmit queue ------------------------------------------
-    def _transmit(self, record: RobotRecord, message: Message) -> Reason | None:
-        """Queue an accepted message; ``tx_queue_full`` when the queue refuses it."""
+    def transmit(self, record: RobotRecord, message: Message) -> Reason | None:
+        """Queue a message the sender checks accepted; ``tx_queue_full`` when the
+        queue refuses it."""
         values = self.medium.of(record.name)
         size = size_of(message.content) + whole(values["bandwidth.overhead_bytes"])
         robot = self.medium.robot(record.name)
@@ -81,41 +62,41 @@ class MediumPath(RadioPath, WorldOps):
                 robot.dropped[Reason.TX_QUEUE_FULL] += 1
                 return Reason.TX_QUEUE_FULL
             while queue.entries and queue.full(size, *bounds):
-                self._drop_message(record.name, queue.pop().message, Reason.TX_QUEUE_FULL)
+                self.drop_message(record.name, queue.pop().message, Reason.TX_QUEUE_FULL)
             if queue.full(size, *bounds):  # alone bigger than the byte bound
                 robot.dropped[Reason.TX_QUEUE_FULL] += 1
                 return Reason.TX_QUEUE_FULL
         queue.push(Entry(message, size))
-        self.stats.transmitting += 1
+        self._state.stats.transmitting += 1
         return None
 
-    def _drop_message(self, sender: str, message: Message, reason: Reason) -> None:
+    def drop_message(self, sender: str, message: Message, reason: Reason) -> None:
         """A queued message that never goes on the air (counted as rejected)."""
-        self.stats.transmitting -= 1
-        self.stats.rejected[reason] += 1
+        stats = self._state.stats
+        stats.transmitting -= 1
+        stats.rejected[reason] += 1
         self.medium.robot(sender).dropped[reason] += 1
-        if self.outcomes.active:
-            self.outcomes.emit(Rejected(self.tick, sender, message.seq, reason))
+        self._ledger.rejected(sender, message.seq, reason)
+
+    def drop_queue(self, name: str) -> None:
+        """A removed robot's queued messages, rejected as ``removed``."""
+        robot = self.medium.robots.get(name)
+        while robot is not None and robot.queue.entries:
+            self.drop_message(name, robot.queue.pop().message, Reason.REMOVED)
 
     # --- the tick boundary ----------------------------------------------------------
-    def advance(self, tick: int) -> list[str]:
-        """Move the clock; first resolve every transmission leaving by ``tick``, and
-        after it drop copies past their TTL."""
-        check_tick(tick)
-        if tick <= self.tick:
-            raise TickNotIncreasingError(tick, self.tick)
-        if self.stats.transmitting:
-            old = self.tick
-            self._resolve_until(tick)
-            self.tick = old  # the clock itself moves in WorldOps.advance
-        due = super().advance(tick)
-        if not self.medium.carrying:
-            return due
-        self._expire_copies()
-        return self.due_robots()
+    def resolve(self, new: int) -> None:
+        """Every transmission leaving by tick ``new``, tick by tick; the clock is left
+        where it was (``Clock.advance`` moves it)."""
+        if not self._state.stats.transmitting:
+            return
+        old = self._state.tick
+        self._resolve_until(new)
+        self._state.tick = old
 
     def _resolve_until(self, new: int) -> None:
-        floor = self.tick + 1
+        state = self._state
+        floor = state.tick + 1
         while True:
             heads = [(q.departure(self._rate(n), floor), n) for n, q in self.medium.waiting()]
             if not heads or min(heads)[0] > new:
@@ -124,7 +105,7 @@ class MediumPath(RadioPath, WorldOps):
             departing = [
                 entry for d, name in heads if d == tick for entry in self._departing(name, tick)
             ]
-            self.tick = tick
+            state.tick = tick
             self._air(tick, departing)
             floor = tick + 1
 
@@ -140,17 +121,17 @@ class MediumPath(RadioPath, WorldOps):
         """
         queue, rate = self.medium.robot(name).queue, self._rate(name)
         ttl = self.medium.of(name)["expiry.ttl_ticks"]
-        record = self._robots[name]
+        record = self._state.robots[name]
         out: list[tuple[str, Entry]] = []
         while queue.entries and queue.departure(rate, tick) == tick:
             finish, entry = queue.finish(rate), queue.pop()
             message = entry.message
-            last = expiry.expires(ttl, message.sent_tick)
+            last = expiry_rule.expires(ttl, message.sent_tick)
             reason = Reason.EXPIRED if last is not None and tick > last else None
-            reason = reason or self._sender_check(record, message.kind, message.to)
+            reason = reason or self._rules.sender_check(record, message.kind, message.to)
             if reason is not None:
-                self.tick = tick
-                self._drop_message(name, message, reason)
+                self._state.tick = tick
+                self.drop_message(name, message, reason)
                 continue  # no air time used
             queue.busy = finish
             out.append((name, entry))
@@ -158,37 +139,35 @@ class MediumPath(RadioPath, WorldOps):
 
     def _air(self, tick: int, departing: list[tuple[str, Entry]]) -> None:
         """Resolve one tick's transmissions together, in (sender, seq) order."""
-        slot = Slot(tick, {(e.message.sender, e.message.seq): e.size for _, e in departing})
+        sizes = {(e.message.sender, e.message.seq): e.size for _, e in departing}
+        slot = Slot(tick, sizes, self.medium)
         self._contend(slot, sorted({name for name, _ in departing}))
         slot.budgets = rxcap.Budgets(
             {
                 name: whole(v)
-                for name in self._robots
+                for name in self._state.robots
                 if (v := self.medium.of(name)["rx_capacity.rx_bits_per_tick"])
             }
         )
-        self._slot = slot
-        try:
-            for name, entry in departing:
-                self._go(name, entry.message)
-        finally:
-            self._slot = None
+        for name, entry in departing:
+            self._go(name, entry.message, slot)
 
-    def _go(self, name: str, message: Message) -> None:
+    def _go(self, name: str, message: Message, slot: Slot) -> None:
         """One transmission on the air (``_departing`` ran the sender checks)."""
-        record = self._robots[name]
-        self.stats.transmitting -= 1
-        self.stats.fanned_out += 1
+        record = self._state.robots[name]
+        stats = self._state.stats
+        stats.transmitting -= 1
+        stats.fanned_out += 1
         record.sent += 1
         self.medium.robot(name).transmitted += 1
-        self._fan_out_radio(record, message, SendResult())
+        self._radio.fan_out(record, message, SendResult(), slot)
 
     # --- contention -------------------------------------------------------------------
     def _contend(self, slot: Slot, senders: list[str]) -> None:
         """Fill in the slot's deaf receivers and, per receiver, the colliding senders."""
         model = self.medium.params.system.get("contention.model", "none")
         transmitting = set(senders)
-        for receiver in self._robots:
+        for receiver in self._state.robots:
             values = self.medium.of(receiver)
             if values["contention.half_duplex"] and receiver in transmitting:
                 slot.deaf.add(receiver)
@@ -213,42 +192,40 @@ class MediumPath(RadioPath, WorldOps):
 
     def _hears(self, sender: str, receiver: str) -> bool:
         """Within the sender's interference range of the receiver (never below its range)."""
-        obstruction = self.radio.obstructions.get(sender, receiver)
+        obstruction = self._radio.pipeline.obstructions.get(sender, receiver)
         if obstruction is not None and obstruction.blocked:
             return False
-        reach = self.effective_range(self._robots[sender])
+        reach = self._rules.effective_range(self._state.robots[sender])
         if reach is None:
             return True
         set_range = float(self.medium.of(sender)["contention.interference_range"])  # type: ignore[arg-type]
         reach = max(set_range or 2.0 * reach, reach)
-        distance = self.geometry.distance(sender, receiver)
+        distance = self._state.geometry.distance(sender, receiver)
         return distance is not None and distance <= reach
 
     def _power(self, sender: str, seq: int, receiver: str, tick: int) -> float | None:
         """The received power of sender's transmission at receiver (None without path
         loss or a distance): the same keyed draws the copy itself would get."""
-        link = self.radio.link(sender, receiver)
-        distance = self.geometry.distance(sender, receiver)
+        radio = self._radio.pipeline
+        link = radio.link(sender, receiver)
+        distance = self._state.geometry.distance(sender, receiver)
         if not link.path_loss or distance is None:
             return None
-        ctx = self.radio.context(link, sender, seq, receiver, tick)
+        ctx = radio.context(link, sender, seq, receiver, tick)
         ctx.distance = distance
-        obstruction = self.radio.obstructions.get(sender, receiver)
+        obstruction = radio.obstructions.get(sender, receiver)
         ctx.extra_loss_db = obstruction.extra_loss_db if obstruction else 0.0
         pathloss.receive_power(ctx)
         return ctx.rx_power_dbm
 
-    def _lost_on_air(self, receiver: str, reason: Reason) -> None:
-        self.medium.robot(receiver).lost[reason] += 1
-
     # --- expiry at the receivers ----------------------------------------------------
-    def _expire_copies(self) -> None:
-        tick = self.tick
-        for record in self._robots.values():
+    def expire_copies(self) -> None:
+        """Drop the copies past their TTL (only once some TTL was ever set)."""
+        if not self.medium.carrying:
+            return
+        tick = self._state.tick
+        for record in self._state.robots.values():
             removed = record.queue.take_if(lambda c: c.expires is not None and c.expires < tick)
             if removed:
                 self.medium.robot(record.name).lost[Reason.EXPIRED] += len(removed)
-                self._purged(removed, Reason.EXPIRED)
-
-    def _expires(self, message: Message) -> int | None:
-        return expiry.expires(self.medium.of(message.sender)["expiry.ttl_ticks"], message.sent_tick)
+                self._ledger.purged(removed, Reason.EXPIRED)

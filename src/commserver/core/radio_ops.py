@@ -8,21 +8,19 @@ the argument (``params.exponent``).  A value of None unsets it at that scope.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from typing import TYPE_CHECKING
 
+from commserver.core.ledger import Ledger
+from commserver.core.medium import Medium
+from commserver.core.outcomes import Sink
 from commserver.core.params import Scope, Value
 from commserver.core.radio import MODELS, ROLE_MODELS
 from commserver.core.radio.obstruction import Row, check_row
 from commserver.core.radio.profile import apply_plan, check_profile
+from commserver.core.radio_path import RadioPath
 from commserver.core.state import ModelState
 from commserver.core.validate import check_name
 from commserver.exceptions import InvalidArgumentError
 from commserver.quoting import quote
-
-if TYPE_CHECKING:
-    from commserver.core.linkstats import LinkStats
-    from commserver.core.outcomes import OutcomeFeed, Sink
-    from commserver.core.pipeline import Pipeline
 
 SCOPES: tuple[Scope, ...] = ("system", "robot", "pair", "link")
 ACTIVE_WHEN = (  # a model is on while this parameter is not 0 / "off"
@@ -38,23 +36,25 @@ MAX_TOP = 10_000
 LINK_ARGS = ("sender", "receiver")
 
 
-class RadioOps(ModelState):
-    """Radio parameters at system, robot, pair and directed-link scope."""
+class RadioOps:
+    """Radio parameters at system, robot, pair and directed-link scope; what is observed."""
 
-    radio: Pipeline
-    link_stats: LinkStats
-    outcomes: OutcomeFeed
-    metadata: bool
-    profile: Mapping[str, object] | None
+    __slots__ = ("_ledger", "_medium", "_path", "_state")
+
+    def __init__(self, state: ModelState, path: RadioPath, ledger: Ledger, medium: Medium) -> None:
+        self._state = state
+        self._path = path
+        self._ledger = ledger
+        self._medium = medium  # it needs the per-copy path too (contention, TTL per copy)
 
     def set_radio_params(
         self, model: str, params: Mapping[str, object], scope: Scope = "system", *names: str
     ) -> dict[str, Value]:
         """Set some of a model's parameters at one scope; return that scope's values."""
         self._check_scope(model, scope, names)
-        changes = self.radio.params.check(model, params, scope)
-        self.radio.params.set(scope, names, changes)  # the rules too; all or nothing
-        self.radio.refresh()
+        changes = self._path.pipeline.params.check(model, params, scope)
+        self._path.pipeline.params.set(scope, names, changes)  # the rules too; all or nothing
+        self._path.pipeline.refresh()
         return self.get_radio_params(model, scope, *names)
 
     def get_radio_params(
@@ -62,7 +62,7 @@ class RadioOps(ModelState):
     ) -> dict[str, Value]:
         """The parameters of a model set at one scope (unset ones are absent)."""
         self._check_scope(model, scope, names)
-        values = self.radio.params.peek(scope, *names)
+        values = self._path.pipeline.params.peek(scope, *names)
         prefix = f"{model}."
         return {k[len(prefix) :]: v for k, v in sorted(values.items()) if k.startswith(prefix)}
 
@@ -80,7 +80,7 @@ class RadioOps(ModelState):
         # a scenario sets its links up before its robots connect.
         arguments = {"robot": ("name",), "pair": ("robot1", "robot2"), "link": LINK_ARGS}
         for index, name in enumerate(names):
-            check_name(name, arguments[scope][index], self.max_name_length)
+            check_name(name, arguments[scope][index], self._state.max_name_length)
             if index == 1 and name == names[0]:
                 argument = arguments[scope][1]
                 raise InvalidArgumentError(argument, f"must name a robot other than {names[0]}")
@@ -89,15 +89,15 @@ class RadioOps(ModelState):
         """Every radio parameter of the directed link sender -> receiver, each with the
         scope it came from, plus the thesis's own parameters and which stages are on."""
         self._check_scope("ramp", "link", (sender, receiver))
-        store = self.radio.params
+        store = self._path.pipeline.params
         models: dict[str, dict[str, object]] = {}
         for key, param in store.table.items():
             value, source = store.resolve(key, sender, receiver)
             shown = list(value) if isinstance(value, tuple) else value
             models.setdefault(param.model, {})[param.name] = {"value": shown, "source": source}
-        values = self.radio.link(sender, receiver).values
+        values = self._path.pipeline.link(sender, receiver).values
         stages = [model for model, key in ACTIVE_WHEN if values[key] not in (0, 0.0, "off")]
-        obstruction = self.radio.obstructions.get(sender, receiver)
+        obstruction = self._path.pipeline.obstructions.get(sender, receiver)
         models["obstruction"] = {
             "blocked": {
                 "value": bool(obstruction and obstruction.blocked),
@@ -113,26 +113,27 @@ class RadioOps(ModelState):
     # --- obstruction (pushed by the environment) -----------------------------------
     def check_obstructions(self, rows: Iterable[object]) -> list[Row]:
         """Check every obstruction row (all before any applies), and the store's bound."""
-        checked = [check_row(row, i, self.max_name_length) for i, row in enumerate(rows)]
-        self.radio.obstructions.check_room(checked)
+        checked = [check_row(row, i, self._state.max_name_length) for i, row in enumerate(rows)]
+        self._path.pipeline.obstructions.check_room(checked)
         return checked
 
     def set_obstructions(self, rows: Iterable[object]) -> None:
         """Apply obstruction rows ``{a, b, blocked, extra_loss_db, directed}``."""
-        self._apply_obstructions(self.check_obstructions(rows))
+        self.apply_obstructions(self.check_obstructions(rows))
 
-    def _apply_obstructions(self, checked: list[Row]) -> None:
+    def apply_obstructions(self, checked: list[Row]) -> None:
+        """Apply rows ``check_obstructions`` accepted."""
         if checked:
-            self.radio.obstructions.apply(checked)
-            self.radio.refresh()
+            self._path.pipeline.obstructions.apply(checked)
+            self._path.pipeline.refresh()
 
     # --- what is observed ----------------------------------------------------------
     def set_link_stats(self, enabled: bool) -> None:
         """Count per directed link (this puts every copy on the radio path)."""
         if not isinstance(enabled, bool):
             raise InvalidArgumentError("enabled", f"must be true or false, not {quote(enabled)}")
-        self.link_stats.enabled = enabled
-        self._refresh_forced()
+        self._ledger.link_stats.enabled = enabled
+        self.refresh_forced()
 
     def query_link_stats(self, query: Mapping[str, object]) -> dict[str, object]:
         """``{sender, receiver}``, ``{robot}`` or ``{top}``: rows of link counters."""
@@ -141,7 +142,7 @@ class RadioOps(ModelState):
                 "query", "must be an object: {sender, receiver}, {robot} or {top}"
             )
         keys = set(query)
-        stats = self.link_stats
+        stats = self._ledger.link_stats
         if keys == {"sender", "receiver"}:
             rows = stats.one(*(self._query_name(query, k) for k in ("sender", "receiver")))
         elif keys == {"robot"}:
@@ -165,34 +166,42 @@ class RadioOps(ModelState):
 
     def attach_sink(self, sink: Sink) -> None:
         """Send every outcome record to ``sink`` (see ``outcomes.py``)."""
-        self.outcomes.attach(sink)
-        self._refresh_forced()
+        self._ledger.outcomes.attach(sink)
+        self.refresh_forced()
 
     def detach_sink(self, sink: Sink) -> None:
         """Stop sending outcome records to ``sink``."""
-        self.outcomes.detach(sink)
-        self._refresh_forced()
+        self._ledger.outcomes.detach(sink)
+        self.refresh_forced()
 
     def enable_metadata(self) -> None:
         """Fill in each new copy's radio metadata (a robot asked for it in hello)."""
-        self.metadata = True
-        self._refresh_forced()
+        self._path.metadata = True
+        self.refresh_forced()
 
-    def _refresh_forced(self) -> None:
-        self.radio.forced = self.link_stats.enabled or self.outcomes.active or self.metadata
-        self.radio.refresh()
+    def refresh_forced(self) -> None:
+        """The per-copy path is forced by link statistics, a sink, delivery metadata,
+        or the medium (contention, receive capacity, a TTL: each copy on its own)."""
+        ledger, medium, pipeline = self._ledger, self._medium, self._path.pipeline
+        pipeline.forced = (
+            ledger.link_stats.enabled
+            or ledger.outcomes.active
+            or self._path.metadata
+            or medium.boundary
+            or medium.expiring
+        )
+        pipeline.refresh()
 
     # --- a radio profile: the [radio] table of a TOML file --------------------------
     def load_radio_profile(self, profile: Mapping[str, object]) -> None:
         """Apply a radio profile (``radio/profile.py``): every value is checked before
         any applies, and an error names its place (``radio.path_loss.exponent``)."""
-        plan = check_profile(self.radio.params, profile, self.max_name_length)
-        link_stats = profile.get("link_stats", self.link_stats.enabled)
+        plan = check_profile(self._path.pipeline.params, profile, self._state.max_name_length)
+        link_stats = profile.get("link_stats", self._ledger.link_stats.enabled)
         if not isinstance(link_stats, bool):
             raise InvalidArgumentError(
                 "radio.link_stats", f"must be true or false, not {quote(link_stats)}"
             )
-        apply_plan(self.radio.params, plan)  # the rules too; all or nothing
-        self.radio.refresh()
+        apply_plan(self._path.pipeline.params, plan)  # the rules too; all or nothing
+        self._path.pipeline.refresh()
         self.set_link_stats(link_stats)
-        self.profile = profile

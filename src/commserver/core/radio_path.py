@@ -1,27 +1,30 @@
 """The per-copy path: taken when a radio model, an obstruction, link statistics, an
-outcome sink or delivery metadata is on.  With no model on it decides exactly as the
-v1 fast path does (``tests/core/test_golden.py`` replays v1 through it); it also feeds
-the per-link counters and the outcome records, copy by copy.
+outcome sink or delivery metadata is on, and for every copy the medium puts on the air.
+
+With no model on it decides exactly as the v1 fast path does
+(``tests/core/test_golden.py`` replays v1 through it); it also feeds the per-link
+counters and the outcome records, copy by copy (``ledger.py``).  A copy made at the
+medium's tick boundary comes with that tick's ``Slot`` (``slot.py``): contention and
+receive capacity then decide after the stages.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
-from typing import TYPE_CHECKING
+from collections.abc import Iterable
 
 from commserver.core.draws import loss_draw
-from commserver.core.outcomes import Delivered, Dropped, Queued
+from commserver.core.ledger import Ledger
+from commserver.core.medium import Medium
+from commserver.core.outcomes import Queued
 from commserver.core.pipeline import Link, Pipeline
-from commserver.core.radio import burst, delay
+from commserver.core.radio import burst, delay, expiry
 from commserver.core.radio.context import CopyContext
 from commserver.core.radio.delay import Placement
-from commserver.core.radio_ops import RadioOps
 from commserver.core.records import RobotRecord, pair_key
 from commserver.core.rules import ThesisRules
+from commserver.core.slot import Slot
+from commserver.core.state import ModelState
 from commserver.core.types import CAPABILITY_BIT, Copy, CopyMeta, Kind, Message, Reason, SendResult
-
-if TYPE_CHECKING:
-    from commserver.core.medium_path import Slot
 
 # Read once: enum class attributes go through the metaclass, and these are per copy.
 _P2P = Kind.P2P
@@ -30,46 +33,63 @@ _QUEUE_FULL = Reason.QUEUE_FULL
 _new = tuple.__new__  # a named tuple without its Python-level __new__ (one per copy)
 
 
-class RadioPath(ThesisRules, RadioOps):
-    """Fan-out through the stages, and the observed purges and deliveries."""
+class RadioPath:
+    """Fan-out through the stages of the radio pipeline, copy by copy."""
 
-    _slot: Slot | None = None  # the medium's tick being resolved (``medium_path.py``)
-    _ttl_on = False  # some TTL is set: each copy carries its expiry tick
+    __slots__ = ("_ledger", "_medium", "_rules", "_state", "metadata", "pipeline")
 
-    def _fan_out_radio(self, record: RobotRecord, message: Message, result: SendResult) -> None:
+    def __init__(
+        self, state: ModelState, rules: ThesisRules, ledger: Ledger, medium: Medium
+    ) -> None:
+        self._state = state
+        self._rules = rules
+        self._ledger = ledger
+        self._medium = medium  # for the TTL a new copy carries
+        self.pipeline = Pipeline(state.key)
+        self.metadata = False  # fill Copy.meta (robots asked for delivery metadata)
+
+    def reset(self) -> None:
+        """Every radio model off again, no obstruction, no link state."""
+        self.pipeline = Pipeline(self._state.key)
+
+    def fan_out(
+        self, record: RobotRecord, message: Message, result: SendResult, slot: Slot | None = None
+    ) -> None:
         """Every candidate through the stages.  The range index may skip the out-of-range
         ones in bulk only when nothing needs them one by one (link counters, a sink) and no
         link is blocked (``blocked`` comes before range)."""
-        range_limit = self.effective_range(record)
+        range_limit = self._rules.effective_range(record)
         candidates: Iterable[str] = (message.to,)
         skipped = None
         if message.kind is not _P2P:
-            candidates, skipped = self._candidates(
+            ledger = self._ledger
+            candidates, skipped = self._rules.candidates(
                 message,
                 range_limit,
                 index=not (
-                    self.link_stats.enabled
-                    or self.outcomes.active
-                    or self.radio.obstructions.any_blocked()
+                    ledger.link_stats.enabled
+                    or ledger.outcomes.active
+                    or self.pipeline.obstructions.any_blocked()
                 ),
             )
         if skipped is not None:
-            self.stats.created += skipped
-            self._count_drop(result, Reason.OUT_OF_RANGE, skipped)
+            self._state.stats.created += skipped
+            self._ledger.count_drop(result, Reason.OUT_OF_RANGE, skipped)
+        robots = self._state.robots
         for receiver in candidates:
-            self._offer_radio(message, self._robots[receiver], range_limit, result)
+            self._offer(message, robots[receiver], range_limit, result, slot)
 
-    def _offer_radio(
+    def _offer(
         self,
         message: Message,
         receiver: RobotRecord,
         range_limit: float | None,
         result: SendResult,
+        slot: Slot | None,
     ) -> None:
         """One candidate through the stages, in the issue's order; queue or drop."""
-        name, sender, radio = receiver.name, message.sender, self.radio
+        name, sender, radio, ledger = receiver.name, message.sender, self.pipeline, self._ledger
         link = radio.link(sender, name)
-        slot = self._slot
         sent = message.sent_tick if slot is None else slot.tick  # the medium: on air at
         ctx = CopyContext(
             radio.key,
@@ -85,34 +105,36 @@ class RadioPath(ThesisRules, RadioOps):
         ctx.content = message.content
         if slot is not None and slot.interference:  # sinr contention (medium_path)
             ctx.interference_mw = slot.interference.get(name, {}).get(sender, 0.0)
-        self._created(sender, name)
+        ledger.created(sender, name)
         reason = self._decide(message, receiver, range_limit, link, ctx)
         if reason is None and slot is not None:
             reason = slot.reason(sender, name) or slot.overload(name, sender, message.seq)
             if reason is not None:  # half-duplex, collision, receive capacity
-                self._lost_on_air(name, reason)
+                slot.lost(name, reason)
         if reason is not None:
-            self._drop_copy(result, ctx, reason)
+            ledger.drop_copy(result, ctx, reason)
             return
-        if len(receiver.queue) >= self.queue_limit:  # the queue bound, before duplication
-            self._drop_copy(result, ctx, _QUEUE_FULL)
+        queue_limit = self._state.queue_limit
+        if len(receiver.queue) >= queue_limit:  # the queue bound, before duplication
+            ledger.drop_copy(result, ctx, _QUEUE_FULL)
             return
-        pair = self._pairs.get(pair_key(sender, name)) if self._pairs else None
-        base = self._delay(pair)
+        pairs = self._state.pairs
+        pair = pairs.get(pair_key(sender, name)) if pairs else None
+        base = self._rules.delay(pair)
         if not link.duplication:  # the common case: the original only
-            self._queue_copy(result, message, receiver, ctx, 0, delay.place(ctx, 0, base))
+            self._queue(result, message, receiver, ctx, 0, delay.place(ctx, 0, base), slot)
             return
         for copy in range(radio.copies(link, ctx)):
             if copy:
-                self._created(sender, name)
+                ledger.created(sender, name)
                 if slot is not None and slot.overload(name, sender, message.seq):
-                    self._lost_on_air(name, Reason.RX_OVERLOAD)  # a duplicate's bits too
-                    self._drop_copy(result, ctx, Reason.RX_OVERLOAD, copy)
+                    slot.lost(name, Reason.RX_OVERLOAD)  # a duplicate's bits too
+                    ledger.drop_copy(result, ctx, Reason.RX_OVERLOAD, copy)
                     continue
-                if len(receiver.queue) >= self.queue_limit:  # a duplicate needs room too
-                    self._drop_copy(result, ctx, _QUEUE_FULL, copy)
+                if len(receiver.queue) >= queue_limit:  # a duplicate needs room too
+                    ledger.drop_copy(result, ctx, _QUEUE_FULL, copy)
                     continue
-            self._queue_copy(result, message, receiver, ctx, copy, delay.place(ctx, copy, base))
+            self._queue(result, message, receiver, ctx, copy, delay.place(ctx, copy, base), slot)
 
     def _decide(
         self,
@@ -128,15 +150,15 @@ class RadioPath(ThesisRules, RadioOps):
             return Reason.RECEIVE_LINK_DOWN
         if not receiver.comm_type & CAPABILITY_BIT[message.kind]:
             return Reason.NO_CAPABILITY
-        sender, name = message.sender, receiver.name
-        obstructions = self.radio.obstructions
+        sender, name, state = message.sender, receiver.name, self._state
+        obstructions = self.pipeline.obstructions
         obstruction = obstructions.get(sender, name) if obstructions.links else None
         if obstruction is not None:
             if obstruction.blocked:
                 return Reason.BLOCKED
             ctx.extra_loss_db = obstruction.extra_loss_db
         if range_limit is not None or link.needs_distance or self.metadata:
-            distance = ctx.distance = self.geometry.distance(sender, name)
+            distance = ctx.distance = state.geometry.distance(sender, name)
             if distance is None and (range_limit is not None or link.needs_distance):
                 return _OUT_OF_RANGE  # a distance-dependent rule needs a distance
             if range_limit is not None and distance is not None and distance > range_limit:
@@ -145,16 +167,16 @@ class RadioPath(ThesisRules, RadioOps):
             reason = Pipeline.channel(link, ctx)
             if reason is not None:
                 return reason
-        if self._pairs or self.system.delivery_prob is not None:  # else 100: no draw
-            probability = self.effective_probability(sender, name)
+        if state.pairs or state.system.delivery_prob is not None:  # else 100: no draw
+            probability = self._rules.effective_probability(sender, name)
             if probability < 100:
-                draw = loss_draw(self._key, sender, message.seq, name)
+                draw = loss_draw(state.key, sender, message.seq, name)
                 if draw >= probability:
                     ctx.draw = draw / 100.0
                     return Reason.LOST
         return burst.decide(ctx) if link.burst else None
 
-    def _queue_copy(
+    def _queue(
         self,
         result: SendResult,
         message: Message,
@@ -162,8 +184,9 @@ class RadioPath(ThesisRules, RadioOps):
         ctx: CopyContext,
         copy: int,
         placement: Placement,
+        slot: Slot | None,
     ) -> None:
-        slot = self._slot
+        state, medium = self._state, self._medium
         meta = None
         name = receiver.name
         if self.metadata:
@@ -179,77 +202,15 @@ class RadioPath(ThesisRules, RadioOps):
                 None if slot is None else slot.tick - message.sent_tick,
             )
         tick = placement.received_tick
-        expires = self._expires(message) if self._ttl_on else None
+        expires = None
+        if medium.expiring:  # the medium's TTL, fixed when the copy is made
+            ttl = medium.of(message.sender)["expiry.ttl_ticks"]
+            expires = expiry.expires(ttl, message.sent_tick)
         receiver.queue.push(_new(Copy, (message, name, tick, meta, expires)))
-        self.stats.pending += 1
+        state.stats.pending += 1
         result.queued.append(name)
-        if tick <= self.tick and name in self._connected:
+        if tick <= state.tick and name in state.connected:
             result.due_now.append(name)
-        if self.outcomes.active:
-            self.outcomes.emit(Queued(self.tick, message.sender, message.seq, name, copy, tick))
-
-    def _expires(self, message: Message) -> int | None:
-        return None  # the medium's expiry sets it (``MediumPath``)
-
-    def _lost_on_air(self, receiver: str, reason: Reason) -> None:
-        """Count a copy the medium lost at its receiver (``MediumPath``)."""
-
-    def _created(self, sender: str, receiver: str) -> None:
-        self.stats.created += 1
-        if self.link_stats.enabled:
-            self.link_stats.counters(sender, receiver).attempts += 1
-
-    def _drop_copy(
-        self, result: SendResult, ctx: CopyContext, reason: Reason, copy: int = 0
-    ) -> None:
-        self._count_drop(result, reason)
-        if self.link_stats.enabled:
-            self.link_stats.counters(ctx.sender, ctx.receiver).dropped[reason] += 1
-        if self.outcomes.active:
-            self.outcomes.emit(
-                Dropped(
-                    self.tick,
-                    ctx.sender,
-                    ctx.seq,
-                    ctx.receiver,
-                    reason,
-                    copy,
-                    ctx.distance,
-                    ctx.rx_power_dbm,
-                    ctx.draw,
-                )
-            )
-
-    # --- purges: a link or capability went off ---------------------------------------
-    def _purge(self, predicate: Callable[[Copy], bool], reason: Reason) -> int:
-        """As ``ModelState._purge``; with link stats or a sink, copy by copy."""
-        if not (self.link_stats.enabled or self.outcomes.active):
-            return super()._purge(predicate, reason)
-        removed = [c for r in self._robots.values() for c in r.queue.take_if(predicate)]
-        self._purged(removed, reason)
-        return len(removed)
-
-    def _purge_queue(self, record: RobotRecord, reason: Reason) -> int:
-        """As ``ModelState._purge_queue``; with link stats or a sink, copy by copy."""
-        if not (self.link_stats.enabled or self.outcomes.active):
-            return super()._purge_queue(record, reason)
-        removed = record.queue.take_if(lambda _copy: True)
-        self._purged(removed, reason)
-        return len(removed)
-
-    def _purged(self, removed: list[Copy], reason: Reason) -> None:
-        self.stats.drop(reason, len(removed), was_pending=True)
-        for c in removed:
-            if self.link_stats.enabled:
-                self.link_stats.counters(c.sender, c.receiver).dropped[reason] += 1
-            if self.outcomes.active:
-                self.outcomes.emit(Dropped(self.tick, c.sender, c.message.seq, c.receiver, reason))
-
-    def _delivered(self, copies: list[Copy]) -> None:
-        for c in copies:
-            if self.link_stats.enabled:
-                self.link_stats.counters(c.sender, c.receiver).delivered += 1
-            if self.outcomes.active:
-                self.outcomes.emit(
-                    Delivered(self.tick, c.sender, c.message.seq, c.receiver, c.received_tick)
-                )
+        outcomes = self._ledger.outcomes
+        if outcomes.active:
+            outcomes.emit(Queued(state.tick, message.sender, message.seq, name, copy, tick))

@@ -96,7 +96,7 @@ class TracedCore(CommSystem):
         except CommServerError:
             record["failed"] = True
             raise
-        record["seq"] = self._robots[sender].next_seq - 1
+        record["seq"] = self._state.robots[sender].next_seq - 1
         skipped = result.dropped.get(OUT_OF_RANGE)
         if skipped:  # the spatial index's out-of-range copies have no record each
             listed = sum(

@@ -1,4 +1,10 @@
-"""What the environment tells the model: geometry and the clock (Chapter 11 §4.2)."""
+"""What the environment tells the model of space: pair distances, positions and
+obstructions (Chapter 11 §4.2), checked all before any applies.
+
+The checks are built for a tick that carries 10,000 positions: the common case is
+decided in a few passes that run in C, anything else is checked one by one so the
+first fault is named.
+"""
 
 from __future__ import annotations
 
@@ -9,32 +15,43 @@ from operator import add
 from typing import Any
 
 from commserver.core.geometry import Position, Positions3D
+from commserver.core.radio_ops import RadioOps
 from commserver.core.state import ModelState
 from commserver.core.validate import (
     MAX_MAGNITUDE,
     check_distance,
     check_name,
     check_position,
-    check_tick,
 )
-from commserver.exceptions import InvalidArgumentError, TickNotIncreasingError
+from commserver.exceptions import InvalidArgumentError
 from commserver.quoting import quote
 
 
-class WorldOps(ModelState):
-    """Distances, positions and ticks, as the environment's frames bring them."""
+class Positions:
+    """Distances, positions and obstruction rows, as the environment's frames bring them."""
+
+    __slots__ = ("_radio_ops", "_state")
+
+    def __init__(self, state: ModelState, radio_ops: RadioOps) -> None:
+        self._state = state
+        self._radio_ops = radio_ops  # obstruction rows are the radio's
 
     def update_geometry(
         self,
         distances: Iterable[Sequence[object]] = (),
         positions: Mapping[str, object] | None = None,
+        obstructions: Iterable[object] | None = None,
     ) -> None:
-        """Apply pair distances ([a, b, d|None]) and positions; all or nothing."""
+        """Apply pair distances ([a, b, d|None]), positions and obstruction rows; all or
+        nothing."""
+        checked = self._radio_ops.check_obstructions(obstructions or ())
         checked_distances = [self._check_distance_row(row) for row in distances]
         checked_positions = self._check_positions(positions or {})
+        geometry, robots = self._state.geometry, self._state.robots
         for a, b, d in checked_distances:
-            self.geometry.set_distance(a, b, d, self._robots)
-        self.geometry.set_positions(checked_positions, self._robots)
+            geometry.set_distance(a, b, d, robots)
+        geometry.set_positions(checked_positions, robots)
+        self._radio_ops.apply_obstructions(checked)
 
     def _check_positions(self, positions: Mapping[str, object]) -> Positions3D:
         """Every position checked and held in 3-D; the first fault raises, naming it."""
@@ -67,23 +84,23 @@ class WorldOps(ModelState):
 
     def _names_plain(self, names: Set[object]) -> bool:
         # Names the model holds were checked when they arrived; only new ones are.
-        held = self.geometry.held()
+        held = self._state.geometry.held()
         if names <= held:  # every name placed before: one pass of lookups in C
             return True
-        new = (names - held) - self._robots.keys()
+        new = (names - held) - self._state.robots.keys()
         try:
             for name in new:
-                check_name(name, "positions", self.max_name_length)
+                check_name(name, "positions", self._state.max_name_length)
         except InvalidArgumentError:
             return False
         return True
 
     def _check_each(self, positions: Mapping[str, object]) -> Positions3D:
-        known, held = self._robots, self.geometry.knows
+        known, held = self._state.robots, self._state.geometry.knows
         out = Positions3D()
         for name, p in positions.items():
             if not (isinstance(name, str) and (name in known or held(name))):
-                check_name(name, "positions", self.max_name_length)
+                check_name(name, "positions", self._state.max_name_length)
             out[name] = check_position(p, f"positions.{name}")
             if len(out[name]) == 2:
                 out[name] = (*out[name], 0.0)  # held in 3-D
@@ -92,21 +109,10 @@ class WorldOps(ModelState):
     def _check_distance_row(self, row: Sequence[object]) -> tuple[str, str, float | None]:
         if not isinstance(row, list | tuple) or len(row) != 3:
             raise InvalidArgumentError("distances", f"each row must be [a, b, d], not {quote(row)}")
-        a = check_name(row[0], "distances", self.max_name_length)
-        b = check_name(row[1], "distances", self.max_name_length)
+        limit = self._state.max_name_length
+        a = check_name(row[0], "distances", limit)
+        b = check_name(row[1], "distances", limit)
         return a, b, check_distance(row[2], f"distances[{a}, {b}]")
-
-    def advance(self, tick: int) -> list[str]:
-        """Move the clock to ``tick`` (strictly increasing); return robots with copies due."""
-        check_tick(tick)
-        if tick <= self.tick:
-            raise TickNotIncreasingError(tick, self.tick)
-        self.tick = tick
-        return self.due_robots()
-
-    def due_robots(self) -> list[str]:
-        """Connected robots with at least one copy due at the current tick."""
-        return [n for n in sorted(self._connected) if self._robots[n].queue.has_due(self.tick)]
 
 
 def _within_bound(values: list[Any]) -> bool:
