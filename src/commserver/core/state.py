@@ -2,9 +2,9 @@
 
 One object, handed to each part when it is built: the limits, the tick, the thesis's
 system and pair parameters, the robot records, who is connected, groups, presets and
-the global counters.  Containers are changed in place, never replaced, so a part may
-hold on to them; ``system`` and ``stats`` are replaced by a reset (the event hub tells
-a reset by the new ``stats``), so parts read them from here each time.
+the global counters.  Everything here but the tick and ``stats`` is changed in place,
+never replaced, so a part may hold on to it; ``stats`` is replaced by a reset (the
+event hub tells a reset by the new object), so parts read it from here each time.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ into a copy's range, delay and probability is ``rules.py``.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import fields, replace
 
 from commserver.core.ledger import Ledger
 from commserver.core.records import PairParams, SystemParams, pair_key
@@ -108,5 +108,7 @@ class ThesisParams:
 
     def reset(self) -> None:
         """System parameters back to their defaults, no pair parameter set."""
-        self._state.system = SystemParams()
+        system, default = self._state.system, SystemParams()
+        for field in fields(SystemParams):  # in place: the parts hold this object
+            setattr(system, field.name, getattr(default, field.name))
         self._state.pairs.clear()

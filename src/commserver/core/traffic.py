@@ -39,10 +39,12 @@ class Traffic:
         "_medium",
         "_medium_path",
         "_outcomes",
+        "_pairs",
         "_radio",
         "_robots",
         "_rules",
         "_state",
+        "_system",
     )
 
     def __init__(
@@ -62,6 +64,8 @@ class Traffic:
         # Never replaced (changed in place): held here for the per-message path.
         self._robots = state.robots
         self._connected = state.connected
+        self._system = state.system
+        self._pairs = state.pairs
         self._outcomes = ledger.outcomes
 
     # --- sending ----------------------------------------------------------------------
@@ -154,12 +158,12 @@ class Traffic:
         if not receiver.comm_type & CAPABILITY_BIT[message.kind]:
             return Reason.NO_CAPABILITY
         state = self._state
-        sender, name, system = message.sender, receiver.name, state.system
+        sender, name, system = message.sender, receiver.name, self._system
         if range_limit is not None:
             distance = state.geometry.distance(sender, name)
             if distance is None or distance > range_limit:
                 return Reason.OUT_OF_RANGE
-        pairs = state.pairs
+        pairs = self._pairs
         pair = pairs.get(pair_key(sender, name)) if pairs else None
         if pair is not None or system.delivery_prob is not None:  # else 100: no draw
             rules = self._rules
