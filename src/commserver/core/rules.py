@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from commserver.core import fanout
+from commserver.core.fanout import candidates as fan_out_candidates
 from commserver.core.records import PairParams, RobotRecord, pair_key
 from commserver.core.state import ModelState
 from commserver.core.types import CAPABILITY_BIT, Kind, Message, Reason
@@ -81,7 +81,7 @@ class ThesisRules:
         """Broadcast and multicast receivers to examine (``fanout.candidates``), for the
         v1 fast path and the radio path alike."""
         state = self._state
-        return fanout.candidates(
+        return fan_out_candidates(
             state.robots,
             state.groups,
             state.geometry,

@@ -56,8 +56,15 @@ from commserver.core.thesis_params import ThesisParams
 from commserver.core.traffic import Traffic
 from commserver.core.types import Copy, Kind, Reason, SendResult
 
-# Bound on the instance (see the module docstring): the operations made per delivery.
-HOT = ("send", "peek_due", "take_due", "has_due", "is_connected", "is_robot_exist")
+# The operations made per delivery, and the part each is bound from (module docstring).
+HOT = {
+    "send": "_traffic",
+    "peek_due": "_traffic",
+    "take_due": "_traffic",
+    "has_due": "_traffic",
+    "is_connected": "_registry",
+    "is_robot_exist": "_registry",
+}
 
 
 @dataclass(frozen=True)
@@ -94,12 +101,9 @@ class CommSystem:
         self._traffic = parts.traffic(state, rules, ledger, self._radio, self._medium_path)
         self._clock = Clock(state, self._medium_path)
         self._positions = Positions(state, self._radio_ops)
-        traffic, registry = self._traffic, self._registry
-        owners: dict[str, object] = {"is_connected": registry, "is_robot_exist": registry}
-        owners |= {"send": traffic, "peek_due": traffic, "take_due": traffic, "has_due": traffic}
-        for name in HOT:
-            if getattr(type(self), name) is getattr(CommSystem, name):  # not overridden
-                setattr(self, name, getattr(owners[name], name))
+        for name, part in HOT.items():
+            if getattr(type(self), name) is getattr(CommSystem, name):  # else the override
+                setattr(self, name, getattr(getattr(self, part), name))
 
     # --- what the parts hold, read (and replaced by a reset) ------------------------
     @property
