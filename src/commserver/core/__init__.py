@@ -4,7 +4,8 @@
 what happened; the TCP layer only translates frames into these calls.
 """
 
-from commserver.core.system import CommSystem
+from typing import TYPE_CHECKING
+
 from commserver.core.types import (
     ALL_CAPABILITIES,
     BROADCAST_ADDRESS,
@@ -16,6 +17,20 @@ from commserver.core.types import (
     Reason,
     SendResult,
 )
+
+if TYPE_CHECKING:
+    from commserver.core.system import CommSystem
+
+
+def __getattr__(name: str) -> object:
+    # CommSystem is loaded on first use, not with the package: a robot's process needs
+    # the types (through the protocol), not the model, its stores and its radio.
+    if name == "CommSystem":
+        from commserver.core.system import CommSystem
+
+        return CommSystem
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "ALL_CAPABILITIES",
