@@ -13,7 +13,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from commserver.protocol import control, environment, robot
+from commserver.protocol import control_frames as control
+from commserver.protocol import environment, robot
 from commserver.protocol.codec import StructDecoder
 
 SCHEMA_DIR = Path(__file__).resolve().parent.parent / "protocol" / "schemas"

@@ -24,7 +24,7 @@ from commserver.exceptions import (
     WorldLostError,
     WorldRemovedError,
 )
-from commserver.protocol.control import BadRequest
+from commserver.protocol.control_frames import BadRequest
 
 
 def drawn_tree() -> dict[str, str]:

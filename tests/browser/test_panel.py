@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 import pytest_asyncio
 
-from commserver.client.control import ControlClient
+from commserver.client.control_client import ControlClient
 from tests.browser import chromium
 from tests.browser.scene import ROBOTS, Scene
 from tests.server.harness import WAIT, running

@@ -9,7 +9,7 @@ import pytest
 
 from commserver.client import ControlClient, RobotClient, ServerReplyError
 from commserver.client import base as client_base
-from commserver.client import control as client_control
+from commserver.client import control_client as client_control
 from commserver.protocol import robot as frames
 from tests.client.fake import scripted_server
 from tests.server.harness import WAIT, running

@@ -12,7 +12,8 @@ from typing import Any
 
 import pytest
 
-from commserver.protocol import control, environment, robot
+from commserver.protocol import control_frames as control
+from commserver.protocol import environment, robot
 from commserver.protocol.codec import StructDecoder, unpack, validate
 from commserver.protocol.framing import FrameDecoder
 

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from commserver.core import Copy, Kind, Message
 from commserver.core.types import CopyMeta
 from commserver.exceptions import ProtocolError
-from commserver.protocol import control, environment, robot
+from commserver.protocol import control_frames as control
+from commserver.protocol import environment, robot
 from commserver.protocol.codec import decode, pack, unpack
 from commserver.protocol.framing import FrameDecoder
 

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from commserver.client import ControlClient
-from commserver.client.control import RADIO_SCOPE_PREFIX, radio_scope
+from commserver.client.control_client import RADIO_SCOPE_PREFIX, radio_scope
 from commserver.core import CommSystem, Kind
 from commserver.core.medium import MODELS as MEDIUM_MODELS
 from commserver.core.radio import MODELS

@@ -19,7 +19,7 @@ from commserver.exceptions import (
     UnknownOpError,
     UnknownRobotError,
 )
-from commserver.protocol import control
+from commserver.protocol import control_frames as control
 from commserver.protocol.codec import decode
 from commserver.protocol.ops import run_op
 from commserver.quoting import LIMIT, clip, quote

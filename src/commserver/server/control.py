@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import structlog
 
 from commserver.exceptions import CommServerError
-from commserver.protocol import control as frames
+from commserver.protocol import control_frames as frames
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
 from commserver.protocol.ops import OPS, run_op

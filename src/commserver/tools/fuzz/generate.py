@@ -18,7 +18,8 @@ from typing import Any, Literal
 import msgspec
 from pydantic import BaseModel
 
-from commserver.protocol import control, environment, robot
+from commserver.protocol import control_frames as control
+from commserver.protocol import environment, robot
 from commserver.protocol.framing import HEADER, encode_frame
 from commserver.protocol.ops import OPS
 from commserver.tools.fuzz.msgpack_raw import RAW_VALUES, Raw, encode

@@ -15,7 +15,7 @@ from collections.abc import Coroutine
 from typing import Any, cast
 
 from commserver.exceptions import ServerReplyError
-from commserver.protocol import control as frames
+from commserver.protocol import control_frames as frames
 from commserver.protocol.common import Error
 
 from .base import BaseClient
