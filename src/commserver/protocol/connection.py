@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import enum
 import itertools
+import sys
 from collections import deque
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
@@ -280,6 +281,9 @@ class Connection:
         """The driver closed the socket, or lost it: CLOSED, whatever the state."""
         self._move(Event.CLOSED)
         self._queue.clear()
+        # A request left pending (the socket went first) is dropped with its
+        # continuation, which refers back to this connection: no cycle is left.
+        self._request, self._then, self._else = None, _nothing, None
 
     def complete(
         self, request_id: int, result: object = None, error: BaseException | None = None
@@ -457,7 +461,10 @@ class Connection:
         self._fail(_INTERNAL)
 
     def _log_internal(self, exc: BaseException) -> None:
-        log.error("internal_error", exc_info=exc)
+        if sys.exc_info()[1] is exc:  # handling it: the traceback as log.exception logs it
+            log.exception("internal_error")
+        else:
+            log.error("internal_error", exc_info=exc)
 
     def _send_final(self, code: str, message: str) -> None:
         self.send(error_frame(code, message))

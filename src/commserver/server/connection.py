@@ -1,93 +1,103 @@
-"""One client connection: a reader loop feeding a handler, a writer task draining an outbox.
+"""The one transport: an asyncio driver for any endpoint's ``Connection``.
 
-Errors are split by fault.  Deliberate ones (CommServerError): a warning, an error
-frame, and the connection closed if ``fatal`` or raised during the handshake.  Ours
-(anything else): the traceback in our log, ``internal_error`` with no detail to the
-peer, the connection closed.
+The connection protocol itself (hello first, fatal versus non-fatal, the final frame,
+bye, kick, the deadlines) is the sans-I/O ``protocol.connection.Connection``; this
+module only moves bytes and time.  Its read loop feeds ``receive_data`` and
+``receive_eof``, a read's deadline is the connection's ``next_deadline`` (into
+``timer_expired``), ``data_to_send()`` goes to the bounded outbox, each request is
+performed by the endpoint's session (robot.py, environment.py, control.py) against the
+``Host``, an awaited one within ``REQUEST_TIMEOUT``, and ``close_expected()`` ends the
+loop.  A kick is the connection's transition: the read in progress is woken by moving
+its deadline to now.
 
-Closing from our side (a fatal error, ``kick``) sends one final error frame and seals
-the outbox behind it: nothing else is ever sent.  A reader waiting for bytes is woken
-by cancelling its read (and taking the cancellation back), never by feeding the
-StreamReader an EOF: the socket is still being read, and asyncio would then fail in
-``data_received``.  The close lingers: our FIN goes out after the frame, and what
-the peer still sends is read and discarded until it closes or falls silent, so the
-kernel never answers unread input with a reset that would destroy the frame on its
-way to a peer that reads.
+The close lingers: our FIN goes out after the last frame, and what the peer still
+sends is read and discarded until it closes or falls silent, so the kernel never
+answers unread input with a reset that would destroy the frame on its way to a peer
+that reads.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import inspect
 import itertools
 import socket
-from collections.abc import AsyncIterator, Awaitable
-from typing import TYPE_CHECKING, Any, ClassVar
+from collections.abc import Callable
+from typing import Any, ClassVar
 
 import structlog
-from pydantic import TypeAdapter
 from structlog.contextvars import bound_contextvars
 
-from commserver.exceptions import CommServerError, ProtocolError
-from commserver.protocol.codec import pack, unpack, validate
-from commserver.protocol.common import error_frame
-from commserver.protocol.framing import FrameDecoder, encode_frame
+from commserver.config import ServerConfig
+from commserver.exceptions import CommServerError, ProtocolError, UnknownWorldError
+from commserver.protocol.codec import pack
+from commserver.protocol.connection import Bind, Connection, Limits, Request
+from commserver.protocol.framing import encode_frame
+from commserver.server.host import Host
 from commserver.server.outbox import Outbox
 from commserver.server.trust import GUARDED, is_loopback, refusal
-
-if TYPE_CHECKING:
-    from commserver.server.app import CommServer
-    from commserver.server.worlds import World
+from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
 READ_CHUNK = 65536
 CLOSE_TIMEOUT = 1.0  # seconds to flush a closing connection's last frames
 LINGER_IDLE = 0.05  # seconds of silence after our FIN: the peer has nothing in flight
+REQUEST_TIMEOUT = 30.0  # seconds an awaited request may take (a fleet's op, a tick)
 _conn_ids = itertools.count(1)
 
 
+class RequestTimeoutError(CommServerError):
+    """A request the server started did not finish in time; the connection goes on."""
+
+    code = "request_timeout"
+
+
+def limits(config: ServerConfig) -> Limits:
+    """What a connection enforces itself, from the server's settings."""
+    return Limits(
+        handshake_timeout=config.handshake_timeout,
+        frame_timeout=config.frame_timeout,
+        max_frame_bytes=config.max_frame_bytes,
+        max_name_length=config.max_name_length,
+        rate_limit=config.rate_limit,
+        rate_burst=config.rate_burst,
+    )
+
+
 class Session:
-    """Base of the three endpoints' connections."""
+    """One socket driving one ``Connection`` (the endpoints set ``protocol`` and their
+    requests' performers)."""
 
     endpoint: ClassVar[str]
-    client_frames: ClassVar[TypeAdapter[Any]]
+    protocol: ClassVar[type[Connection]]
+    # Request type -> the function performing it (functions, not bound methods: a
+    # session holding its own bound methods would be a cycle the collector must free).
+    performers: ClassVar[dict[type[Request], Callable[[Any, Any], object]]] = {}
 
     def __init__(
-        self, server: CommServer, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
+        self, host: Host, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
     ) -> None:
-        self.server = server
-        self.config = server.config
-        self.world: World = server.worlds.default  # until hello names another
-        self.reader = reader
-        self.writer = writer
+        self.host = host
+        self.config = host.config
+        self.world: World = host.world(None)  # until hello names another
+        self.reader, self.writer = reader, writer
         self.conn_id = next(_conn_ids)
         self.peer = _peer(writer)
-        self.decoder = FrameDecoder(self.config.max_frame_bytes)
-        self.outbox: Outbox = Outbox(
+        self.outbox = Outbox(
             writer, self.config.max_outbox_frames, self.config.max_outbox_bytes, self.on_space
         )
-        self.closing = False
-        self._frame_deadline: float | None = None  # loop time the frame in progress must end by
-        self._task: asyncio.Task[Any] | None = None  # the task serving this connection
-        self._reading = False  # it waits in _read: kick() may cancel that wait
+        loop = asyncio.get_running_loop()
+        self.conn = self.protocol(limits(self.config), clock=loop.time, count=host.count)
+        self._read_deadline: asyncio.Timeout | None = None  # of the read in progress
         _keep_alive(writer)
 
-    # --- to be provided by the endpoints -----------------------------------------
-    async def on_hello(self, frame: Any) -> None:
-        """Handle the first frame; any CommServerError refuses it and closes."""
-        raise NotImplementedError
+    @property
+    def closing(self) -> bool:
+        """The connection is done (it only waits for its close)."""
+        return self.conn.close_expected()
 
-    def on_frame(self, frame: Any) -> Awaitable[None] | None:
-        """Handle one later frame; return an awaitable only if it must wait for I/O.
-
-        Synchronous on purpose: most frames (a robot's send) need no await, and a
-        coroutine per frame is measurable on the hot path.
-        """
-        raise NotImplementedError
-
-    def after_batch(self) -> None:
-        """The frames of one read were handled (robots deliver what they made due)."""
-
+    # --- hooks of the endpoints --------------------------------------------------
     def on_close(self) -> None:
         """Release what the connection held (it is gone)."""
 
@@ -97,156 +107,95 @@ class Session:
     # --- the connection's life ---------------------------------------------------
     async def run(self) -> None:
         """Serve the connection until it closes, whatever the reason."""
-        self._task = asyncio.current_task()
         writer_task = asyncio.create_task(self.outbox.run(), name=f"writer-{self.conn_id}")
         with bound_contextvars(conn_id=self.conn_id, endpoint=self.endpoint, peer=self.peer):
             log.info("connected")
             try:
                 await self._serve()
-            except CommServerError as exc:  # fatal, or a refusal during the handshake
-                log.warning("protocol_error", code=exc.code, error=exc.message)
-                self.server.counters[f"errors.{exc.code}"] += 1
-                self._send_final(exc.code, exc.message)
             except (ConnectionError, OSError) as exc:
                 log.info("connection_lost", error=str(exc))
-            except Exception:
+            except Exception:  # our bug in the transport itself
                 log.exception("internal_error")
-                self.server.counters["errors.internal_error"] += 1
-                self._send_final("internal_error", "the server failed to handle a frame")
+                self.host.count("errors.internal_error")
+                self.kick("internal_error", "the server failed to handle a frame")
             finally:
                 self.on_close()
                 self.world.sessions.discard(self)
                 await self._close(writer_task)
+                self.conn.connection_closed()
                 log.info("disconnected")
 
     async def _serve(self) -> None:
-        batches = self._batches()
+        conn, reader = self.conn, self.reader
+        while not conn.close_expected():
+            deadline = conn.next_deadline()
+            try:
+                async with asyncio.timeout_at(deadline and deadline[1]) as self._read_deadline:
+                    data = await reader.read(READ_CHUNK)
+            except TimeoutError:
+                if deadline is not None and not conn.close_expected():
+                    conn.timer_expired(deadline[0])  # else a kick woke the read
+                self._flush()
+                continue
+            finally:
+                self._read_deadline = None
+            if data:
+                conn.receive_data(data)
+            else:
+                conn.receive_eof()
+            self._flush()
+            if conn.pending_request is not None:
+                await self._perform()
+
+    async def _perform(self) -> None:
+        """Every request the connection asks for, in order, each completed."""
+        conn, performers = self.conn, self.performers
+        while (request := conn.pending_request) is not None:
+            try:
+                result = performers[type(request)](self, request)
+                if inspect.isawaitable(result):
+                    result = await self._bounded(result)
+            except Exception as exc:  # the connection decides: refused, fatal or our bug
+                conn.complete(request.id, error=exc)
+            else:
+                conn.complete(request.id, result)
+            self._flush()
+
+    async def _bounded(self, pending: Any) -> object:
+        # A request that never completes must not wedge the connection.
         try:
-            async with asyncio.timeout(self.config.handshake_timeout):
-                first = await anext(batches, None)
+            async with asyncio.timeout(REQUEST_TIMEOUT):
+                return await pending
         except TimeoutError:
-            raise ProtocolError(
-                "no hello within the handshake timeout", code="handshake_timeout"
+            raise RequestTimeoutError(
+                f"the server did not complete the request within {REQUEST_TIMEOUT:g} seconds"
             ) from None
-        if first is None:
-            return
-        await self.on_hello(self._decode_hello(first[0]))
-        await self._handle_batch(first[1:])
-        async for batch in batches:
-            await self._handle_batch(batch)
 
-    async def _handle_batch(self, payloads: list[bytes]) -> None:
-        """The frames of one read, then what they caused (deliveries) in one go."""
+    def _flush(self) -> None:
+        """The connection's frames into the outbox; sealed behind the final one."""
+        frames = self.conn.data_to_send()
+        if frames:
+            put = self.outbox.put
+            for frame in frames:
+                put(frame, force=True)
+        if self.conn.sealed:
+            self.outbox.seal()
+
+    # --- the requests every endpoint makes ---------------------------------------
+    def bind(self, request: Bind) -> World:
+        """Check the hello's token, then bind the world it names (fatal either way)."""
+        self._check_token(self.host.token(request.endpoint), request.token)
         try:
-            for payload in payloads:
-                pending = self._handle(payload)
-                if pending is not None:
-                    await pending
-                if self.closing:
-                    break
-        finally:
-            self.after_batch()
+            world = self.host.world(request.world)
+        except UnknownWorldError as exc:  # a hello naming no world is refused
+            raise ProtocolError(exc.message, code=exc.code) from None
+        self.world = world
+        world.sessions.add(self)
+        return world
 
-    def _decode_hello(self, payload: bytes) -> Any:
-        try:
-            frame = unpack(payload)
-        except ProtocolError as exc:
-            if exc.fatal:
-                raise
-            frame = {}  # a map without a string type: not a hello either
-        if frame.get("type") != "hello":
-            raise ProtocolError("the first frame must be hello", code="hello_required")
-        try:
-            return validate(self.client_frames, frame)
-        except ProtocolError as exc:
-            raise ProtocolError(exc.message, code="bad_hello") from exc
-
-    def decode(self, payload: bytes) -> Any:
-        """One later frame, unpacked and validated (an endpoint decoding in one pass by
-        msgspec overrides this)."""
-        return validate(self.client_frames, unpack(payload))
-
-    def _handle(self, payload: bytes) -> Awaitable[None] | None:
-        try:
-            frame = self.decode(payload)
-            if frame.type == "hello":
-                raise ProtocolError(
-                    "hello was already received", code="invalid_message", fatal=False
-                )
-            return self.on_frame(frame)
-        except CommServerError as exc:
-            if exc.fatal:
-                raise
-            self.reject(exc)
-        return None
-
-    def reject(self, exc: CommServerError) -> None:
-        """The peer's non-fatal fault: a warning and an error frame; the session goes on."""
-        log.warning("request_refused", code=exc.code, error=exc.message)
-        self.server.counters[f"errors.{exc.code}"] += 1
-        self.send_error(exc.code, exc.message)
-
-    async def _batches(self) -> AsyncIterator[list[bytes]]:
-        """The complete frames of each read; ends at EOF or when closing."""
-        while not self.closing:
-            data = await self._read()
-            if not data:
-                if self.decoder.buffered:
-                    log.warning("truncated_frame", buffered=self.decoder.buffered)
-                return
-            self.decoder.receive_data(data)
-            if payloads := self.decoder.frames_received():
-                self._frame_deadline = None  # any bytes left over start a new frame
-                yield payloads
-
-    async def _read(self) -> bytes:
-        self._reading = True
-        try:
-            if not self.decoder.buffered:
-                self._frame_deadline = None
-                return await self.reader.read(READ_CHUNK)
-            if self._frame_deadline is None:
-                # A deadline from the frame's first read, not an idle timer: a peer that
-                # trickles one byte at a time cannot hold a half frame open (slowloris).
-                loop = asyncio.get_running_loop()
-                self._frame_deadline = loop.time() + self.config.frame_timeout
-            async with asyncio.timeout_at(self._frame_deadline):
-                return await self.reader.read(READ_CHUNK)
-        except TimeoutError:
-            raise ProtocolError(
-                "a frame was not completed within the frame timeout", code="frame_timeout"
-            ) from None
-        except asyncio.CancelledError:
-            if self._kicked_out_of_read():
-                return b""  # the reader loop ends as if at EOF
-            raise
-        finally:
-            self._reading = False
-
-    def _kicked_out_of_read(self) -> bool:
-        # kick() cancelled the read: take that cancellation back.  Any other one (the
-        # server's last resort at shutdown) is still pending and propagates.
-        task = asyncio.current_task()
-        return self.closing and task is not None and task.uncancel() == 0
-
-    # --- output ------------------------------------------------------------------
-    def send(self, frame: dict[str, Any]) -> None:
-        """Queue a control frame (welcome, ack, error ...): never dropped for space."""
-        self.outbox.put(encode_frame(pack(frame)), force=True)
-
-    def send_error(self, code: str, message: str) -> None:
-        """Queue an error frame."""
-        self.send(error_frame(code, message))
-
-    def bind_world(self, name: str | None) -> World:
-        """Look the hello's world up once (fatal ``unknown_world`` if there is none)."""
-        self.world = self.server.worlds.lookup_for_hello(name)
-        self.world.sessions.add(self)
-        return self.world
-
-    def check_token(self, expected: str | None, given: str | None) -> None:
+    def _check_token(self, expected: str | None, given: str | None) -> None:
         """The one token check (``trust.refusal``): a missing or wrong token, or a
-        non-loopback control peer while no control token is set, is fatal ``unauthorized``."""
+        non-loopback control peer while no control token is set, is ``unauthorized``."""
         peer = self.writer.get_extra_info("peername")
         why = refusal(
             expected,
@@ -259,26 +208,24 @@ class Session:
             message = f"a valid {self.endpoint} token is required" if expected else why
             raise ProtocolError(message, code="unauthorized")
 
+    # --- output and close --------------------------------------------------------
+    def send(self, frame: dict[str, Any]) -> None:
+        """Queue a frame of the server's own (an event): never dropped for space."""
+        self.outbox.put(encode_frame(pack(frame)), force=True)
+
     def kick(self, code: str, message: str) -> None:
-        """Close this connection from the server's side with a final error frame.
-
-        Used for ``removed``, ``shutting_down``, ``slow_consumer`` and ``server_full``:
-        after the frame nothing else is sent, and the reader stops at its next read.
-        """
-        if self.closing:
+        """Close from the server's side with a final error frame (``removed``,
+        ``shutting_down``, ``slow_consumer``, ``server_full``): the connection's
+        transition; the read in progress ends at once."""
+        if self.conn.close_expected():
             return
-        log.info("kicked", code=code, kicked_conn_id=self.conn_id)  # logged in the caller's context
-        self._send_final(code, message)
-        if self._reading and self._task is not None:
-            self._task.cancel()  # wakes _read, which ends the reader loop
-
-    def _send_final(self, code: str, message: str) -> None:
-        self.send_error(code, message)
-        self.outbox.seal()
-        self.closing = True
+        log.info("kicked", code=code, kicked_conn_id=self.conn_id)  # in the caller's context
+        self.conn.kick(code, message)
+        self._flush()
+        if self._read_deadline is not None:
+            self._read_deadline.reschedule(asyncio.get_running_loop().time())
 
     async def _close(self, writer_task: asyncio.Task[None]) -> None:
-        self.closing = True
         self.outbox.seal()
         budget = min(CLOSE_TIMEOUT, self.config.shutdown_timeout / 2)
         try:
@@ -291,7 +238,7 @@ class Session:
             await writer_task
         if unsent := self.outbox.unsent():
             # Deliveries handed to this connection that it never wrote: counted, not lost.
-            self.server.counters["frames.unsent_at_close"] += unsent
+            self.host.count("frames.unsent_at_close", unsent)
             log.warning("unsent_at_close", frames=unsent)
         if self.outbox.congested:
             self.writer.transport.abort()  # the peer is not reading: do not wait for it
@@ -315,6 +262,9 @@ class Session:
                         return  # the peer closed: it read everything it wanted
             except TimeoutError:
                 return  # silent: nothing unread would turn our close into a reset
+
+
+Session.performers = {Bind: Session.bind}
 
 
 def _keep_alive(writer: asyncio.StreamWriter) -> None:

@@ -13,11 +13,13 @@ from typing import TYPE_CHECKING, Any
 import structlog
 
 from commserver.exceptions import CommServerError
-from commserver.protocol import control_frames as frames
 from commserver.protocol.codec import pack
+from commserver.protocol.connection import RunOp
+from commserver.protocol.endpoints import STREAM_OPS, ControlConnection
 from commserver.protocol.framing import encode_frame
 from commserver.protocol.ops import OPS, run_op
 from commserver.server.connection import Session
+from commserver.server.host import VIA_CONTROL
 from commserver.server.subscription import check_unsubscribe_args, subscribe_options
 
 if TYPE_CHECKING:
@@ -25,7 +27,7 @@ if TYPE_CHECKING:
     from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
-STREAM_OPS = ("subscribe", "unsubscribe")  # ops of a connection, not of the model
+__all__ = ["STREAM_OPS", "ControlSession", "StreamSubscriber", "run_control_op"]
 
 
 def run_control_op(
@@ -121,59 +123,23 @@ class StreamSubscriber:
         its world was removed)."""
         self.session.subscriber = None
         if reason == "slow_subscriber":
-            self.session.server.counters["events.subscribers_dropped"] += 1
+            self.session.host.count("events.subscribers_dropped")
         self.session.send({"type": "event", "event": {"kind": "unsubscribed", "reason": reason}})
 
 
 class ControlSession(Session):
-    """One control panel's connection (several may be connected)."""
+    """One control panel's connection (several may be connected); the rules are
+    ``protocol.endpoints.ControlConnection``, its ops run through the ``Host``."""
 
     endpoint = "control"
-    client_frames = frames.WIRE_FRAMES
+    protocol = ControlConnection
     subscriber: StreamSubscriber | None = None
 
-    async def on_hello(self, frame: Any) -> None:
-        """Accept the panel if its token is right."""
-        self.check_token(self.config.control_token, frame.token)
-        self.bind_world(frame.world)
-        self.send({"type": "welcome", "tick": self.world.core.tick, "endpoint": "control"})
-
-    def on_frame(self, frame: Any) -> Awaitable[None] | None:
-        """Run one op and answer with the same id; every request gets a response."""
-        assert isinstance(frame, frames.RawRequest)
-        try:
-            request = frames.check_request(frame)
-        except frames.BadRequest as exc:
-            self._refuse(exc.request_id, frame.op, exc)
-            return None
-        try:
-            if request.op in STREAM_OPS:
-                result = self._stream_op(request.op, request.args)
-            else:
-                args, world = request.args, self.world
-                result = run_control_op(self.server, request.op, args, "control", world)
-        except CommServerError as exc:
-            self._refuse(request.id, request.op, exc)
-            return None
-        if inspect.isawaitable(result):  # a fleet worker asks its front (world ops)
-            return self._answer_later(request, result)
-        self.send({"type": "response", "id": request.id, "ok": True, "result": result})
-        return None
-
-    async def _answer_later(self, request: frames.Request, pending: Awaitable[object]) -> None:
-        try:
-            result = await pending
-        except CommServerError as exc:
-            self._refuse(request.id, request.op, exc)
-            return
-        self.send({"type": "response", "id": request.id, "ok": True, "result": result})
-
-    def _refuse(self, request_id: int | str | None, op: object, exc: CommServerError) -> None:
-        shown = op if isinstance(op, str) and len(op) <= 64 else "?"  # the log stays bounded
-        log.warning("control_refused", op=shown, code=exc.code, error=exc.message)
-        self.server.counters[f"errors.{exc.code}"] += 1
-        error = {"code": exc.code, "message": exc.message}
-        self.send({"type": "response", "id": request_id, "ok": False, "error": error})
+    def _run_op(self, request: RunOp) -> object:
+        """A stream op on this connection, else a model op on its world."""
+        if request.op in STREAM_OPS:
+            return self._stream_op(request.op, request.args)
+        return self.host.run_op(self.world, request.op, request.args, VIA_CONTROL)
 
     def _stream_op(self, op: str, args: dict[str, Any]) -> object:
         hub = self.world.events  # the world this panel said hello to, its events only
@@ -200,3 +166,6 @@ class ControlSession(Session):
         if self.subscriber is not None:
             self.world.events.unsubscribe(self.subscriber)
             self.subscriber = None
+
+
+ControlSession.performers = {**Session.performers, RunOp: ControlSession._run_op}

@@ -1,15 +1,14 @@
-"""The environment endpoint: one environment at a time pushes ticks and geometry."""
+"""The environment endpoint's session: one environment per world pushes ticks and
+geometry (the rules: ``protocol.endpoints.EnvironmentConnection``)."""
 
 from __future__ import annotations
 
 from collections.abc import Awaitable
-from typing import Any
 
 import structlog
 
-from commserver.exceptions import ProtocolError, TickNotIncreasingError
-from commserver.protocol import environment as frames
-from commserver.protocol.codec import decode_hello
+from commserver.protocol.connection import Attach, RunTick
+from commserver.protocol.endpoints import EnvironmentConnection
 from commserver.server.connection import Session
 
 log = structlog.get_logger("commserver")
@@ -19,44 +18,27 @@ class EnvironmentSession(Session):
     """The environment's connection (the simulator that owns time and the world)."""
 
     endpoint = "environment"
+    protocol = EnvironmentConnection
 
-    def _decode_hello(self, payload: bytes) -> frames.Hello:
-        """The first frame, decoded by msgspec: hello, else ``hello_required``."""
-        return decode_hello(frames.CLIENT_FRAMES, frames.Hello, payload)
-
-    def decode(self, payload: bytes) -> Any:
-        """One later frame, decoded and validated in one pass by msgspec."""
-        return frames.CLIENT_FRAMES(payload)
-
-    async def on_hello(self, frame: Any) -> None:
-        """Accept one environment; a second gets fatal ``environment_busy``."""
-        self.check_token(self.config.environment_token, frame.token)
-        self.bind_world(frame.world)
+    def _attach(self, request: Attach) -> bool:
+        """Take the world's one environment place; False if another holds it."""
         if self.world.environment is not None:
-            raise ProtocolError("another environment is connected", code="environment_busy")
+            return False
         self.world.environment = self
-        log.info("environment_attached", tick=self.world.core.tick)
-        self.send({"type": "welcome", "tick": self.world.core.tick, "endpoint": "environment"})
+        return True
 
-    def on_frame(self, frame: Any) -> Awaitable[None] | None:
-        """tick: geometry, clock, deliveries, then tick_ack; update: geometry only."""
-        core = self.world.core
-        if isinstance(frame, frames.Tick):
-            if frame.tick <= core.tick:  # checked first: the whole frame is then ignored
-                raise TickNotIncreasingError(frame.tick, core.tick)
-            core.update_geometry(frame.distances or (), frame.positions, frame.obstructions)
-            return self._tick(frame.tick)
-        if isinstance(frame, frames.Update):
-            core.update_geometry(frame.distances or (), frame.positions, frame.obstructions)
-            self.send({"type": "update_ack"})
-        return None
-
-    async def _tick(self, tick: int) -> None:
-        delivered = await self.world.run_tick(tick)
-        self.send({"type": "tick_ack", "tick": tick, "delivered": delivered})
+    def _tick(self, request: RunTick) -> Awaitable[int]:
+        return self.world.run_tick(request.tick)
 
     def on_close(self) -> None:
         """Let another environment attach; the clock stays where it is."""
         if self.world.environment is self:
             self.world.environment = None
             log.info("environment_detached", tick=self.world.core.tick)
+
+
+EnvironmentSession.performers = {
+    **Session.performers,
+    Attach: EnvironmentSession._attach,
+    RunTick: EnvironmentSession._tick,
+}
