@@ -43,7 +43,7 @@ log = structlog.get_logger("commserver")
 READ_CHUNK = 65536
 CLOSE_TIMEOUT = 1.0  # seconds to flush a closing connection's last frames
 LINGER_IDLE = 0.05  # seconds of silence after our FIN: the peer has nothing in flight
-REQUEST_TIMEOUT = 30.0  # seconds an awaited request may take (a fleet's op, a tick)
+REQUEST_TIMEOUT = 60.0  # seconds an awaited request may take (past a fleet op's own 30 s)
 _conn_ids = itertools.count(1)
 
 
