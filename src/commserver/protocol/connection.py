@@ -1,7 +1,8 @@
 """One peer's connection as a state machine, sans I/O: bytes in, frames and requests out.
 
-The connection protocol of every endpoint (protocol/*.md, "Connection"), as a table
-(h11's ``_state.py``) and an object a driver feeds (websockets' sans-I/O ``Protocol``)::
+The connection protocol every endpoint shares (protocol/README.md, "Handshake" and
+"Errors"), as a table (h11's ``_state.py``) and an object a driver feeds (websockets'
+sans-I/O ``Protocol``)::
 
     AWAIT_HELLO --hello accepted--> OPEN --bye, EOF, our final frame--> CLOSING --> CLOSED
          \\---------EOF, our final frame (a refusal, a kick, a timeout)----^

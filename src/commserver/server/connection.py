@@ -23,7 +23,7 @@ import contextlib
 import inspect
 import itertools
 import socket
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from typing import Any, ClassVar
 
 import structlog
@@ -144,22 +144,41 @@ class Session:
             else:
                 conn.receive_eof()
             self._flush()
-            if conn.pending_request is not None:
-                await self._perform()
+            if conn.pending_request is not None and (waiting := self._perform()) is not None:
+                await self._perform_all(waiting)
 
-    async def _perform(self) -> None:
-        """Every request the connection asks for, in order, each completed."""
+    def _perform(self) -> tuple[Request, Awaitable[object]] | None:
+        """The requests the connection asks for, in order, each completed at once;
+        the first whose result must be awaited is returned with it instead.
+
+        Synchronous on purpose: a robot's read ends in one ``Deliver``, and a
+        coroutine per read is measurable on the hot path.
+        """
         conn, performers = self.conn, self.performers
         while (request := conn.pending_request) is not None:
             try:
                 result = performers[type(request)](self, request)
-                if inspect.isawaitable(result):
-                    result = await self._bounded(result)
             except Exception as exc:  # the connection decides: refused, fatal or our bug
                 conn.complete(request.id, error=exc)
             else:
+                if inspect.isawaitable(result):
+                    return request, result
                 conn.complete(request.id, result)
             self._flush()
+        return None
+
+    async def _perform_all(self, waiting: tuple[Request, Awaitable[object]] | None) -> None:
+        """Await ``waiting`` (within REQUEST_TIMEOUT), then the requests after it."""
+        while waiting is not None:
+            request, pending = waiting
+            try:
+                result = await self._bounded(pending)
+            except Exception as exc:  # as in _perform
+                self.conn.complete(request.id, error=exc)
+            else:
+                self.conn.complete(request.id, result)
+            self._flush()
+            waiting = self._perform()
 
     async def _bounded(self, pending: Any) -> object:
         # A request that never completes must not wedge the connection.
