@@ -43,7 +43,6 @@ from commserver.protocol.connection import (
 log = structlog.get_logger("commserver")
 # Module constants: on Python 3.11 reading an Enum member off its class costs ~100 ns.
 P2P, BROADCAST, MULTICAST = Kind.P2P, Kind.BROADCAST, Kind.MULTICAST
-STREAM_OPS = ("subscribe", "unsubscribe")  # ops of a connection, not of the model
 OPEN = State.OPEN
 
 

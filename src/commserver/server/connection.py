@@ -36,7 +36,7 @@ from commserver.protocol.connection import Bind, Connection, Limits, Request
 from commserver.protocol.framing import encode_frame
 from commserver.server.host import Host
 from commserver.server.outbox import Outbox
-from commserver.server.trust import GUARDED, is_loopback, refusal
+from commserver.server.trust import token_refusal
 from commserver.server.worlds import World
 
 log = structlog.get_logger("commserver")
@@ -213,19 +213,18 @@ class Session:
         return world
 
     def _check_token(self, expected: str | None, given: str | None) -> None:
-        """The one token check (``trust.refusal``): a missing or wrong token, or a
+        """The one token check (``trust.token_refusal``): a missing or wrong token, or a
         non-loopback control peer while no control token is set, is ``unauthorized``."""
         peer = self.writer.get_extra_info("peername")
-        why = refusal(
+        refused = token_refusal(
+            self.endpoint,
             expected,
             given,
-            guarded=self.endpoint in GUARDED,
-            peer_loopback=is_loopback(peer[0] if isinstance(peer, tuple) else None),
+            peer[0] if isinstance(peer, tuple) else None,
             trust_loopback=self.config.trust_loopback,
         )
-        if why is not None:
-            message = f"a valid {self.endpoint} token is required" if expected else why
-            raise ProtocolError(message, code="unauthorized")
+        if refused is not None:
+            raise ProtocolError(refused[1], code=refused[0])
 
     # --- output and close --------------------------------------------------------
     def send(self, frame: dict[str, Any]) -> None:
