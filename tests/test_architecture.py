@@ -1,4 +1,5 @@
-"""The tiers: the core and the protocol do no I/O, keep no clock and draw no global random."""
+"""The tiers: the core and the protocol do no I/O, keep no clock and draw no global random;
+the import graph has no cycle and no arrow against the layers (docs/architecture.md)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import ast
 from pathlib import Path
 
 import pytest
+
+from tests.import_graph import Graph, arrow, build, cycles, files_in_tree
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "commserver"
 FORBIDDEN = {"asyncio", "socket", "selectors", "time", "random", "threading", "datetime"}
@@ -56,6 +59,86 @@ def imported_names(path: Path, *, top_level_only: bool) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and node.module:
             names.add(node.module)
     return names
+
+
+GRAPH = build(files_in_tree(SRC.parent), "commserver")
+# The layers, bottom up (docs/architecture.md): exceptions <- core <- protocol <- server,
+# client <- the commands and tools. A module imports its own unit and lower tiers only;
+# units side by side in a tier do not import each other, but for the top one (the CLI
+# runs every command). Each unit is a module or package under commserver/ ("" is its
+# __init__); the longest name that prefixes a module is its unit.
+TIERS: tuple[tuple[str, ...], ...] = (
+    ("", "quoting", "argtypes", "cpus", "logs", "profiles", "panel"),  # import nothing
+    ("exceptions",),
+    ("core",),  # the model
+    ("protocol", "config"),  # the wire; the settings
+    ("trace",),  # the decision trace's records and replay, sans I/O
+    ("server", "client"),  # asyncio
+    (  # the commands, faces and tools
+        *("__main__", "cli", "ctl", "watch", "demo", "demo_radio", "render", "relay"),
+        *("bench", "adapters", "bridge", "experiments", "ray", "tools", "trace.cli"),
+    ),
+)
+TIER = {unit: level for level, units in enumerate(TIERS) for unit in units}
+MODEL = "commserver.core.system"  # CommSystem: the radio model, its state and rules
+
+
+def unit_of(module: str) -> str | None:
+    """The unit of TIERS that ``commserver.x.y`` belongs to, if any."""
+    parts = module.split(".")[1:]
+    for n in range(len(parts), -1, -1):
+        if ".".join(parts[:n]) in TIER and (n or not parts):
+            return ".".join(parts[:n])
+    return None
+
+
+def test_the_import_graph_of_src_is_acyclic() -> None:
+    # TYPE_CHECKING and function-local imports count: each still ties the two modules
+    # together. Each cycle listed is the shortest through one of its edges.
+    found = [arrow(cycle, "commserver") for cycle in cycles(GRAPH)]
+    assert found == [], f"{len(found)} import cycles:\n" + "\n".join(found)
+
+
+def test_every_module_has_a_tier() -> None:
+    assert sorted(m for m in GRAPH.modules if unit_of(m) is None) == []
+
+
+def test_nothing_imports_upward_or_sideways() -> None:
+    found = layer_violations(GRAPH)
+    assert found == [], f"{len(found)} imports against the layers:\n" + "\n".join(found)
+
+
+def layer_violations(graph: Graph) -> list[str]:
+    """Each edge against TIERS, as ``a → b (tier of a → tier of b)``."""
+    found = []
+    top = len(TIERS) - 1
+    for a, b in graph.pairs():
+        ua, ub = unit_of(a), unit_of(b)
+        if ua is None or ub is None or ua == ub:
+            continue
+        if TIER[ub] > TIER[ua] or TIER[ub] == TIER[ua] < top:
+            found.append(f"{arrow([a, b], 'commserver')} ({ua or '__init__'} → {ub})")
+    return found
+
+
+def test_the_layer_check_can_fail() -> None:
+    # The same check on a graph with one upward and one sideways arrow added.
+    up = ("commserver.core.types", "commserver.server.app")
+    side = ("commserver.client.base", "commserver.server.app")
+    edges = {m: set(GRAPH.edges[m]) for m in GRAPH.modules}
+    for a, b in (up, side):
+        edges[a].add(b)
+    worse = Graph(GRAPH.modules, {m: frozenset(e) for m, e in edges.items()})
+    assert set(layer_violations(worse)) - set(layer_violations(GRAPH)) == {
+        "core.types → server.app (core → server)",
+        "client.base → server.app (client → server)",
+    }
+
+
+def test_the_client_does_not_load_the_model() -> None:
+    # A robot's process needs the wire and its settings, not CommSystem.
+    clients = sorted(m for m in GRAPH.modules if unit_of(m) == "client")
+    assert arrow(GRAPH.load_chain(clients, MODEL), "commserver") == ""
 
 
 @pytest.mark.parametrize(
