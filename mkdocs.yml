@@ -58,6 +58,7 @@ nav:
       - HTTP: protocol/http.md
       - Decision trace: protocol/trace.md
   - API reference: reference.md
+  - Architecture (contributors): architecture.md
 markdown_extensions:
   - admonition
   - attr_list

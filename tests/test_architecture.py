@@ -4,6 +4,7 @@ the import graph has no cycle and no arrow against the layers (docs/architecture
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -119,6 +120,13 @@ def layer_violations(graph: Graph) -> list[str]:
         if TIER[ub] > TIER[ua] or TIER[ub] == TIER[ua] < top:
             found.append(f"{arrow([a, b], 'commserver')} ({ua or '__init__'} → {ub})")
     return found
+
+
+def test_the_contributors_page_lists_the_tiers_of_this_test() -> None:
+    page = (SRC.parents[1] / "docs" / "architecture.md").read_text()
+    rows = re.findall(r"^ *\| (\d+) \| (.*) \|$", page, re.MULTILINE)
+    listed = tuple(tuple(re.findall(r"`([^`]*)`", units)) for _, units in rows)
+    assert listed == tuple(tuple(unit or "__init__" for unit in units) for units in TIERS)
 
 
 def test_the_layer_check_can_fail() -> None:
