@@ -118,7 +118,7 @@ def layer_violations(graph: Graph) -> list[str]:
         if ua is None or ub is None or ua == ub:
             continue
         if TIER[ub] > TIER[ua] or TIER[ub] == TIER[ua] < top:
-            found.append(f"{arrow([a, b], 'commserver')} ({ua or '__init__'} → {ub})")
+            found.append(f"{arrow([a, b], 'commserver')} ({ua or '__init__'} → {ub or '__init__'})")
     return found
 
 
@@ -130,16 +130,18 @@ def test_the_contributors_page_lists_the_tiers_of_this_test() -> None:
 
 
 def test_the_layer_check_can_fail() -> None:
-    # The same check on a graph with one upward and one sideways arrow added.
-    up = ("commserver.core.types", "commserver.server.app")
-    side = ("commserver.client.base", "commserver.server.app")
-    edges = {m: set(GRAPH.edges[m]) for m in GRAPH.modules}
-    for a, b in (up, side):
-        edges[a].add(b)
+    # The same check on a graph with one upward and one sideways import added.
+    core, server, client = (
+        min(m for m in GRAPH.modules if unit_of(m) == unit) for unit in ("core", "server", "client")
+    )
+    edges = {m: set(GRAPH.edges.get(m, ())) for m in GRAPH.modules}
+    edges[core].add(server)
+    edges[client].add(server)
     worse = Graph(GRAPH.modules, {m: frozenset(e) for m, e in edges.items()})
+    short = {m: m.removeprefix("commserver.") for m in (core, server, client)}
     assert set(layer_violations(worse)) - set(layer_violations(GRAPH)) == {
-        "core.types → server.app (core → server)",
-        "client.base → server.app (client → server)",
+        f"{short[core]} → {short[server]} (core → server)",
+        f"{short[client]} → {short[server]} (client → server)",
     }
 
 
