@@ -4,7 +4,10 @@ the import graph has no cycle and no arrow against the layers (docs/architecture
 from __future__ import annotations
 
 import ast
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -146,9 +149,22 @@ def test_the_layer_check_can_fail() -> None:
 
 
 def test_the_client_does_not_load_the_model() -> None:
-    # A robot's process needs the wire and its settings, not CommSystem.
+    # A robot's process needs the wire and its settings, not CommSystem.  Checked by
+    # importing every client module in a fresh interpreter: what an import *runs* is the
+    # rule, and the static graph counts imports that never run there (config's profile
+    # check imports the model inside the function a server calls; core/__init__ names
+    # CommSystem for type checkers and loads it on first use).
     clients = sorted(m for m in GRAPH.modules if unit_of(m) == "client")
-    assert arrow(GRAPH.load_chain(clients, MODEL), "commserver") == ""
+    probe = (
+        "import importlib, sys\n"
+        f"for name in {clients!r}: importlib.import_module(name)\n"
+        f"print({MODEL!r} in sys.modules)"
+    )
+    env = {**os.environ, "PYTHONPATH": str(SRC.parent)}
+    done = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True
+    )
+    assert done.stdout.strip() == "False", done.stdout + done.stderr
 
 
 @pytest.mark.parametrize(

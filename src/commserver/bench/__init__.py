@@ -16,7 +16,6 @@ import sys
 import threading
 import time
 from collections.abc import Awaitable, Callable, Iterable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +24,9 @@ from commserver.bench.client import client_rows
 from commserver.bench.instructions import per_delivery, valgrind, workloads
 from commserver.bench.peers import control
 from commserver.bench.targets import (
+    Row,
     Target,
+    Targets,
     launch_commserver,
     launch_relay,
     stop_all,
@@ -43,42 +44,6 @@ from commserver.bench.workloads import (
     range_broadcast,
     tick_series,
 )
-
-
-@dataclass
-class Row:
-    """One figure of the table: every target, the ratios and the target it is held to.
-
-    ``against`` is the other build's figure (``--against REV``); ``ratio`` is
-    commserver / relay and ``vs_against`` commserver / the other build.
-    """
-
-    workload: str
-    figure: str
-    commserver: float
-    relay: float | None
-    target: str = ""
-    ratio: float | None = field(default=None)
-    against: float | None = None
-    vs_against: float | None = None
-
-
-@dataclass
-class Targets:
-    """This checkout's server, optionally another build's, and the relay."""
-
-    server: Target
-    relay: Target
-    other: Target | None = None
-
-    def servers(self) -> list[Target]:
-        """The commserver processes (this build first)."""
-        return [self.server] + ([self.other] if self.other else [])
-
-    def all(self) -> list[Target]:
-        """Every process, servers first, relay last."""
-        return [*self.servers(), self.relay]
-
 
 WORKLOADS = ("1", "2", "3", "4", "5", "6", "7", "8", "9")
 

@@ -11,15 +11,11 @@ from __future__ import annotations
 
 import asyncio
 import time
-from typing import TYPE_CHECKING
 
 from commserver.bench.peers import Counting, Peer, windowed
-from commserver.bench.targets import Target
+from commserver.bench.targets import Row, Target, Targets
 from commserver.bench.workloads import Sizes
 from commserver.client.robot import RobotClient
-
-if TYPE_CHECKING:
-    from commserver.bench import Row, Targets
 
 
 class Consumer(Counting):
@@ -60,8 +56,6 @@ async def stream(target: Target, sizes: Sizes, python_client: bool) -> float:
 
 async def client_rows(t: Targets, sizes: Sizes) -> list[Row]:
     """Best of ``repeats`` alternating runs of each receiver on this build's server."""
-    from commserver.bench import Row
-
     best = {False: 0.0, True: 0.0}
     for _ in range(sizes.repeats):
         for python_client in (False, True):

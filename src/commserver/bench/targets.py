@@ -193,3 +193,38 @@ def launch_relay(loop_kind: str, prefix: tuple[str, ...] = ()) -> Target:
         env=dict(os.environ, PYTHONHASHSEED="0"),
     )
     return Target("relay", process, port)
+
+
+@dataclass
+class Row:
+    """One figure of the table: every target, the ratios and the target it is held to.
+
+    ``against`` is the other build's figure (``--against REV``); ``ratio`` is
+    commserver / relay and ``vs_against`` commserver / the other build.
+    """
+
+    workload: str
+    figure: str
+    commserver: float
+    relay: float | None
+    target: str = ""
+    ratio: float | None = field(default=None)
+    against: float | None = None
+    vs_against: float | None = None
+
+
+@dataclass
+class Targets:
+    """This checkout's server, optionally another build's, and the relay."""
+
+    server: Target
+    relay: Target
+    other: Target | None = None
+
+    def servers(self) -> list[Target]:
+        """The commserver processes (this build first)."""
+        return [self.server] + ([self.other] if self.other else [])
+
+    def all(self) -> list[Target]:
+        """Every process, servers first, relay last."""
+        return [*self.servers(), self.relay]
