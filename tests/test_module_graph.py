@@ -61,7 +61,11 @@ def seen_as(graph: Graph, root: str, package_level: bool) -> Graph:
     at the package level (as the script should draw it, computed here on its own)."""
     depth = root.count(".") + 2
     inside = [m for m in graph.modules if f"{m}.".startswith(f"{root}.")]
-    node = {m: ".".join(m.split(".")[:depth]) if package_level else m for m in inside}
+    own = {"commserver.trace.cli"}  # a tier of its own (test_architecture's TIERS)
+    node = {
+        m: ".".join(m.split(".")[:depth]) if package_level and m not in own else m
+        for m in inside
+    }
     edges: dict[str, set[str]] = {}
     for a, b in graph.pairs():
         if a in node and b in node and node[a] != node[b]:
