@@ -17,6 +17,7 @@ from commserver.core.types import (
     Reason,
     SendResult,
 )
+from commserver.quoting import quote
 
 if TYPE_CHECKING:
     from commserver.core.system import CommSystem
@@ -29,7 +30,7 @@ def __getattr__(name: str) -> object:
         from commserver.core.system import CommSystem
 
         return CommSystem
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    raise AttributeError(f"module {quote(__name__)} has no attribute {quote(name)}")
 
 
 __all__ = [
