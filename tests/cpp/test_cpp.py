@@ -83,13 +83,15 @@ def run(
 @pytest.fixture(scope="session")
 def build(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """clients/cpp configured and built once: -O1 (its warnings find dangling references
-    that -O0 does not) with warnings as errors.  (-DCOMMSERVER_SANITIZE=ON adds ASan and
-    UBSan; the suite leaves them off: they double a build on a loaded 2-core machine.)"""
+    that -O0 does not) with warnings as errors, asserts on, and no debug information
+    (-g made each file take a fifth longer to compile; rebuild with
+    -DCMAKE_BUILD_TYPE=Debug to debug a failure).  (-DCOMMSERVER_SANITIZE=ON adds ASan
+    and UBSan; the suite leaves them off: they double a build on a loaded 2-core machine.)"""
     reason = missing_toolchain()
     if reason is not None:
         pytest.skip(reason)
     out = tmp_path_factory.mktemp("cpp-build")
-    flags = ["-DCMAKE_BUILD_TYPE=Debug", "-DCMAKE_CXX_FLAGS=-O1", "-DCOMMSERVER_STRICT=ON"]
+    flags = ["-DCMAKE_BUILD_TYPE=", "-DCMAKE_CXX_FLAGS=-O1", "-DCOMMSERVER_STRICT=ON"]
     run("cmake", "-S", SOURCE, "-B", out, *flags)
     run("cmake", "--build", out, "--parallel", "2", timeout=BUILD_WAIT)
     return out

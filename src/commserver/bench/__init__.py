@@ -345,7 +345,7 @@ def _main(argv: list[str] | None) -> int:
         return 0
     only = [part.strip() for part in args.only.split(",") if part.strip()]
     start = time.perf_counter()
-    build = Build(args.against) if args.against else None
+    build = Build(args.against, args.quick) if args.against else None
     try:
         other_python = build.python if build else None
         label = build.label if build else None

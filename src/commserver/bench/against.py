@@ -8,6 +8,7 @@ ratio measured side by side rather than across sessions.
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
 import tempfile
@@ -19,7 +20,7 @@ REPO = Path(__file__).resolve().parents[3]
 class Build:
     """A temporary venv holding commserver at one commit; ``close()`` removes it."""
 
-    def __init__(self, rev: str) -> None:
+    def __init__(self, rev: str, quick: bool = False) -> None:
         self.rev = rev
         self._tmp = tempfile.TemporaryDirectory(prefix="commserver-against-")
         root = Path(self._tmp.name)
@@ -33,20 +34,21 @@ class Build:
             capture_output=True,
         ).stdout
         subprocess.run(["tar", "-x", "-C", str(source)], input=archive, check=True)
-        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+        # Quick (the suite's run): the venv gets no pip of its own (this interpreter's
+        # installs into it) and no bytecode ahead of time, a third of the CPU.  A full
+        # run compiles ahead, so two of its servers started side by side never race to
+        # compile the same module (which would skew the difference of their counts).
+        lean = quick and importlib.util.find_spec("pip") is not None
+        without_pip = ["--without-pip"] if lean else []
+        subprocess.run([sys.executable, "-m", "venv", *without_pip, str(venv)], check=True)
         self.python = str(venv / "bin" / "python")
-        subprocess.run(
-            [
-                self.python,
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-                str(source),
-            ],
-            check=True,
+        pip = (
+            [sys.executable, "-m", "pip", "--python", self.python]
+            if lean
+            else [self.python, "-m", "pip"]
         )
+        options = ["--quiet", "--disable-pip-version-check", *(["--no-compile"] if lean else [])]
+        subprocess.run([*pip, "install", *options, str(source)], check=True)
 
     def close(self) -> None:
         """Remove the venv and the exported tree."""
