@@ -68,16 +68,16 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Under xdist (scripts/test: ``-n 2 --dist loadgroup``) a module's tests stay on one
+    """Under xdist (scripts/test: ``-n 3 --dist loadgroup``) a module's tests stay on one
     worker, so its module-scoped servers start once; every Ray test shares one worker, so
     one local Ray starts (tests/ray_worlds/conftest.py). The benchmark's tests, each its
     own subprocess, go one by one.
 
     The groups then run longest first (LONG_GROUPS, then the rest by test count, as
     xdist would order them): a worker takes the next group when it runs short, so the
-    short groups fill in around the long ones and the two workers finish together. In
+    short groups fill in around the long ones and the workers finish together. In
     collection order a minute-long valgrind test came last, on one worker, while the
-    other idled."""
+    others idled."""
     if not config.pluginmanager.hasplugin("xdist"):
         return
     groups = {item.nodeid: group_of(item.nodeid) for item in items}
