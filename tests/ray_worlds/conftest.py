@@ -1,4 +1,6 @@
-"""One local Ray for every Ray test of the session (starting one is the slow part)."""
+"""One local Ray for every Ray test (starting one is the slow part), shut down after the
+last of them: its background processes would otherwise idle on the CPU for the rest of
+the run."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ from typing import Any
 import pytest
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def cluster() -> Iterator[Any]:
     """A local Ray with the machine's 2 CPUs and one world host, ``commserver-host-0``."""
     ray = pytest.importorskip("ray", reason="the 'ray' extra is not installed")
