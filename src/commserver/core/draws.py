@@ -66,15 +66,29 @@ def _unit(data: bytes, key: bytes) -> float:
     return int.from_bytes(digest, "big") * UNIT
 
 
+STREAM_BYTES = {stream: str(int(stream)).encode() for stream in Stream}
+
+
 class Keyed:
     """A seed's keyed BLAKE2b, ready to hash: copying a keyed state costs less than
     keying a new one, and the hot path draws several numbers per copy.  ``unit(data)``
-    equals ``_unit(data, key)`` exactly."""
+    equals ``_unit(data, key)`` exactly.
 
-    __slots__ = ("keyed",)
+    ``streams[s]``: the keyed state already fed a per-copy draw's first bytes, the
+    stream's number, so a draw formats only the rest of its key bytes.  BLAKE2b hashes
+    the bytes it is fed however they are split into updates: the numbers are the same.
+    (It saves no compression: CPython's BLAKE2b buffers two blocks, the padded key and a
+    short draw's bytes, and compresses both at the digest.)
+    """
+
+    __slots__ = ("keyed", "streams")
 
     def __init__(self, key: bytes) -> None:
         self.keyed = hashlib.blake2b(key=key, digest_size=8)  # copied per draw, never updated
+        self.streams: dict[Stream, hashlib.blake2b] = {}
+        for stream in Stream:
+            fed = self.streams[stream] = self.keyed.copy()
+            fed.update(STREAM_BYTES[stream])
 
     def unit(self, data: bytes) -> float:
         """The uniform in [0, 1) of one draw's key bytes."""
@@ -86,9 +100,6 @@ class Keyed:
 def copy_prefix(sender: str, seq: int, receiver: str) -> bytes:
     """The part of a per-copy draw's key that all its streams share (see copy_uniform)."""
     return f"\x01{sender}\x00{seq}\x00{receiver}\x00".encode()
-
-
-STREAM_BYTES = {stream: str(int(stream)).encode() for stream in Stream}
 
 
 def standard_normal(u1: float, u2: float) -> float:

@@ -8,7 +8,9 @@ path: then ``CommSystem`` takes the thesis's fast path, untouched since v1.
 
 from __future__ import annotations
 
-from commserver.core.draws import Keyed
+import math
+
+from commserver.core.draws import Keyed, Stream
 from commserver.core.params import ParamStore, Value
 from commserver.core.radio import RULES, TABLE, burst, delay, duplicate, pathloss, ramp, reception
 from commserver.core.radio.context import CopyContext, LinkState, numbers_of
@@ -17,6 +19,11 @@ from commserver.core.radio.obstruction import Obstructions
 from commserver.core.types import Reason
 
 MAX_CACHED_LINKS = 200_000  # resolved links kept; past this the cache starts again
+# Read once: module and enum attributes are looked up per copy otherwise.
+_SHADOWING = Stream.SHADOWING
+_BELOW_SENSITIVITY = Reason.BELOW_SENSITIVITY
+_sqrt, _log, _cos = math.sqrt, math.log, math.cos
+_TWO_PI = 2.0 * math.pi
 
 
 class Link:
@@ -39,6 +46,7 @@ class Link:
         "path_loss",
         "ramp",
         "state",
+        "threshold",
         "values",
     )
     nums: dict[str, float]
@@ -47,6 +55,7 @@ class Link:
     burst: bool
     duplication: bool
     needs_distance: bool
+    threshold: bool
 
     def __init__(
         self, values: dict[str, Value], state: LinkState, like: Link | None = None
@@ -60,6 +69,7 @@ class Link:
             self.nums, self.ramp, self.path_loss = like.nums, like.ramp, like.path_loss
             self.burst, self.duplication = like.burst, like.duplication
             self.needs_distance = like.needs_distance
+            self.threshold = like.threshold
             return
         self.nums = numbers_of(values)
         self.ramp = ramp.active(values)
@@ -67,6 +77,17 @@ class Link:
         self.burst = burst.active(values)
         self.duplication = duplicate.active(values)
         self.needs_distance = self.ramp or self.path_loss or bool(values["propagation.speed"])
+        self.threshold = threshold_channel(values)
+
+
+def threshold_channel(values: dict[str, Value]) -> bool:
+    """True when the link's channel is the common one ``Pipeline.channel`` computes in
+    one body: shadowing drawn per copy (or off), no fading, ``threshold`` reception."""
+    return (
+        values["path_loss.fading"] == "none"
+        and values["reception.kind"] == "threshold"
+        and not (values["path_loss.shadowing_sigma_db"] and values["path_loss.coherence_ticks"])
+    )
 
 
 class Pipeline:
@@ -146,20 +167,41 @@ class Pipeline:
     @staticmethod
     def channel(link: Link, ctx: CopyContext) -> Reason | None:
         """The stages between range and the thesis's probability: ramp, path loss +
-        reception.  ``ctx.distance`` is known when ``link.needs_distance``."""
+        reception.  ``ctx.distance`` is known when ``link.needs_distance``.
+
+        On a ``threshold_channel`` link, for a copy without interference,
+        ``pathloss.receive_power`` and ``reception.decide`` run in this one body: the
+        same arithmetic in the same order and the same draws, two calls fewer per copy
+        (``tests/core/radio/test_fused.py`` checks it against them)."""
         if link.ramp:
             reason = ramp.decide(ctx)
             if reason is not None:
                 return reason
-        if link.path_loss:
-            distance = ctx.distance
-            if distance != link.loss_at:  # once per link and tick (see Link)
-                assert distance is not None
-                link.loss_db = pathloss.loss_db(ctx.values, distance)
-                link.loss_at = distance
-            pathloss.receive_power(ctx, link.loss_db)
+        if not link.path_loss:
+            return None
+        distance = ctx.distance
+        if distance != link.loss_at:  # once per link and tick (see Link)
+            assert distance is not None
+            link.loss_db = pathloss.loss_db(ctx.values, distance)
+            link.loss_at = distance
+        loss_db = link.loss_db
+        if not link.threshold or ctx.interference_mw:
+            pathloss.receive_power(ctx, loss_db)
             return reception.decide(ctx)
-        return None
+        nums = ctx.nums
+        ctx.path_loss_db = loss_db
+        sigma = nums["path_loss.shadowing_sigma_db"]
+        if sigma:  # shadowing_db: sigma * Box-Muller of draws 0 and 1
+            u1, u2 = ctx.uniform_pair(_SHADOWING)
+            shadowing = sigma * (_sqrt(-2.0 * _log(1.0 - u1)) * _cos(_TWO_PI * u2))
+        else:
+            shadowing = 0.0
+        # + 0.0: fading_db's term, kept so that a -0.0 sum stays what receive_power gives.
+        rx = ctx.rx_power_dbm = (
+            nums["path_loss.tx_power_dbm"] - loss_db - ctx.extra_loss_db + shadowing + 0.0
+        )
+        ctx.snr_db = rx - nums["reception.noise_floor_dbm"]  # threshold: noise_floor's SNR
+        return _BELOW_SENSITIVITY if rx < nums["reception.sensitivity_dbm"] else None
 
     @staticmethod
     def after_probability(link: Link, ctx: CopyContext) -> Reason | None:

@@ -36,13 +36,13 @@ def active(values: Mapping[str, Value]) -> bool:
 
 
 def decide(ctx: CopyContext) -> Reason | None:
-    """Step the link's chain, then lose the copy with the new state's loss probability."""
-    state = ctx.state
-    step = ctx.uniform(_BURST, 0)
+    """Step the link's chain (draw 0), then lose the copy with the new state's loss
+    probability (draw 1)."""
+    state, nums = ctx.state, ctx.nums
+    step, ctx.draw = ctx.uniform_pair(_BURST)  # both always drawn: one call for the two
     if state.bad:
-        state.bad = step >= ctx.nums["burst_loss.r"]
+        bad = state.bad = step >= nums["burst_loss.r"]
     else:
-        state.bad = step < ctx.nums["burst_loss.p"]
-    loss = ctx.nums["burst_loss.loss_bad" if state.bad else "burst_loss.loss_good"]
-    ctx.draw = ctx.uniform(_BURST, 1)
+        bad = state.bad = step < nums["burst_loss.p"]
+    loss = nums["burst_loss.loss_bad"] if bad else nums["burst_loss.loss_good"]
     return _BURST_LOSS if ctx.draw < loss else None

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from commserver.core.draws import STREAM_BYTES, UNIT, Keyed, Stream, copy_prefix, window_uniform
+from commserver.core.draws import UNIT, Keyed, Stream, copy_prefix, window_uniform
 from commserver.core.params import Value
+
+_from_bytes = int.from_bytes  # read once: per draw
 
 
 class LinkState:
@@ -76,12 +78,37 @@ class CopyContext:
 
     def uniform(self, stream: Stream, k: int = 0, copy: int = 0) -> float:
         """This copy's draw ``k`` in ``stream`` (equal to ``draws.copy_uniform``)."""
-        if not self.prefix:
-            self.prefix = copy_prefix(self.sender, self.seq, self.receiver)
+        prefix = self.prefix or self._prefix()
         # Keyed.unit inline (several draws per copy): the same bytes, the same number.
-        hasher = self.hasher.keyed.copy()
-        hasher.update(b"%b%b%d\x00%d" % (STREAM_BYTES[stream], self.prefix, copy, k))
-        return int.from_bytes(hasher.digest(), "big") * UNIT
+        hasher = self.hasher.streams[stream].copy()  # fed the stream's number already
+        hasher.update(b"%b%d\x00%d" % (prefix, copy, k))
+        return _from_bytes(hasher.digest(), "big") * UNIT
+
+    def uniform_pair(self, stream: Stream, copy: int = 0) -> tuple[float, float]:
+        """Draws 0 and 1 of ``stream`` for copy ``copy``: ``(uniform(stream, 0, copy),
+        uniform(stream, 1, copy))`` exactly, in one call.  BLAKE2b hashes what it was fed,
+        however it was split into updates, so the key bytes both draws share are fed
+        once and the state copied before the last byte."""
+        prefix = self.prefix
+        if not prefix:  # the copy's first draw (usually this one: shadowing's pair)
+            # copy_prefix inline (once per copy), the same bytes
+            prefix = f"\x01{self.sender}\x00{self.seq}\x00{self.receiver}\x00".encode()
+            self.prefix = prefix
+        head = self.hasher.streams[stream].copy()  # fed the stream's number already
+        head.update(b"%b%d\x00" % (prefix, copy))
+        first = head.copy()
+        first.update(b"0")
+        head.update(b"1")
+        return (
+            _from_bytes(first.digest(), "big") * UNIT,
+            _from_bytes(head.digest(), "big") * UNIT,
+        )
+
+    def _prefix(self) -> bytes:
+        """The key bytes every per-copy draw of this copy shares (built once, at the
+        first draw: a copy dropped before any draw never builds it)."""
+        prefix = self.prefix = copy_prefix(self.sender, self.seq, self.receiver)
+        return prefix
 
     def window_uniform(self, stream: Stream, window: int, k: int = 0) -> float:
         """This directed link's draw ``k`` in ``stream`` for one time window."""

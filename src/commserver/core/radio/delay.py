@@ -63,6 +63,7 @@ PARAMS = (
 # and these run once or more per copy.
 _JITTER = Stream.JITTER
 _REORDER = Stream.REORDER
+_ceil = math.ceil
 _new = tuple.__new__  # Placement without its Python-level __new__ (one per copy)
 
 
@@ -110,12 +111,29 @@ def _reordered(ctx: CopyContext, copy: int) -> bool:
 
 
 def place(ctx: CopyContext, copy: int, base: int) -> Placement:
-    """The received tick of copy ``copy`` (0 = the original) of this message."""
-    sent, propagation = ctx.sent_tick, propagation_ticks(ctx.values, ctx.distance)
-    if _reordered(ctx, copy):
+    """The received tick of copy ``copy`` (0 = the original) of this message.
+
+    The stages ``propagation_ticks`` -> ``_reordered`` -> ``jitter_ticks`` -> FIFO in one
+    body (one call per queued copy instead of four); ``tests/core/radio/test_fused.py``
+    checks it against them."""
+    nums, sent = ctx.nums, ctx.sent_tick
+    speed, distance = nums["propagation.speed"], ctx.distance
+    propagation = _ceil(distance / speed) if speed and distance is not None else 0
+    if nums["reorder.prob"] and _reordered(ctx, copy):
         return _new(Placement, (min(sent + propagation, NEVER_DUE), base, propagation, -base))
-    tick = min(sent + max(base, base + propagation + jitter_ticks(ctx, copy)), NEVER_DUE)
-    if ctx.values["jitter.amount"] and ctx.values["jitter.order"] == "fifo":
-        tick = max(tick, ctx.state.last_received)
-        ctx.state.last_received = tick
+    amount = nums["jitter.amount"]
+    if not amount:
+        tick = min(sent + max(base, base + propagation), NEVER_DUE)
+        return _new(Placement, (tick, base, propagation, tick - sent - base - propagation))
+    values = ctx.values
+    if values["jitter.kind"] == "uniform":
+        jitter = round(-amount + 2.0 * amount * ctx.uniform(_JITTER, 0, copy))
+    else:
+        jitter = round(amount * standard_normal(*ctx.uniform_pair(_JITTER, copy)))
+    tick = min(sent + max(base, base + propagation + jitter), NEVER_DUE)
+    if values["jitter.order"] == "fifo":  # never before the link's last copy
+        state = ctx.state
+        if tick < state.last_received:
+            tick = state.last_received
+        state.last_received = tick
     return _new(Placement, (tick, base, propagation, tick - sent - base - propagation))
