@@ -98,6 +98,35 @@ def radio(n: int) -> int:
     return core.stats.created
 
 
+def swarm(n: int) -> int:
+    """n rounds of the swarm workload (``bench/swarm.py``) at 1,000 robots: its radio
+    profile and range, about 20 neighbours each; per round every robot moves, the tick,
+    every robot broadcasts once, the due copies handed out.  Counted per in-range copy
+    (the out-of-range ones the range index counts in bulk are not work per copy)."""
+    from commserver.bench import swarm as workload
+    from commserver.core import CommSystem, Kind
+
+    core = CommSystem(1)
+    for model, params in workload.profile().items():
+        core.set_radio_params(model, params)
+    core.set_range(workload.RANGE)
+    rng, length = random.Random(1000), workload.side(1000)
+    names = [f"swarm{i}" for i in range(1000)]
+    for name in names:
+        core.register(name, 7)
+    where = {name: [rng.uniform(0, length), rng.uniform(0, length)] for name in names}
+    core.update_geometry((), where)
+    for tick in range(1, n + 1):
+        workload._walk(where, rng, length)
+        core.update_geometry((), where)
+        due = set(core.advance(tick))
+        for name in names:
+            due.update(core.send(name, Kind.BROADCAST, "broadcast", b"x" * 64).due_now)
+        hand_out(core, sorted(due))
+    dropped = core.snapshot_stats()["copies"]["dropped"]  # type: ignore[index]
+    return int(core.stats.created - dropped.get("out_of_range", 0))
+
+
 # One row per reception kind (issue 28): the p2p workload at 100 m with path loss on
 # and the kind's own parameters, so each copy pays path loss + that rule (+ its draw).
 # Powers are the wifi-a-6mbps profile's; noise figures put SNR in the transition.
@@ -151,6 +180,7 @@ WORKLOADS: dict[str, tuple[Callable[[int], int], int, int]] = {
     "p2p": (p2p, 5_000, 15_000),
     "broadcast 1->100": (broadcast, 50, 150),
     "radio, 100 robots": (radio, 1, 2),
+    "swarm, 1000 robots": (swarm, 1, 3),
     **{f"rx {kind}": (reception(kind), 1_000, 3_000) for kind in RECEPTION},
 }
 

@@ -20,7 +20,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from commserver.bench.peers import forget_environment
-from commserver.bench.targets import Target, launch_commserver, launch_relay, wait_listening
+from commserver.bench.targets import (
+    ExitedBeforeListening,
+    Target,
+    launch_commserver,
+    launch_relay,
+    wait_listening,
+)
 from commserver.bench.workloads import (
     Sizes,
     broadcast_fanout,
@@ -31,6 +37,7 @@ from commserver.bench.workloads import (
 
 VALGRIND_START = 300.0  # seconds: Python's start-up under valgrind on a loaded machine
 VALGRIND_STOP = 300.0
+START_ATTEMPTS = 3  # fresh ports each time (another program may take one meanwhile)
 SUMMARY = re.compile(rb"^summary:\s+(\d+)", re.MULTILINE)
 
 
@@ -122,16 +129,8 @@ async def count(
             f"--log-file={log}",  # its cache-geometry warnings would drown the table
             f"--cachegrind-out-file={out}",
         )
-        if launch is not None:
-            target = launch(prefix)
-        elif python is None:
-            target = launch_relay(loop_kind, prefix)
-        else:
-            target = launch_commserver(loop_kind, python=python, prefix=prefix)
+        target = await _started(python, loop_kind, launch, prefix)
         try:
-            if target.control_port is not None:
-                await wait_listening(target.control_port, VALGRIND_START)
-            await wait_listening(target.robot_port, VALGRIND_START)
             await workload.run(target, sizes)
         finally:
             forget_environment(target)
@@ -141,6 +140,35 @@ async def count(
             detail = log.read_text(errors="replace")[-2000:] if log.exists() else ""
             raise RuntimeError(f"cachegrind wrote no summary (a clean server exit?)\n{detail}")
         return int(match.group(1))
+
+
+async def _started(
+    python: str | None, loop_kind: str, launch: Launch | None, prefix: tuple[str, ...]
+) -> Target:
+    """The target under ``prefix``, listening; started again on fresh ports (up to
+    ``START_ATTEMPTS`` times) when it exits first because a port was taken meanwhile."""
+    for attempt in range(1, START_ATTEMPTS + 1):
+        if launch is not None:
+            target = launch(prefix)
+        elif python is None:
+            target = launch_relay(loop_kind, prefix)
+        else:
+            target = launch_commserver(loop_kind, python=python, prefix=prefix)
+        try:
+            for port in (target.control_port, target.robot_port):
+                if port is not None:
+                    await wait_listening(port, VALGRIND_START, target.process)
+        except ExitedBeforeListening:
+            forget_environment(target)
+            target.stop(VALGRIND_STOP)
+            if attempt == START_ATTEMPTS:
+                raise
+            continue
+        except BaseException:
+            target.stop(VALGRIND_STOP)
+            raise
+        return target
+    raise AssertionError("unreachable: the last attempt returns or raises")
 
 
 async def per_delivery(

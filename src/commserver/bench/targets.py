@@ -124,8 +124,16 @@ class Target:
         reap(self.process, timeout)
 
 
-async def wait_listening(port: int, deadline: float = 20.0) -> None:
-    """Until something accepts on the port (the child process has started)."""
+class ExitedBeforeListening(OSError):
+    """The child exited before it listened: on a shared machine, most often because
+    another program took one of its ports after ``free_port`` found it free."""
+
+
+async def wait_listening(
+    port: int, deadline: float = 20.0, process: subprocess.Popen[bytes] | None = None
+) -> None:
+    """Until something accepts on the port (the child process has started); with
+    ``process``, ``ExitedBeforeListening`` at once if that child has exited."""
     start = time.monotonic()
     while True:
         try:
@@ -133,6 +141,11 @@ async def wait_listening(port: int, deadline: float = 20.0) -> None:
             writer.close()
             return
         except OSError:
+            if process is not None and process.poll() is not None:
+                raise ExitedBeforeListening(
+                    f"the server exited (status {process.returncode}) before it listened"
+                    f" on port {port}"
+                ) from None
             if time.monotonic() - start > deadline:
                 raise
             await asyncio.sleep(0.05)  # a child process start-up; nothing to await on

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Container, Iterable, Mapping, Set
+from itertools import product
 
 Position = tuple[float, ...]
 
@@ -229,12 +230,14 @@ class Geometry:
         high_x, high_y = self._cell((x + reach, y + reach))
         if (high_x - low_x + 1) * (high_y - low_y + 1) > len(cells):
             return [n for members in cells.values() for n in members]
+        # product builds the cell keys in C (x outer, y inner: the order of two nested
+        # loops), and one get per cell instead of a membership test and an index.
+        get = cells.get
         return [
             n
-            for x in range(low_x, high_x + 1)
-            for y in range(low_y, high_y + 1)
-            if (x, y) in cells
-            for n in cells[(x, y)]
+            for key in product(range(low_x, high_x + 1), range(low_y, high_y + 1))
+            if (members := get(key))
+            for n in members
         ]
 
     def _cell(self, position: Position) -> _Cell:

@@ -22,7 +22,7 @@ MAX_CACHED_LINKS = 200_000  # resolved links kept; past this the cache starts ag
 # Read once: module and enum attributes are looked up per copy otherwise.
 _SHADOWING = Stream.SHADOWING
 _BELOW_SENSITIVITY = Reason.BELOW_SENSITIVITY
-_sqrt, _log, _cos = math.sqrt, math.log, math.cos
+_sqrt, _log, _cos, _log10 = math.sqrt, math.log, math.cos, math.log10
 _TWO_PI = 2.0 * math.pi
 
 
@@ -39,6 +39,7 @@ class Link:
     __slots__ = (
         "burst",
         "duplication",
+        "log_distance",
         "loss_at",
         "loss_db",
         "needs_distance",
@@ -56,6 +57,7 @@ class Link:
     duplication: bool
     needs_distance: bool
     threshold: bool
+    log_distance: bool
 
     def __init__(
         self, values: dict[str, Value], state: LinkState, like: Link | None = None
@@ -69,7 +71,7 @@ class Link:
             self.nums, self.ramp, self.path_loss = like.nums, like.ramp, like.path_loss
             self.burst, self.duplication = like.burst, like.duplication
             self.needs_distance = like.needs_distance
-            self.threshold = like.threshold
+            self.threshold, self.log_distance = like.threshold, like.log_distance
             return
         self.nums = numbers_of(values)
         self.ramp = ramp.active(values)
@@ -78,6 +80,7 @@ class Link:
         self.duplication = duplicate.active(values)
         self.needs_distance = self.ramp or self.path_loss or bool(values["propagation.speed"])
         self.threshold = threshold_channel(values)
+        self.log_distance = values["path_loss.kind"] == "log_distance"
 
 
 def threshold_channel(values: dict[str, Value]) -> bool:
@@ -180,11 +183,19 @@ class Pipeline:
         if not link.path_loss:
             return None
         distance = ctx.distance
-        if distance != link.loss_at:  # once per link and tick (see Link)
+        if distance == link.loss_at:  # once per link and tick (see Link)
+            loss_db = link.loss_db
+        else:
             assert distance is not None
-            link.loss_db = pathloss.loss_db(ctx.values, distance)
-            link.loss_at = distance
-        loss_db = link.loss_db
+            if link.log_distance:  # pathloss.loss_db's log_distance, from the floats
+                nums = ctx.nums
+                d0 = nums["path_loss.ref_distance"]
+                loss_db = nums["path_loss.ref_loss_db"] + 10.0 * nums[
+                    "path_loss.exponent"
+                ] * _log10(max(distance, d0) / d0)
+            else:
+                loss_db = pathloss.loss_db(ctx.values, distance)
+            link.loss_db, link.loss_at = loss_db, distance
         if not link.threshold or ctx.interference_mw:
             pathloss.receive_power(ctx, loss_db)
             return reception.decide(ctx)
