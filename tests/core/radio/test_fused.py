@@ -66,7 +66,10 @@ def test_uniform_and_uniform_pair_are_the_keyed_draws(
     key = seed_key(seed)
     assert first == copy_uniform(key, stream, names[0], seq, names[1], copy, 0)
     assert second == copy_uniform(key, stream, names[0], seq, names[1], copy, 1)
-    assert ctx.uniform(stream, 1, copy) == second
+    for k in range(3):
+        assert ctx.uniform(stream, k, copy) == copy_uniform(
+            key, stream, names[0], seq, names[1], copy, k
+        )
 
 
 @settings(max_examples=400, deadline=None)

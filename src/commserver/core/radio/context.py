@@ -8,6 +8,8 @@ from commserver.core.draws import UNIT, Keyed, Stream, copy_prefix, window_unifo
 from commserver.core.params import Value
 
 _from_bytes = int.from_bytes  # read once: per draw
+_COPY0 = b"0\x00"  # the original's copy index in a draw's key bytes ("%d\x00" % 0)
+_COPY0_K = (b"0\x000", b"0\x001")  # ... and draw 0 or 1 ("%d\x00%d" % (0, k))
 
 
 class LinkState:
@@ -81,7 +83,10 @@ class CopyContext:
         prefix = self.prefix or self._prefix()
         # Keyed.unit inline (several draws per copy): the same bytes, the same number.
         hasher = self.hasher.streams[stream].copy()  # fed the stream's number already
-        hasher.update(b"%b%d\x00%d" % (prefix, copy, k))
+        if not copy and k < 2:  # the common draws: a join costs less than a format
+            hasher.update(prefix + _COPY0_K[k])
+        else:
+            hasher.update(b"%b%d\x00%d" % (prefix, copy, k))
         return _from_bytes(hasher.digest(), "big") * UNIT
 
     def uniform_pair(self, stream: Stream, copy: int = 0) -> tuple[float, float]:
@@ -95,7 +100,7 @@ class CopyContext:
             prefix = f"\x01{self.sender}\x00{self.seq}\x00{self.receiver}\x00".encode()
             self.prefix = prefix
         head = self.hasher.streams[stream].copy()  # fed the stream's number already
-        head.update(b"%b%d\x00" % (prefix, copy))
+        head.update(prefix + _COPY0 if not copy else b"%b%d\x00" % (prefix, copy))
         first = head.copy()
         first.update(b"0")
         head.update(b"1")
