@@ -192,7 +192,11 @@ def launch_commserver(
     # benchmark measures the robot path (scripts/bench_panel.py the panel); by variable,
     # not flag, since an --against build from before the HTTP face has no such flag.
     env = dict(os.environ, COMMSERVER_LOOP=loop_kind, PYTHONHASHSEED="0", COMMSERVER_HTTP_PORT="")
-    # Run from / so another build's interpreter never imports this checkout's sources.
+    # Run from / so another build's interpreter never imports this checkout's sources,
+    # and without PYTHONPATH: with it set (a worktree's sources), the --against build's
+    # interpreter imported those too, and "REV" measured this tree again.
+    if python != sys.executable:
+        env.pop("PYTHONPATH", None)
     process = spawn(cmd, env=env, cwd="/")
     return Target(name, process, robot, environment, control)
 
