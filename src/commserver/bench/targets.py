@@ -124,8 +124,16 @@ class Target:
         reap(self.process, timeout)
 
 
-async def wait_listening(port: int, deadline: float = 20.0) -> None:
-    """Until something accepts on the port (the child process has started)."""
+class ExitedBeforeListening(OSError):
+    """The child exited before it listened: on a shared machine, most often because
+    another program took one of its ports after ``free_port`` found it free."""
+
+
+async def wait_listening(
+    port: int, deadline: float = 20.0, process: subprocess.Popen[bytes] | None = None
+) -> None:
+    """Until something accepts on the port (the child process has started); with
+    ``process``, ``ExitedBeforeListening`` at once if that child has exited."""
     start = time.monotonic()
     while True:
         try:
@@ -133,6 +141,11 @@ async def wait_listening(port: int, deadline: float = 20.0) -> None:
             writer.close()
             return
         except OSError:
+            if process is not None and process.poll() is not None:
+                raise ExitedBeforeListening(
+                    f"the server exited (status {process.returncode}) before it listened"
+                    f" on port {port}"
+                ) from None
             if time.monotonic() - start > deadline:
                 raise
             await asyncio.sleep(0.05)  # a child process start-up; nothing to await on
@@ -179,7 +192,11 @@ def launch_commserver(
     # benchmark measures the robot path (scripts/bench_panel.py the panel); by variable,
     # not flag, since an --against build from before the HTTP face has no such flag.
     env = dict(os.environ, COMMSERVER_LOOP=loop_kind, PYTHONHASHSEED="0", COMMSERVER_HTTP_PORT="")
-    # Run from / so another build's interpreter never imports this checkout's sources.
+    # Run from / so another build's interpreter never imports this checkout's sources,
+    # and without PYTHONPATH: with it set (a worktree's sources), the --against build's
+    # interpreter imported those too, and "REV" measured this tree again.
+    if python != sys.executable:
+        env.pop("PYTHONPATH", None)
     process = spawn(cmd, env=env, cwd="/")
     return Target(name, process, robot, environment, control)
 
