@@ -40,4 +40,8 @@ def test_each_workload_makes_the_copies_it_counts() -> None:
         **dict.fromkeys(rows, 20),
     }
     assert len(rows) == len(core_cost.RECEPTION)
+    # swarm: an area sized for about 20 neighbours each, so one round of 1,000
+    # broadcasts makes some 20,000 in-range copies (seeded: the count never varies).
+    made["swarm, 1000 robots"] = core_cost.swarm(1)
+    assert 10_000 <= made["swarm, 1000 robots"] <= 30_000
     assert sorted(made) == sorted(core_cost.WORKLOADS)

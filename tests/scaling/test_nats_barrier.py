@@ -20,7 +20,9 @@ def run_barrier(*args: str) -> dict[str, object]:
     done = subprocess.run(
         [sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=120
     )
-    assert (done.returncode, done.stderr) == (0, "")
+    # The whole stderr in the message: a shard's traceback is the only account of a failure.
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == ""
     result: dict[str, object] = json.loads(done.stdout)
     return result
 
