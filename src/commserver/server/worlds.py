@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import asyncio
 from collections import Counter
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Awaitable, Callable, Iterable, Iterator
 from typing import TYPE_CHECKING, Any, Protocol
 
 import structlog
@@ -206,6 +206,15 @@ class World:
 
     async def run_tick(self, tick: int) -> int:
         """Advance the clock and deliver what is due, then step markers; wait for writes."""
+        delivered, waits = self.begin_tick(tick)
+        if waits:
+            await self.finish_tick(waits)
+        return delivered
+
+    def begin_tick(self, tick: int) -> tuple[int, list[Awaitable[None]]]:
+        """``run_tick`` up to its wait: the copies delivered, and the writes to wait for
+        (none when every robot's outbox is already written: the environment's tick is
+        then answered without an await)."""
         due = self.core.advance(tick)
         if self.tick_hooks:
             for hook in self.tick_hooks:
@@ -219,18 +228,21 @@ class World:
             if session.step_markers and not session.outbox.put(marker):
                 self.counters["markers.dropped"] += 1
         self.events.end_tick(tick)
-        waits = [
+        waits: list[Awaitable[None]] = [
             s.outbox.wait_written(s.outbox.enqueued)
             for s in self.robots.values()
             if s.outbox.written < s.outbox.enqueued
         ]
-        if waits:
-            try:
-                async with asyncio.timeout(TICK_ACK_WAIT):
-                    await asyncio.gather(*waits)
-            except TimeoutError:
-                self.counters["ticks.ack_wait_timeout"] += 1
-        return delivered
+        return delivered, waits
+
+    async def finish_tick(self, waits: list[Awaitable[None]]) -> None:
+        """Wait until the tick's deliveries are written, within TICK_ACK_WAIT (counted
+        when it runs out: the tick is acked anyway)."""
+        try:
+            async with asyncio.timeout(TICK_ACK_WAIT):
+                await asyncio.gather(*waits)
+        except TimeoutError:
+            self.counters["ticks.ack_wait_timeout"] += 1
 
     def start_clock(self, seconds: float) -> None:
         """Run this world's internal clock (only while no environment owns its time)."""
