@@ -28,10 +28,10 @@ class EnvironmentSession(Session):
         return True
 
     def _tick(self, request: RunTick) -> int | Awaitable[int]:
-        # Synchronous when there is no write to wait for: no coroutine and no request
-        # bound per tick (a small tick's ack is mostly this overhead).
+        # Synchronous when there is no write to wait for: then a tick costs the
+        # transport no coroutine and no request bound.
         delivered, waits = self.world.begin_tick(request.tick)
-        return _after(self.world.finish_tick(waits), delivered) if waits else delivered
+        return self.world.finish_tick(waits, delivered) if waits else delivered
 
     def on_close(self) -> None:
         """Let another environment attach; the clock stays where it is."""
@@ -45,8 +45,3 @@ EnvironmentSession.performers = {
     Attach: EnvironmentSession._attach,
     RunTick: EnvironmentSession._tick,
 }
-
-
-async def _after(pending: Awaitable[None], result: int) -> int:
-    await pending
-    return result

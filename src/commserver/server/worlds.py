@@ -207,9 +207,7 @@ class World:
     async def run_tick(self, tick: int) -> int:
         """Advance the clock and deliver what is due, then step markers; wait for writes."""
         delivered, waits = self.begin_tick(tick)
-        if waits:
-            await self.finish_tick(waits)
-        return delivered
+        return await self.finish_tick(waits, delivered) if waits else delivered
 
     def begin_tick(self, tick: int) -> tuple[int, list[Awaitable[None]]]:
         """``run_tick`` up to its wait: the copies delivered, and the writes to wait for
@@ -235,14 +233,15 @@ class World:
         ]
         return delivered, waits
 
-    async def finish_tick(self, waits: list[Awaitable[None]]) -> None:
+    async def finish_tick(self, waits: list[Awaitable[None]], delivered: int) -> int:
         """Wait until the tick's deliveries are written, within TICK_ACK_WAIT (counted
-        when it runs out: the tick is acked anyway)."""
+        when it runs out: the tick is acked anyway); ``delivered`` is handed back."""
         try:
             async with asyncio.timeout(TICK_ACK_WAIT):
                 await asyncio.gather(*waits)
         except TimeoutError:
             self.counters["ticks.ack_wait_timeout"] += 1
+        return delivered
 
     def start_clock(self, seconds: float) -> None:
         """Run this world's internal clock (only while no environment owns its time)."""
