@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Sequence
 from enum import IntEnum
 
 _SCALE = 100.0 / 2**64
@@ -95,6 +96,33 @@ class Keyed:
         hasher = self.keyed.copy()
         hasher.update(data)
         return int.from_bytes(hasher.digest(), "big") * UNIT
+
+    def pair(self, head: bytes) -> tuple[float, float]:
+        """``(unit(head + b"0"), unit(head + b"1"))``: draws 0 and 1 of one key whose
+        bytes before ``k`` are ``head`` (a per-copy draw's ``head`` is the stream's
+        number, then ``copy_prefix``, then the copy index and ``\x00``)."""
+        first = self.keyed.copy()
+        first.update(head)
+        second = first.copy()
+        first.update(b"0")
+        second.update(b"1")
+        return (
+            int.from_bytes(first.digest(), "big") * UNIT,
+            int.from_bytes(second.digest(), "big") * UNIT,
+        )
+
+    def copy_pairs(
+        self, stream: Stream, sender: str, seq: int, receivers: Sequence[str]
+    ) -> list[float]:
+        """Draws 0 and 1 of the original copy (copy 0) in ``stream`` for each receiver of
+        one message, flat: ``[u0(r0), u1(r0), u0(r1), u1(r1), ...]``, each equal to
+        ``copy_uniform(key, stream, sender, seq, r, 0, k)``.  One call per message and
+        stream, so a fan-out pays the call once, not per copy."""
+        out: list[float] = []
+        start = b"%d\x01%b\x00%d\x00" % (int(stream), sender.encode(), seq)
+        for receiver in receivers:
+            out.extend(self.pair(start + receiver.encode() + b"\x000\x00"))
+        return out
 
 
 def copy_prefix(sender: str, seq: int, receiver: str) -> bytes:
