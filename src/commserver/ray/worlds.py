@@ -103,7 +103,7 @@ class Worlds:
         self._listening: asyncio.Future[None] | None = None
         # World ops over the host's own control port keep these records too, so that a
         # world made with `ctl create_world` is reported lost after a restart as well.
-        self.server._host = _HostOps(self)  # the server's world-ops hook (a fleet uses it too)
+        self.server.world_host = _HostOps(self)  # the server's world-ops hook (a fleet uses it too)
 
     async def start(self) -> None:
         """Listen on the host's ports (each picked by the OS), shared by all its worlds;

@@ -341,6 +341,12 @@ class CommServer:
         """What the world ops (create_world, list_worlds, remove_world) run on."""
         return self._host if self._host is not None else LocalHost(self)
 
+    @world_host.setter
+    def world_host(self, host: WorldHost) -> None:
+        """Run the world ops elsewhere: a fleet worker on its front, a Ray world host on
+        the Ray cluster's registry."""
+        self._host = host
+
     def effective_config(self) -> dict[str, object]:
         """Every setting the server runs with (get_config); a token shows only whether
         it is set, never its value."""

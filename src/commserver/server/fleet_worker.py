@@ -112,7 +112,7 @@ class Worker:
         self.server.on_closed = self._closed
         self.listening = listening or {}
         self.front = FrontHost(self.channel)
-        self.server._host = self.front
+        self.server.world_host = self.front
         self.local = LocalHost(self.server)
 
     def _closed(self, endpoint: str) -> None:
