@@ -20,10 +20,17 @@ import figures
 from commserver.core import CommSystem, Kind
 
 OUT = Path(__file__).resolve().parent.parent / "docs" / "radio-delivery.png"
-Setup = Callable[[CommSystem], None]
+Setup = Callable[[CommSystem], object]  # a lambda's value is ignored
+
+
+def thesis(system: CommSystem, range_limit: float, probability: float) -> None:
+    """The thesis's own model: a range and a delivery probability."""
+    system.set_range(range_limit)
+    system.set_delivery_prob(probability)
+
 
 MODELS: dict[str, Setup] = {
-    "thesis: range 500, probability 80": lambda s: (s.set_range(500), s.set_delivery_prob(80)),
+    "thesis: range 500, probability 80": lambda s: thesis(s, 500, 80),
     "ramp 200 -> 600": lambda s: s.set_radio_params("ramp", {"full_range": 200, "zero_range": 600}),
     "log-distance, threshold -90 dBm": lambda s: s.set_radio_params(
         "path_loss", {"kind": "log_distance"}

@@ -20,6 +20,7 @@ import json
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 MB = 1 << 20
 
@@ -40,7 +41,7 @@ def measure(worlds: int, burst: bool = False) -> dict[str, object]:
     from commserver.ray import start_host
 
     # No CPU claimed: the figures are memory, and a test's cluster may have none free.
-    bare = ray.remote(num_cpus=0)(Bare).remote()
+    bare: Any = ray.remote(num_cpus=0)(Bare).remote()  # a handle: loosely typed by Ray
     host = start_host("memory", config={"max_worlds": worlds + 1}, num_cpus=0)  # + default
     try:
         bare_rss = ray.get(bare.rss_bytes.remote())
@@ -54,7 +55,7 @@ def measure(worlds: int, burst: bool = False) -> dict[str, object]:
     finally:
         ray.kill(bare)
         ray.kill(host)
-    full = info["rss_bytes"]
+    full = int(info["rss_bytes"])
     return {
         "bare_actor_mb": round(bare_rss / MB, 1),
         "idle_host_mb": round(idle / MB, 1),

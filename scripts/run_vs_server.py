@@ -53,7 +53,7 @@ def served(path: Path, scenario: Scenario, ticks: int) -> dict[str, Any]:
     seed = str(scenario.file.scenario.seed)
     # no HTTP endpoint: its default port is a fixed one
     flags = ("--scenario", str(path), "--seed", seed, "--http-port", "")
-    command = serve_command(*ports, *flags)
+    command = serve_command(ports[0], ports[1], ports[2], *flags)
     target = Target("commserver", subprocess.Popen(command), ports[0], ports[1], ports[2])
     try:
         return asyncio.run(_drive(scenario, target, ticks))
