@@ -26,7 +26,9 @@ from commserver.exceptions import UnknownRobotError
 
 # Read once: on Python 3.11 ``Kind.P2P`` goes through the enum metaclass's __getattr__
 # (~130 ns, against ~10 ns for a module constant), three times per p2p message here.
-_P2P = Kind.P2P
+_P2P, _MULTICAST = Kind.P2P, Kind.MULTICAST
+_LINK_DOWN, _NO_CAPABILITY = Reason.RECEIVE_LINK_DOWN, Reason.NO_CAPABILITY
+_QUEUE_FULL = Reason.QUEUE_FULL
 _new = tuple.__new__
 
 
@@ -124,6 +126,20 @@ class Traffic:
     # --- the v1 fast path: no radio model on -----------------------------------------
     def _fan_out(self, record: RobotRecord, message: Message, result: SendResult) -> None:
         range_limit = self._rules.effective_range(record)
+        if (
+            range_limit is None
+            and message.kind is not _P2P
+            and not self._pairs
+            and self._system.delivery_prob is None
+        ):
+            self._fan_out_plain(message, result)
+        else:
+            self._fan_out_each(message, result, range_limit)
+
+    def _fan_out_each(
+        self, message: Message, result: SendResult, range_limit: float | None
+    ) -> None:
+        """Every candidate through ``_offer``, one by one (any range, pair or probability)."""
         candidates: Iterable[str]
         if message.kind is _P2P:  # the common case, without a call
             candidates, skipped = (message.to,), None
@@ -147,6 +163,57 @@ class Traffic:
             else:
                 count_drop(result, outcome)
         state.stats.created += examined
+
+    def _fan_out_plain(self, message: Message, result: SendResult) -> None:
+        """``_fan_out`` of a plain broadcast or multicast (no range, no pair parameters,
+        no delivery probability: the common case) in one loop: every copy of the message
+        is received at the same tick, and no check needs more than the receiver's record.
+
+        Same receivers in the same order, same checks in ``_offer``'s order, same counts
+        (drops counted per reason in the order they first occur, as one by one would).
+        """
+        state, sender = self._state, message.sender
+        received_tick = message.sent_tick + self._system.delay
+        bit, limit = CAPABILITY_BIT[message.kind], state.queue_limit
+        robots = self._robots
+        receivers: Iterable[tuple[str, RobotRecord]]
+        if message.kind is _MULTICAST:
+            names = [n for n in sorted(state.groups.get(message.to, ())) if n != sender]
+            receivers, examined = [(n, robots[n]) for n in names], len(names)
+        else:  # every other robot, in registration order (the sender is one of them)
+            receivers, examined = robots.items(), len(robots) - 1
+        queued = result.queued
+        append = queued.append
+        drops: dict[Reason, int] = {}
+        for name, receiver in receivers:
+            if name == sender:
+                continue
+            if not receiver.receive_link:
+                reason = _LINK_DOWN
+            elif not receiver.comm_type & bit:
+                reason = _NO_CAPABILITY
+            elif len(ticks := (queue := receiver.queue).ticks) >= limit:
+                reason = _QUEUE_FULL
+            else:
+                copy: Copy = _new(Copy, (message, name, received_tick, None, None))
+                if ticks and ticks[-1] > received_tick:
+                    queue.push(copy)  # behind a later copy (a delay lowered): bisected
+                else:  # DeliveryQueue.push's common case, inline: at the end
+                    ticks.append(received_tick)
+                    queue.copies.append(copy)
+                append(name)
+                continue
+            drops[reason] = drops.get(reason, 0) + 1
+        stats = state.stats
+        stats.created += examined
+        stats.pending += len(queued)
+        if drops:
+            count_drop = self._ledger.count_drop
+            for reason, count in drops.items():
+                count_drop(result, reason, count)
+        if received_tick <= state.tick:
+            connected = self._connected
+            result.due_now[:] = [n for n in queued if n in connected]
 
     def _offer(
         self, message: Message, receiver: RobotRecord, range_limit: float | None
