@@ -1,8 +1,9 @@
 """The plain fan-out (a broadcast or multicast with no range, pair or probability set:
-one loop, ``Traffic._fan_out_plain``) does exactly what the per-receiver path does.
+one loop, ``Traffic._fan_out_plain``) and the plain p2p send (``_offer`` inline in
+``_send_p2p``) do exactly what the per-receiver path does.
 
-The reference is the same model with the plain fan-out routed through
-``_fan_out_each`` (every receiver through ``_offer``, as before the plain loop): both
+The reference is the same model with the plain cases routed through ``_offer`` (the
+broadcast through ``_fan_out_each``, the p2p send as it was before): both
 run the same random operations, and after each one the answers, the counters (their
 key order too), every queue's copies and order, and what is handed out must agree.
 """
@@ -15,6 +16,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from commserver.core import BROADCAST_ADDRESS, CommSystem, Kind, Reason
+from commserver.core.records import RobotRecord
 from commserver.core.system import Parts
 from commserver.core.traffic import Traffic
 from commserver.core.types import Message, SendResult
@@ -28,6 +30,17 @@ class EachTraffic(Traffic):
 
     def _fan_out_plain(self, message: Message, result: SendResult) -> None:
         self._fan_out_each(message, result, None)
+
+    def _send_p2p(self, record: RobotRecord, message: Message) -> SendResult:
+        """The p2p send as it was before its plain case was inlined: through ``_offer``."""
+        to, state = message.to, self._state
+        state.stats.created += 1
+        outcome = self._offer(message, self._robots[to], self._rules.effective_range(record))
+        if isinstance(outcome, Reason):
+            state.stats.drop(outcome)
+            return SendResult(None, [], [], {outcome: 1})
+        due = [to] if outcome <= state.tick and to in self._connected else []
+        return SendResult(None, [to], due)
 
 
 NAME = st.sampled_from(NAMES)
@@ -46,6 +59,9 @@ OP = st.one_of(
     # Each of these leaves the plain case while set: the two paths must still agree.
     st.tuples(st.just("probability"), st.sampled_from([None, 50.0])),
     st.tuples(st.just("pair_delay"), NAME, NAME, st.sampled_from([None, 2])),
+    st.tuples(st.just("range"), st.sampled_from([None, 5.0])),
+    st.tuples(st.just("robot_range"), NAME, st.sampled_from([None, 5.0])),
+    st.tuples(st.just("distance"), NAME, NAME, st.sampled_from([1.0, 9.0])),
 )
 
 
@@ -86,6 +102,12 @@ def apply(core: CommSystem, op: tuple[Any, ...]) -> object:
             core.set_delivery_prob(op[1])
         elif kind == "pair_delay":
             core.set_robot_delay(op[1], op[2], op[3])
+        elif kind == "range":
+            core.set_range(op[1])
+        elif kind == "robot_range":
+            core.set_robot_range(op[1], op[2])
+        elif kind == "distance":
+            core.update_geometry(distances=[[op[1], op[2], op[3]]])
     except Exception as exc:  # the same refusal on both sides
         return type(exc).__name__
     return None
@@ -142,7 +164,9 @@ def test_plain_fan_out_is_taken() -> None:
         core.register(name, 7)
     result = core.send("r0", Kind.BROADCAST, BROADCAST_ADDRESS, b"x")
     assert result.queued == NAMES[1:]
+    assert core.send("r0", Kind.P2P, "r1", b"x").queued == ["r1"]
     assert calls == []
     core.set_delivery_prob(100)  # a probability set: the per-receiver path again
     core.send("r0", Kind.BROADCAST, BROADCAST_ADDRESS, b"x")
-    assert calls == NAMES[1:]
+    core.send("r0", Kind.P2P, "r1", b"x")
+    assert calls == [*NAMES[1:], "r1"]

@@ -34,7 +34,7 @@ from commserver.protocol.endpoints import (
     RobotConnection,
 )
 from commserver.protocol.framing import FrameDecoder, encode_frame
-from commserver.protocol.robot import encode_delivers
+from commserver.protocol.robot import SharedFrames, encode_delivers
 
 
 class Clock:
@@ -91,7 +91,7 @@ class Hub:
         self.counters[key] += 1
 
     def deliver(self, names: Iterable[str]) -> int:
-        shared: dict[tuple[int, int], bytes] = {}
+        shared: SharedFrames = {}
         total, core = 0, self.world.core
         for name in names:
             driver = self.robots.get(name)

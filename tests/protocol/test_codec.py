@@ -262,11 +262,8 @@ def test_a_batch_encodes_each_p2p_copy_as_encode_deliver_does(
 def test_a_batch_encodes_a_broadcast_once_per_received_tick() -> None:
     message = Message("a", Kind.BROADCAST, "broadcast", robot.NIL, 0, 3)
     copies = [Copy(message, "b", 4), Copy(message, "c", 4), Copy(message, "d", 5)]
-    shared: dict[tuple[int, int], bytes] = {}
+    shared: robot.SharedFrames = {}
     first, second, later = robot.encode_delivers(copies, shared)
-    assert (first is second, first == robot.encode_deliver(copies[0]), len(shared)) == (
-        True,
-        True,
-        2,
-    )
+    assert (first is second, first == robot.encode_deliver(copies[0])) == (True, True)
     assert later == robot.encode_deliver(copies[2])
+    assert shared == {id(message): (5, later)}  # the round's last tick of the message

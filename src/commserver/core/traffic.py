@@ -29,6 +29,7 @@ from commserver.exceptions import UnknownRobotError
 _P2P, _MULTICAST = Kind.P2P, Kind.MULTICAST
 _LINK_DOWN, _NO_CAPABILITY = Reason.RECEIVE_LINK_DOWN, Reason.NO_CAPABILITY
 _QUEUE_FULL = Reason.QUEUE_FULL
+_P2P_BIT = CAPABILITY_BIT[Kind.P2P]
 _new = tuple.__new__
 
 
@@ -113,12 +114,35 @@ class Traffic:
 
     def _send_p2p(self, record: RobotRecord, message: Message) -> SendResult:
         """``_fan_out`` of a p2p message, without its loop and lists: one receiver."""
-        to = message.to
-        state = self._state
-        state.stats.created += 1
-        outcome = self._offer(message, self._robots[to], self._rules.effective_range(record))
+        to = message[2]
+        state, system = self._state, self._system
+        stats = state.stats
+        stats.created += 1
+        receiver = self._robots[to]
+        if (
+            self._pairs
+            or system.delivery_prob is not None
+            or system.range is not None
+            or record.range is not None
+        ):
+            outcome = self._offer(message, receiver, self._rules.effective_range(record))
+        elif not receiver.receive_link:
+            outcome = _LINK_DOWN
+        elif not receiver.comm_type & _P2P_BIT:
+            outcome = _NO_CAPABILITY
+        elif len(ticks := (queue := receiver.queue).ticks) >= state.queue_limit:
+            outcome = _QUEUE_FULL
+        else:  # _offer's plain case, inline (as in _fan_out_plain)
+            outcome = message[5] + system.delay
+            copy: Copy = _new(Copy, (message, to, outcome, None, None))
+            if ticks and ticks[-1] > outcome:
+                queue.push(copy)
+            else:
+                ticks.append(outcome)
+                queue.copies.append(copy)
+            stats.pending += 1
         if isinstance(outcome, Reason):
-            state.stats.drop(outcome)
+            stats.drop(outcome)
             return SendResult(None, [], [], {outcome: 1})
         due = [to] if outcome <= state.tick and to in self._connected else []
         return SendResult(None, [to], due)

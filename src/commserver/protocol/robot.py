@@ -219,31 +219,38 @@ def encode_deliver(copy: Copy, *, metadata: bool = False) -> bytes:
 
 
 _P2P = Kind.P2P  # a module constant: on Python 3.11 Kind.P2P costs ~100 ns per read
+# One delivery round's shared frames: id(message) -> (received tick, its deliver frame).
+# The messages are alive for the round (their copies are in hand), so no id is reused.
+SharedFrames = dict[int, tuple[int, bytes]]
 
 
-def encode_delivers(copies: list[Copy], shared: dict[tuple[int, int], bytes]) -> list[bytes]:
+def encode_delivers(copies: list[Copy], shared: SharedFrames) -> list[bytes]:
     """The ``deliver`` frames of copies without ``radio`` metadata, length prefixes
     included (the hot path: one loop, on locals, for a whole batch).
 
     A p2p message has one copy, so its frame is encoded here; a broadcast or multicast
-    message is encoded once per received tick and kept in ``shared`` for its other
-    receivers.
+    message is encoded once per received tick and kept in ``shared`` (one delivery
+    round's) for its other receivers.
     """
     encode, pack, plain, p2p = _encoder.encode, HEADER.pack, _PlainDeliver, _P2P
     out: list[bytes] = []
     append = out.append
+    # By index and by unpacking, not by field name: a named tuple's field read is a
+    # descriptor call, its index a specialised instruction (a few hundred instructions
+    # per copy on this path).
     for copy in copies:
-        m = copy.message
-        if m.kind is p2p:  # "p2p": a plain string encodes without the enum's lookups
-            frame = plain("p2p", m.sender, m.to, m.sent_tick, copy.received_tick, m.content)
-            payload = encode(frame)
+        m = copy[0]
+        if m[1] is p2p:  # "p2p": a plain string encodes without the enum's lookups
+            sender, _, to, content, _, sent_tick = m
+            payload = encode(plain("p2p", sender, to, sent_tick, copy[2], content))
             append(pack(len(payload)) + payload)
             continue
-        key = (id(m), copy.received_tick)
-        done = shared.get(key)
-        if done is None:
-            done = shared[key] = encode_deliver(copy)
-        append(done)
+        # Keyed by the message's id alone (a tuple key cost ~600 instructions a copy),
+        # the frame's received tick beside it: another tick (a pair delay) re-encodes.
+        done = shared.get(id(m))
+        if done is None or done[0] != copy[2]:
+            done = shared[id(m)] = (copy[2], encode_deliver(copy))
+        append(done[1])
     return out
 
 

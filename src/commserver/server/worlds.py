@@ -29,7 +29,7 @@ from commserver.exceptions import (  # the world errors are re-exported from her
 )
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import encode_frame
-from commserver.protocol.robot import encode_deliver, encode_delivers
+from commserver.protocol.robot import SharedFrames, encode_deliver, encode_delivers
 from commserver.quoting import quote
 from commserver.server.events import EventHub
 from commserver.trace.recorder import TracedCore
@@ -136,7 +136,7 @@ class World:
     # --- delivery ----------------------------------------------------------------
     def deliver(self, names: Iterable[str]) -> int:
         """Hand the due copies of these robots to their connections; return how many."""
-        frames: dict[tuple[int, int], bytes] = {}  # one encoding per (message, received_tick)
+        frames: SharedFrames = {}  # one encoding per (message, received_tick)
         # The core says who is connected; a session whose robot it no longer holds (just
         # removed, its connection not yet closed) gets nothing.
         core, robots = self.core, self.robots
@@ -146,7 +146,7 @@ class World:
             if n in robots and core.is_robot_exist(n) and core.is_connected(n)
         )
 
-    def _deliver_one(self, session: RobotPeer, frames: dict[tuple[int, int], bytes]) -> int:
+    def _deliver_one(self, session: RobotPeer, frames: SharedFrames) -> int:
         assert session.name is not None
         name, outbox, total = session.name, session.outbox, 0
         if outbox.sealed:
