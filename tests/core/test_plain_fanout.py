@@ -44,7 +44,7 @@ class EachTraffic(Traffic):
 
 
 NAME = st.sampled_from(NAMES)
-OP = st.one_of(
+PLAIN = st.one_of(
     st.tuples(st.just("broadcast"), NAME),
     st.tuples(st.just("multicast"), NAME, st.sampled_from(GROUPS)),
     st.tuples(st.just("p2p"), NAME, NAME),
@@ -56,13 +56,17 @@ OP = st.one_of(
     st.tuples(st.just("advance")),
     st.tuples(st.just("take"), NAME, st.sampled_from([None, 1, 2])),
     st.tuples(st.just("drop_due"), NAME),
-    # Each of these leaves the plain case while set: the two paths must still agree.
+)
+# Each of these leaves the plain case while set (rarer, so most sends stay plain): the
+# two paths must still agree.
+LEAVING = st.one_of(
     st.tuples(st.just("probability"), st.sampled_from([None, 50.0])),
     st.tuples(st.just("pair_delay"), NAME, NAME, st.sampled_from([None, 2])),
     st.tuples(st.just("range"), st.sampled_from([None, 5.0])),
     st.tuples(st.just("robot_range"), NAME, st.sampled_from([None, 5.0])),
     st.tuples(st.just("distance"), NAME, NAME, st.sampled_from([1.0, 9.0])),
 )
+OP = st.one_of(PLAIN, PLAIN, PLAIN, PLAIN, LEAVING)
 
 
 def apply(core: CommSystem, op: tuple[Any, ...]) -> object:
@@ -131,10 +135,15 @@ def observed(core: CommSystem) -> object:
     limit=4,
     ops=[("delay", 3), ("broadcast", "r0"), ("delay", 0), ("broadcast", "r1"), ("take", "r2", 1)],
 )
+@example(  # a disconnected receiver: queued, not due
+    comm_types=[7] * len(NAMES),
+    limit=4,
+    ops=[("disconnect", "r2"), ("broadcast", "r0"), ("multicast", "r1", "g0"), ("p2p", "r0", "r2")],
+)
 @given(
     comm_types=st.lists(st.integers(1, 7), min_size=len(NAMES), max_size=len(NAMES)),
     limit=st.integers(1, 4),
-    ops=st.lists(OP, max_size=60),
+    ops=st.lists(OP, min_size=10, max_size=80),
 )
 def test_plain_fan_out_equals_per_receiver(
     comm_types: list[int], limit: int, ops: list[tuple[Any, ...]]

@@ -237,7 +237,10 @@ class Traffic:
                 count_drop(result, reason, count)
         if received_tick <= state.tick:
             connected = self._connected
-            result.due_now[:] = [n for n in queued if n in connected]
+            if len(connected) == len(robots):  # everyone registered is connected
+                result.due_now[:] = queued
+            else:
+                result.due_now[:] = [n for n in queued if n in connected]
 
     def _offer(
         self, message: Message, receiver: RobotRecord, range_limit: float | None
