@@ -113,8 +113,9 @@ class Traffic:
         return result
 
     def _send_p2p(self, record: RobotRecord, message: Message) -> SendResult:
-        """``_fan_out`` of a p2p message, without its loop and lists: one receiver."""
-        to = message[2]
+        """``_fan_out`` of a p2p message, without its loop and lists: one receiver; with
+        no range, pair or probability set, ``_offer``'s checks inline (same order)."""
+        to = message[2]  # Message.to by index: a field name is a descriptor call
         state, system = self._state, self._system
         stats = state.stats
         stats.created += 1
