@@ -43,6 +43,8 @@ class Geometry:
         self._cell_of: dict[str, _Cell] = {}
         self._cells: dict[_Cell, set[str]] = defaultdict(set)
         self._stale = False  # positions moved since the cells were built (see _grid)
+        # The last ``within``'s distances: a fan-out that just asked reads them here.
+        self.last_near: dict[str, float] = {}
 
     @property
     def unregistered(self) -> int:
@@ -205,17 +207,43 @@ class Geometry:
         The same rule as ``distance`` (explicit pair distance first), computed in one
         pass over the nearby cells: a range-limited broadcast's hot loop.
         """
+        found = self.last_near = self.near(name, radius)
+        return list(found)
+
+    def near(self, name: str, radius: float) -> dict[str, float]:
+        """``within`` with each name's distance, in the same order: explicit pair
+        distances first, then the grid's, each the very float ``distance`` gives (a
+        fan-out that needs the distances reads them here instead of computing again)."""
         explicit = self._pair.get(name, {})
-        found = [other for other, d in explicit.items() if d <= radius and other != name]
+        found = {other: d for other, d in explicit.items() if d <= radius and other != name}
         here = self._position.get(name)
         if here is not None:
             where, dist = self._position, math.dist
-            found += [
-                other
-                for other in self._grid_near(here, radius)
-                if other != name and other not in explicit and dist(here, where[other]) <= radius
-            ]
+            found.update(
+                {
+                    other: d
+                    for other in self._grid_near(here, radius)
+                    if other != name
+                    and other not in explicit
+                    and (d := dist(here, where[other])) <= radius
+                }
+            )
         return found
+
+    def distances(self, name: str, others: Iterable[str]) -> list[float | None]:
+        """``distance(name, other)`` for each of ``others``, in one pass (the same rule:
+        the explicit pair distance, else the Euclidean one, else None)."""
+        explicit = self._pair.get(name, {})
+        where, dist = self._position, math.dist
+        here = where.get(name)
+        return [
+            explicit[other]
+            if other in explicit
+            else (
+                None if here is None or (there := where.get(other)) is None else dist(here, there)
+            )
+            for other in others
+        ]
 
     def _grid_near(self, position: Position, radius: float) -> Iterable[str]:
         # Pad the box: a point just outside it can still be at a *computed* distance

@@ -5,13 +5,16 @@ With no model on it decides exactly as the v1 fast path does
 (``tests/core/test_golden.py`` replays v1 through it); it also feeds the per-link
 counters and the outcome records, copy by copy (``ledger.py``).  A copy made at the
 medium's tick boundary comes with that tick's ``Slot`` (``slot.py``): contention and
-receive capacity then decide after the stages.
+receive capacity then decide after the stages.  The common configuration (system-scope
+values, a threshold channel, nothing asking for copies one by one) takes one loop per
+message instead (``radio_fused.py``), with the same outcomes.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 
+from commserver.core import radio_fused
 from commserver.core.draws import loss_draw
 from commserver.core.ledger import Ledger
 from commserver.core.medium import Medium
@@ -20,6 +23,7 @@ from commserver.core.pipeline import Link, Pipeline
 from commserver.core.radio import burst, delay, expiry
 from commserver.core.radio.context import CopyContext
 from commserver.core.radio.delay import Placement
+from commserver.core.radio_fused import Plan
 from commserver.core.records import RobotRecord, pair_key
 from commserver.core.rules import ThesisRules
 from commserver.core.slot import Slot
@@ -36,7 +40,16 @@ _new = tuple.__new__  # a named tuple without its Python-level __new__ (one per 
 class RadioPath:
     """Fan-out through the stages of the radio pipeline, copy by copy."""
 
-    __slots__ = ("_ledger", "_medium", "_rules", "_state", "metadata", "pipeline")
+    __slots__ = (
+        "_ledger",
+        "_medium",
+        "_plan",
+        "_plan_for",
+        "_rules",
+        "_state",
+        "metadata",
+        "pipeline",
+    )
 
     def __init__(
         self, state: ModelState, rules: ThesisRules, ledger: Ledger, medium: Medium
@@ -47,6 +60,8 @@ class RadioPath:
         self._medium = medium  # for the TTL a new copy carries
         self.pipeline = Pipeline(state.key)
         self.metadata = False  # fill Copy.meta (robots asked for delivery metadata)
+        self._plan: Plan | None = None  # the fused loop's, for the parameters in _plan_for
+        self._plan_for: tuple[object, int] = (None, -1)  # (ParamStore, its version)
 
     def reset(self) -> None:
         """Every radio model off again, no obstruction, no link state."""
@@ -57,8 +72,13 @@ class RadioPath:
     ) -> None:
         """Every candidate through the stages.  The range index may skip the out-of-range
         ones in bulk only when nothing needs them one by one (link counters, a sink) and no
-        link is blocked (``blocked`` comes before range)."""
+        link is blocked (``blocked`` comes before range).  The common configuration
+        takes the fused loop (``radio_fused``)."""
         range_limit = self._rules.effective_range(record)
+        plan = None if slot is not None else self._fused_plan()
+        if plan is not None:
+            self._fused(plan, message, range_limit, result)
+            return
         candidates: Iterable[str] = (message.to,)
         skipped = None
         if message.kind is not _P2P:
@@ -78,6 +98,49 @@ class RadioPath:
         robots = self._state.robots
         for receiver in candidates:
             self._offer(message, robots[receiver], range_limit, result, slot)
+
+    def _fused_plan(self) -> Plan | None:
+        """The fused loop's plan if this message may take it: nothing asks for copies one
+        by one (metadata, link statistics, a sink), no obstruction and no pair parameter
+        (its delay and probability), and ``radio_fused.plan_of`` covers the values
+        (worked out once per parameter version)."""
+        ledger, pipeline = self._ledger, self.pipeline
+        if (
+            radio_fused.FORCE_GENERAL
+            or self.metadata
+            or ledger.link_stats.enabled
+            or ledger.outcomes.active
+            or pipeline.obstructions.links
+            or self._state.pairs
+        ):
+            return None
+        params = pipeline.params
+        if self._plan_for[0] is not params or self._plan_for[1] != params.version:
+            self._plan_for = (params, params.version)  # reset() makes a new store
+            self._plan = radio_fused.plan_of(params)
+        return self._plan
+
+    def _fused(
+        self, plan: Plan, message: Message, range_limit: float | None, result: SendResult
+    ) -> None:
+        """``fan_out`` through the fused loop: the same candidates (the range index's
+        distances reused), the bulk-skipped ones counted first as there."""
+        state = self._state
+        near = None
+        if message.kind is _P2P:
+            candidates: list[str] = [message.to]
+        else:
+            found, skipped = self._rules.candidates(message, range_limit)
+            candidates = list(found)
+            if skipped is not None:  # the index ran for this very message
+                near = state.geometry.last_near
+                state.stats.created += skipped
+                self._ledger.count_drop(result, _OUT_OF_RANGE, skipped)
+        medium = self._medium
+        ttl = medium.of(message.sender)["expiry.ttl_ticks"] if medium.expiring else None
+        radio_fused.fan_out(
+            state, self.pipeline, ttl, plan, candidates, near, range_limit, message, result
+        )
 
     def _offer(
         self,
