@@ -222,7 +222,8 @@ class Geometry:
             found.update(
                 {
                     other: d
-                    for other in self._grid_near(here, radius)
+                    for members in self._grid_near(here, radius)
+                    for other in members
                     if other != name
                     and other not in explicit
                     and (d := dist(here, where[other])) <= radius
@@ -245,7 +246,9 @@ class Geometry:
             for other in others
         ]
 
-    def _grid_near(self, position: Position, radius: float) -> Iterable[str]:
+    def _grid_near(self, position: Position, radius: float) -> list[set[str]]:
+        """The members of each cell near ``position`` (x outer, y inner), a superset of
+        those within ``radius``: one comprehension over them filters by distance."""
         # Pad the box: a point just outside it can still be at a *computed* distance
         # <= radius (math.dist rounds), and the filter after this uses that distance.
         x, y = position[0], position[1]
@@ -253,20 +256,16 @@ class Geometry:
         cells = self._grid()
         if not math.isfinite(abs(x) + reach + abs(y)):
             # An infinite radius (or a box past the float range) has no cells: everyone.
-            return [n for members in cells.values() for n in members]
+            return list(cells.values())
         low_x, low_y = self._cell((x - reach, y - reach))
         high_x, high_y = self._cell((x + reach, y + reach))
         if (high_x - low_x + 1) * (high_y - low_y + 1) > len(cells):
-            return [n for members in cells.values() for n in members]
-        # product builds the cell keys in C (x outer, y inner: the order of two nested
-        # loops), and one get per cell instead of a membership test and an index.
-        get = cells.get
-        return [
-            n
-            for key in product(range(low_x, high_x + 1), range(low_y, high_y + 1))
-            if (members := get(key))
-            for n in members
-        ]
+            return list(cells.values())
+        # product builds the cell keys (x outer, y inner: the order of two nested loops),
+        # map gets each cell and filter drops the empty ones, all in C: most of a range's
+        # cells are empty, and a Python step per cell cost more than the rest of a query.
+        keys = product(range(low_x, high_x + 1), range(low_y, high_y + 1))
+        return list(filter(None, map(cells.get, keys)))
 
     def _cell(self, position: Position) -> _Cell:
         size = self.cell_size

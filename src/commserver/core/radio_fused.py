@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from itertools import repeat
 
 from commserver.core.draws import Keyed, Stream, loss_draw, standard_normal
 from commserver.core.params import NEVER_DUE, ParamStore, Value
@@ -42,6 +43,8 @@ _sqrt, _log, _cos, _log10, _ceil = math.sqrt, math.log, math.cos, math.log10, ma
 _TWO_PI = 2.0 * math.pi
 _new = tuple.__new__  # a named tuple without its Python-level __new__ (one per copy)
 
+# zip(..., strict=False) throughout: each zips lists of one length by construction (the
+# copies alive and their draws), and strict's check cost about 1 % of a copy's work.
 Drops = list[tuple[Reason, list[int]]]  # per reason, the candidates (by index) it dropped
 
 
@@ -119,7 +122,7 @@ def fan_out(
     state.stats.created += len(candidates)
     drops: Drops = [(reason, []) for reason in _ORDER]
     sender, robots = message.sender, state.robots
-    records = [robots[name] for name in candidates]
+    records = list(map(robots.__getitem__, candidates))
     # Pipeline.link makes a stateful link's state for every candidate it examines.
     links = _links(pipeline.states, sender, candidates) if plan.stateful else []
     dists = _distances(state, sender, candidates, near)
@@ -152,15 +155,13 @@ def _links(
     states: dict[tuple[str, str], LinkState], sender: str, names: Sequence[str]
 ) -> list[LinkState]:
     """Each link's own state, made when missing (``Pipeline._state``'s rule)."""
-    found: list[LinkState] = []
-    get = states.get
-    for name in names:
-        key = (sender, name)
-        link = get(key)
-        if link is None:
-            link = states[key] = LinkState()
-        found.append(link)
-    return found
+    keys = list(zip(repeat(sender), names))
+    found: list[LinkState | None] = list(map(states.get, keys))  # in C: most exist
+    if None in found:  # LinkState has no __eq__: identity, so no state "equals" None
+        for j, link in enumerate(found):
+            if link is None:
+                found[j] = states[keys[j]] = LinkState()
+    return found  # type: ignore[return-value]
 
 
 def _distances(
@@ -170,9 +171,13 @@ def _distances(
     geometry = state.geometry
     if near is None:
         return geometry.distances(sender, candidates)
-    get, distance = near.get, geometry.distance
-    # An index candidate outside ``near`` is one unable to receive: dropped before range.
-    return [d if (d := get(name)) is not None else distance(sender, name) for name in candidates]
+    dists = list(map(near.get, candidates))
+    if None in dists:  # one unable to receive (dropped before range), outside the query
+        distance = geometry.distance
+        dists = [
+            distance(sender, n) if d is None else d for n, d in zip(candidates, dists, strict=False)
+        ]
+    return dists
 
 
 def _reach(
@@ -212,17 +217,19 @@ def _receive(
     names = [candidates[i] for i in alive]
     sigma, tx, sensitivity = plan.sigma, plan.tx, plan.sensitivity
     draws = keyed.copy_pairs(_SHADOWING, message.sender, message.seq, names) if sigma else []
-    loss_of = _loss_of(plan)
+    loss_of = None if plan.log_distance else _loss_of(plan)
+    ref, scale, d0 = plan.ref_loss, 10.0 * plan.exponent, plan.d0
     below, passed = drops[_BELOW_AT][1], []
-    for j, i in enumerate(alive):
-        if sigma:  # shadowing_db: sigma * Box-Muller of draws 0 and 1
-            u1, u2 = draws[2 * j], draws[2 * j + 1]
-            shadowing = sigma * (_sqrt(-2.0 * _log(1.0 - u1)) * _cos(_TWO_PI * u2))
-        else:
-            shadowing = 0.0
+    firsts, seconds = (draws[0::2], draws[1::2]) if sigma else (zeros := [0.0] * len(alive), zeros)
+    for i, u1, u2 in zip(alive, firsts, seconds, strict=False):
+        d: float = dists[i]  # type: ignore[assignment]
+        # log-distance inline (Pipeline.channel's form; 10.0 * exponent first, as there)
+        loss = ref + scale * _log10(max(d, d0) / d0) if loss_of is None else loss_of(d)
+        # shadowing_db: sigma * Box-Muller of draws 0 and 1
+        shadowing = sigma * (_sqrt(-2.0 * _log(1.0 - u1)) * _cos(_TWO_PI * u2)) if sigma else 0.0
         # - 0.0 (no obstruction's extra loss) and + 0.0 (no fading): the stages' terms,
         # kept so that a -0.0 sum stays what they give.
-        rx = tx - loss_of(dists[i]) - 0.0 + shadowing + 0.0  # type: ignore[arg-type]
+        rx = tx - loss - 0.0 + shadowing + 0.0
         if rx < sensitivity:
             below.append(i)
         else:
@@ -231,14 +238,9 @@ def _receive(
 
 
 def _loss_of(plan: Plan) -> Callable[[float], float]:
-    """PL(d) in dB: log-distance from the plan's floats (``Pipeline.channel``'s inline
-    form), any other kind through ``pathloss.loss_db``."""
-    if not plan.log_distance:
-        values = plan.values
-        return lambda distance: pathloss.loss_db(values, distance)
-    ref, scale, d0 = plan.ref_loss, 10.0 * plan.exponent, plan.d0
-    # 10.0 * exponent first: the stages' order of operations, so the same float.
-    return lambda distance: ref + scale * _log10(max(distance, d0) / d0)
+    """PL(d) in dB of a kind other than log-distance: ``pathloss.loss_db``."""
+    values = plan.values
+    return lambda distance: pathloss.loss_db(values, distance)
 
 
 def _thesis(
@@ -277,10 +279,10 @@ def _burst(
     draws = keyed.copy_pairs(_BURST, message.sender, message.seq, names)
     p, r, loss_bad, loss_good = plan.p, plan.r, plan.loss_bad, plan.loss_good
     lost, passed = drops[_BURST_AT][1], []
-    for j, i in enumerate(alive):
-        link, step = links[i], draws[2 * j]
+    for i, step, draw in zip(alive, draws[0::2], draws[1::2], strict=False):
+        link = links[i]
         bad = link.bad = step >= r if link.bad else step < p
-        if draws[2 * j + 1] < (loss_bad if bad else loss_good):
+        if draw < (loss_bad if bad else loss_good):
             lost.append(i)
         else:
             passed.append(i)
@@ -289,12 +291,9 @@ def _burst(
 
 def _bound(records: list[RobotRecord], limit: int, alive: list[int], full: list[int]) -> list[int]:
     """The queue bound (the stages' order: after burst, before the delay)."""
-    passed = []
-    for i in alive:
-        if len(records[i].queue) >= limit:
-            full.append(i)
-        else:
-            passed.append(i)
+    passed = [i for i in alive if len(records[i].queue) < limit]
+    if len(passed) < len(alive):  # nothing queued in between: the same lengths
+        full.extend([i for i in alive if len(records[i].queue) >= limit])
     return passed
 
 
@@ -316,15 +315,14 @@ def _ticks(
             min(sent + max(base, base + (_ceil(dists[i] / speed) if speed else 0)), NEVER_DUE)  # type: ignore[operator]
             for i in alive
         ]
-    names = [candidates[i] for i in alive]
-    draws = keyed.copy_pairs(_JITTER, message.sender, message.seq, names)
+    draws = _jitter_draws(plan, keyed, message, [candidates[i] for i in alive])
     normal, fifo, ticks = plan.normal, plan.fifo, []
-    for j, i in enumerate(alive):
+    for i, u1, u2 in zip(alive, draws[0::2], draws[1::2], strict=False):
         propagation = _ceil(dists[i] / speed) if speed else 0  # type: ignore[operator]
         if normal:
-            jitter = round(amount * standard_normal(draws[2 * j], draws[2 * j + 1]))
+            jitter = round(amount * standard_normal(u1, u2))
         else:
-            jitter = round(-amount + 2.0 * amount * draws[2 * j])
+            jitter = round(-amount + 2.0 * amount * u1)
         tick = min(sent + max(base, base + propagation + jitter), NEVER_DUE)
         if fifo:  # never before the link's last copy
             link = links[i]
@@ -333,6 +331,19 @@ def _ticks(
             link.last_received = tick
         ticks.append(tick)
     return ticks
+
+
+def _jitter_draws(plan: Plan, keyed: Keyed, message: Message, names: list[str]) -> list[float]:
+    """Jitter's draws of each named copy: 0 and 1 (``normal``), flat as ``copy_pairs``
+    gives them, or draw 0 alone (``uniform``: the stages draw no second, and one
+    digest fewer per copy costs less than the call a batch saves)."""
+    sender, seq = message.sender, message.seq
+    if plan.normal:
+        return keyed.copy_pairs(_JITTER, sender, seq, names)
+    # copy_uniform's key bytes of copy 0, draw 0; a draw per copy, so [u0, u0', ...]
+    # is indexed by 2 * j like the pairs: each u0 twice costs nothing but a reference.
+    start, unit = b"%d\x01%b\x00%d\x00" % (int(_JITTER), sender.encode(), seq), keyed.unit
+    return [u for name in names for u in (unit(start + name.encode() + b"\x000\x000"),) * 2]
 
 
 def _queue(
@@ -347,13 +358,14 @@ def _queue(
 ) -> None:
     """The copies into their queues (``RadioPath._queue`` without metadata or a sink)."""
     now, connected = state.tick, state.connected
-    queued, due = result.queued, result.due_now
-    for j, i in enumerate(alive):
-        name, tick = candidates[i], ticks[j]
+    names = [candidates[i] for i in alive]
+    for i, name, tick in zip(alive, names, ticks, strict=False):
         records[i].queue.push(_new(Copy, (message, name, tick, None, expires)))
-        queued.append(name)
-        if tick <= now and name in connected:
-            due.append(name)
+    result.queued += names
+    if ticks and min(ticks) <= now:  # else none is due now (a delay or jitter > 0)
+        result.due_now += [
+            n for n, t in zip(names, ticks, strict=False) if t <= now and n in connected
+        ]
     state.stats.pending += len(alive)
 
 
