@@ -33,6 +33,10 @@ from commserver.core.state import ModelState
 from commserver.core.types import CAPABILITY_BIT, Copy, Message, Reason, SendResult
 
 FORCE_GENERAL = False  # tests: every message through the per-copy stages instead
+# Below this many candidates the stages run copy by copy: the loop's setup per message
+# (its lists, one call per stage) cost about as much as the stages for 2-3 copies
+# (core_cost.py's p2p "rx threshold" row took 1.8x the stages' instructions fused).
+MIN_COPIES = 4
 
 # Read once: enum members go through the metaclass, module attributes through a dict.
 _SHADOWING, _BURST, _JITTER = Stream.SHADOWING, Stream.BURST, Stream.JITTER

@@ -124,18 +124,24 @@ class RadioPath:
         self, plan: Plan, message: Message, range_limit: float | None, result: SendResult
     ) -> None:
         """``fan_out`` through the fused loop: the same candidates (the range index's
-        distances reused), the bulk-skipped ones counted first as there."""
+        distances reused), the bulk-skipped ones counted first as there.  A p2p message
+        or a fan-out to fewer than ``MIN_COPIES`` takes the stages copy by copy."""
         state = self._state
+        if message.kind is _P2P:  # one copy: the loop's setup costs more than it saves
+            self._offer(message, state.robots[message.to], range_limit, result, None)
+            return
+        found, skipped = self._rules.candidates(message, range_limit)
+        candidates = list(found)
         near = None
-        if message.kind is _P2P:
-            candidates: list[str] = [message.to]
-        else:
-            found, skipped = self._rules.candidates(message, range_limit)
-            candidates = list(found)
-            if skipped is not None:  # the index ran for this very message
-                near = state.geometry.last_near
-                state.stats.created += skipped
-                self._ledger.count_drop(result, _OUT_OF_RANGE, skipped)
+        if skipped is not None:  # the index ran for this very message
+            near = state.geometry.last_near
+            state.stats.created += skipped
+            self._ledger.count_drop(result, _OUT_OF_RANGE, skipped)
+        if len(candidates) < radio_fused.MIN_COPIES:
+            robots = state.robots
+            for receiver in candidates:
+                self._offer(message, robots[receiver], range_limit, result, None)
+            return
         medium = self._medium
         ttl = medium.of(message.sender)["expiry.ttl_ticks"] if medium.expiring else None
         radio_fused.fan_out(

@@ -98,7 +98,7 @@ def operations(count: int) -> st.SearchStrategy[list[tuple[Any, ...]]]:
 
 @st.composite
 def scenarios(draw: st.DrawFn) -> Scenario:
-    count = draw(st.integers(2, 10) | st.integers(64, 70))
+    count = draw(st.integers(2, 12) | st.integers(64, 70))
     names = [f"r{i}" for i in range(count)]
     side = draw(floats(5, 200))
     coord = floats(0, side)
@@ -205,7 +205,8 @@ def test_fused_loop_decides_as_the_stages(scenario: Scenario) -> None:
 
 def test_the_common_profiles_take_the_fused_loop(monkeypatch: pytest.MonkeyPatch) -> None:
     """The swarm profile and workload 7's (scripts/core_cost.py RADIO) are covered,
-    with and without a range: the comparison above is not vacuous for them."""
+    with and without a range, from ``MIN_COPIES`` receivers on: the comparison above is
+    not vacuous for them."""
     taken: list[tuple[Any, ...]] = []
     original = radio_fused.fan_out
 
@@ -225,9 +226,10 @@ def test_the_common_profiles_take_the_fused_loop(monkeypatch: pytest.MonkeyPatch
             for model, values in profile.items():
                 core.set_radio_params(model, values)
             core.set_range(range_limit)
-            for i in range(3):
+            count = radio_fused.MIN_COPIES + 1  # the sender and MIN_COPIES receivers
+            for i in range(count):
                 core.register(f"r{i}", 7)
-            core.update_geometry((), {f"r{i}": [10.0 * i, 0.0] for i in range(3)})
+            core.update_geometry((), {f"r{i}": [5.0 * i, 0.0] for i in range(count)})
             before = len(taken)
             core.send("r0", Kind.BROADCAST, "broadcast", b"x")
             assert len(taken) == before + 1, (profile, range_limit)
