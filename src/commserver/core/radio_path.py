@@ -75,7 +75,8 @@ class RadioPath:
         link is blocked (``blocked`` comes before range).  The common configuration
         takes the fused loop (``radio_fused``)."""
         range_limit = self._rules.effective_range(record)
-        plan = None if slot is not None else self._fused_plan()
+        # p2p: one copy, for which the loop's setup costs more than it saves
+        plan = None if slot is not None or message.kind is _P2P else self._fused_plan()
         if plan is not None:
             self._fused(plan, message, range_limit, result)
             return
@@ -124,12 +125,9 @@ class RadioPath:
         self, plan: Plan, message: Message, range_limit: float | None, result: SendResult
     ) -> None:
         """``fan_out`` through the fused loop: the same candidates (the range index's
-        distances reused), the bulk-skipped ones counted first as there.  A p2p message
-        or a fan-out to fewer than ``MIN_COPIES`` takes the stages copy by copy."""
+        distances reused), the bulk-skipped ones counted first as there.  A fan-out to
+        fewer than ``MIN_COPIES`` takes the stages copy by copy (p2p never comes here)."""
         state = self._state
-        if message.kind is _P2P:  # one copy: the loop's setup costs more than it saves
-            self._offer(message, state.robots[message.to], range_limit, result, None)
-            return
         found, skipped = self._rules.candidates(message, range_limit)
         candidates = list(found)
         near = None
