@@ -43,6 +43,8 @@ class Geometry:
         self._cell_of: dict[str, _Cell] = {}
         self._cells: dict[_Cell, set[str]] = defaultdict(set)
         self._stale = False  # positions moved since the cells were built (see _grid)
+        # The last ``within``'s distances: a fan-out that just asked reads them here.
+        self.last_near: dict[str, float] = {}
 
     @property
     def unregistered(self) -> int:
@@ -205,19 +207,48 @@ class Geometry:
         The same rule as ``distance`` (explicit pair distance first), computed in one
         pass over the nearby cells: a range-limited broadcast's hot loop.
         """
+        found = self.last_near = self.near(name, radius)
+        return list(found)
+
+    def near(self, name: str, radius: float) -> dict[str, float]:
+        """``within`` with each name's distance, in the same order: explicit pair
+        distances first, then the grid's, each the very float ``distance`` gives (a
+        fan-out that needs the distances reads them here instead of computing again)."""
         explicit = self._pair.get(name, {})
-        found = [other for other, d in explicit.items() if d <= radius and other != name]
+        found = {other: d for other, d in explicit.items() if d <= radius and other != name}
         here = self._position.get(name)
         if here is not None:
             where, dist = self._position, math.dist
-            found += [
-                other
-                for other in self._grid_near(here, radius)
-                if other != name and other not in explicit and dist(here, where[other]) <= radius
-            ]
+            found.update(
+                {
+                    other: d
+                    for members in self._grid_near(here, radius)
+                    for other in members
+                    if other != name
+                    and other not in explicit
+                    and (d := dist(here, where[other])) <= radius
+                }
+            )
         return found
 
-    def _grid_near(self, position: Position, radius: float) -> Iterable[str]:
+    def distances(self, name: str, others: Iterable[str]) -> list[float | None]:
+        """``distance(name, other)`` for each of ``others``, in one pass (the same rule:
+        the explicit pair distance, else the Euclidean one, else None)."""
+        explicit = self._pair.get(name, {})
+        where, dist = self._position, math.dist
+        here = where.get(name)
+        return [
+            explicit[other]
+            if other in explicit
+            else (
+                None if here is None or (there := where.get(other)) is None else dist(here, there)
+            )
+            for other in others
+        ]
+
+    def _grid_near(self, position: Position, radius: float) -> list[set[str]]:
+        """The members of each cell near ``position`` (x outer, y inner), a superset of
+        those within ``radius``: one comprehension over them filters by distance."""
         # Pad the box: a point just outside it can still be at a *computed* distance
         # <= radius (math.dist rounds), and the filter after this uses that distance.
         x, y = position[0], position[1]
@@ -225,20 +256,16 @@ class Geometry:
         cells = self._grid()
         if not math.isfinite(abs(x) + reach + abs(y)):
             # An infinite radius (or a box past the float range) has no cells: everyone.
-            return [n for members in cells.values() for n in members]
+            return list(cells.values())
         low_x, low_y = self._cell((x - reach, y - reach))
         high_x, high_y = self._cell((x + reach, y + reach))
         if (high_x - low_x + 1) * (high_y - low_y + 1) > len(cells):
-            return [n for members in cells.values() for n in members]
-        # product builds the cell keys in C (x outer, y inner: the order of two nested
-        # loops), and one get per cell instead of a membership test and an index.
-        get = cells.get
-        return [
-            n
-            for key in product(range(low_x, high_x + 1), range(low_y, high_y + 1))
-            if (members := get(key))
-            for n in members
-        ]
+            return list(cells.values())
+        # product builds the cell keys (x outer, y inner: the order of two nested loops),
+        # map gets each cell and filter drops the empty ones, all in C: most of a range's
+        # cells are empty, and a Python step per cell cost more than the rest of a query.
+        keys = product(range(low_x, high_x + 1), range(low_y, high_y + 1))
+        return list(filter(None, map(cells.get, keys)))
 
     def _cell(self, position: Position) -> _Cell:
         size = self.cell_size
