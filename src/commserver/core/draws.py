@@ -6,14 +6,22 @@ radio stage has its own stream (``Stream``); a per-copy draw is keyed by
 ``(seed, stream, sender, receiver, window, k)``, so turning a model on, or dropping a copy
 early, never shifts another model's draws, and the same per-sender streams give the same
 deliveries however frames from different robots interleave.
+
+``Keyed`` is the C type of ``commserver.core._draws`` where it was built (``pip install``
+builds it where a C compiler is): the same numbers bit for bit, a draw costing one
+BLAKE2b compression where hashlib's costs two.  ``PureKeyed`` is the reference and the
+fallback; ``COMMSERVER_PURE_DRAWS=1`` in the environment forces it, and ``COMPILED``
+tells which one is in use.
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
+import os
 from collections.abc import Sequence
 from enum import IntEnum
+from typing import Protocol, SupportsInt
 
 _SCALE = 100.0 / 2**64
 UNIT = 1.0 / 2**64  # a 64-bit digest as a uniform in [0, 1)
@@ -39,7 +47,20 @@ def seed_key(seed: int) -> bytes:
 
 
 def loss_draw(key: bytes, sender: str, seq: int, receiver: str) -> float:
-    """A uniform number in [0, 100) for one copy; lost when it is >= the probability."""
+    """A uniform number in [0, 100) for one copy; lost when it is >= the probability.
+
+    ``keyed(key).unit(data) * 100`` is ``int.from_bytes(digest) * _SCALE`` exactly: both
+    round the digest to a float first, then multiply by 100 times a power of two (exact
+    scalings both), rounding the same product once."""
+    data = f"{sender}\x00{seq}\x00{receiver}".encode()
+    hasher = _by_key.get(key)
+    if hasher is None:
+        hasher = keyed(key)
+    return hasher.unit(data) * 100.0
+
+
+def pure_loss_draw(key: bytes, sender: str, seq: int, receiver: str) -> float:
+    """``loss_draw`` as v1 computes it, with hashlib (the reference the tests check)."""
     data = f"{sender}\x00{seq}\x00{receiver}".encode()
     digest = hashlib.blake2b(data, key=key, digest_size=8).digest()
     return int.from_bytes(digest, "big") * _SCALE
@@ -70,26 +91,37 @@ def _unit(data: bytes, key: bytes) -> float:
 STREAM_BYTES = {stream: str(int(stream)).encode() for stream in Stream}
 
 
-class Keyed:
-    """A seed's keyed BLAKE2b, ready to hash: copying a keyed state costs less than
-    keying a new one, and the hot path draws several numbers per copy.  ``unit(data)``
-    equals ``_unit(data, key)`` exactly.
+class Draws(Protocol):
+    """What a seed's draws offer the hot path: ``Keyed`` (C) and ``PureKeyed`` both."""
 
-    ``streams[s]``: the keyed state already fed a per-copy draw's first bytes, the
-    stream's number, so a draw formats only the rest of its key bytes.  BLAKE2b hashes
-    the bytes it is fed however they are split into updates: the numbers are the same.
-    (It saves no compression: CPython's BLAKE2b buffers two blocks, the padded key and a
-    short draw's bytes, and compresses both at the digest.)
+    def unit(self, data: bytes) -> float:
+        """The uniform in [0, 1) of one draw's key bytes."""
+        ...
+
+    def pair(self, head: bytes) -> tuple[float, float]:
+        """``(unit(head + b"0"), unit(head + b"1"))``."""
+        ...
+
+    def copy_pairs(
+        self, stream: SupportsInt, sender: str, seq: int, receivers: Sequence[str]
+    ) -> list[float]:
+        """Draws 0 and 1 of copy 0 in ``stream`` for each receiver, flat."""
+        ...
+
+
+class PureKeyed:
+    """A seed's keyed BLAKE2b with hashlib: the reference, and the fallback where the C
+    ``Keyed`` was not built.  Copying a keyed state costs less than keying a new one,
+    and the hot path draws several numbers per copy.  ``unit(data)`` equals
+    ``_unit(data, key)`` exactly.  (Keying once saves no compression here: CPython's
+    BLAKE2b buffers two blocks, the padded key and a short draw's bytes, and compresses
+    both at the digest.)
     """
 
-    __slots__ = ("keyed", "streams")
+    __slots__ = ("keyed",)
 
     def __init__(self, key: bytes) -> None:
         self.keyed = hashlib.blake2b(key=key, digest_size=8)  # copied per draw, never updated
-        self.streams: dict[Stream, hashlib.blake2b] = {}
-        for stream in Stream:
-            fed = self.streams[stream] = self.keyed.copy()
-            fed.update(STREAM_BYTES[stream])
 
     def unit(self, data: bytes) -> float:
         """The uniform in [0, 1) of one draw's key bytes."""
@@ -112,7 +144,7 @@ class Keyed:
         )
 
     def copy_pairs(
-        self, stream: Stream, sender: str, seq: int, receivers: Sequence[str]
+        self, stream: SupportsInt, sender: str, seq: int, receivers: Sequence[str]
     ) -> list[float]:
         """Draws 0 and 1 of the original copy (copy 0) in ``stream`` for each receiver of
         one message, flat: ``[u0(r0), u1(r0), u0(r1), u1(r1), ...]``, each equal to
@@ -123,6 +155,33 @@ class Keyed:
         for receiver in receivers:
             out.extend(self.pair(start + receiver.encode() + b"\x000\x00"))
         return out
+
+
+def _compiled_keyed() -> bool:
+    """Whether ``Keyed`` is the C type: built, and not refused by the environment."""
+    return not os.environ.get("COMMSERVER_PURE_DRAWS")
+
+
+try:
+    if not _compiled_keyed():
+        raise ImportError("COMMSERVER_PURE_DRAWS is set")
+    from commserver.core._draws import Keyed as Keyed
+except ImportError:
+    Keyed = PureKeyed  # type: ignore[misc,assignment]  # the same interface, in Python
+    COMPILED = False
+else:
+    COMPILED = True
+
+_by_key: dict[bytes, Keyed] = {}  # loss_draw's hasher per key (a world's seed)
+MAX_CACHED_KEYS = 1024  # past this the cache starts again
+
+
+def keyed(key: bytes) -> Keyed:
+    """The cached ``Keyed`` of a key, made at its first use."""
+    if len(_by_key) >= MAX_CACHED_KEYS:
+        _by_key.clear()
+    hasher = _by_key[key] = Keyed(key)
+    return hasher
 
 
 def copy_prefix(sender: str, seq: int, receiver: str) -> bytes:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from commserver.core.draws import UNIT, Keyed, Stream, copy_prefix, window_uniform
+from commserver.core.draws import STREAM_BYTES, Draws, Stream, copy_prefix
 from commserver.core.params import Value
 
-_from_bytes = int.from_bytes  # read once: per draw
+_STREAM = tuple(STREAM_BYTES[stream] for stream in Stream)  # by number: a draw's first bytes
 _COPY0 = b"0\x00"  # the original's copy index in a draw's key bytes ("%d\x00" % 0)
 _COPY0_K = (b"0\x000", b"0\x001")  # ... and draw 0 or 1 ("%d\x00%d" % (0, k))
 
@@ -55,7 +55,7 @@ class CopyContext:
     def __init__(
         self,
         key: bytes,
-        hasher: Keyed,
+        hasher: Draws,
         sender: str,
         seq: int,
         receiver: str,
@@ -81,33 +81,22 @@ class CopyContext:
     def uniform(self, stream: Stream, k: int = 0, copy: int = 0) -> float:
         """This copy's draw ``k`` in ``stream`` (equal to ``draws.copy_uniform``)."""
         prefix = self.prefix or self._prefix()
-        # Keyed.unit inline (several draws per copy): the same bytes, the same number.
-        hasher = self.hasher.streams[stream].copy()  # fed the stream's number already
         if not copy and k < 2:  # the common draws: a join costs less than a format
-            hasher.update(prefix + _COPY0_K[k])
-        else:
-            hasher.update(b"%b%d\x00%d" % (prefix, copy, k))
-        return _from_bytes(hasher.digest(), "big") * UNIT
+            return self.hasher.unit(_STREAM[stream] + prefix + _COPY0_K[k])
+        return self.hasher.unit(b"%b%b%d\x00%d" % (_STREAM[stream], prefix, copy, k))
 
     def uniform_pair(self, stream: Stream, copy: int = 0) -> tuple[float, float]:
         """Draws 0 and 1 of ``stream`` for copy ``copy``: ``(uniform(stream, 0, copy),
-        uniform(stream, 1, copy))`` exactly, in one call.  BLAKE2b hashes what it was fed,
-        however it was split into updates, so the key bytes both draws share are fed
-        once and the state copied before the last byte."""
+        uniform(stream, 1, copy))`` exactly, in one call (``Keyed.pair``: the key bytes
+        both draws share are hashed once)."""
         prefix = self.prefix
         if not prefix:  # the copy's first draw (usually this one: shadowing's pair)
             # copy_prefix inline (once per copy), the same bytes
             prefix = f"\x01{self.sender}\x00{self.seq}\x00{self.receiver}\x00".encode()
             self.prefix = prefix
-        head = self.hasher.streams[stream].copy()  # fed the stream's number already
-        head.update(prefix + _COPY0 if not copy else b"%b%d\x00" % (prefix, copy))
-        first = head.copy()
-        first.update(b"0")
-        head.update(b"1")
-        return (
-            _from_bytes(first.digest(), "big") * UNIT,
-            _from_bytes(head.digest(), "big") * UNIT,
-        )
+        if not copy:
+            return self.hasher.pair(_STREAM[stream] + prefix + _COPY0)
+        return self.hasher.pair(b"%b%b%d\x00" % (_STREAM[stream], prefix, copy))
 
     def _prefix(self) -> bytes:
         """The key bytes every per-copy draw of this copy shares (built once, at the
@@ -117,4 +106,6 @@ class CopyContext:
 
     def window_uniform(self, stream: Stream, window: int, k: int = 0) -> float:
         """This directed link's draw ``k`` in ``stream`` for one time window."""
-        return window_uniform(self.key, stream, self.sender, self.receiver, window, k)
+        # draws.window_uniform's key bytes, hashed with this seed's Keyed
+        data = f"{int(stream)}\x02{self.sender}\x00{self.receiver}\x00{window}\x00{k}"
+        return self.hasher.unit(data.encode())

@@ -1,0 +1,464 @@
+/* commserver.core._draws: draws.Keyed in C, the same numbers bit for bit.
+ *
+ * Every draw of the radio model is keyed BLAKE2b with an 8-byte digest, the digest read
+ * big-endian as an integer and scaled by 2**-64 (draws.py documents the keys).  CPython's
+ * hashlib compresses the padded key block again at every digest; here the state after
+ * the key block is computed once per seed, so a draw of up to 128 bytes costs one
+ * compression, and the key bytes are formatted in C.
+ *
+ * BLAKE2b as RFC 7693 specifies it (section 3: G, the compression F, the IV and SIGMA;
+ * Appendix C's reference implementation has the same structure).  The tests check every
+ * number against hashlib's BLAKE2b and against the pure-Python Keyed.
+ *
+ * Inputs of other types than the hot path passes (str names, int sequence numbers in
+ * int64 range, a list or tuple of receivers, bytes data) are handed to the pure-Python
+ * Keyed of the same key: the same numbers, and the same errors, by construction.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <stdint.h>
+#include <string.h>
+
+/* ---- BLAKE2b (RFC 7693) ------------------------------------------------------------ */
+
+#define BLOCK 128
+#define MAX_KEY 64
+#define DIGEST 8
+
+static const uint64_t IV[8] = {
+    0x6A09E667F3BCC908ULL, 0xBB67AE8584CAA73BULL, 0x3C6EF372FE94F82BULL,
+    0xA54FF53A5F1D36F1ULL, 0x510E527FADE682D1ULL, 0x9B05688C2B3E6C1FULL,
+    0x1F83D9ABFB41BD6BULL, 0x5BE0CD19137E2179ULL,
+};
+
+static const uint8_t SIGMA[12][16] = {
+    {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15},
+    {14, 10, 4, 8, 9, 15, 13, 6, 1, 12, 0, 2, 11, 7, 5, 3},
+    {11, 8, 12, 0, 5, 2, 15, 13, 10, 14, 3, 6, 7, 1, 9, 4},
+    {7, 9, 3, 1, 13, 12, 11, 14, 2, 6, 5, 10, 4, 0, 15, 8},
+    {9, 0, 5, 7, 2, 4, 10, 15, 14, 1, 11, 12, 6, 8, 3, 13},
+    {2, 12, 6, 10, 0, 11, 8, 3, 4, 13, 7, 5, 15, 14, 1, 9},
+    {12, 5, 1, 15, 14, 13, 4, 10, 0, 7, 6, 3, 9, 2, 8, 11},
+    {13, 11, 7, 14, 12, 1, 3, 9, 5, 0, 15, 4, 8, 6, 2, 10},
+    {6, 15, 14, 9, 11, 3, 0, 8, 12, 2, 13, 7, 1, 4, 10, 5},
+    {10, 2, 8, 4, 7, 6, 1, 5, 15, 11, 9, 14, 3, 12, 13, 0},
+    {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15},
+    {14, 10, 4, 8, 9, 15, 13, 6, 1, 12, 0, 2, 11, 7, 5, 3},
+};
+
+static inline uint64_t rotr64(uint64_t x, unsigned n) { return (x >> n) | (x << (64 - n)); }
+
+static inline uint64_t load64_le(const uint8_t *p) {
+    return (uint64_t)p[0] | ((uint64_t)p[1] << 8) | ((uint64_t)p[2] << 16) |
+           ((uint64_t)p[3] << 24) | ((uint64_t)p[4] << 32) | ((uint64_t)p[5] << 40) |
+           ((uint64_t)p[6] << 48) | ((uint64_t)p[7] << 56);
+}
+
+#define G(a, b, c, d, x, y)                                                               \
+    do {                                                                                  \
+        v[a] = v[a] + v[b] + (x);                                                         \
+        v[d] = rotr64(v[d] ^ v[a], 32);                                                   \
+        v[c] = v[c] + v[d];                                                               \
+        v[b] = rotr64(v[b] ^ v[c], 24);                                                   \
+        v[a] = v[a] + v[b] + (y);                                                         \
+        v[d] = rotr64(v[d] ^ v[a], 16);                                                   \
+        v[c] = v[c] + v[d];                                                               \
+        v[b] = rotr64(v[b] ^ v[c], 63);                                                   \
+    } while (0)
+
+/* F (RFC 7693 3.2): compress one 128-byte block into h; t is the byte count so far
+ * (below 2**64: the high counter word stays 0), last marks the final block. */
+static void compress(uint64_t h[8], const uint8_t block[BLOCK], uint64_t t, int last) {
+    uint64_t m[16], v[16];
+    for (int i = 0; i < 16; i++) m[i] = load64_le(block + 8 * i);
+    for (int i = 0; i < 8; i++) {
+        v[i] = h[i];
+        v[i + 8] = IV[i];
+    }
+    v[12] ^= t;
+    if (last) v[14] = ~v[14];
+    for (int r = 0; r < 12; r++) {
+        const uint8_t *s = SIGMA[r];
+        G(0, 4, 8, 12, m[s[0]], m[s[1]]);
+        G(1, 5, 9, 13, m[s[2]], m[s[3]]);
+        G(2, 6, 10, 14, m[s[4]], m[s[5]]);
+        G(3, 7, 11, 15, m[s[6]], m[s[7]]);
+        G(0, 5, 10, 15, m[s[8]], m[s[9]]);
+        G(1, 6, 11, 12, m[s[10]], m[s[11]]);
+        G(2, 7, 8, 13, m[s[12]], m[s[13]]);
+        G(3, 4, 9, 14, m[s[14]], m[s[15]]);
+    }
+    for (int i = 0; i < 8; i++) h[i] ^= v[i] ^ v[i + 8];
+}
+
+/* A hash in progress: the state after `t` bytes, all of them in compressed blocks. */
+typedef struct {
+    uint64_t h[8];
+    uint64_t t;
+} Mid;
+
+/* Compress every whole block of data[0:n] but the one holding the last byte (BLAKE2b
+ * keeps that one for the final compression); returns how many bytes it consumed. */
+static size_t absorb(Mid *mid, const uint8_t *data, size_t n) {
+    size_t done = 0;
+    while (n - done > BLOCK) {
+        mid->t += BLOCK;
+        compress(mid->h, data + done, mid->t, 0);
+        done += BLOCK;
+    }
+    return done;
+}
+
+/* The digest's first 8 bytes read big-endian, after the final block data[0:n]
+ * (1 <= n <= 128) on the state mid. */
+static uint64_t finish(const Mid *mid, const uint8_t *data, size_t n) {
+    uint8_t block[BLOCK];
+    uint64_t h[8];
+    memcpy(h, mid->h, sizeof h);
+    memcpy(block, data, n);
+    memset(block + n, 0, BLOCK - n);
+    compress(h, block, mid->t + n, 1);
+    uint64_t x = h[0]; /* the digest is h's bytes little-endian: byte i of h[0] */
+    uint64_t be = 0;
+    for (int i = 0; i < 8; i++) be = (be << 8) | ((x >> (8 * i)) & 0xFF);
+    return be;
+}
+
+/* A uint64 as the nearest double, ties to even (what Python's int-to-float does),
+ * written out rather than left to the compiler's implementation-defined conversion. */
+static double to_double(uint64_t x) {
+    if (x < (1ULL << 53)) return (double)x; /* exact */
+    int bits = 64;
+    while (!(x >> (bits - 1))) bits--;
+    int drop = bits - 53; /* 1..11 low bits do not fit the 53-bit significand */
+    uint64_t m = x >> drop, rest = x & ((1ULL << drop) - 1), half = 1ULL << (drop - 1);
+    if (rest > half || (rest == half && (m & 1))) m++; /* m <= 2**53: still exact */
+    return (double)m * (double)(1ULL << drop);          /* a power of two: exact */
+}
+
+static const double UNIT = 1.0 / 18446744073709551616.0; /* 2**-64, exact */
+
+/* ---- the Keyed type ---------------------------------------------------------------- */
+
+typedef struct {
+    PyObject_HEAD
+    Mid keyed;       /* after the key block (keyed), or the initial state (unkeyed) */
+    uint64_t empty;  /* the draw of no data */
+    PyObject *key;   /* bytes: for the pure-Python fallback */
+    PyObject *pure;  /* draws.PureKeyed(key), built at the first fallback */
+} Keyed;
+
+/* The draw of data[0:n], any n. */
+static uint64_t draw(const Keyed *self, const uint8_t *data, size_t n) {
+    if (n == 0) return self->empty;
+    Mid mid = self->keyed;
+    size_t done = absorb(&mid, data, n);
+    return finish(&mid, data + done, n - done);
+}
+
+/* The draws of data[0:n-1] + b"0" and + b"1" (n >= 1; data[n-1] is scratch): the blocks
+ * before the last are the same for both, so they are compressed once. */
+static void draw_pair(const Keyed *self, uint8_t *data, size_t n, double out[2]) {
+    Mid mid = self->keyed;
+    size_t done = absorb(&mid, data, n);
+    data[n - 1] = '0';
+    out[0] = to_double(finish(&mid, data + done, n - done)) * UNIT;
+    data[n - 1] = '1';
+    out[1] = to_double(finish(&mid, data + done, n - done)) * UNIT;
+}
+
+/* draws.PureKeyed(key): a new reference, or NULL with its error set. */
+static PyObject *new_pure(PyObject *key) {
+    PyObject *draws = PyImport_ImportModule("commserver.core.draws");
+    if (draws == NULL) return NULL;
+    PyObject *cls = PyObject_GetAttrString(draws, "PureKeyed");
+    Py_DECREF(draws);
+    if (cls == NULL) return NULL;
+    PyObject *pure = PyObject_CallOneArg(cls, key);
+    Py_DECREF(cls);
+    return pure;
+}
+
+static PyObject *pure_of(Keyed *self) {
+    if (self->pure == NULL) self->pure = new_pure(self->key);
+    return self->pure;
+}
+
+/* The same call on the pure-Python Keyed of this key. */
+static PyObject *fallback(Keyed *self, const char *method, PyObject *const *args,
+                          Py_ssize_t nargs, PyObject *kwnames) {
+    PyObject *pure = pure_of(self);
+    if (pure == NULL) return NULL;
+    PyObject *bound = PyObject_GetAttrString(pure, method);
+    if (bound == NULL) return NULL;
+    PyObject *result = PyObject_Vectorcall(bound, args, (size_t)nargs, kwnames);
+    Py_DECREF(bound);
+    return result;
+}
+
+static PyObject *Keyed_new(PyTypeObject *type, PyObject *args, PyObject *kwds) {
+    static char *names[] = {"key", NULL};
+    PyObject *key;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O:Keyed", names, &key)) return NULL;
+    if (!PyBytes_CheckExact(key) || PyBytes_GET_SIZE(key) > MAX_KEY) {
+        /* hashlib's own error (or acceptance, for any other buffer) */
+        PyObject *pure = new_pure(key);
+        if (pure == NULL) return NULL;
+        Py_DECREF(pure);
+        key = PyBytes_FromObject(key);
+        if (key == NULL) return NULL;
+    } else {
+        Py_INCREF(key);
+    }
+    Keyed *self = (Keyed *)type->tp_alloc(type, 0);
+    if (self == NULL) {
+        Py_DECREF(key);
+        return NULL;
+    }
+    self->key = key;
+    self->pure = NULL;
+    size_t kk = (size_t)PyBytes_GET_SIZE(key);
+    memcpy(self->keyed.h, IV, sizeof IV);
+    self->keyed.h[0] ^= 0x01010000ULL ^ ((uint64_t)kk << 8) ^ DIGEST; /* parameter block */
+    self->keyed.t = 0;
+    uint8_t block[BLOCK] = {0};
+    memcpy(block, PyBytes_AS_STRING(key), kk);
+    if (kk) {
+        /* no data: the key block is the final one */
+        self->empty = finish(&self->keyed, block, BLOCK);
+        self->keyed.t = BLOCK;
+        compress(self->keyed.h, block, BLOCK, 0);
+    } else {
+        /* unkeyed and no data: one final block of zeros, counter 0 */
+        uint64_t h[8];
+        memcpy(h, self->keyed.h, sizeof h);
+        compress(h, block, 0, 1);
+        uint64_t x = h[0], be = 0;
+        for (int i = 0; i < 8; i++) be = (be << 8) | ((x >> (8 * i)) & 0xFF);
+        self->empty = be;
+    }
+    return (PyObject *)self;
+}
+
+static void Keyed_dealloc(Keyed *self) {
+    Py_XDECREF(self->key);
+    Py_XDECREF(self->pure);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+PyDoc_STRVAR(unit_doc, "unit(data) -> float\n\nThe uniform in [0, 1) of one draw's key bytes.");
+
+static PyObject *Keyed_unit(Keyed *self, PyObject *const *args, Py_ssize_t nargs,
+                            PyObject *kwnames) {
+    if (nargs != 1 || kwnames != NULL || !PyBytes_CheckExact(args[0]))
+        return fallback(self, "unit", args, nargs, kwnames);
+    PyObject *data = args[0];
+    uint64_t d = draw(self, (const uint8_t *)PyBytes_AS_STRING(data),
+                      (size_t)PyBytes_GET_SIZE(data));
+    return PyFloat_FromDouble(to_double(d) * UNIT);
+}
+
+static PyObject *pair_tuple(const double out[2]) {
+    PyObject *first = PyFloat_FromDouble(out[0]);
+    if (first == NULL) return NULL;
+    PyObject *second = PyFloat_FromDouble(out[1]);
+    if (second == NULL) {
+        Py_DECREF(first);
+        return NULL;
+    }
+    PyObject *tuple = PyTuple_New(2);
+    if (tuple == NULL) {
+        Py_DECREF(first);
+        Py_DECREF(second);
+        return NULL;
+    }
+    PyTuple_SET_ITEM(tuple, 0, first);
+    PyTuple_SET_ITEM(tuple, 1, second);
+    return tuple;
+}
+
+/* A buffer for one draw's key bytes: on the stack when short. */
+typedef struct {
+    uint8_t *bytes;
+    size_t size;
+    uint8_t local[512];
+} Buffer;
+
+static int buffer_reserve(Buffer *buf, size_t size) {
+    if (size <= sizeof buf->local) {
+        buf->bytes = buf->local;
+    } else {
+        buf->bytes = PyMem_Malloc(size);
+        if (buf->bytes == NULL) {
+            PyErr_NoMemory();
+            return -1;
+        }
+    }
+    buf->size = size;
+    return 0;
+}
+
+static void buffer_release(Buffer *buf) {
+    if (buf->bytes != buf->local) PyMem_Free(buf->bytes);
+}
+
+PyDoc_STRVAR(pair_doc,
+             "pair(head) -> tuple[float, float]\n\n"
+             "(unit(head + b\"0\"), unit(head + b\"1\")): draws 0 and 1 of one key.");
+
+static PyObject *Keyed_pair(Keyed *self, PyObject *const *args, Py_ssize_t nargs,
+                            PyObject *kwnames) {
+    if (nargs != 1 || kwnames != NULL || !PyBytes_CheckExact(args[0]))
+        return fallback(self, "pair", args, nargs, kwnames);
+    size_t n = (size_t)PyBytes_GET_SIZE(args[0]);
+    Buffer buf;
+    if (buffer_reserve(&buf, n + 1) < 0) return NULL;
+    memcpy(buf.bytes, PyBytes_AS_STRING(args[0]), n);
+    double out[2];
+    draw_pair(self, buf.bytes, n + 1, out);
+    buffer_release(&buf);
+    return pair_tuple(out);
+}
+
+/* Decimal digits of v (what %d writes) into out; returns the count (at most 20). */
+static size_t format_int(long long v, char *out) {
+    char digits[24];
+    size_t n = 0, len = 0;
+    unsigned long long u = v < 0 ? 0ULL - (unsigned long long)v : (unsigned long long)v;
+    do {
+        digits[n++] = (char)('0' + u % 10);
+        u /= 10;
+    } while (u);
+    if (v < 0) out[len++] = '-';
+    while (n) out[len++] = digits[--n];
+    return len;
+}
+
+/* An exact int in long long range, or -1 with *ok = 0 (no error set) otherwise. */
+static long long small_int(PyObject *obj, int *ok) {
+    int overflow = 0;
+    long long v = PyLong_AsLongLongAndOverflow(obj, &overflow);
+    *ok = !overflow && !(v == -1 && PyErr_Occurred());
+    if (!*ok) PyErr_Clear();
+    return v;
+}
+
+PyDoc_STRVAR(copy_pairs_doc,
+             "copy_pairs(stream, sender, seq, receivers) -> list[float]\n\n"
+             "Draws 0 and 1 of copy 0 in stream for each receiver of one message, flat:\n"
+             "[u0(r0), u1(r0), u0(r1), u1(r1), ...], each equal to draws.copy_uniform.");
+
+static PyObject *Keyed_copy_pairs(Keyed *self, PyObject *const *args, Py_ssize_t nargs,
+                                  PyObject *kwnames) {
+    if (nargs != 4 || kwnames != NULL || !PyUnicode_CheckExact(args[1]) ||
+        !PyLong_CheckExact(args[2]) || !(PyList_CheckExact(args[3]) || PyTuple_CheckExact(args[3])))
+        return fallback(self, "copy_pairs", args, nargs, kwnames);
+    /* int(stream), as the pure Keyed formats it (an IntEnum's value) */
+    PyObject *stream_int = PyNumber_Long(args[0]);
+    if (stream_int == NULL) return NULL;
+    int ok_stream, ok_seq;
+    long long stream = small_int(stream_int, &ok_stream);
+    Py_DECREF(stream_int);
+    long long seq = small_int(args[2], &ok_seq);
+    Py_ssize_t sender_len;
+    const char *sender = PyUnicode_AsUTF8AndSize(args[1], &sender_len);
+    if (sender == NULL) PyErr_Clear(); /* a lone surrogate: the pure Keyed raises */
+    PyObject *receivers = args[3];
+    Py_ssize_t count = PySequence_Fast_GET_SIZE(receivers);
+    PyObject **items = PySequence_Fast_ITEMS(receivers);
+    size_t longest = 0;
+    int plain = ok_stream && ok_seq && sender != NULL;
+    for (Py_ssize_t i = 0; plain && i < count; i++) {
+        Py_ssize_t len;
+        if (!PyUnicode_CheckExact(items[i]) || PyUnicode_AsUTF8AndSize(items[i], &len) == NULL) {
+            PyErr_Clear();
+            plain = 0;
+        } else if ((size_t)len > longest) {
+            longest = (size_t)len;
+        }
+    }
+    if (!plain) return fallback(self, "copy_pairs", args, nargs, kwnames);
+    /* "%d\x01%s\x00%d\x00" then receiver "\x000\x00" then k */
+    Buffer buf;
+    if (buffer_reserve(&buf, 20 + 1 + (size_t)sender_len + 1 + 20 + 1 + longest + 4) < 0)
+        return NULL;
+    size_t start = format_int(stream, (char *)buf.bytes);
+    buf.bytes[start++] = 0x01;
+    memcpy(buf.bytes + start, sender, (size_t)sender_len);
+    start += (size_t)sender_len;
+    buf.bytes[start++] = 0x00;
+    start += format_int(seq, (char *)buf.bytes + start);
+    buf.bytes[start++] = 0x00;
+    PyObject *out = PyList_New(2 * count);
+    if (out == NULL) {
+        buffer_release(&buf);
+        return NULL;
+    }
+    for (Py_ssize_t i = 0; i < count; i++) {
+        Py_ssize_t len;
+        const char *receiver = PyUnicode_AsUTF8AndSize(items[i], &len); /* cached above */
+        size_t n = start;
+        memcpy(buf.bytes + n, receiver, (size_t)len);
+        n += (size_t)len;
+        memcpy(buf.bytes + n, "\0000\000", 3);
+        n += 4; /* and k, written by draw_pair */
+        double pair[2];
+        draw_pair(self, buf.bytes, n, pair);
+        for (int k = 0; k < 2; k++) {
+            PyObject *value = PyFloat_FromDouble(pair[k]);
+            if (value == NULL) {
+                Py_DECREF(out);
+                buffer_release(&buf);
+                return NULL;
+            }
+            PyList_SET_ITEM(out, 2 * i + k, value);
+        }
+    }
+    buffer_release(&buf);
+    return out;
+}
+
+static PyMethodDef Keyed_methods[] = {
+    {"unit", (PyCFunction)(void (*)(void))Keyed_unit, METH_FASTCALL | METH_KEYWORDS, unit_doc},
+    {"pair", (PyCFunction)(void (*)(void))Keyed_pair, METH_FASTCALL | METH_KEYWORDS, pair_doc},
+    {"copy_pairs", (PyCFunction)(void (*)(void))Keyed_copy_pairs, METH_FASTCALL | METH_KEYWORDS,
+     copy_pairs_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+PyDoc_STRVAR(Keyed_doc,
+             "Keyed(key)\n\n"
+             "A key's BLAKE2b draws (draws.Keyed in C): the state after the key block is\n"
+             "computed once, so a draw of up to 128 bytes costs one compression.");
+
+static PyTypeObject KeyedType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "commserver.core._draws.Keyed",
+    .tp_basicsize = sizeof(Keyed),
+    .tp_dealloc = (destructor)Keyed_dealloc,
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = Keyed_doc,
+    .tp_methods = Keyed_methods,
+    .tp_new = Keyed_new,
+};
+
+static struct PyModuleDef draws_module = {
+    PyModuleDef_HEAD_INIT,
+    .m_name = "commserver.core._draws",
+    .m_doc = "draws.Keyed in C: keyed BLAKE2b draws, the same numbers as the pure Python.",
+    .m_size = -1,
+};
+
+PyMODINIT_FUNC PyInit__draws(void) {
+    if (PyType_Ready(&KeyedType) < 0) return NULL;
+    PyObject *module = PyModule_Create(&draws_module);
+    if (module == NULL) return NULL;
+    Py_INCREF(&KeyedType);
+    if (PyModule_AddObject(module, "Keyed", (PyObject *)&KeyedType) < 0) {
+        Py_DECREF(&KeyedType);
+        Py_DECREF(module);
+        return NULL;
+    }
+    return module;
+}
