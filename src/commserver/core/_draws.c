@@ -321,27 +321,42 @@ static PyObject *Keyed_pair(Keyed *self, PyObject *const *args, Py_ssize_t nargs
     return pair_tuple(out);
 }
 
-/* Decimal digits of v (what %d writes) into out; returns the count (at most 20). */
-static size_t format_int(long long v, char *out) {
-    char digits[24];
-    size_t n = 0, len = 0;
-    unsigned long long u = v < 0 ? 0ULL - (unsigned long long)v : (unsigned long long)v;
-    do {
-        digits[n++] = (char)('0' + u % 10);
-        u /= 10;
-    } while (u);
-    if (v < 0) out[len++] = '-';
-    while (n) out[len++] = digits[--n];
-    return len;
-}
+/* An exact int's decimal digits, as b"%d" writes them: in C within long long range,
+ * else str(value) (which raises what b"%d" raises past sys.get_int_max_str_digits()). */
+typedef struct {
+    const char *text;
+    Py_ssize_t size;
+    PyObject *str; /* holds text when it came from str() */
+    char local[24];
+} Digits;
 
-/* An exact int in long long range, or -1 with *ok = 0 (no error set) otherwise. */
-static long long small_int(PyObject *obj, int *ok) {
+static int digits_of(PyObject *value, Digits *out) {
     int overflow = 0;
-    long long v = PyLong_AsLongLongAndOverflow(obj, &overflow);
-    *ok = !overflow && !(v == -1 && PyErr_Occurred());
-    if (!*ok) PyErr_Clear();
-    return v;
+    long long v = PyLong_AsLongLongAndOverflow(value, &overflow);
+    out->str = NULL;
+    if (!overflow) {
+        if (v == -1 && PyErr_Occurred()) return -1;
+        char reversed[24];
+        size_t n = 0, len = 0;
+        unsigned long long u = v < 0 ? 0ULL - (unsigned long long)v : (unsigned long long)v;
+        do {
+            reversed[n++] = (char)('0' + u % 10);
+            u /= 10;
+        } while (u);
+        if (v < 0) out->local[len++] = '-';
+        while (n) out->local[len++] = reversed[--n];
+        out->text = out->local;
+        out->size = (Py_ssize_t)len;
+        return 0;
+    }
+    out->str = PyObject_Str(value);
+    if (out->str == NULL) return -1;
+    out->text = PyUnicode_AsUTF8AndSize(out->str, &out->size);
+    if (out->text == NULL) {
+        Py_CLEAR(out->str);
+        return -1;
+    }
+    return 0;
 }
 
 PyDoc_STRVAR(copy_pairs_doc,
@@ -349,73 +364,87 @@ PyDoc_STRVAR(copy_pairs_doc,
              "Draws 0 and 1 of copy 0 in stream for each receiver of one message, flat:\n"
              "[u0(r0), u1(r0), u0(r1), u1(r1), ...], each equal to draws.copy_uniform.");
 
-static PyObject *Keyed_copy_pairs(Keyed *self, PyObject *const *args, Py_ssize_t nargs,
-                                  PyObject *kwnames) {
-    if (nargs != 4 || kwnames != NULL || !PyUnicode_CheckExact(args[1]) ||
-        !PyLong_CheckExact(args[2]) || !(PyList_CheckExact(args[3]) || PyTuple_CheckExact(args[3])))
-        return fallback(self, "copy_pairs", args, nargs, kwnames);
-    /* int(stream), as the pure Keyed formats it (an IntEnum's value) */
-    PyObject *stream_int = PyNumber_Long(args[0]);
-    if (stream_int == NULL) return NULL;
-    int ok_stream, ok_seq;
-    long long stream = small_int(stream_int, &ok_stream);
-    Py_DECREF(stream_int);
-    long long seq = small_int(args[2], &ok_seq);
-    Py_ssize_t sender_len;
-    const char *sender = PyUnicode_AsUTF8AndSize(args[1], &sender_len);
-    if (sender == NULL) PyErr_Clear(); /* a lone surrogate: the pure Keyed raises */
-    PyObject *receivers = args[3];
-    Py_ssize_t count = PySequence_Fast_GET_SIZE(receivers);
-    PyObject **items = PySequence_Fast_ITEMS(receivers);
-    size_t longest = 0;
-    int plain = ok_stream && ok_seq && sender != NULL;
-    for (Py_ssize_t i = 0; plain && i < count; i++) {
-        Py_ssize_t len;
-        if (!PyUnicode_CheckExact(items[i]) || PyUnicode_AsUTF8AndSize(items[i], &len) == NULL) {
-            PyErr_Clear();
-            plain = 0;
-        } else if ((size_t)len > longest) {
-            longest = (size_t)len;
-        }
-    }
-    if (!plain) return fallback(self, "copy_pairs", args, nargs, kwnames);
-    /* "%d\x01%s\x00%d\x00" then receiver "\x000\x00" then k */
-    Buffer buf;
-    if (buffer_reserve(&buf, 20 + 1 + (size_t)sender_len + 1 + 20 + 1 + longest + 4) < 0)
-        return NULL;
-    size_t start = format_int(stream, (char *)buf.bytes);
-    buf.bytes[start++] = 0x01;
-    memcpy(buf.bytes + start, sender, (size_t)sender_len);
-    start += (size_t)sender_len;
-    buf.bytes[start++] = 0x00;
-    start += format_int(seq, (char *)buf.bytes + start);
-    buf.bytes[start++] = 0x00;
+/* The draws of every receiver after the key bytes' start ("%d\x01%s\x00%d\x00"). */
+static PyObject *receivers_pairs(Keyed *self, Buffer *buf, size_t start, PyObject **items,
+                                 Py_ssize_t count) {
     PyObject *out = PyList_New(2 * count);
-    if (out == NULL) {
-        buffer_release(&buf);
-        return NULL;
-    }
+    if (out == NULL) return NULL;
     for (Py_ssize_t i = 0; i < count; i++) {
         Py_ssize_t len;
-        const char *receiver = PyUnicode_AsUTF8AndSize(items[i], &len); /* cached above */
+        const char *receiver = PyUnicode_AsUTF8AndSize(items[i], &len); /* checked before */
         size_t n = start;
-        memcpy(buf.bytes + n, receiver, (size_t)len);
+        memcpy(buf->bytes + n, receiver, (size_t)len);
         n += (size_t)len;
-        memcpy(buf.bytes + n, "\0000\000", 3);
-        n += 4; /* and k, written by draw_pair */
+        memcpy(buf->bytes + n, "\0000\000", 3); /* "\x000\x00" */
+        n += 4;                                  /* and k, written by draw_pair */
         double pair[2];
-        draw_pair(self, buf.bytes, n, pair);
+        draw_pair(self, buf->bytes, n, pair);
         for (int k = 0; k < 2; k++) {
             PyObject *value = PyFloat_FromDouble(pair[k]);
             if (value == NULL) {
                 Py_DECREF(out);
-                buffer_release(&buf);
                 return NULL;
             }
             PyList_SET_ITEM(out, 2 * i + k, value);
         }
     }
-    buffer_release(&buf);
+    return out;
+}
+
+static PyObject *Keyed_copy_pairs(Keyed *self, PyObject *const *args, Py_ssize_t nargs,
+                                  PyObject *kwnames) {
+    if (nargs != 4 || kwnames != NULL || !PyUnicode_CheckExact(args[1]) ||
+        !PyLong_CheckExact(args[2]) ||
+        !(PyList_CheckExact(args[3]) || PyTuple_CheckExact(args[3])))
+        return fallback(self, "copy_pairs", args, nargs, kwnames);
+    Py_ssize_t sender_len;
+    const char *sender = PyUnicode_AsUTF8AndSize(args[1], &sender_len);
+    PyObject *receivers = args[3];
+    Py_ssize_t count = PySequence_Fast_GET_SIZE(receivers);
+    PyObject **items = PySequence_Fast_ITEMS(receivers);
+    size_t longest = 0;
+    int plain = sender != NULL;
+    for (Py_ssize_t i = 0; plain && i < count; i++) {
+        Py_ssize_t len;
+        if (!PyUnicode_CheckExact(items[i]) || PyUnicode_AsUTF8AndSize(items[i], &len) == NULL)
+            plain = 0;
+        else if ((size_t)len > longest)
+            longest = (size_t)len;
+    }
+    if (!plain) { /* a surrogate or a name not a str: the pure Keyed's own error */
+        PyErr_Clear();
+        return fallback(self, "copy_pairs", args, nargs, kwnames);
+    }
+    /* int(stream), as the pure Keyed formats it (an IntEnum's value) */
+    PyObject *stream_int = PyNumber_Long(args[0]);
+    if (stream_int == NULL) return NULL;
+    Digits stream, seq;
+    int failed = digits_of(stream_int, &stream);
+    Py_DECREF(stream_int);
+    if (failed) return NULL;
+    if (digits_of(args[2], &seq) < 0) {
+        Py_XDECREF(stream.str);
+        return NULL;
+    }
+    Buffer buf;
+    PyObject *out = NULL;
+    size_t size = (size_t)stream.size + 1 + (size_t)sender_len + 1 + (size_t)seq.size + 1;
+    if (buffer_reserve(&buf, size + longest + 4) == 0) {
+        size_t start = 0;
+        memcpy(buf.bytes, stream.text, (size_t)stream.size);
+        start += (size_t)stream.size;
+        buf.bytes[start++] = 0x01;
+        memcpy(buf.bytes + start, sender, (size_t)sender_len);
+        start += (size_t)sender_len;
+        buf.bytes[start++] = 0x00;
+        memcpy(buf.bytes + start, seq.text, (size_t)seq.size);
+        start += (size_t)seq.size;
+        buf.bytes[start++] = 0x00;
+        out = receivers_pairs(self, &buf, start, items, count);
+        buffer_release(&buf);
+    }
+    Py_XDECREF(stream.str);
+    Py_XDECREF(seq.str);
     return out;
 }
 

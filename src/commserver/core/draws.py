@@ -89,6 +89,10 @@ def _unit(data: bytes, key: bytes) -> float:
 
 
 STREAM_BYTES = {stream: str(int(stream)).encode() for stream in Stream}
+# copy_pairs' key bytes before the receiver.  A name, not a literal at the ``%``: mypyc
+# compiles a literal bytes format with %d into code that crashes when the number has
+# too many digits to format (str's limit); the generic ``%`` raises ValueError.
+_COPY_START = b"%d\x01%b\x00%d\x00"
 
 
 class Draws(Protocol):
@@ -151,7 +155,7 @@ class PureKeyed:
         ``copy_uniform(key, stream, sender, seq, r, 0, k)``.  One call per message and
         stream, so a fan-out pays the call once, not per copy."""
         out: list[float] = []
-        start = b"%d\x01%b\x00%d\x00" % (int(stream), sender.encode(), seq)
+        start = _COPY_START % (int(stream), sender.encode(), seq)
         for receiver in receivers:
             out.extend(self.pair(start + receiver.encode() + b"\x000\x00"))
         return out
