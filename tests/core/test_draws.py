@@ -292,32 +292,41 @@ def test_c_keyed_takes_the_keys_hashlib_takes(key: Any) -> None:
     assert c == outcome(lambda: PureKeyed(key).unit(b"x"))
 
 
-def run_many(keyed: Draws, sender: str, receivers: list[str], data: bytes) -> None:
+STREAM_PAST_THE_ENUM = 10**6 + 1  # an int object of its own, whose references are counted
+
+
+def run_many(keyed: Draws, sender: str, receivers: list[str], data: bytes, odd: bytearray) -> None:
+    stream = STREAM_PAST_THE_ENUM
     for seq in range(100_000):
         keyed.unit(data)
         keyed.pair(data)
-        keyed.copy_pairs(Stream.BURST, sender, seq, receivers)
-    for seq in range(2_000):  # the pure fallback's path: a sequence number past 64 bits
-        keyed.copy_pairs(Stream.BURST, sender, 2**70 + seq, receivers)
+        keyed.copy_pairs(Stream.BURST if seq % 2 else stream, sender, seq, receivers)
+    for seq in range(3_000):
+        keyed.copy_pairs(Stream.BURST, sender, 2**70 + seq, receivers)  # formatted by str()
+        keyed.unit(odd)  # the pure Keyed's fallback: not bytes
+        keyed.copy_pairs(Stream.BURST, sender, True, receivers)  # ... not an exact int
 
 
 @needs_c
 def test_c_keyed_leaks_neither_references_nor_memory() -> None:
-    """300,000 fast-path calls and 2,000 fallback calls: the inputs' reference counts are
-    what they were, and traced memory grows by less than 64 KiB (one leaked float per
-    call would be about 7 MB; the tolerance is for tracemalloc's own bookkeeping)."""
+    """300,000 fast-path calls, 3,000 with a sequence number past 64 bits and 6,000 handed
+    to the pure Keyed: the inputs' reference counts are what they were, and traced
+    memory grows by less than 64 KiB (one leaked object per call would be at least
+    100 KiB; the tolerance is for tracemalloc's own bookkeeping)."""
     keyed = CKeyed(seed_key(5))
     sender, receivers, data = "sender-é" * 20, ["r1", "r-é" * 60], b"d" * 200
-    run_many(keyed, sender, receivers, data)  # warm: the fallback's pure Keyed, caches
-    counts = [sys.getrefcount(x) for x in (keyed, sender, receivers, data, *receivers)]
+    odd = bytearray(data)
+    inputs = (keyed, sender, receivers, data, odd, STREAM_PAST_THE_ENUM, *receivers)
+    run_many(keyed, sender, receivers, data, odd)  # warm: the fallback's pure Keyed, caches
+    counts = [sys.getrefcount(x) for x in inputs]
     tracemalloc.start()
     try:
         before = tracemalloc.get_traced_memory()[0]
-        run_many(keyed, sender, receivers, data)
+        run_many(keyed, sender, receivers, data, odd)
         grown = tracemalloc.get_traced_memory()[0] - before
     finally:
         tracemalloc.stop()
-    assert [sys.getrefcount(x) for x in (keyed, sender, receivers, data, *receivers)] == counts
+    assert [sys.getrefcount(x) for x in inputs] == counts
     assert grown < 64 * 1024
 
 
