@@ -295,7 +295,7 @@ def test_c_keyed_takes_the_keys_hashlib_takes(key: Any) -> None:
 STREAM_PAST_THE_ENUM = 10**6 + 1  # an int object of its own, whose references are counted
 
 
-def run_many(keyed: Draws, sender: str, receivers: list[str], data: bytes, odd: bytearray) -> None:
+def run_many(keyed: Draws, sender: str, receivers: list[str], data: bytes, odd: Any) -> None:
     stream = STREAM_PAST_THE_ENUM
     for seq in range(100_000):
         keyed.unit(data)

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from commserver.core.draws import STREAM_BYTES, Draws, Stream, copy_prefix
+from commserver.core.draws import STREAM_BYTES, UNIT, Draws, PureKeyed, Stream, copy_prefix
 from commserver.core.params import Value
 
+_from_bytes = int.from_bytes  # read once: per draw
 _STREAM = tuple(STREAM_BYTES[stream] for stream in Stream)  # by number: a draw's first bytes
 _COPY0 = b"0\x00"  # the original's copy index in a draw's key bytes ("%d\x00" % 0)
 _COPY0_K = (b"0\x000", b"0\x001")  # ... and draw 0 or 1 ("%d\x00%d" % (0, k))
@@ -82,8 +83,15 @@ class CopyContext:
         """This copy's draw ``k`` in ``stream`` (equal to ``draws.copy_uniform``)."""
         prefix = self.prefix or self._prefix()
         if not copy and k < 2:  # the common draws: a join costs less than a format
-            return self.hasher.unit(_STREAM[stream] + prefix + _COPY0_K[k])
-        return self.hasher.unit(b"%b%b%d\x00%d" % (_STREAM[stream], prefix, copy, k))
+            data = _STREAM[stream] + prefix + _COPY0_K[k]
+        else:
+            data = b"%b%b%d\x00%d" % (_STREAM[stream], prefix, copy, k)
+        hasher = self.hasher
+        if type(hasher) is PureKeyed:  # PureKeyed.unit inline: a Python call fewer a draw
+            state = hasher.keyed.copy()
+            state.update(data)
+            return _from_bytes(state.digest(), "big") * UNIT
+        return hasher.unit(data)
 
     def uniform_pair(self, stream: Stream, copy: int = 0) -> tuple[float, float]:
         """Draws 0 and 1 of ``stream`` for copy ``copy``: ``(uniform(stream, 0, copy),
@@ -95,8 +103,21 @@ class CopyContext:
             prefix = f"\x01{self.sender}\x00{self.seq}\x00{self.receiver}\x00".encode()
             self.prefix = prefix
         if not copy:
-            return self.hasher.pair(_STREAM[stream] + prefix + _COPY0)
-        return self.hasher.pair(b"%b%b%d\x00" % (_STREAM[stream], prefix, copy))
+            head = _STREAM[stream] + prefix + _COPY0
+        else:
+            head = b"%b%b%d\x00" % (_STREAM[stream], prefix, copy)
+        hasher = self.hasher
+        if type(hasher) is PureKeyed:  # PureKeyed.pair inline: a Python call fewer
+            first = hasher.keyed.copy()
+            first.update(head)
+            second = first.copy()
+            first.update(b"0")
+            second.update(b"1")
+            return (
+                _from_bytes(first.digest(), "big") * UNIT,
+                _from_bytes(second.digest(), "big") * UNIT,
+            )
+        return hasher.pair(head)
 
     def _prefix(self) -> bytes:
         """The key bytes every per-copy draw of this copy shares (built once, at the
