@@ -123,12 +123,21 @@ class PureKeyed:
     ``_unit(data, key)`` exactly.  (Keying once saves no compression here: CPython's
     BLAKE2b buffers two blocks, the padded key and a short draw's bytes, and compresses
     both at the digest.)
+
+    ``streams[s]``: the keyed state already fed a per-copy draw's first bytes, the
+    stream's number (CopyContext's draws hash inline from it when this is the Keyed in
+    use).  BLAKE2b hashes the bytes it is fed however they are split into updates: the
+    numbers are the same.
     """
 
-    __slots__ = ("keyed",)
+    __slots__ = ("keyed", "streams")
 
     def __init__(self, key: bytes) -> None:
         self.keyed = hashlib.blake2b(key=key, digest_size=8)  # copied per draw, never updated
+        self.streams: dict[Stream, hashlib.blake2b] = {}
+        for stream in Stream:
+            fed = self.streams[stream] = self.keyed.copy()
+            fed.update(STREAM_BYTES[stream])
 
     def unit(self, data: bytes) -> float:
         """The uniform in [0, 1) of one draw's key bytes."""

@@ -82,16 +82,14 @@ class CopyContext:
     def uniform(self, stream: Stream, k: int = 0, copy: int = 0) -> float:
         """This copy's draw ``k`` in ``stream`` (equal to ``draws.copy_uniform``)."""
         prefix = self.prefix or self._prefix()
-        if not copy and k < 2:  # the common draws: a join costs less than a format
-            data = _STREAM[stream] + prefix + _COPY0_K[k]
-        else:
-            data = b"%b%b%d\x00%d" % (_STREAM[stream], prefix, copy, k)
+        # the common draws (copy 0, k 0 or 1): a join costs less than a format
+        tail = prefix + _COPY0_K[k] if not copy and k < 2 else b"%b%d\x00%d" % (prefix, copy, k)
         hasher = self.hasher
-        if type(hasher) is PureKeyed:  # PureKeyed.unit inline: a Python call fewer a draw
-            state = hasher.keyed.copy()
-            state.update(data)
+        if type(hasher) is PureKeyed:  # its unit inline, from the state fed the stream
+            state = hasher.streams[stream].copy()
+            state.update(tail)
             return _from_bytes(state.digest(), "big") * UNIT
-        return hasher.unit(data)
+        return hasher.unit(_STREAM[stream] + tail)
 
     def uniform_pair(self, stream: Stream, copy: int = 0) -> tuple[float, float]:
         """Draws 0 and 1 of ``stream`` for copy ``copy``: ``(uniform(stream, 0, copy),
@@ -102,14 +100,11 @@ class CopyContext:
             # copy_prefix inline (once per copy), the same bytes
             prefix = f"\x01{self.sender}\x00{self.seq}\x00{self.receiver}\x00".encode()
             self.prefix = prefix
-        if not copy:
-            head = _STREAM[stream] + prefix + _COPY0
-        else:
-            head = b"%b%b%d\x00" % (_STREAM[stream], prefix, copy)
+        tail = prefix + _COPY0 if not copy else b"%b%d\x00" % (prefix, copy)
         hasher = self.hasher
-        if type(hasher) is PureKeyed:  # PureKeyed.pair inline: a Python call fewer
-            first = hasher.keyed.copy()
-            first.update(head)
+        if type(hasher) is PureKeyed:  # its pair inline, from the state fed the stream
+            first = hasher.streams[stream].copy()
+            first.update(tail)
             second = first.copy()
             first.update(b"0")
             second.update(b"1")
@@ -117,7 +112,7 @@ class CopyContext:
                 _from_bytes(first.digest(), "big") * UNIT,
                 _from_bytes(second.digest(), "big") * UNIT,
             )
-        return hasher.pair(head)
+        return hasher.pair(_STREAM[stream] + tail)
 
     def _prefix(self) -> bytes:
         """The key bytes every per-copy draw of this copy shares (built once, at the
