@@ -69,7 +69,7 @@ def child(kind: str, implementation: str, n: int) -> None:
 
 
 def instructions(kind: str, implementation: str, n: int) -> int:
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "PYTHONHASHSEED": "0"}
     env.pop("COMMSERVER_PURE_DRAWS", None)
     if implementation == "pure":
         env["COMMSERVER_PURE_DRAWS"] = "1"

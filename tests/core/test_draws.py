@@ -295,7 +295,7 @@ def test_c_keyed_takes_the_keys_hashlib_takes(key: Any) -> None:
 STREAM_PAST_THE_ENUM = 10**6 + 1  # an int object of its own, whose references are counted
 
 
-def run_many(keyed: Draws, sender: str, receivers: list[str], data: bytes, odd: Any) -> None:
+def run_many(keyed: Draws, sender: str, receivers: list[str], data: bytes) -> None:
     stream = STREAM_PAST_THE_ENUM
     for seq in range(100_000):
         keyed.unit(data)
@@ -303,7 +303,7 @@ def run_many(keyed: Draws, sender: str, receivers: list[str], data: bytes, odd: 
         keyed.copy_pairs(Stream.BURST if seq % 2 else stream, sender, seq, receivers)
     for seq in range(3_000):
         keyed.copy_pairs(Stream.BURST, sender, 2**70 + seq, receivers)  # formatted by str()
-        keyed.unit(odd)  # the pure Keyed's fallback: not bytes
+        keyed.unit(data=data)  # the pure Keyed's fallback: a keyword
         keyed.copy_pairs(Stream.BURST, sender, True, receivers)  # ... not an exact int
 
 
@@ -315,14 +315,13 @@ def test_c_keyed_leaks_neither_references_nor_memory() -> None:
     100 KiB; the tolerance is for tracemalloc's own bookkeeping)."""
     keyed = CKeyed(seed_key(5))
     sender, receivers, data = "sender-é" * 20, ["r1", "r-é" * 60], b"d" * 200
-    odd = bytearray(data)
-    inputs = (keyed, sender, receivers, data, odd, STREAM_PAST_THE_ENUM, *receivers)
-    run_many(keyed, sender, receivers, data, odd)  # warm: the fallback's pure Keyed, caches
+    inputs = (keyed, sender, receivers, data, STREAM_PAST_THE_ENUM, *receivers)
+    run_many(keyed, sender, receivers, data)  # warm: the fallback's pure Keyed, caches
     counts = [sys.getrefcount(x) for x in inputs]
     tracemalloc.start()
     try:
         before = tracemalloc.get_traced_memory()[0]
-        run_many(keyed, sender, receivers, data, odd)
+        run_many(keyed, sender, receivers, data)
         grown = tracemalloc.get_traced_memory()[0] - before
     finally:
         tracemalloc.stop()

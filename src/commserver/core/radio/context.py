@@ -4,10 +4,21 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from commserver.core.draws import STREAM_BYTES, UNIT, Draws, PureKeyed, Stream, copy_prefix
+from commserver.core.draws import (
+    COMPILED,
+    STREAM_BYTES,
+    UNIT,
+    Draws,
+    PureKeyed,
+    Stream,
+    copy_prefix,
+)
 from commserver.core.params import Value
 
 _from_bytes = int.from_bytes  # read once: per draw
+# Without the C Keyed, the draws hash inline (a Python call fewer a draw); with it, one
+# flag's test a draw, not a type check.
+_PURE = not COMPILED
 _STREAM = tuple(STREAM_BYTES[stream] for stream in Stream)  # by number: a draw's first bytes
 _COPY0 = b"0\x00"  # the original's copy index in a draw's key bytes ("%d\x00" % 0)
 _COPY0_K = (b"0\x000", b"0\x001")  # ... and draw 0 or 1 ("%d\x00%d" % (0, k))
@@ -82,14 +93,16 @@ class CopyContext:
     def uniform(self, stream: Stream, k: int = 0, copy: int = 0) -> float:
         """This copy's draw ``k`` in ``stream`` (equal to ``draws.copy_uniform``)."""
         prefix = self.prefix or self._prefix()
-        # the common draws (copy 0, k 0 or 1): a join costs less than a format
-        tail = prefix + _COPY0_K[k] if not copy and k < 2 else b"%b%d\x00%d" % (prefix, copy, k)
+        common = not copy and k < 2  # copy 0, k 0 or 1: a join costs less than a format
         hasher = self.hasher
-        if type(hasher) is PureKeyed:  # its unit inline, from the state fed the stream
-            state = hasher.streams[stream].copy()
-            state.update(tail)
-            return _from_bytes(state.digest(), "big") * UNIT
-        return hasher.unit(_STREAM[stream] + tail)
+        if not _PURE or type(hasher) is not PureKeyed:
+            if common:
+                return hasher.unit(_STREAM[stream] + prefix + _COPY0_K[k])
+            return hasher.unit(b"%b%b%d\x00%d" % (_STREAM[stream], prefix, copy, k))
+        # PureKeyed.unit inline, from the state already fed the stream's number
+        state = hasher.streams[stream].copy()
+        state.update(prefix + _COPY0_K[k] if common else b"%b%d\x00%d" % (prefix, copy, k))
+        return _from_bytes(state.digest(), "big") * UNIT
 
     def uniform_pair(self, stream: Stream, copy: int = 0) -> tuple[float, float]:
         """Draws 0 and 1 of ``stream`` for copy ``copy``: ``(uniform(stream, 0, copy),
@@ -100,19 +113,21 @@ class CopyContext:
             # copy_prefix inline (once per copy), the same bytes
             prefix = f"\x01{self.sender}\x00{self.seq}\x00{self.receiver}\x00".encode()
             self.prefix = prefix
-        tail = prefix + _COPY0 if not copy else b"%b%d\x00" % (prefix, copy)
         hasher = self.hasher
-        if type(hasher) is PureKeyed:  # its pair inline, from the state fed the stream
-            first = hasher.streams[stream].copy()
-            first.update(tail)
-            second = first.copy()
-            first.update(b"0")
-            second.update(b"1")
-            return (
-                _from_bytes(first.digest(), "big") * UNIT,
-                _from_bytes(second.digest(), "big") * UNIT,
-            )
-        return hasher.pair(_STREAM[stream] + tail)
+        if not _PURE or type(hasher) is not PureKeyed:
+            if not copy:
+                return hasher.pair(_STREAM[stream] + prefix + _COPY0)
+            return hasher.pair(b"%b%b%d\x00" % (_STREAM[stream], prefix, copy))
+        # PureKeyed.pair inline, from the state already fed the stream's number
+        first = hasher.streams[stream].copy()
+        first.update(prefix + _COPY0 if not copy else b"%b%d\x00" % (prefix, copy))
+        second = first.copy()
+        first.update(b"0")
+        second.update(b"1")
+        return (
+            _from_bytes(first.digest(), "big") * UNIT,
+            _from_bytes(second.digest(), "big") * UNIT,
+        )
 
     def _prefix(self) -> bytes:
         """The key bytes every per-copy draw of this copy shares (built once, at the
