@@ -53,9 +53,8 @@ def loss_draw(key: bytes, sender: str, seq: int, receiver: str) -> float:
     round the digest to a float first, then multiply by 100 times a power of two (exact
     scalings both), rounding the same product once."""
     data = f"{sender}\x00{seq}\x00{receiver}".encode()
-    if not COMPILED:  # pure_loss_draw inline: a Python call fewer a draw
-        digest = hashlib.blake2b(data, key=key, digest_size=8).digest()
-        return int.from_bytes(digest, "big") * _SCALE
+    # Through the key's cached Keyed, C or pure: copying the pure one's keyed state
+    # costs less than keying hashlib anew (about 9.9k instructions a draw against 11k).
     hasher = _by_key.get(key)
     if hasher is None:
         hasher = keyed(key)
