@@ -30,8 +30,12 @@ RUN --mount=type=secret,id=pip_cert --mount=type=secret,id=pip_conf \
 
 # --- the package itself, built offline against those pins ----------------------------------
 FROM deps AS app
+# A C compiler for the keyed draws' optional extension (setup.py); only this build stage
+# has it, the image ships the built module.  Without it the draws run in pure Python.
+RUN apt-get update -qq && apt-get install -y -qq --no-install-recommends gcc libc6-dev >/dev/null \
+    && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
-COPY pyproject.toml README.md LICENSE ./
+COPY pyproject.toml setup.py README.md LICENSE ./
 COPY src ./src
 # --no-index: a dependency missing from constraints.txt fails here instead of floating.
 RUN /opt/venv/bin/pip wheel --quiet --no-index --no-deps --no-build-isolation \

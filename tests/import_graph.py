@@ -68,21 +68,24 @@ def _parents(module: str) -> list[str]:
 
 
 def files_in_tree(root: Path) -> dict[str, str]:
-    """The ``.py`` files under ``root`` (a package's parent, e.g. ``src``), by POSIX path."""
+    """The ``.py`` files under ``root`` (a package's parent, e.g. ``src``), by POSIX path,
+    and the ``.pyi`` stub of each extension module (a stub with no ``.py`` beside it)."""
+    paths = sorted(root.rglob("*.py")) + sorted(root.rglob("*.pyi"))
     return {
         path.relative_to(root).as_posix(): path.read_text(encoding="utf-8")
-        for path in sorted(root.rglob("*.py"))
+        for path in paths
+        if path.suffix == ".py" or not path.with_suffix(".py").exists()
     }
 
 
 def files_at_rev(repo: Path, rev: str, root: str) -> dict[str, str]:
     """The ``.py`` files under ``root`` (repo-relative, e.g. ``src``) at git revision ``rev``."""
-    listing = _git(repo, "ls-tree", "-r", "--name-only", rev, "--", root)
-    prefix = PurePosixPath(root)
+    listing = _git(repo, "ls-tree", "-r", "--name-only", rev, "--", root).splitlines()
+    prefix, present = PurePosixPath(root), set(listing)
     return {
         PurePosixPath(name).relative_to(prefix).as_posix(): _git(repo, "show", f"{rev}:{name}")
-        for name in listing.splitlines()
-        if name.endswith(".py")
+        for name in listing
+        if name.endswith(".py") or (name.endswith(".pyi") and name[:-1] not in present)
     }
 
 
@@ -93,7 +96,8 @@ def _git(repo: Path, *args: str) -> str:
 
 
 def module_name(path: str) -> tuple[str, bool]:
-    """``a/b/c.py`` -> (``a.b.c``, False); ``a/b/__init__.py`` -> (``a.b``, True)."""
+    """``a/b/c.py`` (or a stub, ``c.pyi``) -> (``a.b.c``, False); ``a/b/__init__.py`` ->
+    (``a.b``, True)."""
     parts = list(PurePosixPath(path).with_suffix("").parts)
     is_package = parts[-1] == "__init__"
     return ".".join(parts[:-1] if is_package else parts), is_package

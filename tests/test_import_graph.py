@@ -87,6 +87,24 @@ def test_from_a_package_import_a_submodule_is_an_edge_to_the_submodule(tmp_path:
     assert graph.modules == {"pkg", "pkg.a", "pkg.b", "pkg.c"}
 
 
+def test_an_extension_module_is_its_stub_a_leaf_not_its_package(tmp_path: Path) -> None:
+    """``from pkg._fast import X`` names the extension (its ``.pyi``), not ``pkg``: read as
+    the package it made a cycle of every module that imports the package."""
+    graph = package(
+        tmp_path,
+        {
+            "pkg/__init__.py": "from pkg.a import A\n",
+            "pkg/a.py": "from pkg._fast import Fast\nA = 1\n",
+            "pkg/_fast.pyi": "class Fast: ...\n",
+            "pkg/b.py": "X = 1\n",
+            "pkg/b.pyi": "X: int\n",  # a stub beside its module: the module is the node
+        },
+    )
+    assert graph.edges["pkg.a"] == {"pkg._fast"}
+    assert graph.modules == {"pkg", "pkg.a", "pkg._fast", "pkg.b"}
+    assert cycles(graph) == []
+
+
 def test_a_package_and_its_submodule_importing_each_other_is_a_cycle(tmp_path: Path) -> None:
     graph = package(
         tmp_path,

@@ -83,3 +83,11 @@ def test_build_context_is_an_allowlist_of_what_the_dockerfile_copies() -> None:
         for source in args.split()[:-1]
     }
     assert (patterns[0], allowed) == ("*", {Path(c).name for c in copied})
+
+
+def test_the_build_stage_builds_the_draws_extension() -> None:
+    """setup.py declares the C draws; the wheel is built with it and a compiler there."""
+    copies = " ".join(instruction("COPY"))
+    assert "setup.py" in copies
+    assert any("gcc" in run for run in instruction("RUN"))
+    assert "commserver.core._draws" in (ROOT / "setup.py").read_text()
