@@ -190,7 +190,14 @@ async def run_shard(url: str, world: World, index: int, shards: int, ticks: int)
             await nc.flush(timeout=WAIT)
             while len(inbox[w]) < shards - 1:  # the barrier: every peer's batch of this window
                 arrived.clear()
-                await asyncio.wait_for(arrived.wait(), WAIT)
+                try:
+                    await asyncio.wait_for(arrived.wait(), WAIT)
+                except TimeoutError:  # say what is missing: the only account of a hang
+                    raise TimeoutError(
+                        f"shard {index}, tick {tick}, window {w}: batches from shards "
+                        f"{sorted(inbox[w])} of {shards - 1} peers after {WAIT} s; windows "
+                        f"waiting: {sorted(k for k, v in inbox.items() if v)}"
+                    ) from None
             t3 = time.perf_counter()
             batches = [msgpack.unpackb(data) for data in inbox.pop(w).values()]
             t4 = time.perf_counter()
