@@ -59,6 +59,10 @@ def test_quick_swarm_reports_every_size_and_its_counts_add_up(tmp_path: Path) ->
         assert s["tick_ack_ms_p50"] <= s["tick_ack_ms_p99"] <= s["tick_ack_ms_max"], s
     assert "largest swarm held in real time" in result.stdout
     assert "load average" in result.stdout
+    from commserver.core import draws  # the suite's interpreter and environment: the bench's
+
+    assert document["draws"] == ("C" if draws.COMPILED else "pure Python")
+    assert f"keyed draws: {document['draws']};" in result.stdout
 
 
 def test_swarm_neighbourhood_is_sized_for_twenty() -> None:

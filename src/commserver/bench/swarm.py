@@ -285,10 +285,18 @@ def table(results: list[dict[str, Any]]) -> str:
     real = [r["robots"] for r in results if r["real_time"]]
     lines.append(
         f"\nlargest swarm held in real time: {max(real) if real else 'none'} robots"
-        f" (of {', '.join(str(r['robots']) for r in results)}); load average "
-        + " ".join(f"{x:.2f}" for x in os.getloadavg())
+        f" (of {', '.join(str(r['robots']) for r in results)}); keyed draws: {draws_in_use()};"
+        " load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
     )
     return "\n".join(lines)
+
+
+def draws_in_use() -> str:
+    """ "C" or "pure Python": the keyed draws the server runs (it is this interpreter, with
+    this environment: ``launch_commserver``), which change its cost, never its numbers."""
+    from commserver.core import draws
+
+    return "C" if draws.COMPILED else "pure Python"
 
 
 def report(quick: bool, robots: tuple[int, ...] | None, json_path: Path | None) -> str:
@@ -299,6 +307,11 @@ def report(quick: bool, robots: tuple[int, ...] | None, json_path: Path | None) 
     load = os.getloadavg()
     results = asyncio.run(run(sizes))
     if json_path is not None:
-        document = {"load_before": load, "load_after": os.getloadavg(), "sizes": results}
+        document = {
+            "load_before": load,
+            "load_after": os.getloadavg(),
+            "draws": draws_in_use(),
+            "sizes": results,
+        }
         json_path.write_text(json.dumps(document, indent=2) + "\n")
     return table(results)
