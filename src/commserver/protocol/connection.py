@@ -141,9 +141,13 @@ class Attach(Request):
 @dataclass(frozen=True, slots=True)
 class Deliver(Request):
     """Hand the due copies of these robots to their connections (after this
-    connection's own frames so far); the result: how many."""
+    connection's own frames so far); the result: how many.  With ``soon`` (the copies a
+    read's sends made due) the driver may hand them out later in the same event-loop
+    turn, sharing one round per receiver with the other reads of that turn; the result
+    is then 0 (the round counts them)."""
 
     names: Collection[str] = field(default_factory=frozenset)
+    soon: bool = False
 
 
 @dataclass(frozen=True, slots=True)

@@ -114,7 +114,8 @@ class RobotConnection(Connection):
         self.step_markers = False
         self.radio_metadata = False
         self.bucket: TokenBucket | None = None
-        self._due: set[str] = set()  # receivers to deliver to once this read is handled
+        # Receivers to deliver to once this read is handled, in the order named.
+        self._due: dict[str, None] = {}
         # The largest content whose deliver frame fits what clients are held to accept.
         self.max_content = frames.max_content_bytes(limits.max_name_length)
 
@@ -201,10 +202,10 @@ class RobotConnection(Connection):
             self._on_other(frame)
 
     def end_batch(self) -> None:
-        """Deliver what the read's sends made due."""
+        """Deliver what the read's sends made due (``soon``: in the turn's round)."""
         if self._due:
-            due, self._due = self._due, set()
-            self.request(Deliver(self.next_id(), due), _nothing)
+            due, self._due = self._due, {}
+            self.request(Deliver(self.next_id(), due, soon=True), _nothing)
 
     def _on_send(self, frame: frames.Send) -> None:
         # The sender is always this connection's name: any 'from' key was ignored.
@@ -233,7 +234,7 @@ class RobotConnection(Connection):
         if events is not None and events.active:  # live flashes and drops
             events.sent(self._name, kind, to, result)
         if due := result.due_now:
-            self._due.update(due)
+            self._due.update(dict.fromkeys(due))
 
     def _on_other(self, frame: frames.ClientFrame) -> None:
         """join, leave, ping, get_tx_queue and bye (a second hello is refused)."""

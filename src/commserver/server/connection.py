@@ -32,7 +32,7 @@ from structlog.contextvars import bound_contextvars
 from commserver.config import ServerConfig
 from commserver.exceptions import CommServerError, ProtocolError, UnknownWorldError
 from commserver.protocol.codec import pack
-from commserver.protocol.connection import Bind, Connection, Limits, Request
+from commserver.protocol.connection import Bind, Connection, Deliver, Limits, Request
 from commserver.protocol.framing import encode_frame
 from commserver.server.host import Host
 from commserver.server.outbox import Outbox
@@ -156,6 +156,10 @@ class Session:
         """
         conn, performers = self.conn, self.performers
         while (request := conn.pending_request) is not None:
+            if type(request) is not Deliver and self.world.soon:
+                # A tick, an op, a bind: the turn's send round first, so whatever this
+                # reads or changes sees the world as if each send had delivered at once.
+                self.world.settle()
             try:
                 result = performers[type(request)](self, request)
             except Exception as exc:  # the connection decides: refused, fatal or our bug

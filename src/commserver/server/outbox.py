@@ -30,6 +30,7 @@ class Outbox:
         self.max_bytes = max_bytes
         self._on_space = on_space  # called when room is back after a refusal
         self._writer = writer
+        self._write = writer.write
         self._transport = writer.transport
         self._high_water = self._transport.get_write_buffer_limits()[1]
         self._frames: deque[bytes] = deque()
@@ -80,7 +81,12 @@ class Outbox:
         """Queue frames in order, as ``put`` one by one would; return how many were
         queued (the rest were refused: sealed, or full and congested).
 
-        A batch that fits the bounds whole is queued in one step, with one wake-up.
+        A batch that fits the bounds whole is queued in one step, with one wake-up; or,
+        when nothing is queued and the transport is flowing (not congested, not
+        closing), handed to it at once in one write: the writer task would write just
+        that, a loop turn later, for a wake-up and a drain.  Either way it counts as
+        queued and, once handed over, as written; the transport's buffer stays within
+        its high-water mark plus one batch, as when put writes a backlog at the bound.
         """
         count = len(frames)
         if self.closed or self.sealed or not count:
@@ -89,6 +95,12 @@ class Outbox:
         queue = self._frames
         if len(queue) + count > self.max_frames or self._bytes + size > self.max_bytes:
             return self._put_each(frames)  # at a bound: refusals and early writes as put's
+        if not queue and not self.congested and not self._transport.is_closing():
+            self._write(b"".join(frames))
+            self.enqueued += count
+            self.written += count
+            self._progress.set()
+            return count
         queue.extend(frames)
         self._bytes += size
         self.enqueued += count

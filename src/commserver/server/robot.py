@@ -41,6 +41,9 @@ class RobotSession(Session):
         return True
 
     def _deliver(self, request: Deliver) -> int:
+        if request.soon:  # a read's sends: the world's round for this turn takes them
+            self.world.deliver_soon(request.names)
+            return 0
         return self.world.deliver(request.names)
 
     def on_space(self) -> None:

@@ -121,6 +121,10 @@ class World:
         # (``serve --scenario`` runs its timeline here, on the world it names).
         self.tick_hooks: list[Callable[[int], object]] = []
         self.trace: TraceWriter | None = None  # with serve --trace: its file (trace_path)
+        # Receivers whose copies robots' sends made due this event-loop turn, in the order
+        # they were named, and the one round scheduled for them (deliver_soon).
+        self.soon: dict[str, None] = {}
+        self._soon_round: asyncio.Handle | None = None
 
     def describe(self) -> dict[str, object]:
         """What list_worlds says about this world."""
@@ -137,14 +141,42 @@ class World:
     def deliver(self, names: Iterable[str]) -> int:
         """Hand the due copies of these robots to their connections; return how many."""
         frames: SharedFrames = {}  # one encoding per (message, received_tick)
-        # The core says who is connected; a session whose robot it no longer holds (just
-        # removed, its connection not yet closed) gets nothing.
-        core, robots = self.core, self.robots
+        # The core says who is connected (a connected robot is a registered one); a
+        # session whose robot it no longer connects (just removed, its connection not yet
+        # closed) gets nothing.
+        is_connected, robots = self.core.is_connected, self.robots
         return sum(
-            self._deliver_one(robots[n], frames)
-            for n in names
-            if n in robots and core.is_robot_exist(n) and core.is_connected(n)
+            self._deliver_one(robots[n], frames) for n in names if n in robots and is_connected(n)
         )
+
+    def deliver_soon(self, names: Iterable[str]) -> None:
+        """Deliver to these robots in this world's one round of the event-loop turn.
+
+        Robots' sends make copies due at once; the reads that are ready in the same turn
+        then share one round per receiver (one peek, one encoding pass, one write)
+        instead of one per sender.  The round runs from a ``call_soon`` callback, or
+        earlier from ``settle``, which everything else that reads or changes the
+        world's queues calls first (a tick, an op, the world's close), so the copies
+        are handed out exactly as if each sender's round had run at once; only the
+        moment they reach the transport moves, by at most one loop turn.
+        """
+        self.soon.update(dict.fromkeys(names))
+        if self._soon_round is None:
+            self._soon_round = asyncio.get_running_loop().call_soon(self._run_soon)
+
+    def settle(self) -> int:
+        """Run the pending round of ``deliver_soon`` now (if any); how many it handed out."""
+        if self._soon_round is None:
+            return 0
+        self._soon_round.cancel()
+        return self._run_soon()
+
+    def _run_soon(self) -> int:
+        # A receiver gone since (disconnected, removed, its world closed) is skipped by
+        # deliver: its copies stay queued, as for any robot that is not connected.
+        self._soon_round = None
+        names, self.soon = self.soon, {}
+        return self.deliver(names)
 
     def _deliver_one(self, session: RobotPeer, frames: SharedFrames) -> int:
         assert session.name is not None
@@ -193,7 +225,9 @@ class World:
 
     def _check_slow(self, session: RobotPeer) -> None:
         # Runs only while the episode that armed it lasts: on_space and on_close cancel it.
-        # Its grace is over either way: a later refusal starts a new episode.
+        # Its grace is over either way: a later refusal starts a new episode.  The turn's
+        # send round first: copies it has not yet offered are no sign of a slow reader.
+        self.settle()
         session.slow_timer = None
         session.slow_episode = False
         if (
@@ -212,7 +246,14 @@ class World:
     def begin_tick(self, tick: int) -> tuple[int, list[Awaitable[None]]]:
         """``run_tick`` up to its wait: the copies delivered, and the writes to wait for
         (none when every robot's outbox is already written: the environment's tick is
-        then answered without an await)."""
+        then answered without an await).
+
+        The turn's pending send round (``deliver_soon``) runs first, before the clock
+        moves: its copies were due at the old tick (a TTL or the latency counts them
+        there), and they reach each receiver before this tick's copies and marker.  The
+        tick's own round stays synchronous, so its ack still follows its writes.
+        """
+        self.settle()
         due = self.core.advance(tick)
         if self.tick_hooks:
             for hook in self.tick_hooks:
@@ -265,7 +306,9 @@ class World:
 
     def close(self, code: str, message: str) -> None:
         """Stop the clock and close every connection bound to this world, and its
-        event subscribers (a panel's WebSocket on it too)."""
+        event subscribers (a panel's WebSocket on it too).  The turn's pending send
+        round runs first, so its copies go out before the connections' final frames."""
+        self.settle()
         if self.clock_task is not None:
             self.clock_task.cancel()
         self.events.close()  # first: a subscriber's last event goes out before its kick
