@@ -441,9 +441,26 @@ def test_a_robot_batch_asks_for_one_delivery() -> None:
     request = a.conn.pending_request
     assert isinstance(request, Deliver)
     assert set(request.names) == {"b"}
+    assert request.soon  # a read's sends: the driver may share the turn's round
     a.hold = False
     a.pump()
     assert [f["content"] for f in b.read()] == [0, 1, 2]
+
+
+def test_a_batchs_delivery_names_its_receivers_in_send_order() -> None:
+    """The world's round goes to receivers in the order the sends named them (a name
+    twice is the round's to dedupe); a welcome's delivery is not deferred."""
+    hub = Hub()
+    a, _, _ = robot(hub, "a"), robot(hub, "b"), robot(hub, "c")
+    a.hold = True
+    a.frames(*[{"type": "send", "to": to, "content": 0} for to in "cbc"])
+    request = a.conn.pending_request
+    assert isinstance(request, Deliver)
+    assert (list(request.names), request.soon) == (["c", "b", "c"], True)
+    a.hold = False
+    a.pump()
+    welcome = next(r for r in a.performed if isinstance(r, Deliver))
+    assert (list(welcome.names), welcome.soon) == (["a"], False)
 
 
 # --- garbage, byte-wise, whole: one outcome -------------------------------------------

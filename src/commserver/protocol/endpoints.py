@@ -114,8 +114,9 @@ class RobotConnection(Connection):
         self.step_markers = False
         self.radio_metadata = False
         self.bucket: TokenBucket | None = None
-        # Receivers to deliver to once this read is handled, in the order named.
-        self._due: dict[str, None] = {}
+        # Receivers to deliver to once this read is handled, in the order named (a
+        # receiver named twice is delivered to once: the world's round dedupes).
+        self._due: list[str] = []
         # The largest content whose deliver frame fits what clients are held to accept.
         self.max_content = frames.max_content_bytes(limits.max_name_length)
 
@@ -204,7 +205,7 @@ class RobotConnection(Connection):
     def end_batch(self) -> None:
         """Deliver what the read's sends made due (``soon``: in the turn's round)."""
         if self._due:
-            due, self._due = self._due, {}
+            due, self._due = self._due, []
             self.request(Deliver(self.next_id(), due, soon=True), _nothing)
 
     def _on_send(self, frame: frames.Send) -> None:
@@ -234,7 +235,7 @@ class RobotConnection(Connection):
         if events is not None and events.active:  # live flashes and drops
             events.sent(self._name, kind, to, result)
         if due := result.due_now:
-            self._due.update(dict.fromkeys(due))
+            self._due += due
 
     def _on_other(self, frame: frames.ClientFrame) -> None:
         """join, leave, ping, get_tx_queue and bye (a second hello is refused)."""
