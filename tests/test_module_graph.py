@@ -63,8 +63,7 @@ def seen_as(graph: Graph, root: str, package_level: bool) -> Graph:
     inside = [m for m in graph.modules if f"{m}.".startswith(f"{root}.")]
     own = {"commserver.trace.cli"}  # a tier of its own (test_architecture's TIERS)
     node = {
-        m: ".".join(m.split(".")[:depth]) if package_level and m not in own else m
-        for m in inside
+        m: ".".join(m.split(".")[:depth]) if package_level and m not in own else m for m in inside
     }
     edges: dict[str, set[str]] = {}
     for a, b in graph.pairs():

@@ -18,6 +18,7 @@ import pytest
 from commserver.core import Kind
 from commserver.protocol.codec import pack
 from commserver.protocol.framing import FrameDecoder, encode_frame
+from commserver.server.ops import FACES
 from commserver.server.outbox import Outbox
 from commserver.server.worlds import World, WorldRegistry
 from tests.server.harness import make_config
@@ -156,3 +157,17 @@ async def test_removing_the_world_hands_out_the_round_before_the_kicks() -> None
     assert senders(peers["r"]) == ["a", "error"]
     assert [f.get("code") for f in peers["r"].frames()] == [None, "world_removed"]
     assert world.core.snapshot_stats()["copies"]["delivered"] == 1  # type: ignore[index]
+
+
+@pytest.mark.parametrize("via", sorted(FACES))
+async def test_an_op_from_any_face_runs_after_the_turns_round(via: str) -> None:
+    """Every face (HTTP and the panel among them, a scenario) runs its ops through
+    ``CommServer.run_op``: the op sees the turn's copies handed out."""
+    from commserver.server.app import CommServer
+
+    server = CommServer(make_config())
+    world, peers = world_of("ab", server.world())
+    broadcast(world, "a")
+    stats = server.run_op(world, "stats", {}, via)
+    assert stats["copies"]["delivered"] == 1  # type: ignore[index]
+    assert senders(peers["b"]) == ["a"]

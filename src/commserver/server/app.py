@@ -109,7 +109,10 @@ class CommServer:
         self.counters[key] += n
 
     def run_op(self, world: World, op: str, args: dict[str, Any], via: str) -> object:
-        """One op through the dispatcher (server/ops.py), as every face runs it."""
+        """One op through the dispatcher (server/ops.py), as every face runs it; the
+        world's pending send round first, so no face's op sees a due copy not yet handed
+        out (``World.deliver_soon``)."""
+        world.settle()
         return self.ops.run(world, op, args, via)
 
     @property
