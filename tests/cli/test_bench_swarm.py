@@ -65,6 +65,20 @@ def test_quick_swarm_reports_every_size_and_its_counts_add_up(tmp_path: Path) ->
     assert f"keyed draws: {document['draws']};" in result.stdout
 
 
+def test_quick_swarm_without_the_radio_drops_by_range_only(tmp_path: Path) -> None:
+    """--no-radio: the same robots, range and traffic, the radio profile off; the
+    delivery path's own cost, beside the radio-on table."""
+    out = tmp_path / "swarm.json"
+    result = run_bench("--swarm", "--quick", "--no-radio", "--robots", "20", "--json", str(out))
+    assert result.returncode == 0, result.stderr
+    document = json.loads(out.read_text())
+    assert document["radio"] is False
+    [s] = document["sizes"]
+    assert set(s["dropped"]) <= {"out_of_range"}, s
+    assert s["dropped"]["out_of_range"] > 0, s
+    assert s["received"] == s["delivered"] == s["in_range"] > 0, s
+
+
 def test_swarm_neighbourhood_is_sized_for_twenty() -> None:
     from commserver.bench import swarm
 

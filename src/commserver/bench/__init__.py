@@ -264,11 +264,16 @@ def _main(argv: list[str] | None) -> int:
     parser.add_argument(
         "--swarm",
         action="store_true",
-        help="the swarm workload: robots held in real time (docs/performance.md)",
+        help="the swarm workload: robots held in real time (docs/swarm.md)",
     )
     parser.add_argument(
         "--robots",
         help="comma-separated swarm sizes with --swarm (default 250,500,1000,2000)",
+    )
+    parser.add_argument(
+        "--no-radio",
+        action="store_true",
+        help="with --swarm: the radio profile off, the range kept (the delivery path alone)",
     )
     parser.add_argument(
         "--c-relay",
@@ -281,7 +286,7 @@ def _main(argv: list[str] | None) -> int:
         from commserver.bench import swarm
 
         robots = tuple(int(n) for n in args.robots.split(",")) if args.robots else None
-        print(swarm.report(args.quick, robots, args.json))
+        print(swarm.report(args.quick, robots, args.json, radio=not args.no_radio))
         return 0
     if args.c_relay:
         from commserver.bench import c_relay

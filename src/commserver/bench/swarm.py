@@ -51,6 +51,7 @@ class SwarmSizes:
     period: float = 0.1
     drivers: int = 2
     pin: bool = True  # server on CPU 0, drivers on CPU 1 (where there are two)
+    radio: bool = True  # the radio profile on (off: range only, the delivery path alone)
 
 
 # Unpinned: on a loaded machine one pinned core makes start-up take many seconds.
@@ -255,7 +256,7 @@ async def run(sizes: SwarmSizes, loop_kind: str = "asyncio") -> list[dict[str, A
         assert target.control_port is not None
         await wait_listening(target.control_port)
         await wait_listening(target.robot_port)
-        for model, params in profile().items():
+        for model, params in profile().items() if sizes.radio else ():
             await control(target, f"set_{model}", params=params)
         await control(target, "set_range", range=RANGE)
         return [await measure(target, n, sizes) for n in sizes.robots]
@@ -299,9 +300,11 @@ def draws_in_use() -> str:
     return "C" if draws.COMPILED else "pure Python"
 
 
-def report(quick: bool, robots: tuple[int, ...] | None, json_path: Path | None) -> str:
+def report(
+    quick: bool, robots: tuple[int, ...] | None, json_path: Path | None, radio: bool = True
+) -> str:
     """Run the swarm sizes and return the table (and write the JSON)."""
-    sizes = QUICK_SWARM if quick else SwarmSizes()
+    sizes = replace(QUICK_SWARM if quick else SwarmSizes(), radio=radio)
     if robots:
         sizes = replace(sizes, robots=robots)
     load = os.getloadavg()
@@ -311,6 +314,7 @@ def report(quick: bool, robots: tuple[int, ...] | None, json_path: Path | None) 
             "load_before": load,
             "load_after": os.getloadavg(),
             "draws": draws_in_use(),
+            "radio": radio,
             "sizes": results,
         }
         json_path.write_text(json.dumps(document, indent=2) + "\n")
