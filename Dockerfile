@@ -31,9 +31,12 @@ RUN --mount=type=secret,id=pip_cert --mount=type=secret,id=pip_conf \
 # --- the package itself, built offline against those pins ----------------------------------
 FROM deps AS app
 # A C compiler for the keyed draws' optional extension (setup.py); only this build stage
-# has it, the image ships the built module.  Without it the draws run in pure Python.
-RUN apt-get update -qq && apt-get install -y -qq --no-install-recommends gcc libc6-dev >/dev/null \
-    && rm -rf /var/lib/apt/lists/*
+# has it, the image ships the built module.  Where the build cannot install one (no
+# package mirror reachable) the image still builds, and its draws run in pure Python:
+# the same numbers, slower.
+RUN (apt-get update -qq && apt-get install -y -qq --no-install-recommends gcc libc6-dev \
+        >/dev/null && rm -rf /var/lib/apt/lists/*) \
+    || echo "no C compiler in the build stage: the keyed draws will run in pure Python"
 WORKDIR /src
 COPY pyproject.toml setup.py README.md LICENSE ./
 COPY src ./src
