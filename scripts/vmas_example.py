@@ -29,7 +29,7 @@ AGENTS = 3
 
 def make(batch: int) -> Any:
     """simple_spread with ``batch`` copies on the CPU, seeded."""
-    import vmas  # type: ignore[import-untyped,unused-ignore]
+    import vmas  # type: ignore[import-untyped,import-not-found,unused-ignore]
 
     return vmas.make_env(
         "simple_spread", num_envs=batch, device="cpu", continuous_actions=True, seed=0,
@@ -39,7 +39,7 @@ def make(batch: int) -> Any:
 
 def positions(env: Any) -> Any:
     """[B, n_agents, 2]: every agent's position in every copy."""
-    import torch
+    import torch  # type: ignore[import-not-found,unused-ignore]
 
     return torch.stack([agent.state.pos for agent in env.agents], dim=1)
 
@@ -69,7 +69,7 @@ def main() -> int:
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 4, 16])
     parser.add_argument("--steps", type=int, default=200, help="batched steps per run")
     args = parser.parse_args()
-    import torch
+    import torch  # type: ignore[import-not-found,unused-ignore]
 
     torch.set_num_threads(1)  # the server needs the other core; small tensors gain nothing
     load = os.getloadavg()[0]

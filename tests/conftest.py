@@ -107,7 +107,7 @@ def group_of(nodeid: str) -> str:
 SPLIT_MODULES = {"tests/cli/test_bench.py"}  # no module-scoped fixtures: tests go alone
 
 # The longest groups, longest first (idle 2-core machine, seconds of wall time): run
-# the suite with --cpu-log FILE to see each test's wall and CPU time and find them.
+# the suite with --cpu-log=FILE to see each test's wall and CPU time and find them.
 # tests/test_suite_order.py checks that each still names a test module or test.
 LONG_GROUPS = [
     "tests/cli/test_bench.py::test_quick_instruction_count_is_a_plausible_per_delivery_figure",
