@@ -17,6 +17,12 @@ from commserver.core.types import Kind, Message
 INDEX_THRESHOLD = 64
 
 
+def multicast_receivers(groups: Mapping[str, set[str]], message: Message) -> list[str]:
+    """A multicast's receivers: the group's members but the sender, sorted by name."""
+    sender = message.sender
+    return [n for n in sorted(groups.get(message.to, ())) if n != sender]
+
+
 def candidates(
     robots: Mapping[str, RobotRecord],
     groups: Mapping[str, set[str]],
@@ -29,9 +35,9 @@ def candidates(
 ) -> tuple[Iterable[str], int | None]:
     """Broadcast and multicast receivers to examine, and how many others the index
     found out of range (None for a full scan: nobody was skipped)."""
-    sender = message.sender
     if message.kind is Kind.MULTICAST:
-        return [n for n in sorted(groups.get(message.to, ())) if n != sender], None
+        return multicast_receivers(groups, message), None
+    sender = message.sender
     others = len(robots) - 1
     if not index or range_limit is None or others < INDEX_THRESHOLD:
         return [n for n in robots if n != sender], None

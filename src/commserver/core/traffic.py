@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 from commserver.core.draws import loss_draw
+from commserver.core.fanout import multicast_receivers
 from commserver.core.ledger import Ledger
 from commserver.core.medium import Medium
 from commserver.core.medium_path import MediumPath
@@ -203,7 +204,7 @@ class Traffic:
         robots = self._robots
         receivers: Iterable[tuple[str, RobotRecord]]
         if message.kind is _MULTICAST:
-            names = [n for n in sorted(state.groups.get(message.to, ())) if n != sender]
+            names = multicast_receivers(state.groups, message)
             receivers, examined = [(n, robots[n]) for n in names], len(names)
         else:  # every other robot, in registration order (the sender is one of them)
             receivers, examined = robots.items(), len(robots) - 1
