@@ -83,6 +83,12 @@ class Link:
         self.log_distance = values["path_loss.kind"] == "log_distance"
 
 
+def holds_state(values: dict[str, Value]) -> bool:
+    """True when a link with these values needs state of its own: a stateful stage is on
+    (burst's chain, jitter's FIFO tick, reorder's count)."""
+    return bool(burst.active(values) or values["jitter.amount"] or values["reorder.prob"])
+
+
 def threshold_channel(values: dict[str, Value]) -> bool:
     """True when the link's channel is the common one ``Pipeline.channel`` computes in
     one body: shadowing drawn per copy (or off), no fading, ``threshold`` reception."""
@@ -144,7 +150,7 @@ class Pipeline:
     def _state(self, key: tuple[str, str], values: dict[str, Value]) -> LinkState:
         """The link's own state if a stateful stage is on (burst, FIFO jitter, reorder);
         else a shared one that no stage touches, so a big world holds no state per link."""
-        if not (burst.active(values) or values["jitter.amount"] or values["reorder.prob"]):
+        if not holds_state(values):
             return self._stateless
         state = self.states.get(key)
         if state is None:

@@ -23,9 +23,16 @@ import math
 from collections.abc import Callable, Sequence
 from itertools import repeat
 
-from commserver.core.draws import Keyed, Stream, loss_draw, standard_normal
+from commserver.core.draws import (
+    STREAM_BYTES,
+    Keyed,
+    Stream,
+    copy_prefix,
+    loss_draw,
+    standard_normal,
+)
 from commserver.core.params import NEVER_DUE, ParamStore, Value
-from commserver.core.pipeline import Pipeline, threshold_channel
+from commserver.core.pipeline import Pipeline, holds_state, threshold_channel
 from commserver.core.radio import burst, duplicate, expiry, pathloss, ramp
 from commserver.core.radio.context import LinkState, numbers_of
 from commserver.core.records import RobotRecord
@@ -45,6 +52,7 @@ _OUT_OF_RANGE, _BELOW_SENSITIVITY = Reason.OUT_OF_RANGE, Reason.BELOW_SENSITIVIT
 _LOST, _BURST_LOSS, _QUEUE_FULL = Reason.LOST, Reason.BURST_LOSS, Reason.QUEUE_FULL
 _sqrt, _log, _cos, _log10, _ceil = math.sqrt, math.log, math.cos, math.log10, math.ceil
 _TWO_PI = 2.0 * math.pi
+_DRAW0 = b"0\x000"  # copy 0, draw 0: the end of a per-copy draw's key bytes
 _new = tuple.__new__  # a named tuple without its Python-level __new__ (one per copy)
 
 # zip(..., strict=False) throughout: each zips lists of one length by construction (the
@@ -90,8 +98,7 @@ class Plan:
         self.speed, self.amount = nums["propagation.speed"], nums["jitter.amount"]
         self.normal = values["jitter.kind"] != "uniform"
         self.fifo = values["jitter.order"] == "fifo"
-        # Pipeline._state's rule: which links hold state of their own
-        self.stateful = self.burst or bool(self.amount)
+        self.stateful = holds_state(values)  # which links hold state of their own
 
 
 def plan_of(params: ParamStore) -> Plan | None:
@@ -346,8 +353,10 @@ def _jitter_draws(plan: Plan, keyed: Keyed, message: Message, names: list[str]) 
         return keyed.copy_pairs(_JITTER, sender, seq, names)
     # copy_uniform's key bytes of copy 0, draw 0; a draw per copy, so [u0, u0', ...]
     # is indexed by 2 * j like the pairs: each u0 twice costs nothing but a reference.
-    start, unit = b"%d\x01%b\x00%d\x00" % (int(_JITTER), sender.encode(), seq), keyed.unit
-    return [u for name in names for u in (unit(start + name.encode() + b"\x000\x000"),) * 2]
+    head, unit = STREAM_BYTES[_JITTER], keyed.unit
+    return [
+        u for name in names for u in (unit(head + copy_prefix(sender, seq, name) + _DRAW0),) * 2
+    ]
 
 
 def _queue(
